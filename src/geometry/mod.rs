@@ -1,0 +1,5 @@
+//! Geometry: exact circular-arc films and the periodic channel.
+pub mod arc;
+pub mod domain;
+
+pub use arc::Vec2;

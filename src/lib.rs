@@ -1,0 +1,7 @@
+//! foamflow: exact quasistatic simulation of 2D dry foams.
+//!
+//! Films are true circular arcs; equilibrium is found by Newton's method on the KKT system of
+//! "minimum total film length at fixed bubble areas".
+pub mod geometry;
+pub mod network;
+pub mod solver;

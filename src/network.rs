@@ -1,0 +1,319 @@
+//! The film network: vertices, films (exact arcs) and bubbles (closed cycles of sides).
+//!
+//! Conventions, used everywhere in foamflow:
+//! - A film runs from `ends[0]` to `ends[1]`; its far end is the periodic image
+//!   `pos(ends[1]) + offset(shift)`. `bubbles[0]` lies on the left of that direction, `bubbles[1]`
+//!   on the right. `phi > 0` bulges to the right, so `bubbles[0]` gains the segment area and
+//!   Laplace's law reads `p[bubbles[0]] - p[bubbles[1]] = gamma * curvature`.
+//! - A bubble's sides run counter-clockwise (interior on the left): a film side of `bubbles[0]`
+//!   is traversed forward, of `bubbles[1]` reversed. A side on a boundary (wall, later the
+//!   obstacle) is a *contact*: it carries no tension and joins two boundary vertices.
+//! - The side cycle is the half-edge structure: a T1 or a contact change edits the cycles of the
+//!   few bubbles involved and nothing else.
+use crate::geometry::arc::{self, cross};
+use crate::geometry::domain::{self, Domain, Shift, Wall};
+use crate::geometry::Vec2;
+
+pub type VertexId = usize;
+pub type FilmId = usize;
+pub type BubbleId = usize;
+
+/// What a vertex is attached to: this decides its degrees of freedom.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Anchor {
+    /// Two coordinates, three films.
+    Free,
+    /// Slides along a wall (one coordinate: x), one film.
+    Wall(Wall),
+}
+
+impl Anchor {
+    /// Number of degrees of freedom of a vertex with this anchor.
+    pub fn dof(self) -> usize {
+        match self {
+            Anchor::Free => 2,
+            Anchor::Wall(_) => 1,
+        }
+    }
+
+    /// Number of films that meet at such a vertex in a valid network.
+    pub fn films(self) -> usize {
+        match self {
+            Anchor::Free => 3,
+            Anchor::Wall(_) => 1,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Vertex {
+    pub pos: Vec2,
+    pub anchor: Anchor,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Film {
+    pub ends: [VertexId; 2],
+    /// Periodic image of `ends[1]` that this film reaches, relative to `ends[0]`.
+    pub shift: Shift,
+    /// Signed half-angle of the arc, in (-pi, pi).
+    pub phi: f64,
+    /// `[left, right]` of the direction `ends[0] -> ends[1]`.
+    pub bubbles: [BubbleId; 2],
+}
+
+/// One side of a bubble's boundary cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Side {
+    /// A film, forward (`reversed == false`, this bubble is `bubbles[0]`) or reversed.
+    Film { film: FilmId, reversed: bool },
+    /// A stretch of wall between two wall vertices, running counter-clockwise around the bubble.
+    Contact { wall: Wall, from: VertexId, to: VertexId, shift: Shift },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bubble {
+    /// Stable identity for the whole run (survives topological changes and re-indexing).
+    pub id: u64,
+    /// Area the solver holds this bubble to.
+    pub target_area: f64,
+    /// Boundary cycle, counter-clockwise.
+    pub sides: Vec<Side>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Network {
+    pub domain: Domain,
+    /// Line tension of a film (twice the surface tension).
+    pub gamma: f64,
+    pub vertices: Vec<Vertex>,
+    pub films: Vec<Film>,
+    pub bubbles: Vec<Bubble>,
+}
+
+/// A side seen as a directed chord: start vertex, end vertex and the shift from start to end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DirectedSide {
+    pub from: VertexId,
+    pub to: VertexId,
+    pub shift: Shift,
+}
+
+/// A violated invariant of the network, naming the element.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InvalidNetwork {
+    #[error("bubble {bubble}: side {side} does not start where the previous side ends")]
+    OpenCycle { bubble: BubbleId, side: usize },
+    #[error("bubble {bubble}: its cycle does not close up periodically (net shift {shift:?})")]
+    NetShift { bubble: BubbleId, shift: Shift },
+    #[error("film {film}: appears {count} times as a side of bubble {bubble} in that orientation")]
+    FilmSides { film: FilmId, bubble: BubbleId, count: usize },
+    #[error("vertex {vertex}: has {found} films, a {anchor:?} vertex needs {expected}")]
+    Degree { vertex: VertexId, anchor: Anchor, found: usize, expected: usize },
+    #[error("bubble {bubble}: area {area} is not positive")]
+    NonPositiveArea { bubble: BubbleId, area: f64 },
+    #[error("film {film}: phi = {phi} is outside (-pi, pi) or not finite")]
+    BadPhi { film: FilmId, phi: f64 },
+    #[error("film {film}: zero chord")]
+    ZeroChord { film: FilmId },
+    #[error("vertex {vertex}: a {anchor:?} vertex is off its wall (y = {y})")]
+    OffWall { vertex: VertexId, anchor: Anchor, y: f64 },
+    #[error("vertex {vertex}: position is not finite")]
+    NotFinite { vertex: VertexId },
+}
+
+impl Network {
+    pub fn side(&self, side: Side) -> DirectedSide {
+        match side {
+            Side::Film { film, reversed } => {
+                let f = &self.films[film];
+                if reversed {
+                    DirectedSide { from: f.ends[1], to: f.ends[0], shift: domain::neg(f.shift) }
+                } else {
+                    DirectedSide { from: f.ends[0], to: f.ends[1], shift: f.shift }
+                }
+            }
+            Side::Contact { from, to, shift, .. } => DirectedSide { from, to, shift },
+        }
+    }
+
+    /// Chord vector of a film, from `ends[0]` to the image of `ends[1]`.
+    pub fn chord(&self, film: FilmId) -> Vec2 {
+        let f = &self.films[film];
+        self.vertices[f.ends[1]].pos + self.domain.offset(f.shift) - self.vertices[f.ends[0]].pos
+    }
+
+    pub fn film_length(&self, film: FilmId) -> f64 {
+        arc::length(self.chord(film), self.films[film].phi)
+    }
+
+    /// Total film energy: gamma times total length.
+    pub fn energy(&self) -> f64 {
+        self.gamma * (0..self.films.len()).map(|f| self.film_length(f)).sum::<f64>()
+    }
+
+    /// The unwrapped corner points of a bubble's boundary polygon, starting at its first side's
+    /// start vertex; consecutive points differ by the side chords.
+    pub fn polygon(&self, bubble: BubbleId) -> Vec<Vec2> {
+        let mut out = Vec::with_capacity(self.bubbles[bubble].sides.len());
+        let mut offset = [0, 0];
+        for &s in &self.bubbles[bubble].sides {
+            let d = self.side(s);
+            out.push(self.vertices[d.from].pos + self.domain.offset(offset));
+            offset = domain::add(offset, d.shift);
+        }
+        out
+    }
+
+    /// Bubble area: polygon of its corners (relative to the first corner, to keep digits) plus
+    /// the signed segment areas of its films.
+    pub fn area(&self, bubble: BubbleId) -> f64 {
+        let poly = self.polygon(bubble);
+        let p0 = poly[0];
+        let n = poly.len();
+        let mut a = 0.0;
+        for k in 1..n.saturating_sub(1) {
+            a += 0.5 * cross(poly[k] - p0, poly[k + 1] - p0);
+        }
+        for &s in &self.bubbles[bubble].sides {
+            if let Side::Film { film, reversed } = s {
+                let seg = arc::segment_area(self.chord(film), self.films[film].phi);
+                a += if reversed { -seg } else { seg };
+            }
+        }
+        a
+    }
+
+    /// Films at each vertex (the derived vertex-to-film adjacency).
+    pub fn vertex_films(&self) -> Vec<Vec<FilmId>> {
+        let mut out = vec![Vec::with_capacity(3); self.vertices.len()];
+        for (fi, f) in self.films.iter().enumerate() {
+            out[f.ends[0]].push(fi);
+            if f.ends[1] != f.ends[0] {
+                out[f.ends[1]].push(fi);
+            }
+        }
+        out
+    }
+
+    /// Check every structural and geometric invariant; the first violation is returned.
+    pub fn validate(&self) -> Result<(), InvalidNetwork> {
+        for (vi, v) in self.vertices.iter().enumerate() {
+            if !(v.pos.x.is_finite() && v.pos.y.is_finite()) {
+                return Err(InvalidNetwork::NotFinite { vertex: vi });
+            }
+            if let Anchor::Wall(w) = v.anchor
+                && v.pos.y != self.domain.wall_y(w)
+            {
+                return Err(InvalidNetwork::OffWall { vertex: vi, anchor: v.anchor, y: v.pos.y });
+            }
+        }
+        let mut degree = vec![0usize; self.vertices.len()];
+        for (fi, f) in self.films.iter().enumerate() {
+            if !(f.phi.is_finite() && f.phi.abs() < std::f64::consts::PI) {
+                return Err(InvalidNetwork::BadPhi { film: fi, phi: f.phi });
+            }
+            if self.chord(fi).norm() == 0.0 {
+                return Err(InvalidNetwork::ZeroChord { film: fi });
+            }
+            degree[f.ends[0]] += 1;
+            degree[f.ends[1]] += 1;
+        }
+        for (vi, v) in self.vertices.iter().enumerate() {
+            if degree[vi] != v.anchor.films() {
+                return Err(InvalidNetwork::Degree {
+                    vertex: vi,
+                    anchor: v.anchor,
+                    found: degree[vi],
+                    expected: v.anchor.films(),
+                });
+            }
+        }
+        let mut seen = vec![[0usize; 2]; self.films.len()];
+        for (bi, b) in self.bubbles.iter().enumerate() {
+            let n = b.sides.len();
+            let mut net = [0, 0];
+            for k in 0..n {
+                let cur = self.side(b.sides[k]);
+                let next = self.side(b.sides[(k + 1) % n]);
+                if cur.to != next.from {
+                    return Err(InvalidNetwork::OpenCycle { bubble: bi, side: (k + 1) % n });
+                }
+                net = domain::add(net, cur.shift);
+                if let Side::Film { film, reversed } = b.sides[k] {
+                    let slot = reversed as usize;
+                    if self.films[film].bubbles[slot] != bi {
+                        return Err(InvalidNetwork::FilmSides { film, bubble: bi, count: 0 });
+                    }
+                    seen[film][slot] += 1;
+                }
+            }
+            if net != [0, 0] {
+                return Err(InvalidNetwork::NetShift { bubble: bi, shift: net });
+            }
+            let area = self.area(bi);
+            if !(area > 0.0) {
+                return Err(InvalidNetwork::NonPositiveArea { bubble: bi, area });
+            }
+        }
+        for (fi, s) in seen.iter().enumerate() {
+            for slot in 0..2 {
+                if s[slot] != 1 {
+                    return Err(InvalidNetwork::FilmSides {
+                        film: fi,
+                        bubble: self.films[fi].bubbles[slot],
+                        count: s[slot],
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Move every vertex into the fundamental cell, adjusting the shifts of the films and contacts
+    /// that reach it, so that nothing moves physically.
+    pub fn wrap_into_cell(&mut self) {
+        let shifts: Vec<Shift> = self.vertices.iter().map(|v| self.domain.wrap_shift(v.pos)).collect();
+        for (v, s) in self.vertices.iter_mut().zip(&shifts) {
+            v.pos -= self.domain.offset(*s);
+            // Keep wall vertices exactly on their wall.
+            if let Anchor::Wall(w) = v.anchor {
+                v.pos.y = self.domain.wall_y(w);
+            }
+        }
+        // A side from a to b with shift s: new shift = s + shift(b) - shift(a).
+        let fix = |from: VertexId, to: VertexId, s: Shift| {
+            domain::add(s, domain::add(shifts[to], domain::neg(shifts[from])))
+        };
+        for f in self.films.iter_mut() {
+            f.shift = fix(f.ends[0], f.ends[1], f.shift);
+        }
+        for b in self.bubbles.iter_mut() {
+            for s in b.sides.iter_mut() {
+                if let Side::Contact { from, to, shift, .. } = s {
+                    *shift = fix(*from, *to, *shift);
+                }
+            }
+        }
+    }
+
+    /// Area-weighted centroid of a bubble's polygon (films counted as chords), unwrapped from the
+    /// bubble's first corner.
+    pub fn centroid(&self, bubble: BubbleId) -> Vec2 {
+        let poly = self.polygon(bubble);
+        let p0 = poly[0];
+        let (mut a, mut c) = (0.0, Vec2::zeros());
+        for k in 1..poly.len().saturating_sub(1) {
+            let (u, v) = (poly[k] - p0, poly[k + 1] - p0);
+            let t = 0.5 * cross(u, v);
+            a += t;
+            c += (u + v) * (t / 3.0);
+        }
+        if a.abs() > 0.0 { p0 + c / a } else { p0 }
+    }
+
+    /// Number of films around a bubble.
+    pub fn film_sides(&self, bubble: BubbleId) -> usize {
+        self.bubbles[bubble].sides.iter().filter(|s| matches!(s, Side::Film { .. })).count()
+    }
+}
