@@ -1,0 +1,194 @@
+//! Energy, areas and their exact first and second derivatives, assembled into the KKT system.
+//!
+//! Lagrangian `L = gamma * sum(lengths) - sum_b p_b (A_b - target_b)`. Per film the arc formulas
+//! give the local (chord, phi) derivatives; per bubble the polygon part of the area contributes a
+//! constant antisymmetric coupling between consecutive corners. Position derivatives are projected
+//! on each vertex's degrees of freedom.
+use super::dofs::DofMap;
+use crate::geometry::Vec2;
+use crate::geometry::arc::{length_derivatives, segment_area_derivatives};
+use crate::network::Network;
+use nalgebra::Matrix2;
+
+/// Everything one Newton step needs at the current point.
+pub struct Evaluation {
+    pub energy: f64,
+    /// Area minus target, per bubble.
+    pub area_error: Vec<f64>,
+    /// dE/dz over the primal unknowns.
+    pub grad_energy: Vec<f64>,
+    /// Constraint gradients: (bubble, primal unknown, value); duplicates add.
+    pub jacobian: Vec<(usize, usize, f64)>,
+    /// Lower-triangle KKT entries in a fixed order for a given topology, and their values.
+    pub entries: Vec<(usize, usize)>,
+    pub values: Vec<f64>,
+}
+
+impl Evaluation {
+    pub fn new() -> Self {
+        Evaluation {
+            energy: 0.0,
+            area_error: Vec::new(),
+            grad_energy: Vec::new(),
+            jacobian: Vec::new(),
+            entries: Vec::new(),
+            values: Vec::new(),
+        }
+    }
+
+    fn emit(&mut self, r: usize, c: usize, v: f64) {
+        self.entries.push(if r >= c { (r, c) } else { (c, r) });
+        self.values.push(v);
+    }
+
+    /// Symmetric block at (u, u) between the dofs of one vertex.
+    fn emit_vertex_block(&mut self, dofs: &DofMap, u: usize, b: &Matrix2<f64>) {
+        let du = dofs.vertex[u];
+        for i in 0..du.count {
+            for j in 0..=i {
+                let v = du.dirs[i].dot(&(b * du.dirs[j]));
+                self.emit(du.start + i, du.start + j, v);
+            }
+        }
+    }
+
+    /// Coupling `B` at (u, v) and `B^T` at (v, u).
+    fn emit_pair_block(&mut self, dofs: &DofMap, u: usize, v: usize, b: &Matrix2<f64>) {
+        if u == v {
+            let s = b + b.transpose();
+            self.emit_vertex_block(dofs, u, &s);
+            return;
+        }
+        let (du, dv) = (dofs.vertex[u], dofs.vertex[v]);
+        for i in 0..du.count {
+            for j in 0..dv.count {
+                let val = du.dirs[i].dot(&(b * dv.dirs[j]));
+                self.emit(du.start + i, dv.start + j, val);
+            }
+        }
+    }
+
+    /// Coupling between a vertex's dofs and one scalar unknown, given the position vector.
+    fn emit_vertex_scalar(&mut self, dofs: &DofMap, u: usize, k: usize, g: Vec2) {
+        let du = dofs.vertex[u];
+        for i in 0..du.count {
+            self.emit(du.start + i, k, du.dirs[i].dot(&g));
+        }
+    }
+
+    fn add_grad(grad: &mut [f64], dofs: &DofMap, u: usize, g: Vec2) {
+        let du = dofs.vertex[u];
+        for i in 0..du.count {
+            grad[du.start + i] += du.dirs[i].dot(&g);
+        }
+    }
+
+    fn add_jac(&mut self, dofs: &DofMap, bubble: usize, u: usize, g: Vec2) {
+        let du = dofs.vertex[u];
+        for i in 0..du.count {
+            self.jacobian.push((bubble, du.start + i, du.dirs[i].dot(&g)));
+        }
+    }
+
+    /// Evaluate at the network's current state with pressure estimates `p` (per bubble).
+    pub fn evaluate(&mut self, net: &Network, dofs: &DofMap, p: &[f64]) {
+        let gamma = net.gamma;
+        self.energy = 0.0;
+        self.area_error.clear();
+        self.area_error.extend(net.bubbles.iter().map(|b| -b.target_area));
+        self.grad_energy.clear();
+        self.grad_energy.resize(dofs.n_primal, 0.0);
+        self.jacobian.clear();
+        self.entries.clear();
+        self.values.clear();
+        // Every diagonal entry exists, so that shifts and pivots always have a slot.
+        for i in 0..dofs.n {
+            self.emit(i, i, 0.0);
+        }
+        for (fi, f) in net.films.iter().enumerate() {
+            let chord = net.chord(fi);
+            let len = length_derivatives(chord, f.phi);
+            let seg = segment_area_derivatives(chord, f.phi);
+            let [left, right] = f.bubbles;
+            let [a, b] = f.ends;
+            let k = dofs.film[fi];
+            self.energy += gamma * len.value;
+            self.area_error[left] += seg.value;
+            self.area_error[right] -= seg.value;
+            let gc = Vec2::new(len.grad[0], len.grad[1]) * gamma;
+            Self::add_grad(&mut self.grad_energy, dofs, b, gc);
+            Self::add_grad(&mut self.grad_energy, dofs, a, -gc);
+            self.grad_energy[k] += gamma * len.grad[2];
+            let sc = Vec2::new(seg.grad[0], seg.grad[1]);
+            for (bubble, sign) in [(left, 1.0), (right, -1.0)] {
+                if let Some(row) = dofs.dual[bubble] {
+                    let _ = row;
+                    self.add_jac(dofs, bubble, b, sc * sign);
+                    self.add_jac(dofs, bubble, a, -sc * sign);
+                    self.jacobian.push((bubble, k, sign * seg.grad[2]));
+                }
+            }
+            // Local Hessian of gamma*L - (p_left - p_right)*A_seg in (c, phi).
+            let dp = p[left] - p[right];
+            let h = len.hess * gamma - seg.hess * dp;
+            let hcc = Matrix2::new(h[(0, 0)], h[(0, 1)], h[(1, 0)], h[(1, 1)]);
+            let hcp = Vec2::new(h[(0, 2)], h[(1, 2)]);
+            self.emit_vertex_block(dofs, a, &hcc);
+            self.emit_vertex_block(dofs, b, &hcc);
+            self.emit_pair_block(dofs, a, b, &(-hcc));
+            self.emit_vertex_scalar(dofs, a, k, -hcp);
+            self.emit_vertex_scalar(dofs, b, k, hcp);
+            self.emit(k, k, h[(2, 2)]);
+            for (bubble, sign) in [(left, 1.0), (right, -1.0)] {
+                if let Some(row) = dofs.dual[bubble] {
+                    self.emit_vertex_scalar(dofs, b, row, sc * sign);
+                    self.emit_vertex_scalar(dofs, a, row, -sc * sign);
+                    self.emit(row, k, sign * seg.grad[2]);
+                }
+            }
+        }
+        for (bi, corners) in dofs.corners.iter().enumerate() {
+            let n = corners.len();
+            let at = |k: usize| {
+                let (v, o) = corners[k % n];
+                net.vertices[v].pos + o
+            };
+            let p0 = at(0);
+            let mut poly = 0.0;
+            for k in 1..n.saturating_sub(1) {
+                poly += 0.5 * crate::geometry::arc::cross(at(k) - p0, at(k + 1) - p0);
+            }
+            self.area_error[bi] += poly;
+            let row = dofs.dual[bi];
+            // d(poly)/dP_k = 1/2 (P_{k+1,y} - P_{k-1,y}, P_{k-1,x} - P_{k+1,x})
+            for k in 0..n {
+                let (next, prev) = (at(k + 1), at(k + n - 1));
+                let g = Vec2::new(next.y - prev.y, prev.x - next.x) * 0.5;
+                let v = corners[k].0;
+                if let Some(row) = row {
+                    self.add_jac(dofs, bi, v, g);
+                    self.emit_vertex_scalar(dofs, v, row, g);
+                }
+                // -p_b d2(poly)/dP_k dP_{k+1} = -p_b [[0, 1/2], [-1/2, 0]]
+                if p[bi] != 0.0 {
+                    let w = corners[(k + 1) % n].0;
+                    let blk = Matrix2::new(0.0, -0.5 * p[bi], 0.5 * p[bi], 0.0);
+                    self.emit_pair_block(dofs, v, w, &blk);
+                } else {
+                    // Keep the pattern independent of the pressure values.
+                    let w = corners[(k + 1) % n].0;
+                    self.emit_pair_block(dofs, v, w, &Matrix2::zeros());
+                }
+            }
+        }
+    }
+
+    /// Gradient of the Lagrangian, `dE/dz - J^T p`, over the primal unknowns.
+    pub fn lagrangian_gradient(&self, p: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.extend_from_slice(&self.grad_energy);
+        for &(b, i, v) in &self.jacobian {
+            out[i] -= p[b] * v;
+        }
+    }
+}

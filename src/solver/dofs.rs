@@ -1,0 +1,125 @@
+//! Unknowns of the KKT system for one topology.
+//!
+//! Order: vertex coordinates, then one shape number (phi) per film, then one pressure per bubble
+//! but the last (the areas add up to a constant, so one constraint is redundant). A vertex's
+//! degrees of freedom are displacements along fixed directions (`dirs`): both axes for a free
+//! vertex, the wall direction for a wall vertex. When the whole foam can slide (no obstacle in an
+//! x-periodic domain; also in y on a torus) one vertex is pinned in that direction, otherwise the
+//! KKT matrix would be singular.
+use crate::geometry::Vec2;
+use crate::geometry::domain;
+use crate::network::{Anchor, Network, Side, VertexId};
+
+#[derive(Clone, Copy, Debug)]
+pub struct VertexDofs {
+    pub start: usize,
+    pub count: usize,
+    pub dirs: [Vec2; 2],
+}
+
+/// Which rigid translations of the whole foam must be removed.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Pin {
+    pub x: bool,
+    pub y: bool,
+}
+
+pub struct DofMap {
+    pub vertex: Vec<VertexDofs>,
+    pub film: Vec<usize>,
+    pub n_primal: usize,
+    /// Index (in the full system) of each bubble's pressure; `None` for the dropped bubble.
+    pub dual: Vec<Option<usize>>,
+    pub n: usize,
+    /// Per bubble: its corner vertices with the periodic offset that unwraps each corner.
+    pub corners: Vec<Vec<(VertexId, Vec2)>>,
+}
+
+impl DofMap {
+    pub fn new(net: &Network, pin: Pin) -> Self {
+        let mut next = 0;
+        let pinned = net.vertices.iter().position(|v| v.anchor == Anchor::Free);
+        let vertex = net
+            .vertices
+            .iter()
+            .enumerate()
+            .map(|(vi, v)| {
+                let mut dirs = [Vec2::zeros(); 2];
+                let mut count = 0;
+                let axes: &[Vec2] = match v.anchor {
+                    Anchor::Free => &[Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)],
+                    Anchor::Wall(_) => &[Vec2::new(1.0, 0.0)],
+                };
+                for (k, &d) in axes.iter().enumerate() {
+                    let is_pinned = Some(vi) == pinned && ((k == 0 && pin.x) || (k == 1 && pin.y));
+                    if !is_pinned {
+                        dirs[count] = d;
+                        count += 1;
+                    }
+                }
+                let vd = VertexDofs { start: next, count, dirs };
+                next += count;
+                vd
+            })
+            .collect();
+        let film = (0..net.films.len()).map(|f| next + f).collect();
+        next += net.films.len();
+        let n_primal = next;
+        let nb = net.bubbles.len();
+        let dual = (0..nb).map(|b| if b + 1 < nb { Some(n_primal + b) } else { None }).collect();
+        let n = n_primal + nb.saturating_sub(1);
+        let corners = (0..nb)
+            .map(|b| {
+                let mut offset = [0, 0];
+                net.bubbles[b]
+                    .sides
+                    .iter()
+                    .map(|&s: &Side| {
+                        let d = net.side(s);
+                        let c = (d.from, net.domain.offset(offset));
+                        offset = domain::add(offset, d.shift);
+                        c
+                    })
+                    .collect()
+            })
+            .collect();
+        DofMap { vertex, film, n_primal, dual, n, corners }
+    }
+
+    /// Add `alpha * dz` to the network's vertex positions and film shapes, starting from the
+    /// saved `base` state.
+    pub fn apply(&self, net: &mut Network, base: &State, dz: &[f64], alpha: f64) {
+        for (vi, vd) in self.vertex.iter().enumerate() {
+            let mut p = base.pos[vi];
+            for k in 0..vd.count {
+                p += vd.dirs[k] * (alpha * dz[vd.start + k]);
+            }
+            net.vertices[vi].pos = p;
+        }
+        for (fi, &d) in self.film.iter().enumerate() {
+            net.films[fi].phi = base.phi[fi] + alpha * dz[d];
+        }
+    }
+}
+
+/// The continuous state (positions and shapes) of a network, for line-search restarts.
+#[derive(Clone, Debug)]
+pub struct State {
+    pub pos: Vec<Vec2>,
+    pub phi: Vec<f64>,
+}
+
+impl State {
+    pub fn save(net: &Network) -> Self {
+        State { pos: net.vertices.iter().map(|v| v.pos).collect(), phi: net.films.iter().map(|f| f.phi).collect() }
+    }
+
+    pub fn restore(&self, net: &mut Network) {
+        for (v, p) in net.vertices.iter_mut().zip(&self.pos) {
+            v.pos = *p;
+        }
+        for (f, p) in net.films.iter_mut().zip(&self.phi) {
+            f.phi = *p;
+        }
+    }
+}

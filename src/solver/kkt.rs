@@ -1,0 +1,271 @@
+//! The sparse symmetric KKT matrix and its LDL^T factorisation (faer, supernodal).
+//!
+//! The pattern is fixed for a given topology: [`KktPattern::new`] takes the (row, col) list of the
+//! lower triangle in assembly order, computes a fill-reducing ordering (AMD) and the symbolic
+//! factorisation once, and a map from each assembled entry to its slot. Each Newton step only
+//! scatters values and refactorises numerically.
+//!
+//! Inertia: the matrix `[[H, J^T], [J, 0]]` has the inertia of a constrained minimum (n positive,
+//! m negative pivots) exactly when H is positive definite on the null space of J. faer's LDL^T
+//! (no pivoting, fill-reducing order) gives D, whose signs are that inertia (Sylvester); when it
+//! is wrong, or a pivot is tiny, the caller shifts H and refactorises (see `solver::relax`).
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::supernodal::{self, SupernodalLdltRef, SymbolicSupernodalCholesky};
+use faer::sparse::linalg::cholesky::simplicial;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par};
+
+/// Symbolic structure of one topology's KKT matrix.
+pub struct KktPattern {
+    n: usize,
+    n_primal: usize,
+    /// `perm[i]` = position of unknown `i` in elimination order.
+    perm: Vec<usize>,
+    /// Lower-triangular CSC (in permuted indices) for the numeric factorisation.
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// Slot in `values` of each assembled entry.
+    slot: Vec<usize>,
+    /// Whether each permuted unknown is primal (a position or shape) rather than a pressure.
+    is_primal: Vec<bool>,
+    symbolic: SymbolicSupernodalCholesky<usize>,
+    l_values: Vec<f64>,
+    values: Vec<f64>,
+    buffer: MemBuffer,
+    rhs: Vec<f64>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum KktError {
+    #[error("symbolic analysis failed: {0:?}")]
+    Symbolic(faer::sparse::FaerError),
+    #[error("zero pivot at {0}")]
+    ZeroPivot(usize),
+}
+
+/// Result of one numeric factorisation.
+pub struct Factored {
+    /// Number of pivots that had the wrong sign or were tiny (0 means the inertia is right).
+    pub wrong_pivots: usize,
+    /// Set when the factorisation broke down on an exactly zero pivot (permuted index).
+    pub zero_pivot: Option<usize>,
+}
+
+impl KktPattern {
+    /// `entries`: (row, col) with row >= col of every assembled value, in assembly order
+    /// (duplicates allowed, they add up). Unknowns `0..n_primal` are positions and shapes,
+    /// `n_primal..n` pressures. Every diagonal entry must be present.
+    pub fn new(n: usize, n_primal: usize, entries: &[(usize, usize)]) -> Result<Self, KktError> {
+        // Full symmetric pattern for AMD.
+        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for &(r, c) in entries {
+            adj[c].push(r);
+            if r != c {
+                adj[r].push(c);
+            }
+        }
+        let (full_ptr, full_idx) = compress(&mut adj);
+        let mut fwd = vec![0usize; n];
+        let mut inv = vec![0usize; n];
+        {
+            let a = SymbolicSparseColMatRef::new_checked(n, n, &full_ptr, None, &full_idx);
+            let req = amd::order_scratch::<usize>(n, full_idx.len());
+            let mut buf = MemBuffer::new(req);
+            amd::order(&mut fwd, &mut inv, a, amd::Control::default(), MemStack::new(&mut buf))
+                .map_err(KktError::Symbolic)?;
+        }
+        // fwd[k] = unknown eliminated k-th; perm = inv.
+        let perm = inv;
+        // Lower pattern in permuted indices.
+        let mut lower: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut upper: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for &(r, c) in entries {
+            let (pr, pc) = (perm[r], perm[c]);
+            let (hi, lo) = if pr >= pc { (pr, pc) } else { (pc, pr) };
+            lower[lo].push(hi);
+            upper[hi].push(lo);
+        }
+        let (col_ptr, row_idx) = compress(&mut lower);
+        let (up_ptr, up_idx) = compress(&mut upper);
+        let slot = entries
+            .iter()
+            .map(|&(r, c)| {
+                let (pr, pc) = (perm[r], perm[c]);
+                let (hi, lo) = if pr >= pc { (pr, pc) } else { (pc, pr) };
+                let col = &row_idx[col_ptr[lo]..col_ptr[lo + 1]];
+                col_ptr[lo] + col.binary_search(&hi).expect("entry in pattern")
+            })
+            .collect();
+        let upper_sym = SymbolicSparseColMatRef::new_checked(n, n, &up_ptr, None, &up_idx);
+        let symbolic = {
+            let req = StackReq::any_of(&[
+                simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, up_idx.len()),
+                supernodal::factorize_supernodal_symbolic_cholesky_scratch::<usize>(n),
+            ]);
+            let mut buf = MemBuffer::new(req);
+            let mut etree = vec![0isize; n];
+            let mut col_counts = vec![0usize; n];
+            let etree = simplicial::prefactorize_symbolic_cholesky(
+                &mut etree,
+                &mut col_counts,
+                upper_sym,
+                MemStack::new(&mut buf),
+            );
+            supernodal::factorize_supernodal_symbolic_cholesky(
+                upper_sym,
+                etree,
+                &col_counts,
+                MemStack::new(&mut buf),
+                Default::default(),
+            )
+            .map_err(KktError::Symbolic)?
+        };
+        let mut is_primal = vec![false; n];
+        for (i, &p) in perm.iter().enumerate() {
+            is_primal[p] = i < n_primal;
+        }
+        let req = StackReq::any_of(&[
+            supernodal::factorize_supernodal_numeric_ldlt_scratch::<usize, f64>(&symbolic, Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let l_values = vec![0.0; symbolic.len_val()];
+        let values = vec![0.0; row_idx.len()];
+        Ok(KktPattern {
+            n,
+            n_primal,
+            perm,
+            col_ptr,
+            row_idx,
+            slot,
+            is_primal,
+            symbolic,
+            l_values,
+            values,
+            buffer: MemBuffer::new(req),
+            rhs: vec![0.0; n],
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Scatter assembled values (same order as the entries given to `new`), add `shift` to every
+    /// primal diagonal entry, and factorise.
+    pub fn factorise(&mut self, vals: &[f64], primal_shift: f64, pivot_epsilon: f64) -> Result<Factored, KktError> {
+        debug_assert_eq!(vals.len(), self.slot.len());
+        self.values.iter_mut().for_each(|v| *v = 0.0);
+        for (&s, &v) in self.slot.iter().zip(vals) {
+            self.values[s] += v;
+        }
+        if primal_shift != 0.0 {
+            for j in 0..self.n {
+                if self.is_primal[j] {
+                    // The diagonal is the first (smallest-row) entry of its lower column.
+                    let d = self.col_ptr[j];
+                    debug_assert_eq!(self.row_idx[d], j);
+                    self.values[d] += primal_shift;
+                }
+            }
+        }
+        let a = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx),
+            &self.values,
+        );
+        // No dynamic regularisation: faer's dense kernel replaces wrong-signed negative pivots
+        // without counting them, so the inertia is read off D below instead.
+        let reg = LdltRegularization::<f64> {
+            dynamic_regularization_signs: None,
+            dynamic_regularization_delta: 0.0,
+            dynamic_regularization_epsilon: 0.0,
+        };
+        let result = supernodal::factorize_supernodal_numeric_ldlt(
+            &mut self.l_values,
+            a,
+            reg,
+            &self.symbolic,
+            Par::Seq,
+            MemStack::new(&mut self.buffer),
+            Default::default(),
+        )
+        ;
+        if let Err(faer::linalg::cholesky::ldlt::factor::LdltError::ZeroPivot { index }) = result {
+            return Ok(Factored { wrong_pivots: 1, zero_pivot: Some(index) });
+        }
+        // Sylvester: the signs of D are the inertia, so a minimum shows exactly as many negative
+        // pivots as there are pressures (wherever they fall in the elimination order). A pivot
+        // tiny against the matrix scale counts as wrong too: the step would be unreliable.
+        let lref = SupernodalLdltRef::new(&self.symbolic, &self.l_values);
+        let (mut negative, mut tiny) = (0usize, 0usize);
+        for s in 0..self.symbolic.n_supernodes() {
+            let val = lref.supernode(s).val();
+            for j in 0..val.ncols() {
+                let d = val[(j, j)];
+                if !(d.abs() > pivot_epsilon) {
+                    tiny += 1;
+                } else if d < 0.0 {
+                    negative += 1;
+                }
+            }
+        }
+        let wrong = tiny + negative.abs_diff(self.n - self.n_primal);
+        if std::env::var_os("FOAMFLOW_TRACE").is_some() { eprintln!("pivots: {negative} negative, {tiny} tiny, expected {}", self.n - self.n_primal); }
+        Ok(Factored { wrong_pivots: wrong, zero_pivot: None })
+    }
+
+    /// Solve `K x = b` in place with the current factorisation (unpermuted indices).
+    pub fn solve(&mut self, b: &mut [f64]) {
+        for (i, &p) in self.perm.iter().enumerate() {
+            self.rhs[p] = b[i];
+        }
+        let lref = SupernodalLdltRef::new(&self.symbolic, &self.l_values);
+        lref.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut self.rhs, self.n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.buffer),
+        );
+        for (i, &p) in self.perm.iter().enumerate() {
+            b[i] = self.rhs[p];
+        }
+    }
+
+    /// Multiply the assembled matrix (without shift) by `x`: used for iterative refinement.
+    pub fn multiply(&self, x: &[f64], out: &mut [f64]) {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        let mut xp = vec![0.0; self.n];
+        for (i, &p) in self.perm.iter().enumerate() {
+            xp[p] = x[i];
+        }
+        let mut yp = vec![0.0; self.n];
+        for j in 0..self.n {
+            for k in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let i = self.row_idx[k];
+                let v = self.values[k];
+                yp[i] += v * xp[j];
+                if i != j {
+                    yp[j] += v * xp[i];
+                }
+            }
+        }
+        for (i, &p) in self.perm.iter().enumerate() {
+            out[i] = yp[p];
+        }
+    }
+}
+
+/// Sort and deduplicate adjacency lists into CSC arrays.
+fn compress(cols: &mut [Vec<usize>]) -> (Vec<usize>, Vec<usize>) {
+    let mut ptr = Vec::with_capacity(cols.len() + 1);
+    let mut idx = Vec::new();
+    ptr.push(0);
+    for c in cols.iter_mut() {
+        c.sort_unstable();
+        c.dedup();
+        idx.extend_from_slice(c);
+        ptr.push(idx.len());
+    }
+    (ptr, idx)
+}
