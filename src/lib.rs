@@ -5,3 +5,5 @@
 pub mod geometry;
 pub mod network;
 pub mod solver;
+pub mod generate;
+pub mod diagnostics;
