@@ -141,10 +141,20 @@ mod tests {
             gamma: 2.0,
         };
         let mut net = voronoi_foam(&spec).unwrap();
-        // Voronoi cells of mirrored points meet the walls at exactly 90 degrees.
+        // Straight Voronoi films meet the walls at the bisector angle: compare with the chords.
         let p = vec![0.0; net.bubbles.len()];
         let r = residuals(&net, &p);
-        assert!(r.wall_angle < 1e-12, "{r:?}");
+        let mut expected = 0.0f64;
+        for (fi, f) in net.films.iter().enumerate() {
+            let c = net.chord(fi);
+            for end in f.ends {
+                if matches!(net.vertices[end].anchor, Anchor::Wall(_)) {
+                    expected = expected.max((c.y.abs() / c.norm()).acos());
+                }
+            }
+        }
+        assert!(expected > 0.01);
+        assert!((r.wall_angle - expected).abs() < 1e-12, "{} vs {expected}", r.wall_angle);
         assert_eq!(r.laplace, 0.0);
         // Bend one film: curvature 2 sin(phi)/d against pressures 0 -> absolute residual.
         net.films[0].phi = 0.1;
