@@ -70,6 +70,8 @@ pub enum GenerateError {
     NarrowChannel { bubble: usize, reason: &'static str },
     #[error("bubble {bubble}: degenerate Voronoi edge of length {length:e} (bubble size {size:e})")]
     DegenerateEdge { bubble: usize, length: f64, size: f64 },
+    #[error("a free Voronoi vertex lies on or beyond a wall (y = {y}): degenerate seed points")]
+    VertexOnWall { y: f64 },
     #[error("Voronoi construction failed: {0}")]
     Degenerate(String),
     #[error("Delaunay triangulation failed: {0}")]
@@ -513,6 +515,13 @@ fn build_with_band(dom: &Domain, points: &[Vec2], gamma: f64, band: f64) -> Resu
     let mut net = Network { domain: *dom, gamma, vertices, films, bubbles };
     // Degenerate edges.
     let tol = 1e-12 * spacing;
+    if walls {
+        for v in &net.vertices {
+            if v.anchor == Anchor::Free && !(v.pos.y > tol && v.pos.y < h - tol) {
+                return Err(GenerateError::VertexOnWall { y: v.pos.y });
+            }
+        }
+    }
     for (bi, b) in net.bubbles.iter().enumerate() {
         for &s in &b.sides {
             let d = net.side(s);
@@ -785,5 +794,70 @@ mod tests {
         let net = voronoi_foam(&spec(walls(1.0, 0.8), 725, 0)).unwrap();
         eprintln!("725 bubbles: {:?}", t.elapsed());
         check(&net);
+    }
+}
+
+#[cfg(test)]
+mod more_tests {
+    use super::*;
+
+    #[test]
+    fn row_of_cells_spanning_the_channel() {
+        let dom = Domain { lx: 1.0, y: YBoundary::Walls { width: 0.3 } };
+        let pts: Vec<Vec2> = (0..4).map(|k| Vec2::new(0.125 + 0.25 * k as f64, 0.1 + 0.01 * k as f64)).collect();
+        let net = build_voronoi(&dom, &pts, 1.0).unwrap();
+        net.validate().unwrap();
+        for b in 0..4 {
+            let sides = &net.bubbles[b].sides;
+            assert_eq!(sides.len(), 4);
+            assert_eq!(net.film_sides(b), 2);
+        }
+        // Films between points at unequal heights are tilted.
+        let r = crate::diagnostics::residuals(&net, &[0.0; 4]);
+        // The steepest bisector is between the last point and the image of the first (dy = 0.03).
+        assert!((r.wall_angle - (0.03f64 / 0.25).atan()).abs() < 1e-12, "{r:?}");
+        let level: Vec<Vec2> = (0..4).map(|k| Vec2::new(0.125 + 0.25 * k as f64, 0.1)).collect();
+        let net = build_voronoi(&dom, &level, 1.0).unwrap();
+        net.validate().unwrap();
+        let r = crate::diagnostics::residuals(&net, &[0.0; 4]);
+        assert!(r.wall_angle < 1e-12, "{r:?}");
+        for b in 0..4 {
+            assert!((net.area(b) - 0.25 * 0.3).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn vertex_exactly_on_wall_is_reported() {
+        let dom = Domain { lx: 1.0, y: YBoundary::Walls { width: 0.5 } };
+        // The circumcentre of these three points is (0.4, 0): three cells meet on the wall.
+        let pts = vec![Vec2::new(0.3, 0.1), Vec2::new(0.5, 0.1), Vec2::new(0.4, 0.02f64.sqrt()), Vec2::new(0.8, 0.3)];
+        match build_voronoi(&dom, &pts, 1.0) {
+            Err(GenerateError::VertexOnWall { .. } | GenerateError::DegenerateEdge { .. }) => {}
+            other => panic!("expected a degeneracy error, got {:?}", other.map(|n| n.vertices.len())),
+        }
+    }
+
+    #[test]
+    fn two_bubble_outcomes() {
+        let (mut ok, mut narrow) = (0, 0);
+        for seed in 0..50 {
+            for dom in [
+                Domain { lx: 1.0, y: YBoundary::Walls { width: 1.0 } },
+                Domain { lx: 1.0, y: YBoundary::Periodic { ly: 1.0 } },
+                Domain { lx: 1.0, y: YBoundary::Walls { width: 0.05 } },
+            ] {
+                let s = FoamSpec { domain: dom, bubbles: 2, seed, lloyd_steps: 2, areas: AreaDistribution::Monodisperse, gamma: 1.0 };
+                match voronoi_foam(&s) {
+                    Ok(net) => {
+                        net.validate().unwrap();
+                        ok += 1;
+                    }
+                    Err(GenerateError::NarrowChannel { .. } | GenerateError::DegenerateEdge { .. }) => narrow += 1,
+                    Err(e) => panic!("seed {seed} {dom:?}: {e}"),
+                }
+            }
+        }
+        eprintln!("two bubbles: {ok} ok, {narrow} reported");
+        assert!(ok > 0);
     }
 }
