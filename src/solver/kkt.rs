@@ -232,10 +232,25 @@ impl KktPattern {
         }
     }
 
-    /// Multiply the assembled matrix (without shift) by `x`: used for iterative refinement.
-    pub fn multiply(&self, x: &[f64], out: &mut [f64]) {
-        out.iter_mut().for_each(|v| *v = 0.0);
-        let mut xp = vec![0.0; self.n];
+    /// Solve `K x = b` and refine: LDL^T without pivoting on a saddle-point matrix loses digits
+    /// (pressures and positions differ in scale by the bubble size), and one or two refinement
+    /// sweeps restore them, so that Newton reaches areas to round-off.
+    pub fn solve_refined(&mut self, b: &mut [f64], sweeps: usize) {
+        let rhs = b.to_vec();
+        self.solve(b);
+        let mut r = vec![0.0; self.n];
+        for _ in 0..sweeps {
+            self.residual(&rhs, b, &mut r);
+            self.solve(&mut r);
+            for (x, d) in b.iter_mut().zip(&r) {
+                *x += d;
+            }
+        }
+    }
+
+    /// `out = rhs - K x` with the factorised (shifted) matrix.
+    fn residual(&self, rhs: &[f64], x: &[f64], out: &mut [f64]) {
+        let xp = &mut vec![0.0; self.n];
         for (i, &p) in self.perm.iter().enumerate() {
             xp[p] = x[i];
         }
@@ -251,7 +266,7 @@ impl KktPattern {
             }
         }
         for (i, &p) in self.perm.iter().enumerate() {
-            out[i] = yp[p];
+            out[i] = rhs[i] - yp[p];
         }
     }
 }

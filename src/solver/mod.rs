@@ -145,7 +145,7 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
                     x[*d] = -ev.area_error[b];
                 }
             }
-            pat.solve(&mut x);
+            pat.solve_refined(&mut x, 2);
             let dz = &x[..dofs.n_primal];
             let mut p_new = vec![0.0; p.len()];
             for (b, d) in dofs.dual.iter().enumerate() {
