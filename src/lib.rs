@@ -2,6 +2,9 @@
 //!
 //! Films are true circular arcs; equilibrium is found by Newton's method on the KKT system of
 //! "minimum total film length at fixed bubble areas".
+pub mod diagnostics;
+pub mod generate;
 pub mod geometry;
 pub mod network;
+pub mod scene;
 pub mod solver;
