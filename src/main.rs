@@ -166,9 +166,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Relax { scene, json } => relax(scene, json),
         Command::Schema => {
             let mut out = std::io::stdout().lock();
-            out.write_all(scene::json_schema().as_bytes())
-                .and_then(|()| out.flush())
-                .context("cannot write the schema")
+            out.write_all(scene::json_schema().as_bytes()).and_then(|()| out.flush()).context("cannot write the schema")
         }
     }
 }

@@ -316,8 +316,8 @@ impl Scene {
     /// Read, parse and check a scene file.
     pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
         Scene::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -525,7 +525,10 @@ mod tests {
     #[test]
     fn impossible_values_are_named_with_their_key_path() {
         let cases: Vec<(String, &str)> = vec![
-            ("[channel]\nlength = 1.0\nwidth = 0.8\n[foam]\nbubbles = 1\n".into(), "foam.bubbles = 1: need at least 2 bubbles"),
+            (
+                "[channel]\nlength = 1.0\nwidth = 0.8\n[foam]\nbubbles = 1\n".into(),
+                "foam.bubbles = 1: need at least 2 bubbles",
+            ),
             ("[channel]\nlength = 0.0\nwidth = 0.8\n[foam]\nbubbles = 3\n".into(), "channel.length = 0:"),
             ("[channel]\nlength = 1.0\nwidth = -0.8\n[foam]\nbubbles = 3\n".into(), "channel.width = -0.8:"),
             ("[channel]\nlength = nan\nwidth = 0.8\n[foam]\nbubbles = 3\n".into(), "channel.length = NaN:"),
@@ -533,8 +536,14 @@ mod tests {
             (format!("{MINIMAL}gamma = 0\n"), "foam.gamma = 0:"),
             (format!("{MINIMAL}bubbles = 2000000\n").replace("bubbles = 30\n", ""), "foam.bubbles = 2000000:"),
             (format!("{MINIMAL}areas = {{ kind = \"polydisperse\", spread = -0.1 }}\n"), "foam.areas.spread = -0.1:"),
-            (format!("{MINIMAL}areas = {{ kind = \"bidisperse\", ratio = 0.5, large_fraction = 0.1 }}\n"), "foam.areas.ratio = 0.5:"),
-            (format!("{MINIMAL}areas = {{ kind = \"bidisperse\", ratio = 10, large_fraction = 1 }}\n"), "foam.areas.large_fraction = 1:"),
+            (
+                format!("{MINIMAL}areas = {{ kind = \"bidisperse\", ratio = 0.5, large_fraction = 0.1 }}\n"),
+                "foam.areas.ratio = 0.5:",
+            ),
+            (
+                format!("{MINIMAL}areas = {{ kind = \"bidisperse\", ratio = 10, large_fraction = 1 }}\n"),
+                "foam.areas.large_fraction = 1:",
+            ),
             (format!("{MINIMAL}[solver]\nforce_tolerance = 0\n"), "solver.force_tolerance = 0:"),
             (format!("{MINIMAL}[solver]\narea_tolerance = -1e-3\n"), "solver.area_tolerance = -0.001:"),
             (format!("{MINIMAL}[solver]\nmax_newton_steps = 0\n"), "solver.max_newton_steps = 0:"),
