@@ -6,5 +6,6 @@ pub mod diagnostics;
 pub mod generate;
 pub mod geometry;
 pub mod network;
+pub mod scene;
 pub mod solver;
 pub mod topology;
