@@ -5,3 +5,4 @@
 pub mod geometry;
 pub mod network;
 pub mod solver;
+pub mod evolver;

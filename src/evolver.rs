@@ -1,0 +1,699 @@
+//! Export to Brakke's Surface Evolver and running it: the independent cross-check of foamflow.
+//!
+//! The network is written in Evolver's 2D string model (`STRING`, `SPACE_DIMENSION 2`):
+//!
+//! - **Periodicity** is Evolver's torus model. The x period is `lx`; the y period is `ly` on a
+//!   torus, and for a walled channel a dummy y period `2 * width` that no edge ever crosses. Every
+//!   edge carries its two wrap flags (`*`, `+`, `-`), so a film's far end is the periodic image
+//!   exactly as in foamflow's `Film::shift`.
+//! - **Walls** are `constraint 1` (`y = 0`) and `constraint 2` (`y = width`). Wall vertices are on
+//!   their constraint, so they slide along the wall. A wall contact (`Side::Contact`) becomes a
+//!   straight edge on the same constraint with `density 0`: it bounds the bubble's facet (so the
+//!   area is exact, the wall being straight) but carries no tension.
+//! - **Films** become `k = ExportOptions::segments` straight edges of tension `density gamma`,
+//!   whose `k - 1` interior vertices lie exactly on foamflow's arc (equal angle steps).
+//! - **Bubbles**: one facet per bubble (its side cycle, counter-clockwise, so Evolver's facet area
+//!   is positive), one body per facet with `volume` = the bubble's target area. The bubbles tile
+//!   the domain, so their areas sum to the domain area identically and fixing all of them makes
+//!   Evolver's constraint matrix singular: the *last* body is left free (its target is written in
+//!   a comment). Evolver's pressures are then relative to the last bubble (its pressure prints as
+//!   0); compare pressures after subtracting the mean.
+//!
+//! Representation and expected agreement: straight segments, not Evolver's `circular_arc_*`
+//! methods (those need the quadratic model and `circular_arc_area` has no torus-wrap
+//! corrections). A straight film is represented exactly. An arc of half-angle `phi` and chord
+//! `d` split into `k` chords has length `d k sin(phi/k) / sin(phi)` and misses a part of its
+//! segment area; both errors are `O(phi^2 / k^2)` relative (length: `-phi^2 / (6 k^2)` relative
+//! to leading order). [`polygonal_energy`] and [`polygonal_area`] give the exact values of the
+//! exported polygonal network, which Evolver reproduces to round-off; against `net.energy()` and
+//! `net.area(b)` the agreement is `O(1/k^2)`. After relaxation in Evolver, energy and pressures
+//! converge like `C / k^2` under refinement (`r` doubles `k`); Richardson extrapolation over two
+//! refinements removes the leading term.
+use crate::geometry::Vec2;
+use crate::geometry::arc;
+use crate::geometry::domain::{self, Shift, Wall, YBoundary};
+use crate::network::{Anchor, Network, Side};
+use std::fmt::Write as _;
+use std::io::{self, Read};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Options of the export.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExportOptions {
+    /// Straight edges per film (at least 1); interior vertices lie on the exact arc.
+    pub segments: usize,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions { segments: 4 }
+    }
+}
+
+/// The network as a Surface Evolver datafile, each film as [`ExportOptions::default`]`().segments`
+/// (4) straight edges through points of its exact arc. See the module docs for the representation;
+/// agreement with `net.energy()` / `net.area(b)`: exact for straight films, `O(phi^2 / k^2)`
+/// relative for arcs of half-angle `phi` with `k` segments (exactly [`polygonal_energy`] /
+/// [`polygonal_area`] to round-off).
+pub fn datafile(net: &Network) -> String {
+    datafile_with(net, &ExportOptions::default())
+}
+
+/// The network as a Surface Evolver datafile with `opts.segments` straight edges per film.
+///
+/// Evolver element numbers: body and facet `b + 1` is bubble `b`; vertex `v + 1` is vertex `v`
+/// (interior film points follow). Panics if a film or contact wraps by more than one period
+/// (Evolver's wrap flags are +-1); [`Network::wrap_into_cell`] networks never do.
+pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
+    let k = opts.segments.max(1);
+    let mut net = net.clone();
+    net.wrap_into_cell();
+    let dom = net.domain;
+    let (py, walls) = match dom.y {
+        YBoundary::Walls { width } => (2.0 * width, Some(width)),
+        YBoundary::Periodic { ly } => (ly, None),
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, "// foamflow network: {} bubbles, {} films, {} segments per film", net.bubbles.len(), net.films.len(), k);
+    let _ = writeln!(s, "// gamma = {:.17e}", net.gamma);
+    s.push_str("STRING\nSPACE_DIMENSION 2\n\nTORUS\nPERIODS\n");
+    let _ = writeln!(s, "{:.17e} 0\n0 {:.17e}", dom.lx, py);
+    if walls.is_none() {
+        s.push_str("// torus: y periodic\n");
+    } else {
+        s.push_str("// walled channel: the y period is a dummy that no edge crosses\n");
+    }
+    if let Some(width) = walls {
+        let _ = writeln!(s, "\nconstraint 1 // bottom wall\nformula: y = 0\n");
+        let _ = writeln!(s, "constraint 2 // top wall\nformula: y = {width:.17e}\n");
+    }
+    let wall_constraint = |w: Wall| match w {
+        Wall::Bottom => 1,
+        Wall::Top => 2,
+    };
+    let wrap_flags = |sh: Shift| -> String {
+        let f = |c: i32| match c {
+            0 => "*",
+            1 => "+",
+            -1 => "-",
+            _ => panic!("an edge wraps by {c} periods: Evolver's wrap flags allow +-1"),
+        };
+        format!("{} {}", f(sh[0]), f(if walls.is_some() { 0 } else { sh[1] }))
+    };
+
+    // Vertices: network vertices first, then the interior points of each film.
+    s.push_str("\nVERTICES\n");
+    for (i, v) in net.vertices.iter().enumerate() {
+        let _ = write!(s, "{} {:.17e} {:.17e}", i + 1, v.pos.x, v.pos.y);
+        if let Anchor::Wall(w) = v.anchor {
+            let _ = write!(s, " constraint {}", wall_constraint(w));
+        }
+        s.push('\n');
+    }
+    let mut next_vertex = net.vertices.len() + 1;
+    // Per film: its chain of (Evolver vertex id, shift of that point relative to ends[0]'s cell).
+    let mut chains: Vec<Vec<(usize, Shift)>> = Vec::with_capacity(net.films.len());
+    for (fi, f) in net.films.iter().enumerate() {
+        let a = net.vertices[f.ends[0]].pos;
+        let chord = net.chord(fi);
+        let mut chain = vec![(f.ends[0] + 1, [0, 0])];
+        for j in 1..k {
+            let p = a + arc::point_at(chord, f.phi, j as f64 / k as f64);
+            let sh = dom.wrap_shift(p);
+            let q = p - dom.offset(sh);
+            let _ = writeln!(s, "{} {:.17e} {:.17e} // film {} point {}", next_vertex, q.x, q.y, fi, j);
+            chain.push((next_vertex, sh));
+            next_vertex += 1;
+        }
+        chain.push((f.ends[1] + 1, f.shift));
+        chains.push(chain);
+    }
+
+    // Edges: k per film (film fi's j-th segment is edge fi * k + j + 1), then one per contact.
+    s.push_str("\nEDGES\n");
+    for (fi, chain) in chains.iter().enumerate() {
+        for j in 0..k {
+            let (va, sa) = chain[j];
+            let (vb, sb) = chain[j + 1];
+            let _ = writeln!(
+                s,
+                "{} {} {} {} density {:.17e} // film {}",
+                fi * k + j + 1,
+                va,
+                vb,
+                wrap_flags(domain::add(sb, domain::neg(sa))),
+                net.gamma,
+                fi
+            );
+        }
+    }
+    let mut next_edge = net.films.len() * k + 1;
+    let mut facets: Vec<Vec<i64>> = Vec::with_capacity(net.bubbles.len());
+    for (bi, b) in net.bubbles.iter().enumerate() {
+        let mut loop_ = Vec::new();
+        for &side in &b.sides {
+            match side {
+                Side::Film { film, reversed: false } => {
+                    loop_.extend((0..k).map(|j| (film * k + j + 1) as i64));
+                }
+                Side::Film { film, reversed: true } => {
+                    loop_.extend((0..k).rev().map(|j| -((film * k + j + 1) as i64)));
+                }
+                Side::Contact { wall, from, to, shift } => {
+                    let _ = writeln!(
+                        s,
+                        "{} {} {} {} density 0 constraint {} // wall contact of bubble {}",
+                        next_edge,
+                        from + 1,
+                        to + 1,
+                        wrap_flags(shift),
+                        wall_constraint(wall),
+                        bi
+                    );
+                    loop_.push(next_edge as i64);
+                    next_edge += 1;
+                }
+            }
+        }
+        facets.push(loop_);
+    }
+
+    s.push_str("\nFACES\n");
+    for (bi, l) in facets.iter().enumerate() {
+        let _ = write!(s, "{}", bi + 1);
+        for e in l {
+            let _ = write!(s, " {e}");
+        }
+        s.push('\n');
+    }
+    s.push_str("\nBODIES\n");
+    let n = net.bubbles.len();
+    for (bi, b) in net.bubbles.iter().enumerate() {
+        if bi + 1 < n {
+            let _ = writeln!(s, "{} {} volume {:.17e} // bubble id {}", bi + 1, bi + 1, b.target_area, b.id);
+        } else {
+            let _ = writeln!(
+                s,
+                "{} {} // bubble id {}, target area {:.17e}: left free (areas sum to the domain area)",
+                bi + 1,
+                bi + 1,
+                b.id,
+                b.target_area
+            );
+        }
+    }
+    s.push_str("\n// Bubbles' target areas, in body order:\n");
+    for (bi, b) in net.bubbles.iter().enumerate() {
+        let _ = writeln!(s, "// target {} {:.17e}", bi + 1, b.target_area);
+    }
+    s
+}
+
+/// Length of a film represented by `k` chords inscribed in its arc.
+pub fn polygonal_length(chord: Vec2, phi: f64, k: usize) -> f64 {
+    let k = k.max(1) as f64;
+    let g = arc::ShapeFunctions::at(phi).g; // phi / sin(phi)
+    let gk = arc::ShapeFunctions::at(phi / k).g;
+    // k chords of length d sin(phi/k) / sin(phi) = d g(phi) / (k g(phi/k)).
+    chord.norm() * g / gk
+}
+
+/// Signed area between the chord and the `k`-chord polygon inscribed in the arc.
+pub fn polygonal_segment_area(chord: Vec2, phi: f64, k: usize) -> f64 {
+    // The full segment minus the k small segments cut off by the chords.
+    let kf = k.max(1) as f64;
+    let d_small = polygonal_length(chord, phi, k) / kf;
+    arc::segment_area(chord, phi) - kf * d_small * d_small * arc::ShapeFunctions::at(phi / kf).h
+}
+
+/// Energy of the exported polygonal network (`k` segments per film), as Evolver computes it.
+pub fn polygonal_energy(net: &Network, k: usize) -> f64 {
+    net.gamma * (0..net.films.len()).map(|f| polygonal_length(net.chord(f), net.films[f].phi, k)).sum::<f64>()
+}
+
+/// Area of bubble `b` in the exported polygonal network (`k` segments per film).
+pub fn polygonal_area(net: &Network, b: usize, k: usize) -> f64 {
+    let mut a = net.area(b);
+    for &s in &net.bubbles[b].sides {
+        if let Side::Film { film, reversed } = s {
+            let (c, phi) = (net.chord(film), net.films[film].phi);
+            let lost = arc::segment_area(c, phi) - polygonal_segment_area(c, phi, k);
+            a -= if reversed { -lost } else { lost };
+        }
+    }
+    a
+}
+
+/// The Evolver command: `$EVOLVER` if set, else `evolver` on the `PATH`; `None` if neither exists.
+pub fn evolver_binary() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("EVOLVER") {
+        let p = PathBuf::from(p);
+        return p.is_file().then_some(p);
+    }
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path).map(|d| d.join("evolver")).find(|p| p.is_file())
+}
+
+/// Default time limit of [`run_evolver`].
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(300);
+
+/// Run Evolver non-interactively on `datafile` with the commands `script` (Evolver command
+/// language; `q` is appended) and return its standard output. Same as
+/// [`run_evolver_with_timeout`] with [`DEFAULT_TIMEOUT`].
+pub fn run_evolver(datafile: &str, script: &str) -> io::Result<String> {
+    run_evolver_with_timeout(datafile, script, DEFAULT_TIMEOUT)
+}
+
+/// Run Evolver (`evolver -x -f script datafile`, stdin closed, so it exits after the script or on
+/// the first error) in a fresh temporary directory. The process is killed after `timeout`
+/// (error kind `TimedOut`); a non-zero exit status is an error carrying the output.
+pub fn run_evolver_with_timeout(datafile: &str, script: &str, timeout: Duration) -> io::Result<String> {
+    let bin = evolver_binary()
+        .ok_or_else(|| io::Error::new(io::ErrorKind::NotFound, "Surface Evolver not found (set EVOLVER or install evolver-nox)"))?;
+    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    let dir = std::env::temp_dir().join(format!(
+        "foamflow-evolver-{}-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+        nanos
+    ));
+    std::fs::create_dir_all(&dir)?;
+    let result = (|| {
+        let fe = dir.join("network.fe");
+        let cmd = dir.join("script.cmd");
+        std::fs::write(&fe, datafile)?;
+        std::fs::write(&cmd, format!("{script}\nq\n"))?;
+        let mut child = Command::new(&bin)
+            .arg("-x")
+            .arg("-f")
+            .arg(&cmd)
+            .arg(&fe)
+            .current_dir(&dir)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()?;
+        let mut out_pipe = child.stdout.take().expect("piped stdout");
+        let mut err_pipe = child.stderr.take().expect("piped stderr");
+        let out_thread = std::thread::spawn(move || {
+            let mut b = Vec::new();
+            let _ = out_pipe.read_to_end(&mut b);
+            b
+        });
+        let err_thread = std::thread::spawn(move || {
+            let mut b = Vec::new();
+            let _ = err_pipe.read_to_end(&mut b);
+            b
+        });
+        let start = Instant::now();
+        let status = loop {
+            if let Some(st) = child.try_wait()? {
+                break Some(st);
+            }
+            if start.elapsed() > timeout {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        let out = String::from_utf8_lossy(&out_thread.join().unwrap_or_default()).into_owned();
+        let err = String::from_utf8_lossy(&err_thread.join().unwrap_or_default()).into_owned();
+        match status {
+            None => Err(io::Error::new(
+                io::ErrorKind::TimedOut,
+                format!("evolver killed after {timeout:?}; output tail:\n{}", tail(&out, 2000)),
+            )),
+            Some(st) if !st.success() => Err(io::Error::other(format!(
+                "evolver exited with {st}; stderr:\n{err}\noutput tail:\n{}",
+                tail(&out, 4000)
+            ))),
+            Some(_) => Ok(out),
+        }
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+fn tail(s: &str, n: usize) -> &str {
+    let mut i = s.len().saturating_sub(n);
+    while !s.is_char_boundary(i) {
+        i += 1;
+    }
+    &s[i..]
+}
+
+/// Evolver commands that print a machine-readable report (parsed by [`parse_reports`]): the total
+/// energy, then each body's id, area and pressure.
+pub const REPORT_COMMANDS: &str = r#"printf "@@ENERGY %.17g\n", total_energy
+foreach body bb do printf "@@BODY %d %.17g %.17g\n", bb.id, bb.volume, bb.pressure
+printf "@@END\n""#;
+
+/// One report printed by [`REPORT_COMMANDS`]; index = body id - 1 = bubble index.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvolverReport {
+    pub energy: f64,
+    pub areas: Vec<f64>,
+    /// Evolver's body pressures (Lagrange multipliers of the area constraints; the free last body
+    /// prints 0).
+    pub pressures: Vec<f64>,
+}
+
+/// Every report printed by [`REPORT_COMMANDS`] in Evolver's output, in order. Echoed command
+/// lines (which contain the format strings) are skipped.
+pub fn parse_reports(stdout: &str) -> Vec<EvolverReport> {
+    let mut out = Vec::new();
+    let mut cur: Option<EvolverReport> = None;
+    for line in stdout.lines() {
+        let Some(i) = line.find("@@") else { continue };
+        let rest = &line[i + 2..];
+        if rest.contains('%') || rest.contains('"') {
+            continue;
+        }
+        let mut tok = rest.split_whitespace();
+        match tok.next() {
+            Some("ENERGY") => {
+                if let Some(e) = tok.next().and_then(|t| t.parse().ok()) {
+                    cur = Some(EvolverReport { energy: e, areas: Vec::new(), pressures: Vec::new() });
+                }
+            }
+            Some("BODY") => {
+                let nums: Vec<f64> = tok.filter_map(|t| t.parse().ok()).collect();
+                if let (Some(r), [id, a, p]) = (cur.as_mut(), nums.as_slice()) {
+                    let id = *id as usize;
+                    if id >= 1 {
+                        if r.areas.len() < id {
+                            r.areas.resize(id, f64::NAN);
+                            r.pressures.resize(id, f64::NAN);
+                        }
+                        r.areas[id - 1] = *a;
+                        r.pressures[id - 1] = *p;
+                    }
+                }
+            }
+            Some("END") => {
+                if let Some(r) = cur.take() {
+                    out.push(r);
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// A relaxation script for Evolver: gradient descent, then Hessian steps, then `refinements`
+/// rounds of `r` (doubling the segments) each followed by Hessian steps; a report
+/// ([`REPORT_COMMANDS`]) after the initial relaxation and after every refinement.
+pub fn relax_script(refinements: usize) -> String {
+    let mut s = String::new();
+    s.push_str("g 200\nhessian_seek\nhessian_seek\nhessian\nhessian\nhessian\nhessian\n");
+    s.push_str(REPORT_COMMANDS);
+    s.push('\n');
+    for _ in 0..refinements {
+        s.push_str("r\ng 20\nhessian_seek\nhessian\nhessian\nhessian\nhessian\n");
+        s.push_str(REPORT_COMMANDS);
+        s.push('\n');
+    }
+    s
+}
+
+/// Hand-built networks for the cross-checks (no dependence on the generator or the solver).
+pub mod fixtures {
+    use crate::geometry::Vec2;
+    use crate::geometry::arc;
+    use crate::geometry::domain::{self, Domain, Shift, Wall, YBoundary};
+    use crate::network::{Anchor, Bubble, Film, Network, Side, Vertex};
+
+    /// A film before the bubbles are known.
+    #[derive(Clone, Copy, Debug)]
+    pub struct FilmSpec {
+        pub ends: [usize; 2],
+        pub shift: Shift,
+        pub phi: f64,
+    }
+
+    /// Build a network from vertices (in the cell) and films by tracing the faces of the
+    /// embedded graph (walls included): every face that contains a film becomes a bubble with
+    /// its current area as target. Panics on an inconsistent embedding.
+    pub fn from_films(domain: Domain, gamma: f64, vertices: Vec<Vertex>, films: &[FilmSpec]) -> Network {
+        // Half-edges: (from, to, shift, direction at `from`, kind).
+        #[derive(Clone, Copy)]
+        enum Kind {
+            Film { film: usize, reversed: bool },
+            Wall(Wall),
+        }
+        struct Half {
+            from: usize,
+            to: usize,
+            shift: Shift,
+            angle: f64,
+            kind: Kind,
+        }
+        let mut halves: Vec<Half> = Vec::new();
+        let offset = |s: Shift| domain.offset(s);
+        for (fi, f) in films.iter().enumerate() {
+            let chord = vertices[f.ends[1]].pos + offset(f.shift) - vertices[f.ends[0]].pos;
+            let t0 = arc::tangent_at_start(chord, f.phi);
+            let t1 = arc::tangent_at_end(chord, f.phi);
+            halves.push(Half { from: f.ends[0], to: f.ends[1], shift: f.shift, angle: t0.y.atan2(t0.x), kind: Kind::Film { film: fi, reversed: false } });
+            halves.push(Half { from: f.ends[1], to: f.ends[0], shift: domain::neg(f.shift), angle: t1.y.atan2(t1.x), kind: Kind::Film { film: fi, reversed: true } });
+        }
+        if let YBoundary::Walls { .. } = domain.y {
+            for wall in [Wall::Bottom, Wall::Top] {
+                let mut on: Vec<usize> = (0..vertices.len()).filter(|&v| vertices[v].anchor == Anchor::Wall(wall)).collect();
+                on.sort_by(|&a, &b| vertices[a].pos.x.total_cmp(&vertices[b].pos.x));
+                for i in 0..on.len() {
+                    let (a, b) = (on[i], on[(i + 1) % on.len()]);
+                    let sh = if i + 1 == on.len() { [1, 0] } else { [0, 0] };
+                    halves.push(Half { from: a, to: b, shift: sh, angle: 0.0, kind: Kind::Wall(wall) });
+                    halves.push(Half { from: b, to: a, shift: domain::neg(sh), angle: std::f64::consts::PI, kind: Kind::Wall(wall) });
+                }
+            }
+        }
+        let twin = |h: usize| h ^ 1;
+        let mut outgoing: Vec<Vec<usize>> = vec![Vec::new(); vertices.len()];
+        for (i, h) in halves.iter().enumerate() {
+            outgoing[h.from].push(i);
+        }
+        for o in outgoing.iter_mut() {
+            o.sort_by(|&a, &b| halves[a].angle.total_cmp(&halves[b].angle));
+        }
+        // Next half-edge around the face on the left: at the end vertex, the first outgoing
+        // half-edge clockwise from the twin.
+        let next = |h: usize| -> usize {
+            let t = twin(h);
+            let o = &outgoing[halves[t].from];
+            let pos = o.iter().position(|&x| x == t).expect("twin is outgoing");
+            o[(pos + o.len() - 1) % o.len()]
+        };
+        let mut face_of = vec![usize::MAX; halves.len()];
+        let mut bubbles: Vec<Bubble> = Vec::new();
+        let mut film_bubbles = vec![[usize::MAX; 2]; films.len()];
+        let mut faces: Vec<Vec<usize>> = Vec::new();
+        for start in 0..halves.len() {
+            if face_of[start] != usize::MAX {
+                continue;
+            }
+            let mut cycle = Vec::new();
+            let mut h = start;
+            loop {
+                face_of[h] = faces.len();
+                cycle.push(h);
+                h = next(h);
+                if h == start {
+                    break;
+                }
+                assert!(cycle.len() <= halves.len(), "face tracing does not close");
+            }
+            faces.push(cycle);
+        }
+        for cycle in faces {
+            if !cycle.iter().any(|&h| matches!(halves[h].kind, Kind::Film { .. })) {
+                continue; // outside a wall
+            }
+            let b = bubbles.len();
+            let mut sides = Vec::with_capacity(cycle.len());
+            for &h in &cycle {
+                let hh = &halves[h];
+                match hh.kind {
+                    Kind::Film { film, reversed } => {
+                        film_bubbles[film][reversed as usize] = b;
+                        sides.push(Side::Film { film, reversed });
+                    }
+                    Kind::Wall(wall) => sides.push(Side::Contact { wall, from: hh.from, to: hh.to, shift: hh.shift }),
+                }
+            }
+            bubbles.push(Bubble { id: b as u64, target_area: 0.0, sides });
+        }
+        let films = films
+            .iter()
+            .zip(&film_bubbles)
+            .map(|(f, &bubbles)| Film { ends: f.ends, shift: f.shift, phi: f.phi, bubbles })
+            .collect();
+        let mut net = Network { domain, gamma, vertices, films, bubbles };
+        for b in 0..net.bubbles.len() {
+            net.bubbles[b].target_area = net.area(b);
+        }
+        net
+    }
+
+    /// Deterministic pseudo-random numbers in [-1, 1) (splitmix64).
+    pub struct Jitter(pub u64);
+    impl Jitter {
+        pub fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    /// A "brick wall" foam of `nx` x `ny` cells of size `w` x `h` (topologically a honeycomb:
+    /// rows staggered by `w/2`, every interior cell a hexagon), between walls (`periodic_y ==
+    /// false`; boundary cells are pentagons) or on a torus (`periodic_y`, `ny` even). Straight
+    /// films; `jitter` moves every vertex x by up to `jitter * w` (walls too) and every interior
+    /// vertex y by up to `jitter * h`, deterministically from `seed`. Targets = current areas.
+    pub fn brick_foam(nx: usize, ny: usize, w: f64, h: f64, periodic_y: bool, gamma: f64, jitter: f64, seed: u64) -> Network {
+        assert!(nx >= 2 && ny >= 1 && (!periodic_y || ny % 2 == 0));
+        let lx = nx as f64 * w;
+        let height = ny as f64 * h;
+        let domain = Domain {
+            lx,
+            y: if periodic_y { YBoundary::Periodic { ly: height } } else { YBoundary::Walls { width: height } },
+        };
+        let mut rng = Jitter(seed);
+        let off = |j: usize| if j % 2 == 1 { 0.5 * w } else { 0.0 };
+        let mut vertices = Vec::new();
+        let mut films = Vec::new();
+        // Lines y = l h, l = 0..=ny (l = ny is l = 0 on a torus). On line l, the vertical films of
+        // row l-1 (below) end at x = i w + off(l-1) and those of row l start at x = i w + off(l).
+        // below[l][i] / above[l][i]: vertex ids at line l.
+        let lines = if periodic_y { ny } else { ny + 1 };
+        let mut below = vec![vec![usize::MAX; nx]; lines];
+        let mut above = vec![vec![usize::MAX; nx]; lines];
+        let mut push = |p: Vec2, anchor: Anchor| {
+            vertices.push(Vertex { pos: p, anchor });
+            vertices.len() - 1
+        };
+        for l in 0..lines {
+            let y = l as f64 * h;
+            for i in 0..nx {
+                let interior = periodic_y || (l > 0 && l < ny);
+                if interior {
+                    // Both a below and an above vertex, staggered.
+                    let jb = (l + ny - 1) % ny;
+                    let xb = i as f64 * w + off(jb) + jitter * w * rng.next();
+                    let yb = y + jitter * h * 0.3 * rng.next();
+                    below[l][i] = push(Vec2::new(xb, yb), Anchor::Free);
+                    let xa = i as f64 * w + off(l % ny) + jitter * w * rng.next();
+                    let ya = y + jitter * h * 0.3 * rng.next();
+                    above[l][i] = push(Vec2::new(xa, ya), Anchor::Free);
+                } else if l == 0 {
+                    let xa = i as f64 * w + off(0) + jitter * w * rng.next();
+                    above[l][i] = push(Vec2::new(xa, 0.0), Anchor::Wall(Wall::Bottom));
+                } else {
+                    let xb = i as f64 * w + off(ny - 1) + jitter * w * rng.next();
+                    below[l][i] = push(Vec2::new(xb, height), Anchor::Wall(Wall::Top));
+                }
+            }
+        }
+        // Wrap into the cell: x may leave [0, lx), y may go below 0 on a torus.
+        let mut shifts = vec![[0i32, 0i32]; vertices.len()];
+        for (v, s) in vertices.iter_mut().zip(shifts.iter_mut()) {
+            *s = domain.wrap_shift(v.pos);
+            v.pos -= domain.offset(*s);
+        }
+        // Films from unwrapped endpoints: shift = (unwrapped offset of b) - (of a) + extra.
+        let film = |a: usize, b: usize, extra: Shift| FilmSpec {
+            ends: [a, b],
+            shift: domain::add(extra, domain::add(shifts[b], domain::neg(shifts[a]))),
+            phi: 0.0,
+        };
+        for j in 0..ny {
+            // Vertical films of row j: from above[j][i] up to below[j+1][i].
+            let (lt, extra) = if periodic_y && j + 1 == ny { (0, [0, 1]) } else { (j + 1, [0, 0]) };
+            for i in 0..nx {
+                films.push(film(above[j][i], below[lt][i], extra));
+            }
+        }
+        for l in 0..lines {
+            if !(periodic_y || (l > 0 && l < ny)) {
+                continue;
+            }
+            // Along line l, sorted by nominal x: above[l][i] at i w + off(l), below[l][i] at
+            // i w + off(l-1); the two offsets differ by w/2.
+            let jb = (l + ny - 1) % ny;
+            let mut pts: Vec<(f64, usize)> = (0..nx)
+                .flat_map(|i| [(i as f64 * w + off(l % ny), above[l][i]), (i as f64 * w + off(jb), below[l][i])])
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for m in 0..pts.len() {
+                let extra = if m + 1 == pts.len() { [1, 0] } else { [0, 0] };
+                films.push(film(pts[m].1, pts[(m + 1) % pts.len()].1, extra));
+            }
+        }
+        let net = from_films(domain, gamma, vertices, &films);
+        net.validate().expect("brick foam is a valid network");
+        net
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::*;
+    use super::*;
+
+    #[test]
+    fn polygonal_length_and_area_limits() {
+        let c = Vec2::new(0.3, -0.1);
+        for &phi in &[-1.2, 0.0, 0.4, 2.0] {
+            assert!((polygonal_length(c, phi, 1) - c.norm()).abs() < 1e-15);
+            assert!(polygonal_segment_area(c, phi, 1).abs() < 1e-15);
+            let l = polygonal_length(c, phi, 1000);
+            assert!((l - arc::length(c, phi)).abs() < 1e-6);
+            // Sum of chords through arc::point_at.
+            let k = 7;
+            let s: f64 = (0..k)
+                .map(|j| (arc::point_at(c, phi, (j + 1) as f64 / k as f64) - arc::point_at(c, phi, j as f64 / k as f64)).norm())
+                .sum();
+            assert!((s - polygonal_length(c, phi, k)).abs() < 1e-14);
+            // Shoelace of the chord polygon closed by the chord (right side positive).
+            let pts: Vec<Vec2> = (0..=k).map(|j| arc::point_at(c, phi, j as f64 / k as f64)).collect();
+            let mut a = 0.0;
+            for j in 0..k {
+                a += arc::cross(pts[j], pts[j + 1]);
+            }
+            // Polygon 0 -> ... -> c -> 0 has signed area a/2 (ccw positive): a right bulge runs ccw.
+            assert!((0.5 * a - polygonal_segment_area(c, phi, k)).abs() < 1e-14, "{phi}: {} vs {}", 0.5 * a, polygonal_segment_area(c, phi, k));
+        }
+    }
+
+    #[test]
+    fn brick_fixtures_are_valid() {
+        for periodic in [false, true] {
+            let net = brick_foam(4, 4, 1.0, 0.8, periodic, 1.0, 0.1, 7);
+            assert_eq!(net.bubbles.len(), 16);
+            let total: f64 = (0..16).map(|b| net.area(b)).sum();
+            assert!((total - net.domain.area()).abs() < 1e-12);
+        }
+    }
+}
+
+/// For tests that need Evolver: `true` if it is available; otherwise prints a notice and returns
+/// `false` (skip), except under `CI=true`, where a missing binary panics (the test fails).
+pub fn evolver_available_or_skip(test: &str) -> bool {
+    if evolver_binary().is_some() {
+        return true;
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{test}: Surface Evolver (`evolver`) not found and CI=true: install evolver-nox or set EVOLVER");
+    }
+    eprintln!("SKIPPED {test}: Surface Evolver (`evolver`) not found; install evolver-nox or set EVOLVER");
+    false
+}
