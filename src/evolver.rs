@@ -18,6 +18,11 @@
 //!   Evolver's constraint matrix singular: the *last* body is left free (its target is written in
 //!   a comment). Evolver's pressures are then relative to the last bubble (its pressure prints as
 //!   0); compare pressures after subtracting the mean.
+//! - **Gauge**: with [`ExportOptions::pin_translation`] one vertex is `fixed` (a wall vertex in a
+//!   channel), removing the periodic translation null mode.
+//!
+//! Relaxing in Evolver: [`relax_script`] (conjugate gradient to round-off, refinement, reports
+//! parsed by [`parse_reports`]); Evolver 2.70's `hessian` diverges on these torus string networks.
 //!
 //! Representation and expected agreement: straight segments, not Evolver's `circular_arc_*`
 //! methods (those need the quadratic model and `circular_arc_area` has no torus-wrap
@@ -44,11 +49,18 @@ use std::time::{Duration, Instant};
 pub struct ExportOptions {
     /// Straight edges per film (at least 1); interior vertices lie on the exact arc.
     pub segments: usize,
+    /// Fix one vertex (`fixed`) to remove the translation invariance that periodicity gives
+    /// (a wall vertex in a channel, whose y is held anyway; vertex 0 on a torus). It changes no
+    /// equilibrium value, only removes the null mode.
+    pub pin_translation: bool,
 }
 
 impl Default for ExportOptions {
     fn default() -> Self {
-        ExportOptions { segments: 4 }
+        ExportOptions {
+            segments: 4,
+            pin_translation: true,
+        }
     }
 }
 
@@ -76,7 +88,13 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
         YBoundary::Periodic { ly } => (ly, None),
     };
     let mut s = String::new();
-    let _ = writeln!(s, "// foamflow network: {} bubbles, {} films, {} segments per film", net.bubbles.len(), net.films.len(), k);
+    let _ = writeln!(
+        s,
+        "// foamflow network: {} bubbles, {} films, {} segments per film",
+        net.bubbles.len(),
+        net.films.len(),
+        k
+    );
     let _ = writeln!(s, "// gamma = {:.17e}", net.gamma);
     s.push_str("STRING\nSPACE_DIMENSION 2\n\nTORUS\nPERIODS\n");
     let _ = writeln!(s, "{:.17e} 0\n0 {:.17e}", dom.lx, py);
@@ -100,15 +118,31 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
             -1 => "-",
             _ => panic!("an edge wraps by {c} periods: Evolver's wrap flags allow +-1"),
         };
-        format!("{} {}", f(sh[0]), f(if walls.is_some() { 0 } else { sh[1] }))
+        format!(
+            "{} {}",
+            f(sh[0]),
+            f(if walls.is_some() { 0 } else { sh[1] })
+        )
     };
 
     // Vertices: network vertices first, then the interior points of each film.
+    let pinned = if !opts.pin_translation {
+        None
+    } else if walls.is_some() {
+        net.vertices
+            .iter()
+            .position(|v| matches!(v.anchor, Anchor::Wall(_)))
+    } else {
+        (!net.vertices.is_empty()).then_some(0)
+    };
     s.push_str("\nVERTICES\n");
     for (i, v) in net.vertices.iter().enumerate() {
         let _ = write!(s, "{} {:.17e} {:.17e}", i + 1, v.pos.x, v.pos.y);
         if let Anchor::Wall(w) = v.anchor {
             let _ = write!(s, " constraint {}", wall_constraint(w));
+        }
+        if Some(i) == pinned {
+            s.push_str(" fixed // pins the periodic translation");
         }
         s.push('\n');
     }
@@ -123,7 +157,11 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
             let p = a + arc::point_at(chord, f.phi, j as f64 / k as f64);
             let sh = dom.wrap_shift(p);
             let q = p - dom.offset(sh);
-            let _ = writeln!(s, "{} {:.17e} {:.17e} // film {} point {}", next_vertex, q.x, q.y, fi, j);
+            let _ = writeln!(
+                s,
+                "{} {:.17e} {:.17e} // film {} point {}",
+                next_vertex, q.x, q.y, fi, j
+            );
             chain.push((next_vertex, sh));
             next_vertex += 1;
         }
@@ -155,13 +193,24 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
         let mut loop_ = Vec::new();
         for &side in &b.sides {
             match side {
-                Side::Film { film, reversed: false } => {
+                Side::Film {
+                    film,
+                    reversed: false,
+                } => {
                     loop_.extend((0..k).map(|j| (film * k + j + 1) as i64));
                 }
-                Side::Film { film, reversed: true } => {
+                Side::Film {
+                    film,
+                    reversed: true,
+                } => {
                     loop_.extend((0..k).rev().map(|j| -((film * k + j + 1) as i64)));
                 }
-                Side::Contact { wall, from, to, shift } => {
+                Side::Contact {
+                    wall,
+                    from,
+                    to,
+                    shift,
+                } => {
                     let _ = writeln!(
                         s,
                         "{} {} {} {} density 0 constraint {} // wall contact of bubble {}",
@@ -192,7 +241,14 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
     let n = net.bubbles.len();
     for (bi, b) in net.bubbles.iter().enumerate() {
         if bi + 1 < n {
-            let _ = writeln!(s, "{} {} volume {:.17e} // bubble id {}", bi + 1, bi + 1, b.target_area, b.id);
+            let _ = writeln!(
+                s,
+                "{} {} volume {:.17e} // bubble id {}",
+                bi + 1,
+                bi + 1,
+                b.target_area,
+                b.id
+            );
         } else {
             let _ = writeln!(
                 s,
@@ -230,7 +286,10 @@ pub fn polygonal_segment_area(chord: Vec2, phi: f64, k: usize) -> f64 {
 
 /// Energy of the exported polygonal network (`k` segments per film), as Evolver computes it.
 pub fn polygonal_energy(net: &Network, k: usize) -> f64 {
-    net.gamma * (0..net.films.len()).map(|f| polygonal_length(net.chord(f), net.films[f].phi, k)).sum::<f64>()
+    net.gamma
+        * (0..net.films.len())
+            .map(|f| polygonal_length(net.chord(f), net.films[f].phi, k))
+            .sum::<f64>()
 }
 
 /// Area of bubble `b` in the exported polygonal network (`k` segments per film).
@@ -253,7 +312,9 @@ pub fn evolver_binary() -> Option<PathBuf> {
         return p.is_file().then_some(p);
     }
     let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path).map(|d| d.join("evolver")).find(|p| p.is_file())
+    std::env::split_paths(&path)
+        .map(|d| d.join("evolver"))
+        .find(|p| p.is_file())
 }
 
 /// Default time limit of [`run_evolver`].
@@ -269,11 +330,22 @@ pub fn run_evolver(datafile: &str, script: &str) -> io::Result<String> {
 /// Run Evolver (`evolver -x -f script datafile`, stdin closed, so it exits after the script or on
 /// the first error) in a fresh temporary directory. The process is killed after `timeout`
 /// (error kind `TimedOut`); a non-zero exit status is an error carrying the output.
-pub fn run_evolver_with_timeout(datafile: &str, script: &str, timeout: Duration) -> io::Result<String> {
-    let bin = evolver_binary()
-        .ok_or_else(|| io::Error::new(io::ErrorKind::NotFound, "Surface Evolver not found (set EVOLVER or install evolver-nox)"))?;
+pub fn run_evolver_with_timeout(
+    datafile: &str,
+    script: &str,
+    timeout: Duration,
+) -> io::Result<String> {
+    let bin = evolver_binary().ok_or_else(|| {
+        io::Error::new(
+            io::ErrorKind::NotFound,
+            "Surface Evolver not found (set EVOLVER or install evolver-nox)",
+        )
+    })?;
     static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
     let dir = std::env::temp_dir().join(format!(
         "foamflow-evolver-{}-{}-{}",
         std::process::id(),
@@ -325,7 +397,10 @@ pub fn run_evolver_with_timeout(datafile: &str, script: &str, timeout: Duration)
         match status {
             None => Err(io::Error::new(
                 io::ErrorKind::TimedOut,
-                format!("evolver killed after {timeout:?}; output tail:\n{}", tail(&out, 2000)),
+                format!(
+                    "evolver killed after {timeout:?}; output tail:\n{}",
+                    tail(&out, 2000)
+                ),
             )),
             Some(st) if !st.success() => Err(io::Error::other(format!(
                 "evolver exited with {st}; stderr:\n{err}\noutput tail:\n{}",
@@ -377,7 +452,11 @@ pub fn parse_reports(stdout: &str) -> Vec<EvolverReport> {
         match tok.next() {
             Some("ENERGY") => {
                 if let Some(e) = tok.next().and_then(|t| t.parse().ok()) {
-                    cur = Some(EvolverReport { energy: e, areas: Vec::new(), pressures: Vec::new() });
+                    cur = Some(EvolverReport {
+                        energy: e,
+                        areas: Vec::new(),
+                        pressures: Vec::new(),
+                    });
                 }
             }
             Some("BODY") => {
@@ -405,20 +484,47 @@ pub fn parse_reports(stdout: &str) -> Vec<EvolverReport> {
     out
 }
 
-/// A relaxation script for Evolver: gradient descent, then Hessian steps, then `refinements`
-/// rounds of `r` (doubling the segments) each followed by Hessian steps; a report
-/// ([`REPORT_COMMANDS`]) after the initial relaxation and after every refinement.
+/// A relaxation script for Evolver (the convergence loop was measured to reach round-off; Evolver's
+/// `hessian` diverges on these torus string networks, so it is not used): conjugate gradient
+/// (`U`), then `g 25` chunks until the energy changes by less than `1e-13` relative over a chunk
+/// (at most 400 chunks), a report ([`REPORT_COMMANDS`]), and `refinements` times: `r` (doubling
+/// the segments per film), relax again, report. Also prints `@@ITER n` (chunks used) per level.
 pub fn relax_script(refinements: usize) -> String {
     let mut s = String::new();
-    s.push_str("g 200\nhessian_seek\nhessian_seek\nhessian\nhessian\nhessian\nhessian\n");
+    s.push_str("U\n");
+    s.push_str("ffrelax := { olde := 1e30; itn := 0; while (abs(olde - total_energy) > 1e-13*total_energy and itn < 400) do { olde := total_energy; g 25; itn += 1 }; printf \"@@ITER %d\\n\", itn }\n");
+    s.push_str("ffrelax\n");
     s.push_str(REPORT_COMMANDS);
     s.push('\n');
     for _ in 0..refinements {
-        s.push_str("r\ng 20\nhessian_seek\nhessian\nhessian\nhessian\nhessian\n");
+        s.push_str("r\nffrelax\n");
         s.push_str(REPORT_COMMANDS);
         s.push('\n');
     }
     s
+}
+
+/// Richardson extrapolation of a quantity converging like `C / k^2`, from its values at `k` and
+/// `2k`: `(4 f(2k) - f(k)) / 3`.
+pub fn richardson(f_k: f64, f_2k: f64) -> f64 {
+    (4.0 * f_2k - f_k) / 3.0
+}
+
+/// For tests that need Evolver: `true` if it is available; otherwise prints a notice and returns
+/// `false` (skip), except under `CI=true`, where a missing binary panics (the test fails).
+pub fn evolver_available_or_skip(test: &str) -> bool {
+    if evolver_binary().is_some() {
+        return true;
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!(
+            "{test}: Surface Evolver (`evolver`) not found and CI=true: install evolver-nox or set EVOLVER"
+        );
+    }
+    eprintln!(
+        "SKIPPED {test}: Surface Evolver (`evolver`) not found; install evolver-nox or set EVOLVER"
+    );
+    false
 }
 
 /// Hand-built networks for the cross-checks (no dependence on the generator or the solver).
@@ -439,7 +545,12 @@ pub mod fixtures {
     /// Build a network from vertices (in the cell) and films by tracing the faces of the
     /// embedded graph (walls included): every face that contains a film becomes a bubble with
     /// its current area as target. Panics on an inconsistent embedding.
-    pub fn from_films(domain: Domain, gamma: f64, vertices: Vec<Vertex>, films: &[FilmSpec]) -> Network {
+    pub fn from_films(
+        domain: Domain,
+        gamma: f64,
+        vertices: Vec<Vertex>,
+        films: &[FilmSpec],
+    ) -> Network {
         // Half-edges: (from, to, shift, direction at `from`, kind).
         #[derive(Clone, Copy)]
         enum Kind {
@@ -459,18 +570,50 @@ pub mod fixtures {
             let chord = vertices[f.ends[1]].pos + offset(f.shift) - vertices[f.ends[0]].pos;
             let t0 = arc::tangent_at_start(chord, f.phi);
             let t1 = arc::tangent_at_end(chord, f.phi);
-            halves.push(Half { from: f.ends[0], to: f.ends[1], shift: f.shift, angle: t0.y.atan2(t0.x), kind: Kind::Film { film: fi, reversed: false } });
-            halves.push(Half { from: f.ends[1], to: f.ends[0], shift: domain::neg(f.shift), angle: t1.y.atan2(t1.x), kind: Kind::Film { film: fi, reversed: true } });
+            halves.push(Half {
+                from: f.ends[0],
+                to: f.ends[1],
+                shift: f.shift,
+                angle: t0.y.atan2(t0.x),
+                kind: Kind::Film {
+                    film: fi,
+                    reversed: false,
+                },
+            });
+            halves.push(Half {
+                from: f.ends[1],
+                to: f.ends[0],
+                shift: domain::neg(f.shift),
+                angle: t1.y.atan2(t1.x),
+                kind: Kind::Film {
+                    film: fi,
+                    reversed: true,
+                },
+            });
         }
         if let YBoundary::Walls { .. } = domain.y {
             for wall in [Wall::Bottom, Wall::Top] {
-                let mut on: Vec<usize> = (0..vertices.len()).filter(|&v| vertices[v].anchor == Anchor::Wall(wall)).collect();
+                let mut on: Vec<usize> = (0..vertices.len())
+                    .filter(|&v| vertices[v].anchor == Anchor::Wall(wall))
+                    .collect();
                 on.sort_by(|&a, &b| vertices[a].pos.x.total_cmp(&vertices[b].pos.x));
                 for i in 0..on.len() {
                     let (a, b) = (on[i], on[(i + 1) % on.len()]);
                     let sh = if i + 1 == on.len() { [1, 0] } else { [0, 0] };
-                    halves.push(Half { from: a, to: b, shift: sh, angle: 0.0, kind: Kind::Wall(wall) });
-                    halves.push(Half { from: b, to: a, shift: domain::neg(sh), angle: std::f64::consts::PI, kind: Kind::Wall(wall) });
+                    halves.push(Half {
+                        from: a,
+                        to: b,
+                        shift: sh,
+                        angle: 0.0,
+                        kind: Kind::Wall(wall),
+                    });
+                    halves.push(Half {
+                        from: b,
+                        to: a,
+                        shift: domain::neg(sh),
+                        angle: std::f64::consts::PI,
+                        kind: Kind::Wall(wall),
+                    });
                 }
             }
         }
@@ -512,7 +655,10 @@ pub mod fixtures {
             faces.push(cycle);
         }
         for cycle in faces {
-            if !cycle.iter().any(|&h| matches!(halves[h].kind, Kind::Film { .. })) {
+            if !cycle
+                .iter()
+                .any(|&h| matches!(halves[h].kind, Kind::Film { .. }))
+            {
                 continue; // outside a wall
             }
             let b = bubbles.len();
@@ -524,17 +670,37 @@ pub mod fixtures {
                         film_bubbles[film][reversed as usize] = b;
                         sides.push(Side::Film { film, reversed });
                     }
-                    Kind::Wall(wall) => sides.push(Side::Contact { wall, from: hh.from, to: hh.to, shift: hh.shift }),
+                    Kind::Wall(wall) => sides.push(Side::Contact {
+                        wall,
+                        from: hh.from,
+                        to: hh.to,
+                        shift: hh.shift,
+                    }),
                 }
             }
-            bubbles.push(Bubble { id: b as u64, target_area: 0.0, sides });
+            bubbles.push(Bubble {
+                id: b as u64,
+                target_area: 0.0,
+                sides,
+            });
         }
         let films = films
             .iter()
             .zip(&film_bubbles)
-            .map(|(f, &bubbles)| Film { ends: f.ends, shift: f.shift, phi: f.phi, bubbles })
+            .map(|(f, &bubbles)| Film {
+                ends: f.ends,
+                shift: f.shift,
+                phi: f.phi,
+                bubbles,
+            })
             .collect();
-        let mut net = Network { domain, gamma, vertices, films, bubbles };
+        let mut net = Network {
+            domain,
+            gamma,
+            vertices,
+            films,
+            bubbles,
+        };
         for b in 0..net.bubbles.len() {
             net.bubbles[b].target_area = net.area(b);
         }
@@ -544,7 +710,7 @@ pub mod fixtures {
     /// Deterministic pseudo-random numbers in [-1, 1) (splitmix64).
     pub struct Jitter(pub u64);
     impl Jitter {
-        pub fn next(&mut self) -> f64 {
+        pub fn sample(&mut self) -> f64 {
             self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
             let mut z = self.0;
             z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -559,13 +725,49 @@ pub mod fixtures {
     /// false`; boundary cells are pentagons) or on a torus (`periodic_y`, `ny` even). Straight
     /// films; `jitter` moves every vertex x by up to `jitter * w` (walls too) and every interior
     /// vertex y by up to `jitter * h`, deterministically from `seed`. Targets = current areas.
-    pub fn brick_foam(nx: usize, ny: usize, w: f64, h: f64, periodic_y: bool, gamma: f64, jitter: f64, seed: u64) -> Network {
-        assert!(nx >= 2 && ny >= 1 && (!periodic_y || ny % 2 == 0));
+    #[allow(clippy::too_many_arguments)]
+    pub fn brick_foam(
+        nx: usize,
+        ny: usize,
+        w: f64,
+        h: f64,
+        periodic_y: bool,
+        gamma: f64,
+        jitter: f64,
+        seed: u64,
+    ) -> Network {
+        brick_foam_with_defects(nx, ny, w, h, periodic_y, gamma, jitter, seed, &[])
+    }
+
+    /// [`brick_foam`] with topological defects: for each `(row, col)` the vertical film of that
+    /// cell's left side is removed and its two ends dissolved (their remaining two films merge),
+    /// turning two hexagons into one octagon and the cells above and below into pentagons. This
+    /// disorder gives curved films and pressure differences at equilibrium (a defect-free brick
+    /// foam relaxes to straight films with equal pressures). Rows must be interior (`0 < row <
+    /// ny - 1` between walls).
+    #[allow(clippy::needless_range_loop)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn brick_foam_with_defects(
+        nx: usize,
+        ny: usize,
+        w: f64,
+        h: f64,
+        periodic_y: bool,
+        gamma: f64,
+        jitter: f64,
+        seed: u64,
+        merges: &[(usize, usize)],
+    ) -> Network {
+        assert!(nx >= 2 && ny >= 1 && (!periodic_y || ny.is_multiple_of(2)));
         let lx = nx as f64 * w;
         let height = ny as f64 * h;
         let domain = Domain {
             lx,
-            y: if periodic_y { YBoundary::Periodic { ly: height } } else { YBoundary::Walls { width: height } },
+            y: if periodic_y {
+                YBoundary::Periodic { ly: height }
+            } else {
+                YBoundary::Walls { width: height }
+            },
         };
         let mut rng = Jitter(seed);
         let off = |j: usize| if j % 2 == 1 { 0.5 * w } else { 0.0 };
@@ -588,17 +790,17 @@ pub mod fixtures {
                 if interior {
                     // Both a below and an above vertex, staggered.
                     let jb = (l + ny - 1) % ny;
-                    let xb = i as f64 * w + off(jb) + jitter * w * rng.next();
-                    let yb = y + jitter * h * 0.3 * rng.next();
+                    let xb = i as f64 * w + off(jb) + jitter * w * rng.sample();
+                    let yb = y + jitter * h * 0.3 * rng.sample();
                     below[l][i] = push(Vec2::new(xb, yb), Anchor::Free);
-                    let xa = i as f64 * w + off(l % ny) + jitter * w * rng.next();
-                    let ya = y + jitter * h * 0.3 * rng.next();
+                    let xa = i as f64 * w + off(l % ny) + jitter * w * rng.sample();
+                    let ya = y + jitter * h * 0.3 * rng.sample();
                     above[l][i] = push(Vec2::new(xa, ya), Anchor::Free);
                 } else if l == 0 {
-                    let xa = i as f64 * w + off(0) + jitter * w * rng.next();
+                    let xa = i as f64 * w + off(0) + jitter * w * rng.sample();
                     above[l][i] = push(Vec2::new(xa, 0.0), Anchor::Wall(Wall::Bottom));
                 } else {
-                    let xb = i as f64 * w + off(ny - 1) + jitter * w * rng.next();
+                    let xb = i as f64 * w + off(ny - 1) + jitter * w * rng.sample();
                     below[l][i] = push(Vec2::new(xb, height), Anchor::Wall(Wall::Top));
                 }
             }
@@ -617,7 +819,11 @@ pub mod fixtures {
         };
         for j in 0..ny {
             // Vertical films of row j: from above[j][i] up to below[j+1][i].
-            let (lt, extra) = if periodic_y && j + 1 == ny { (0, [0, 1]) } else { (j + 1, [0, 0]) };
+            let (lt, extra) = if periodic_y && j + 1 == ny {
+                (0, [0, 1])
+            } else {
+                (j + 1, [0, 0])
+            };
             for i in 0..nx {
                 films.push(film(above[j][i], below[lt][i], extra));
             }
@@ -630,7 +836,12 @@ pub mod fixtures {
             // i w + off(l-1); the two offsets differ by w/2.
             let jb = (l + ny - 1) % ny;
             let mut pts: Vec<(f64, usize)> = (0..nx)
-                .flat_map(|i| [(i as f64 * w + off(l % ny), above[l][i]), (i as f64 * w + off(jb), below[l][i])])
+                .flat_map(|i| {
+                    [
+                        (i as f64 * w + off(l % ny), above[l][i]),
+                        (i as f64 * w + off(jb), below[l][i]),
+                    ]
+                })
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             for m in 0..pts.len() {
@@ -638,7 +849,67 @@ pub mod fixtures {
                 films.push(film(pts[m].1, pts[(m + 1) % pts.len()].1, extra));
             }
         }
-        let net = from_films(domain, gamma, vertices, &films);
+        for &(j, i) in merges {
+            assert!(
+                periodic_y || (j > 0 && j + 1 < ny),
+                "defect row {j} touches a wall"
+            );
+            let target = j * nx + i; // the vertical films come first, row by row
+            let (a, b) = (films[target].ends[0], films[target].ends[1]);
+            films[target].ends = [usize::MAX, usize::MAX]; // removed below
+            for v in [a, b] {
+                let at: Vec<usize> = (0..films.len())
+                    .filter(|&f| films[f].ends.contains(&v))
+                    .collect();
+                assert_eq!(at.len(), 2, "dissolved vertex must have two films left");
+                // Orient: f0 = u -> v, f1 = v -> t; merged u -> t.
+                let into = |f: usize, v: usize| {
+                    if films[f].ends[1] == v {
+                        films[f]
+                    } else {
+                        FilmSpec {
+                            ends: [films[f].ends[1], films[f].ends[0]],
+                            shift: domain::neg(films[f].shift),
+                            phi: -films[f].phi,
+                        }
+                    }
+                };
+                let f0 = into(at[0], v);
+                let out = {
+                    let r = into(at[1], v);
+                    FilmSpec {
+                        ends: [r.ends[1], r.ends[0]],
+                        shift: domain::neg(r.shift),
+                        phi: -r.phi,
+                    }
+                };
+                films[at[0]] = FilmSpec {
+                    ends: [f0.ends[0], out.ends[1]],
+                    shift: domain::add(f0.shift, out.shift),
+                    phi: 0.0,
+                };
+                films[at[1]].ends = [usize::MAX, usize::MAX];
+            }
+        }
+        films.retain(|f| f.ends[0] != usize::MAX);
+        // Compact the vertices no film uses any more.
+        let mut used = vec![false; vertices.len()];
+        for f in &films {
+            used[f.ends[0]] = true;
+            used[f.ends[1]] = true;
+        }
+        let mut new_id = vec![usize::MAX; vertices.len()];
+        let mut kept = Vec::new();
+        for (v, &u) in used.iter().enumerate() {
+            if u {
+                new_id[v] = kept.len();
+                kept.push(vertices[v]);
+            }
+        }
+        for f in films.iter_mut() {
+            f.ends = [new_id[f.ends[0]], new_id[f.ends[1]]];
+        }
+        let net = from_films(domain, gamma, kept, &films);
         net.validate().expect("brick foam is a valid network");
         net
     }
@@ -660,17 +931,28 @@ mod tests {
             // Sum of chords through arc::point_at.
             let k = 7;
             let s: f64 = (0..k)
-                .map(|j| (arc::point_at(c, phi, (j + 1) as f64 / k as f64) - arc::point_at(c, phi, j as f64 / k as f64)).norm())
+                .map(|j| {
+                    (arc::point_at(c, phi, (j + 1) as f64 / k as f64)
+                        - arc::point_at(c, phi, j as f64 / k as f64))
+                    .norm()
+                })
                 .sum();
             assert!((s - polygonal_length(c, phi, k)).abs() < 1e-14);
             // Shoelace of the chord polygon closed by the chord (right side positive).
-            let pts: Vec<Vec2> = (0..=k).map(|j| arc::point_at(c, phi, j as f64 / k as f64)).collect();
+            let pts: Vec<Vec2> = (0..=k)
+                .map(|j| arc::point_at(c, phi, j as f64 / k as f64))
+                .collect();
             let mut a = 0.0;
             for j in 0..k {
                 a += arc::cross(pts[j], pts[j + 1]);
             }
             // Polygon 0 -> ... -> c -> 0 has signed area a/2 (ccw positive): a right bulge runs ccw.
-            assert!((0.5 * a - polygonal_segment_area(c, phi, k)).abs() < 1e-14, "{phi}: {} vs {}", 0.5 * a, polygonal_segment_area(c, phi, k));
+            assert!(
+                (0.5 * a - polygonal_segment_area(c, phi, k)).abs() < 1e-14,
+                "{phi}: {} vs {}",
+                0.5 * a,
+                polygonal_segment_area(c, phi, k)
+            );
         }
     }
 
@@ -683,17 +965,4 @@ mod tests {
             assert!((total - net.domain.area()).abs() < 1e-12);
         }
     }
-}
-
-/// For tests that need Evolver: `true` if it is available; otherwise prints a notice and returns
-/// `false` (skip), except under `CI=true`, where a missing binary panics (the test fails).
-pub fn evolver_available_or_skip(test: &str) -> bool {
-    if evolver_binary().is_some() {
-        return true;
-    }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("{test}: Surface Evolver (`evolver`) not found and CI=true: install evolver-nox or set EVOLVER");
-    }
-    eprintln!("SKIPPED {test}: Surface Evolver (`evolver`) not found; install evolver-nox or set EVOLVER");
-    false
 }

@@ -2,7 +2,7 @@
 //!
 //! Films are true circular arcs; equilibrium is found by Newton's method on the KKT system of
 //! "minimum total film length at fixed bubble areas".
+pub mod evolver;
 pub mod geometry;
 pub mod network;
 pub mod solver;
-pub mod evolver;

@@ -10,9 +10,9 @@
 //!   obstacle) is a *contact*: it carries no tension and joins two boundary vertices.
 //! - The side cycle is the half-edge structure: a T1 or a contact change edits the cycles of the
 //!   few bubbles involved and nothing else.
+use crate::geometry::Vec2;
 use crate::geometry::arc::{self, cross};
 use crate::geometry::domain::{self, Domain, Shift, Wall};
-use crate::geometry::Vec2;
 
 pub type VertexId = usize;
 pub type FilmId = usize;
@@ -68,7 +68,12 @@ pub enum Side {
     /// A film, forward (`reversed == false`, this bubble is `bubbles[0]`) or reversed.
     Film { film: FilmId, reversed: bool },
     /// A stretch of wall between two wall vertices, running counter-clockwise around the bubble.
-    Contact { wall: Wall, from: VertexId, to: VertexId, shift: Shift },
+    Contact {
+        wall: Wall,
+        from: VertexId,
+        to: VertexId,
+        shift: Shift,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -107,9 +112,18 @@ pub enum InvalidNetwork {
     #[error("bubble {bubble}: its cycle does not close up periodically (net shift {shift:?})")]
     NetShift { bubble: BubbleId, shift: Shift },
     #[error("film {film}: appears {count} times as a side of bubble {bubble} in that orientation")]
-    FilmSides { film: FilmId, bubble: BubbleId, count: usize },
+    FilmSides {
+        film: FilmId,
+        bubble: BubbleId,
+        count: usize,
+    },
     #[error("vertex {vertex}: has {found} films, a {anchor:?} vertex needs {expected}")]
-    Degree { vertex: VertexId, anchor: Anchor, found: usize, expected: usize },
+    Degree {
+        vertex: VertexId,
+        anchor: Anchor,
+        found: usize,
+        expected: usize,
+    },
     #[error("bubble {bubble}: area {area} is not positive")]
     NonPositiveArea { bubble: BubbleId, area: f64 },
     #[error("film {film}: phi = {phi} is outside (-pi, pi) or not finite")]
@@ -117,7 +131,11 @@ pub enum InvalidNetwork {
     #[error("film {film}: zero chord")]
     ZeroChord { film: FilmId },
     #[error("vertex {vertex}: a {anchor:?} vertex is off its wall (y = {y})")]
-    OffWall { vertex: VertexId, anchor: Anchor, y: f64 },
+    OffWall {
+        vertex: VertexId,
+        anchor: Anchor,
+        y: f64,
+    },
     #[error("vertex {vertex}: position is not finite")]
     NotFinite { vertex: VertexId },
 }
@@ -128,12 +146,22 @@ impl Network {
             Side::Film { film, reversed } => {
                 let f = &self.films[film];
                 if reversed {
-                    DirectedSide { from: f.ends[1], to: f.ends[0], shift: domain::neg(f.shift) }
+                    DirectedSide {
+                        from: f.ends[1],
+                        to: f.ends[0],
+                        shift: domain::neg(f.shift),
+                    }
                 } else {
-                    DirectedSide { from: f.ends[0], to: f.ends[1], shift: f.shift }
+                    DirectedSide {
+                        from: f.ends[0],
+                        to: f.ends[1],
+                        shift: f.shift,
+                    }
                 }
             }
-            Side::Contact { from, to, shift, .. } => DirectedSide { from, to, shift },
+            Side::Contact {
+                from, to, shift, ..
+            } => DirectedSide { from, to, shift },
         }
     }
 
@@ -149,7 +177,10 @@ impl Network {
 
     /// Total film energy: gamma times total length.
     pub fn energy(&self) -> f64 {
-        self.gamma * (0..self.films.len()).map(|f| self.film_length(f)).sum::<f64>()
+        self.gamma
+            * (0..self.films.len())
+                .map(|f| self.film_length(f))
+                .sum::<f64>()
     }
 
     /// The unwrapped corner points of a bubble's boundary polygon, starting at its first side's
@@ -205,13 +236,20 @@ impl Network {
             if let Anchor::Wall(w) = v.anchor
                 && v.pos.y != self.domain.wall_y(w)
             {
-                return Err(InvalidNetwork::OffWall { vertex: vi, anchor: v.anchor, y: v.pos.y });
+                return Err(InvalidNetwork::OffWall {
+                    vertex: vi,
+                    anchor: v.anchor,
+                    y: v.pos.y,
+                });
             }
         }
         let mut degree = vec![0usize; self.vertices.len()];
         for (fi, f) in self.films.iter().enumerate() {
             if !(f.phi.is_finite() && f.phi.abs() < std::f64::consts::PI) {
-                return Err(InvalidNetwork::BadPhi { film: fi, phi: f.phi });
+                return Err(InvalidNetwork::BadPhi {
+                    film: fi,
+                    phi: f.phi,
+                });
             }
             if self.chord(fi).norm() == 0.0 {
                 return Err(InvalidNetwork::ZeroChord { film: fi });
@@ -237,19 +275,29 @@ impl Network {
                 let cur = self.side(b.sides[k]);
                 let next = self.side(b.sides[(k + 1) % n]);
                 if cur.to != next.from {
-                    return Err(InvalidNetwork::OpenCycle { bubble: bi, side: (k + 1) % n });
+                    return Err(InvalidNetwork::OpenCycle {
+                        bubble: bi,
+                        side: (k + 1) % n,
+                    });
                 }
                 net = domain::add(net, cur.shift);
                 if let Side::Film { film, reversed } = b.sides[k] {
                     let slot = reversed as usize;
                     if self.films[film].bubbles[slot] != bi {
-                        return Err(InvalidNetwork::FilmSides { film, bubble: bi, count: 0 });
+                        return Err(InvalidNetwork::FilmSides {
+                            film,
+                            bubble: bi,
+                            count: 0,
+                        });
                     }
                     seen[film][slot] += 1;
                 }
             }
             if net != [0, 0] {
-                return Err(InvalidNetwork::NetShift { bubble: bi, shift: net });
+                return Err(InvalidNetwork::NetShift {
+                    bubble: bi,
+                    shift: net,
+                });
             }
             let area = self.area(bi);
             if !(area > 0.0) {
@@ -273,7 +321,11 @@ impl Network {
     /// Move every vertex into the fundamental cell, adjusting the shifts of the films and contacts
     /// that reach it, so that nothing moves physically.
     pub fn wrap_into_cell(&mut self) {
-        let shifts: Vec<Shift> = self.vertices.iter().map(|v| self.domain.wrap_shift(v.pos)).collect();
+        let shifts: Vec<Shift> = self
+            .vertices
+            .iter()
+            .map(|v| self.domain.wrap_shift(v.pos))
+            .collect();
         for (v, s) in self.vertices.iter_mut().zip(&shifts) {
             v.pos -= self.domain.offset(*s);
             // Keep wall vertices exactly on their wall.
@@ -290,7 +342,10 @@ impl Network {
         }
         for b in self.bubbles.iter_mut() {
             for s in b.sides.iter_mut() {
-                if let Side::Contact { from, to, shift, .. } = s {
+                if let Side::Contact {
+                    from, to, shift, ..
+                } = s
+                {
                     *shift = fix(*from, *to, *shift);
                 }
             }
@@ -314,6 +369,10 @@ impl Network {
 
     /// Number of films around a bubble.
     pub fn film_sides(&self, bubble: BubbleId) -> usize {
-        self.bubbles[bubble].sides.iter().filter(|s| matches!(s, Side::Film { .. })).count()
+        self.bubbles[bubble]
+            .sides
+            .iter()
+            .filter(|s| matches!(s, Side::Film { .. }))
+            .count()
     }
 }

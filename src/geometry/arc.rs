@@ -129,7 +129,11 @@ fn eval_even_series(c: &[f64; TERMS], phi: f64, odd: bool) -> (f64, f64, f64) {
 
 impl ShapeFunctions {
     pub fn at(phi: f64) -> Self {
-        if phi.abs() < SERIES_LIMIT { Self::by_series(phi) } else { Self::closed_form(phi) }
+        if phi.abs() < SERIES_LIMIT {
+            Self::by_series(phi)
+        } else {
+            Self::closed_form(phi)
+        }
     }
 
     fn by_series(phi: f64) -> Self {
@@ -137,7 +141,14 @@ impl ShapeFunctions {
             let c = series();
             let (g, dg, ddg) = eval_even_series(&c.g, phi, false);
             let (h, dh, ddh) = eval_even_series(&c.h, phi, true);
-            ShapeFunctions { g, dg, ddg, h, dh, ddh }
+            ShapeFunctions {
+                g,
+                dg,
+                ddg,
+                h,
+                dh,
+                ddh,
+            }
         }
     }
 
@@ -153,7 +164,14 @@ impl ShapeFunctions {
         let dh = w / (2.0 * s2 * s);
         // h' = w / (2 s^3), w' = phi s: h'' = (phi s^2 - 3 w cos) / (2 s^4)
         let ddh = (phi * s2 - 3.0 * w * co) / (2.0 * s2 * s2);
-        ShapeFunctions { g, dg, ddg, h, dh, ddh }
+        ShapeFunctions {
+            g,
+            dg,
+            ddg,
+            h,
+            dh,
+            ddh,
+        }
     }
 }
 
@@ -170,7 +188,8 @@ pub fn length_derivatives(chord: Vec2, phi: f64) -> Local3 {
     let f = ShapeFunctions::at(phi);
     let d = chord.norm();
     let u = chord / d;
-    let p = (Matrix3::identity() - Vector3::new(u.x, u.y, 0.0) * Vector3::new(u.x, u.y, 0.0).transpose())
+    let p = (Matrix3::identity()
+        - Vector3::new(u.x, u.y, 0.0) * Vector3::new(u.x, u.y, 0.0).transpose())
         * (f.g / d);
     let mut hess = p;
     hess[(2, 2)] = d * f.ddg;
@@ -178,7 +197,11 @@ pub fn length_derivatives(chord: Vec2, phi: f64) -> Local3 {
     hess[(1, 2)] = f.dg * u.y;
     hess[(2, 0)] = f.dg * u.x;
     hess[(2, 1)] = f.dg * u.y;
-    Local3 { value: d * f.g, grad: Vector3::new(f.g * u.x, f.g * u.y, d * f.dg), hess }
+    Local3 {
+        value: d * f.g,
+        grad: Vector3::new(f.g * u.x, f.g * u.y, d * f.dg),
+        hess,
+    }
 }
 
 /// Segment area `|c|^2 h(phi)` (positive on the right of the chord direction) with exact first
@@ -267,9 +290,19 @@ mod tests {
         for &phi in &[0.2f64, -0.3, 0.45, 0.5, -0.6, 0.8] {
             let a = ShapeFunctions::by_series(phi);
             let b = ShapeFunctions::closed_form(phi);
-            for (x, y) in [(a.g, b.g), (a.dg, b.dg), (a.ddg, b.ddg), (a.h, b.h), (a.dh, b.dh), (a.ddh, b.ddh)] {
+            for (x, y) in [
+                (a.g, b.g),
+                (a.dg, b.dg),
+                (a.ddg, b.ddg),
+                (a.h, b.h),
+                (a.dh, b.dh),
+                (a.ddh, b.ddh),
+            ] {
                 let tol = 100.0 * f64::EPSILON / (phi * phi);
-                assert!((x - y).abs() <= tol * y.abs().max(1e-3), "phi {phi}: {x} vs {y}");
+                assert!(
+                    (x - y).abs() <= tol * y.abs().max(1e-3),
+                    "phi {phi}: {x} vs {y}"
+                );
             }
         }
     }
@@ -289,7 +322,9 @@ mod tests {
     #[test]
     fn shape_derivatives_match_finite_differences() {
         // Central differences with step 1e-5 are accurate to about 1e-9 relative.
-        for &phi in &[-2.9, -1.5, -0.6, -0.49, -0.1, 0.0, 1e-7, 0.3, 0.51, 1.2, 2.5, 3.1] {
+        for &phi in &[
+            -2.9, -1.5, -0.6, -0.49, -0.1, 0.0, 1e-7, 0.3, 0.51, 1.2, 2.5, 3.1,
+        ] {
             let e = 1e-6;
             let p = ShapeFunctions::at(phi + e);
             let m = ShapeFunctions::at(phi - e);
@@ -311,7 +346,11 @@ mod tests {
             for which in 0..2 {
                 let f = |x: Vector3<f64>| {
                     let c = Vec2::new(x[0], x[1]);
-                    if which == 0 { length_derivatives(c, x[2]) } else { segment_area_derivatives(c, x[2]) }
+                    if which == 0 {
+                        length_derivatives(c, x[2])
+                    } else {
+                        segment_area_derivatives(c, x[2])
+                    }
                 };
                 let x0 = Vector3::new(chord.x, chord.y, phi);
                 let l = f(x0);
@@ -327,7 +366,10 @@ mod tests {
                     let hscale = 1.0 + l.hess.norm();
                     for j in 0..3 {
                         let fd = (p.grad[j] - m.grad[j]) / (2.0 * e);
-                        assert!((fd - l.hess[(j, i)]).abs() < 1e-6 * hscale, "hess {which} {i}{j} phi {phi}");
+                        assert!(
+                            (fd - l.hess[(j, i)]).abs() < 1e-6 * hscale,
+                            "hess {which} {i}{j} phi {phi}"
+                        );
                     }
                 }
             }
@@ -368,7 +410,9 @@ mod tests {
             let n = 20000;
             let mut s = 0.0;
             for k in 0..n {
-                s += (point_at(chord, phi, (k + 1) as f64 / n as f64) - point_at(chord, phi, k as f64 / n as f64)).norm();
+                s += (point_at(chord, phi, (k + 1) as f64 / n as f64)
+                    - point_at(chord, phi, k as f64 / n as f64))
+                .norm();
             }
             assert!((s - length(chord, phi)).abs() < 1e-8);
         }

@@ -18,7 +18,12 @@ pub struct SolverOptions {
 
 impl Default for SolverOptions {
     fn default() -> Self {
-        SolverOptions { force_tolerance: 1e-10, area_tolerance: 1e-13, max_newton_steps: 500, t1_length: 1e-3 }
+        SolverOptions {
+            force_tolerance: 1e-10,
+            area_tolerance: 1e-13,
+            max_newton_steps: 500,
+            t1_length: 1e-3,
+        }
     }
 }
 
@@ -39,8 +44,14 @@ pub struct RelaxReport {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SolverError {
-    #[error("no convergence after {steps} Newton steps (force residual {force_residual:.3e}, area residual {area_residual:.3e})")]
-    NoConvergence { steps: usize, force_residual: f64, area_residual: f64 },
+    #[error(
+        "no convergence after {steps} Newton steps (force residual {force_residual:.3e}, area residual {area_residual:.3e})"
+    )]
+    NoConvergence {
+        steps: usize,
+        force_residual: f64,
+        area_residual: f64,
+    },
     #[error("the network is invalid: {0}")]
     Invalid(#[from] crate::network::InvalidNetwork),
     #[error("the line search cannot find an acceptable step (step {step}): {reason}")]
