@@ -12,7 +12,9 @@ fn main() {
     let mut k = nalgebra::DMatrix::<f64>::zeros(n, n);
     for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
         k[(r, c)] += v;
-        if r != c { k[(c, r)] += v; }
+        if r != c {
+            k[(c, r)] += v;
+        }
     }
     let eig = nalgebra::SymmetricEigen::new(k.clone());
     let pos = eig.eigenvalues.iter().filter(|&&x| x > 1e-9).count();

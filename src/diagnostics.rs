@@ -1,8 +1,8 @@
 //! Equilibrium residuals of a network: Plateau angles, wall angles, Laplace's law and areas.
 use std::f64::consts::PI;
 
-use crate::geometry::arc;
 use crate::geometry::Vec2;
+use crate::geometry::arc;
 use crate::network::{Anchor, Network};
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
@@ -130,7 +130,7 @@ mod tests {
 
     #[test]
     fn laplace_and_wall_residuals() {
-        use crate::generate::{voronoi_foam, AreaDistribution, FoamSpec};
+        use crate::generate::{AreaDistribution, FoamSpec, voronoi_foam};
         use crate::geometry::domain::{Domain, YBoundary};
         let spec = FoamSpec {
             domain: Domain { lx: 1.0, y: YBoundary::Walls { width: 0.5 } },

@@ -21,8 +21,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
-use crate::geometry::domain::{self, Domain, Shift, Wall, YBoundary};
 use crate::geometry::Vec2;
+use crate::geometry::domain::{self, Domain, Shift, Wall, YBoundary};
 use crate::network::{Anchor, Bubble, Film, InvalidNetwork, Network, Side, Vertex};
 
 /// How the target bubble areas are distributed.
@@ -30,10 +30,15 @@ use crate::network::{Anchor, Bubble, Film, InvalidNetwork, Network, Side, Vertex
 pub enum AreaDistribution {
     Monodisperse,
     /// Target areas with relative standard deviation `spread` (e.g. 0.3) from a log-normal law.
-    Polydisperse { spread: f64 },
+    Polydisperse {
+        spread: f64,
+    },
     /// A fraction `large_fraction` of the bubbles is `ratio` times larger in area than the rest.
     /// The number of large bubbles is `round(large_fraction * bubbles)`.
-    Bidisperse { ratio: f64, large_fraction: f64 },
+    Bidisperse {
+        ratio: f64,
+        large_fraction: f64,
+    },
 }
 
 /// Everything that defines a random Voronoi foam.
@@ -66,7 +71,9 @@ pub enum GenerateError {
     BadFraction(f64),
     #[error("two seed points coincide; cannot build a Voronoi foam")]
     CoincidentPoints,
-    #[error("bubble {bubble}: the channel is too narrow, its Voronoi cell {reason}, which the network cannot represent")]
+    #[error(
+        "bubble {bubble}: the channel is too narrow, its Voronoi cell {reason}, which the network cannot represent"
+    )]
     NarrowChannel { bubble: usize, reason: &'static str },
     #[error("bubble {bubble}: degenerate Voronoi edge of length {length:e} (bubble size {size:e})")]
     DegenerateEdge { bubble: usize, length: f64, size: f64 },
@@ -410,7 +417,10 @@ fn build_with_band(dom: &Domain, points: &[Vec2], gamma: f64, band: f64) -> Resu
         for a in 0..m {
             let (b, c) = (img_pos[nbs[a]] - pi, img_pos[nbs[(a + 1) % m]] - pi);
             let d = 2.0 * (b.x * c.y - b.y * c.x);
-            let u = Vec2::new(c.y * b.norm_squared() - b.y * c.norm_squared(), b.x * c.norm_squared() - c.x * b.norm_squared()) / d;
+            let u = Vec2::new(
+                c.y * b.norm_squared() - b.y * c.norm_squared(),
+                b.x * c.norm_squared() - c.x * b.norm_squared(),
+            ) / d;
             if !(u.x.is_finite() && u.y.is_finite()) || !covered(pi + u, u.norm()) {
                 return Ok(None);
             }
@@ -429,7 +439,8 @@ fn build_with_band(dom: &Domain, points: &[Vec2], gamma: f64, band: f64) -> Resu
                     let (c, t) = canon([me, (j, sj), (k, sk)]);
                     Some((VKey::Free(c), t))
                 }
-                (Image::Real { idx: j, shift: sj }, Image::Beyond(w)) | (Image::Beyond(w), Image::Real { idx: j, shift: sj }) => {
+                (Image::Real { idx: j, shift: sj }, Image::Beyond(w))
+                | (Image::Beyond(w), Image::Real { idx: j, shift: sj }) => {
                     let (c, t) = canon([me, (j, sj)]);
                     Some((VKey::Wall(w, c), t))
                 }
@@ -484,7 +495,12 @@ fn build_with_band(dom: &Domain, points: &[Vec2], gamma: f64, band: f64) -> Resu
                     let side = match fkeys.get(&key) {
                         Some(&f) => Side::Film { film: f, reversed: true },
                         None => {
-                            films.push(Film { ends: [prev.0, next.0], shift: sub(next.1, prev.1), phi: 0.0, bubbles: [i, j] });
+                            films.push(Film {
+                                ends: [prev.0, next.0],
+                                shift: sub(next.1, prev.1),
+                                phi: 0.0,
+                                bubbles: [i, j],
+                            });
                             fkeys.insert(key, films.len() - 1);
                             Side::Film { film: films.len() - 1, reversed: false }
                         }
@@ -846,7 +862,14 @@ mod more_tests {
                 Domain { lx: 1.0, y: YBoundary::Periodic { ly: 1.0 } },
                 Domain { lx: 1.0, y: YBoundary::Walls { width: 0.05 } },
             ] {
-                let s = FoamSpec { domain: dom, bubbles: 2, seed, lloyd_steps: 2, areas: AreaDistribution::Monodisperse, gamma: 1.0 };
+                let s = FoamSpec {
+                    domain: dom,
+                    bubbles: 2,
+                    seed,
+                    lloyd_steps: 2,
+                    areas: AreaDistribution::Monodisperse,
+                    gamma: 1.0,
+                };
                 match voronoi_foam(&s) {
                     Ok(net) => {
                         net.validate().unwrap();

@@ -3,6 +3,7 @@
 //! Films are true circular arcs; equilibrium is found by Newton's method on the KKT system of
 //! "minimum total film length at fixed bubble areas".
 pub mod diagnostics;
+pub mod evolver;
 pub mod generate;
 pub mod geometry;
 pub mod network;

@@ -10,9 +10,9 @@
 //!   obstacle) is a *contact*: it carries no tension and joins two boundary vertices.
 //! - The side cycle is the half-edge structure: a T1 or a contact change edits the cycles of the
 //!   few bubbles involved and nothing else.
+use crate::geometry::Vec2;
 use crate::geometry::arc::{self, cross};
 use crate::geometry::domain::{self, Domain, Shift, Wall};
-use crate::geometry::Vec2;
 
 pub type VertexId = usize;
 pub type FilmId = usize;
@@ -282,9 +282,8 @@ impl Network {
             }
         }
         // A side from a to b with shift s: new shift = s + shift(b) - shift(a).
-        let fix = |from: VertexId, to: VertexId, s: Shift| {
-            domain::add(s, domain::add(shifts[to], domain::neg(shifts[from])))
-        };
+        let fix =
+            |from: VertexId, to: VertexId, s: Shift| domain::add(s, domain::add(shifts[to], domain::neg(shifts[from])));
         for f in self.films.iter_mut() {
             f.shift = fix(f.ends[0], f.ends[1], f.shift);
         }

@@ -52,10 +52,8 @@ enum Short {
 /// One pass of topological changes: every film or boundary contact shorter than `t1_length`,
 /// shortest first, at most one change per bubble per pass.
 pub fn t1_pass(net: &mut Network, t1_length: f64) -> PassCounts {
-    let mut short: Vec<(f64, Short)> = (0..net.films.len())
-        .map(|f| (net.film_length(f), Short::Film(f)))
-        .filter(|&(l, _)| l < t1_length)
-        .collect();
+    let mut short: Vec<(f64, Short)> =
+        (0..net.films.len()).map(|f| (net.film_length(f), Short::Film(f))).filter(|&(l, _)| l < t1_length).collect();
     for (bi, b) in net.bubbles.iter().enumerate() {
         for (k, &side) in b.sides.iter().enumerate() {
             if let Side::Contact { .. } = side {
@@ -158,9 +156,7 @@ impl T1Plan {
 }
 
 fn other_films_at(net: &Network, vertex: VertexId, f: FilmId) -> Vec<FilmId> {
-    (0..net.films.len())
-        .filter(|&g| g != f && net.films[g].ends.contains(&vertex))
-        .collect()
+    (0..net.films.len()).filter(|&g| g != f && net.films[g].ends.contains(&vertex)).collect()
 }
 
 /// Work out the bubbles and films around `f`, or `None` when the swap would make an invalid
@@ -422,7 +418,9 @@ pub fn plan_foot_off(net: &Network, bubble: BubbleId, side: usize) -> Option<Foo
 /// distance `new_length` from the wall, joined to the wall (at the old `wa`) by a new film that
 /// L and R share.
 pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
-    let Side::Contact { wall, shift, .. } = net.bubbles[t.t].sides[t.side] else { unreachable!("planned on a contact") };
+    let Side::Contact { wall, shift, .. } = net.bubbles[t.t].sides[t.side] else {
+        unreachable!("planned on a contact")
+    };
     let pos_b = net.vertices[t.wb].pos;
     let pos_a_frame = net.vertices[t.wa].pos + net.domain.offset(shift);
     let far = |net: &Network, g: FilmId, at: VertexId, at_pos: Vec2| -> Vec2 {
@@ -451,7 +449,10 @@ pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
         _ => None,
     });
     net.vertices[w].pos = Vec2::new(mid.x, net.domain.wall_y(wall));
-    net.vertices[v] = crate::network::Vertex { pos: Vec2::new(mid.x, net.domain.wall_y(wall)) + inward * new_length, anchor: Anchor::Free };
+    net.vertices[v] = crate::network::Vertex {
+        pos: Vec2::new(mid.x, net.domain.wall_y(wall)) + inward * new_length,
+        anchor: Anchor::Free,
+    };
     reattach(net, t.a, t.wa, v, far_a);
     reattach(net, t.b, t.wb, v, far_b);
     let dom = net.domain;

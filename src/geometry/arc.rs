@@ -170,8 +170,7 @@ pub fn length_derivatives(chord: Vec2, phi: f64) -> Local3 {
     let f = ShapeFunctions::at(phi);
     let d = chord.norm();
     let u = chord / d;
-    let p = (Matrix3::identity() - Vector3::new(u.x, u.y, 0.0) * Vector3::new(u.x, u.y, 0.0).transpose())
-        * (f.g / d);
+    let p = (Matrix3::identity() - Vector3::new(u.x, u.y, 0.0) * Vector3::new(u.x, u.y, 0.0).transpose()) * (f.g / d);
     let mut hess = p;
     hess[(2, 2)] = d * f.ddg;
     hess[(0, 2)] = f.dg * u.x;
@@ -194,11 +193,7 @@ pub fn segment_area_derivatives(chord: Vec2, phi: f64) -> Local3 {
     hess[(1, 2)] = 2.0 * f.dh * chord.y;
     hess[(2, 0)] = hess[(0, 2)];
     hess[(2, 1)] = hess[(1, 2)];
-    Local3 {
-        value: d2 * f.h,
-        grad: Vector3::new(2.0 * f.h * chord.x, 2.0 * f.h * chord.y, d2 * f.dh),
-        hess,
-    }
+    Local3 { value: d2 * f.h, grad: Vector3::new(2.0 * f.h * chord.x, 2.0 * f.h * chord.y, d2 * f.dh), hess }
 }
 
 /// Arc length.
@@ -368,7 +363,8 @@ mod tests {
             let n = 20000;
             let mut s = 0.0;
             for k in 0..n {
-                s += (point_at(chord, phi, (k + 1) as f64 / n as f64) - point_at(chord, phi, k as f64 / n as f64)).norm();
+                s += (point_at(chord, phi, (k + 1) as f64 / n as f64) - point_at(chord, phi, k as f64 / n as f64))
+                    .norm();
             }
             assert!((s - length(chord, phi)).abs() < 1e-8);
         }

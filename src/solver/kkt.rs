@@ -12,8 +12,8 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::amd;
-use faer::sparse::linalg::cholesky::supernodal::{self, SupernodalLdltRef, SymbolicSupernodalCholesky};
 use faer::sparse::linalg::cholesky::simplicial;
+use faer::sparse::linalg::cholesky::supernodal::{self, SupernodalLdltRef, SymbolicSupernodalCholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par};
 
@@ -127,7 +127,11 @@ impl KktPattern {
             is_primal[p] = i < n_primal;
         }
         let req = StackReq::any_of(&[
-            supernodal::factorize_supernodal_numeric_ldlt_scratch::<usize, f64>(&symbolic, Par::Seq, Default::default()),
+            supernodal::factorize_supernodal_numeric_ldlt_scratch::<usize, f64>(
+                &symbolic,
+                Par::Seq,
+                Default::default(),
+            ),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
         ]);
         let l_values = vec![0.0; symbolic.len_val()];
@@ -189,8 +193,7 @@ impl KktPattern {
             Par::Seq,
             MemStack::new(&mut self.buffer),
             Default::default(),
-        )
-        ;
+        );
         if let Err(faer::linalg::cholesky::ldlt::factor::LdltError::ZeroPivot { index }) = result {
             return Ok(Factored { wrong_pivots: 1, zero_pivot: Some(index) });
         }
@@ -211,7 +214,9 @@ impl KktPattern {
             }
         }
         let wrong = tiny + negative.abs_diff(self.n - self.n_primal);
-        if std::env::var_os("FOAMFLOW_TRACE").is_some() { eprintln!("pivots: {negative} negative, {tiny} tiny, expected {}", self.n - self.n_primal); }
+        if std::env::var_os("FOAMFLOW_TRACE").is_some() {
+            eprintln!("pivots: {negative} negative, {tiny} tiny, expected {}", self.n - self.n_primal);
+        }
         Ok(Factored { wrong_pivots: wrong, zero_pivot: None })
     }
 

@@ -47,7 +47,9 @@ pub struct RelaxReport {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SolverError {
-    #[error("no convergence after {steps} Newton steps (force residual {force_residual:.3e}, area residual {area_residual:.3e})")]
+    #[error(
+        "no convergence after {steps} Newton steps (force residual {force_residual:.3e}, area residual {area_residual:.3e})"
+    )]
     NoConvergence { steps: usize, force_residual: f64, area_residual: f64 },
     #[error("the network is invalid: {0}")]
     Invalid(#[from] crate::network::InvalidNetwork),
@@ -156,7 +158,8 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
             // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
             let pmax = p_new.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             merit_weight = merit_weight.max(2.0 * pmax + 1e-3 * net.gamma);
-            let violation: f64 = dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| ev.area_error[b].abs()).sum();
+            let violation: f64 =
+                dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| ev.area_error[b].abs()).sum();
             let merit0 = ev.energy + merit_weight * violation;
             let slope: f64 = ev.grad_energy.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>() - merit_weight * violation;
             let base = State::save(net);
@@ -185,12 +188,36 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
                 });
             }
             if std::env::var_os("FOAMFLOW_TRACE").is_some() {
-                let (lmin, fmin) = (0..net.films.len()).map(|f| (net.film_length(f), f)).fold((f64::MAX, 0), |a, b| if b.0 < a.0 { b } else { a });
+                let (lmin, fmin) = (0..net.films.len())
+                    .map(|f| (net.film_length(f), f))
+                    .fold((f64::MAX, 0), |a, b| if b.0 < a.0 { b } else { a });
                 let fm = net.films[fmin];
-                let contacts: Vec<f64> = net.bubbles.iter().flat_map(|b| b.sides.iter().filter_map(|s| if let crate::network::Side::Contact{..} = s { let d = net.side(*s); Some((net.vertices[d.to].pos + net.domain.offset(d.shift) - net.vertices[d.from].pos).norm()) } else { None })).collect();
+                let contacts: Vec<f64> = net
+                    .bubbles
+                    .iter()
+                    .flat_map(|b| {
+                        b.sides.iter().filter_map(|s| {
+                            if let crate::network::Side::Contact { .. } = s {
+                                let d = net.side(*s);
+                                Some(
+                                    (net.vertices[d.to].pos + net.domain.offset(d.shift) - net.vertices[d.from].pos)
+                                        .norm(),
+                                )
+                            } else {
+                                None
+                            }
+                        })
+                    })
+                    .collect();
                 let cmin = contacts.iter().cloned().fold(f64::MAX, f64::min);
-                eprintln!("  shortest film {lmin:.3e} ({:?} {:?}) phi {:.3} contact min {cmin:.3e}", net.vertices[fm.ends[0]].anchor, net.vertices[fm.ends[1]].anchor, fm.phi);
-                eprintln!("step {steps} E {:.12} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e} n {}", ev.energy, dofs.n);
+                eprintln!(
+                    "  shortest film {lmin:.3e} ({:?} {:?}) phi {:.3} contact min {cmin:.3e}",
+                    net.vertices[fm.ends[0]].anchor, net.vertices[fm.ends[1]].anchor, fm.phi
+                );
+                eprintln!(
+                    "step {steps} E {:.12} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e} n {}",
+                    ev.energy, dofs.n
+                );
             }
             for (pb, pn) in p.iter_mut().zip(&p_new) {
                 *pb += alpha * (pn - *pb);
