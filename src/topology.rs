@@ -40,6 +40,12 @@ impl PassCounts {
     pub fn total(&self) -> usize {
         self.t1 + self.foot_on + self.foot_off
     }
+
+    pub fn add(&mut self, other: PassCounts) {
+        self.t1 += other.t1;
+        self.foot_on += other.foot_on;
+        self.foot_off += other.foot_off;
+    }
 }
 
 /// Something shorter than the threshold: a film, or a bubble's boundary contact.
@@ -64,6 +70,17 @@ pub fn t1_pass(net: &mut Network, t1_length: f64) -> PassCounts {
             }
         }
     }
+    apply_pass(net, short, t1_length)
+}
+
+/// Change the given films (T1, or foot-on at a boundary), shortest first, at most one change per
+/// bubble: used when a Newton step would turn these films inside out.
+pub fn change_films(net: &mut Network, films: &[FilmId], t1_length: f64) -> PassCounts {
+    let items = films.iter().map(|&f| (net.film_length(f), Short::Film(f))).collect();
+    apply_pass(net, items, t1_length)
+}
+
+fn apply_pass(net: &mut Network, mut short: Vec<(f64, Short)>, t1_length: f64) -> PassCounts {
     let mut counts = PassCounts::default();
     if short.is_empty() {
         return counts;

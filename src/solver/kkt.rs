@@ -8,7 +8,7 @@
 //! Inertia: the matrix `[[H, J^T], [J, 0]]` has the inertia of a constrained minimum (n positive,
 //! m negative pivots) exactly when H is positive definite on the null space of J. faer's LDL^T
 //! (no pivoting, fill-reducing order) gives D, whose signs are that inertia (Sylvester); when it
-//! is wrong, or a pivot is tiny, the caller shifts H and refactorises (see `solver::relax`).
+//! is wrong, the caller shifts H and refactorises (see `solver::relax`).
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::amd;
@@ -41,16 +41,6 @@ pub struct KktPattern {
 pub enum KktError {
     #[error("symbolic analysis failed: {0:?}")]
     Symbolic(faer::sparse::FaerError),
-    #[error("zero pivot at {0}")]
-    ZeroPivot(usize),
-}
-
-/// Result of one numeric factorisation.
-pub struct Factored {
-    /// Number of pivots that had the wrong sign or were tiny (0 means the inertia is right).
-    pub wrong_pivots: usize,
-    /// Set when the factorisation broke down on an exactly zero pivot (permuted index).
-    pub zero_pivot: Option<usize>,
 }
 
 impl KktPattern {
@@ -157,8 +147,9 @@ impl KktPattern {
     }
 
     /// Scatter assembled values (same order as the entries given to `new`), add `shift` to every
-    /// primal diagonal entry, and factorise.
-    pub fn factorise(&mut self, vals: &[f64], primal_shift: f64, pivot_epsilon: f64) -> Result<Factored, KktError> {
+    /// primal diagonal entry, factorise, and return how far the inertia is from that of a
+    /// minimum (0: exactly `n - n_primal` negative pivots and no zero pivot).
+    pub fn factorise(&mut self, vals: &[f64], primal_shift: f64) -> Result<usize, KktError> {
         debug_assert_eq!(vals.len(), self.slot.len());
         self.values.iter_mut().for_each(|v| *v = 0.0);
         for (&s, &v) in self.slot.iter().zip(vals) {
@@ -194,30 +185,27 @@ impl KktPattern {
             MemStack::new(&mut self.buffer),
             Default::default(),
         );
-        if let Err(faer::linalg::cholesky::ldlt::factor::LdltError::ZeroPivot { index }) = result {
-            return Ok(Factored { wrong_pivots: 1, zero_pivot: Some(index) });
+        if result.is_err() {
+            // An exactly zero pivot: singular in this order, certainly not a usable minimum.
+            return Ok(self.n);
         }
         // Sylvester: the signs of D are the inertia, so a minimum shows exactly as many negative
-        // pivots as there are pressures (wherever they fall in the elimination order). A pivot
-        // tiny against the matrix scale counts as wrong too: the step would be unreliable.
+        // pivots as there are pressures, wherever they fall in the elimination order.
         let lref = SupernodalLdltRef::new(&self.symbolic, &self.l_values);
-        let (mut negative, mut tiny) = (0usize, 0usize);
+        let mut negative = 0usize;
         for s in 0..self.symbolic.n_supernodes() {
             let val = lref.supernode(s).val();
             for j in 0..val.ncols() {
                 let d = val[(j, j)];
-                if !(d.abs() > pivot_epsilon) {
-                    tiny += 1;
-                } else if d < 0.0 {
+                if !d.is_finite() {
+                    return Ok(self.n);
+                }
+                if d < 0.0 {
                     negative += 1;
                 }
             }
         }
-        let wrong = tiny + negative.abs_diff(self.n - self.n_primal);
-        if std::env::var_os("FOAMFLOW_TRACE").is_some() {
-            eprintln!("pivots: {negative} negative, {tiny} tiny, expected {}", self.n - self.n_primal);
-        }
-        Ok(Factored { wrong_pivots: wrong, zero_pivot: None })
+        Ok(negative.abs_diff(self.n - self.n_primal))
     }
 
     /// Solve `K x = b` in place with the current factorisation (unpermuted indices).

@@ -1,11 +1,16 @@
 //! Equilibrium: minimise gamma * total film length with every bubble area fixed, by Newton's
 //! method on the full KKT system (positions, arc shapes and pressures together).
+//!
+//! One Newton step: evaluate the Lagrangian's exact gradient and Hessian ([`assemble`]),
+//! factorise the KKT matrix with inertia control ([`kkt`]), solve, and search along the step with
+//! an l1 merit function. Steps never invert a film: when the Newton step wants a short film to
+//! pass through zero length, that film undergoes its T1 first ([`crate::topology`]).
 pub mod assemble;
 pub mod dofs;
 pub mod kkt;
 
-use crate::network::Network;
-use crate::topology;
+use crate::network::{FilmId, Network};
+use crate::topology::{self, PassCounts};
 use assemble::Evaluation;
 use dofs::{DofMap, Pin, State};
 use kkt::KktPattern;
@@ -16,11 +21,13 @@ use serde::Serialize;
 pub struct SolverOptions {
     /// Stop when the largest gradient component of the Lagrangian is below this (units of gamma).
     pub force_tolerance: f64,
-    /// Stop when every |area - target| is below this times the mean bubble area.
+    /// Stop when every |area - target| / target is below this (or below the round-off floor of
+    /// the coordinates, see [`area_floor`], whichever is larger).
     pub area_tolerance: f64,
-    /// Give up after this many Newton steps in one relaxation (T1s included).
+    /// Give up after this many Newton steps in one relaxation.
     pub max_newton_steps: usize,
-    /// A film shorter than this undergoes a T1 (neighbour swap); 0 disables T1s.
+    /// A film (or boundary contact) shorter than this undergoes a T1 (or contact change); 0
+    /// disables topological changes.
     pub t1_length: f64,
 }
 
@@ -34,15 +41,23 @@ impl Default for SolverOptions {
 #[derive(Clone, Debug, Serialize)]
 pub struct RelaxReport {
     pub newton_steps: usize,
-    pub t1_count: usize,
+    /// Topological changes done during the relaxation.
+    pub topology: PassCounts,
     /// gamma * total film length.
     pub energy: f64,
     /// Bubble pressures (Lagrange multipliers), shifted to mean zero; index = bubble index.
     pub pressures: Vec<f64>,
-    /// Largest |gradient of the Lagrangian| component at the end.
+    /// Largest |gradient of the Lagrangian| component at the end (units of gamma).
     pub force_residual: f64,
-    /// Largest |area - target| / mean area at the end.
+    /// Largest |area - target| / target at the end.
     pub area_residual: f64,
+}
+
+impl RelaxReport {
+    /// T1s plus contact changes.
+    pub fn t1_count(&self) -> usize {
+        self.topology.total()
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -53,12 +68,12 @@ pub enum SolverError {
     NoConvergence { steps: usize, force_residual: f64, area_residual: f64 },
     #[error("the network is invalid: {0}")]
     Invalid(#[from] crate::network::InvalidNetwork),
-    #[error("the line search cannot find an acceptable step (step {step}): {reason}")]
+    #[error("the line search cannot find an acceptable step (Newton step {step}): {reason}")]
     LineSearch { step: usize, reason: String },
     #[error("a non-finite number appeared at Newton step {step}")]
     NotFinite { step: usize },
-    #[error("sparse factorisation failed: {0}")]
-    Factorisation(String),
+    #[error("sparse factorisation failed at Newton step {step}: {reason}")]
+    Factorisation { step: usize, reason: String },
 }
 
 /// Largest |phi| a step may reach: arcs beyond about 0.95 pi are nearly closed circles whose
@@ -67,20 +82,41 @@ const PHI_LIMIT: f64 = 3.0;
 /// A step may shrink no film's chord below this fraction of its length (nor turn it by more than
 /// 90 degrees): films never invert; they shrink over several steps and then undergo a T1.
 const CHORD_SHRINK_LIMIT: f64 = 0.2;
+/// A film shorter than this many T1 lengths that blocks the line search by turning inside out is
+/// swapped (the Newton step asks for the T1; refusing it stalls the search).
+const INVERSION_T1_FACTOR: f64 = 4.0;
+/// Below this step length a line search blocked by inverting short films does their T1s instead.
+const INVERSION_STALL: f64 = 1.0 / 16.0;
 const ARMIJO: f64 = 1e-4;
+/// Refinement sweeps after each KKT solve.
+const REFINEMENT_SWEEPS: usize = 2;
+
+/// The relative area accuracy that the coordinates can carry: an area computed from corners at
+/// distance X from the origin has round-off about eps * X * perimeter, i.e. relative
+/// 4 eps X / sqrt(A) for a bubble of area A. Eight times that is the floor of `area_tolerance`.
+pub fn area_floor(net: &Network) -> f64 {
+    let extent = net.domain.lx.max(net.domain.height());
+    let smallest = net.bubbles.iter().map(|b| b.target_area).fold(f64::INFINITY, f64::min);
+    32.0 * f64::EPSILON * extent / smallest.sqrt()
+}
 
 /// Relax `net` to equilibrium in place. On error the network is left at its last valid state.
 pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, SolverError> {
     net.validate()?;
+    let trace = std::env::var_os("FOAMFLOW_TRACE").is_some();
     let pin = Pin { x: true, y: net.domain.is_periodic_y() };
+    let area_tolerance = opts.area_tolerance.max(area_floor(net));
     let mut p = vec![0.0; net.bubbles.len()];
     let mut steps = 0usize;
-    let mut t1_count = 0usize;
-    let mean_area = net.domain.area() / net.bubbles.len() as f64;
+    let mut counts = PassCounts::default();
+    // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
+    // can swap back and forth for ever.
+    let mut forced_budget = 16 + net.films.len() / 4;
     let mut ev = Evaluation::new();
     let mut grad = Vec::new();
+    let mut rhs = Vec::new();
     loop {
-        // One topology: analyse once, then Newton steps until converged or a film is too short.
+        // One topology: analyse once, then Newton steps until converged or the topology changes.
         let dofs = DofMap::new(net, pin);
         let mut pattern: Option<KktPattern> = None;
         let mut merit_weight = 0.0f64;
@@ -89,18 +125,18 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
             ev.evaluate(net, &dofs, &p);
             ev.lagrangian_gradient(&p, &mut grad);
             let force_residual = force_residual(net, &dofs, &grad);
-            let area_residual = ev.area_error.iter().fold(0.0f64, |m, e| m.max(e.abs())) / mean_area;
-            if !(force_residual.is_finite() && area_residual.is_finite()) {
+            let area_residual =
+                ev.area_error.iter().zip(&net.bubbles).fold(0.0f64, |m, (e, b)| m.max(e.abs() / b.target_area));
+            if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
                 return Err(SolverError::NotFinite { step: steps });
             }
-            if force_residual <= opts.force_tolerance && area_residual <= opts.area_tolerance {
-                let mut pressures = p.clone();
-                let mean = pressures.iter().sum::<f64>() / pressures.len() as f64;
-                pressures.iter_mut().for_each(|x| *x -= mean);
+            if force_residual <= opts.force_tolerance && area_residual <= area_tolerance {
+                let mean = p.iter().sum::<f64>() / p.len() as f64;
+                let pressures = p.iter().map(|x| x - mean).collect();
                 net.wrap_into_cell();
                 return Ok(RelaxReport {
                     newton_steps: steps,
-                    t1_count,
+                    topology: counts,
                     energy: ev.energy,
                     pressures,
                     force_residual,
@@ -111,66 +147,52 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
                 return Err(SolverError::NoConvergence { steps, force_residual, area_residual });
             }
             steps += 1;
+            let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
             let pat = match &mut pattern {
                 Some(p) => p,
                 None => pattern.insert(
-                    KktPattern::new(dofs.n, dofs.n_primal, &ev.entries)
-                        .map_err(|e| SolverError::Factorisation(e.to_string()))?,
+                    KktPattern::new(dofs.n, dofs.n_primal, &ev.entries).map_err(|e| factorisation(e.to_string()))?,
                 ),
             };
-            // Inertia control: shift the primal block until the factorisation shows a minimum.
+            // Inertia control: shift the primal block until the factorisation shows a minimum;
+            // start each step from a tenth of the last shift that worked.
             let scale = diagonal_scale(&ev, dofs.n_primal);
-            let eps = 1e-13 * scale;
-            shift *= 0.1;
-            if shift < 1e-10 * scale {
-                shift = 0.0;
-            }
+            shift = if shift * 0.1 < 1e-10 * scale { 0.0 } else { shift * 0.1 };
             loop {
-                let f = pat.factorise(&ev.values, shift, eps).map_err(|e| SolverError::Factorisation(e.to_string()))?;
-                if f.wrong_pivots == 0 {
+                let wrong = pat.factorise(&ev.values, shift).map_err(|e| factorisation(e.to_string()))?;
+                if wrong == 0 {
                     break;
                 }
                 shift = if shift == 0.0 { 1e-8 * scale } else { shift * 10.0 };
                 if shift > 1e8 * scale {
-                    return Err(SolverError::Factorisation(format!(
-                        "no positive-definite shift found (step {steps}, {} wrong pivots)",
-                        f.wrong_pivots
+                    return Err(factorisation(format!(
+                        "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
                     )));
                 }
             }
-            let mut x = vec![0.0; dofs.n];
-            for i in 0..dofs.n_primal {
-                x[i] = -ev.grad_energy[i];
-            }
-            for (b, d) in dofs.dual.iter().enumerate() {
-                if let Some(d) = d {
-                    x[*d] = -ev.area_error[b];
-                }
-            }
-            pat.solve_refined(&mut x, 2);
-            let dz = &x[..dofs.n_primal];
-            let mut p_new = vec![0.0; p.len()];
-            for (b, d) in dofs.dual.iter().enumerate() {
-                if let Some(d) = d {
-                    p_new[b] = -x[*d];
-                }
-            }
+            rhs.clear();
+            rhs.extend(ev.grad_energy.iter().map(|g| -g));
+            rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
+            pat.solve_refined(&mut rhs, REFINEMENT_SWEEPS);
+            let dz = &rhs[..dofs.n_primal];
+            let p_new: Vec<f64> = dofs.dual.iter().map(|d| d.map_or(0.0, |d| -rhs[d])).collect();
+            let base = State::save(net);
             // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
             let pmax = p_new.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             merit_weight = merit_weight.max(2.0 * pmax + 1e-3 * net.gamma);
-            let violation: f64 =
-                dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| ev.area_error[b].abs()).sum();
+            let violation = constraint_violation(&dofs, &ev.area_error);
             let merit0 = ev.energy + merit_weight * violation;
-            let slope: f64 = ev.grad_energy.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>() - merit_weight * violation;
-            let base = State::save(net);
+            let slope = ev.grad_energy.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>() - merit_weight * violation;
+            // At round-off level the merit cannot decrease measurably: a full step within the
+            // noise is accepted.
+            let noise = 1e-14 * (ev.energy.abs() + merit_weight * violation.max(net.domain.area() / p.len() as f64));
             let mut alpha = 1.0;
+            let mut blockers = Vec::new();
+            let short_film = INVERSION_T1_FACTOR * opts.t1_length;
             let accepted = loop {
                 dofs.apply(net, &base, dz, alpha);
-                if step_is_safe(net, &base) {
-                    let (e, viol) = energy_and_violation(net, &dofs);
-                    let merit = e + merit_weight * viol;
-                    // At round-off level the merit cannot decrease measurably: accept full steps.
-                    let noise = 1e-14 * (ev.energy.abs() + merit_weight * mean_area);
+                if step_is_safe(net, &base, short_film, &mut blockers) {
+                    let merit = net.energy() + merit_weight * trial_violation(net, &dofs);
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
                     }
@@ -184,48 +206,38 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
                 base.restore(net);
                 return Err(SolverError::LineSearch {
                     step: steps,
-                    reason: format!("no decrease of the merit along the Newton direction (slope {slope:.3e})"),
+                    reason: format!("no decrease of the merit function along the Newton direction (slope {slope:.3e})"),
                 });
             }
-            if std::env::var_os("FOAMFLOW_TRACE").is_some() {
-                let (lmin, fmin) = (0..net.films.len())
-                    .map(|f| (net.film_length(f), f))
-                    .fold((f64::MAX, 0), |a, b| if b.0 < a.0 { b } else { a });
-                let fm = net.films[fmin];
-                let contacts: Vec<f64> = net
-                    .bubbles
-                    .iter()
-                    .flat_map(|b| {
-                        b.sides.iter().filter_map(|s| {
-                            if let crate::network::Side::Contact { .. } = s {
-                                let d = net.side(*s);
-                                Some(
-                                    (net.vertices[d.to].pos + net.domain.offset(d.shift) - net.vertices[d.from].pos)
-                                        .norm(),
-                                )
-                            } else {
-                                None
-                            }
-                        })
-                    })
-                    .collect();
-                let cmin = contacts.iter().cloned().fold(f64::MAX, f64::min);
+            if trace {
                 eprintln!(
-                    "  shortest film {lmin:.3e} ({:?} {:?}) phi {:.3} contact min {cmin:.3e}",
-                    net.vertices[fm.ends[0]].anchor, net.vertices[fm.ends[1]].anchor, fm.phi
-                );
-                eprintln!(
-                    "step {steps} E {:.12} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e} n {}",
-                    ev.energy, dofs.n
+                    "step {steps}: E {:.15} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}",
+                    ev.energy
                 );
             }
             for (pb, pn) in p.iter_mut().zip(&p_new) {
                 *pb += alpha * (pn - *pb);
             }
+            // A step cut to a sliver by short films that it would turn inside out: the Newton
+            // step asks for their T1s, so do them now rather than crawl towards zero length.
+            if alpha < INVERSION_STALL && !blockers.is_empty() && forced_budget > 0 {
+                blockers.sort_unstable();
+                blockers.dedup();
+                let done = topology::change_films(net, &blockers, opts.t1_length);
+                if done.total() > 0 {
+                    forced_budget = forced_budget.saturating_sub(done.total());
+                    counts.add(done);
+                    net.validate()?;
+                    if trace {
+                        eprintln!("step {steps}: {} changes of films the step would invert", done.total());
+                    }
+                    break;
+                }
+            }
             if opts.t1_length > 0.0 {
-                let n = topology::t1_pass(net, opts.t1_length).total();
-                if n > 0 {
-                    t1_count += n;
+                let done = topology::t1_pass(net, opts.t1_length);
+                if done.total() > 0 {
+                    counts.add(done);
                     net.validate()?;
                     break;
                 }
@@ -249,39 +261,55 @@ fn force_residual(net: &Network, dofs: &DofMap, grad: &[f64]) -> f64 {
     r
 }
 
+/// Mean |diagonal| of the primal block: the scale of the inertia shifts.
 fn diagonal_scale(ev: &Evaluation, n_primal: usize) -> f64 {
+    let mut sum = 0.0;
     let mut diag = vec![0.0; n_primal];
     for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
         if r == c && r < n_primal {
             diag[r] += v;
         }
     }
-    diag.iter().map(|d| d.abs()).sum::<f64>() / n_primal.max(1) as f64
+    for d in diag {
+        sum += d.abs();
+    }
+    sum / n_primal.max(1) as f64
 }
 
-fn energy_and_violation(net: &Network, dofs: &DofMap) -> (f64, f64) {
-    let e = net.energy();
-    let v = dofs
-        .dual
+/// Sum of |area error| over the constrained bubbles.
+fn constraint_violation(dofs: &DofMap, area_error: &[f64]) -> f64 {
+    dofs.dual.iter().zip(area_error).filter(|(d, _)| d.is_some()).map(|(_, e)| e.abs()).sum()
+}
+
+fn trial_violation(net: &Network, dofs: &DofMap) -> f64 {
+    dofs.dual
         .iter()
         .enumerate()
         .filter(|(_, d)| d.is_some())
         .map(|(b, _)| (net.area(b) - net.bubbles[b].target_area).abs())
-        .sum();
-    (e, v)
+        .sum()
 }
 
 /// No film inverts, collapses or closes into a circle, and every bubble keeps a positive area.
-fn step_is_safe(net: &Network, base: &State) -> bool {
+/// Films shorter than `short_film` that the trial state turns by more than 90 degrees (through
+/// zero length) are noted in `blockers`.
+fn step_is_safe(net: &Network, base: &State, short_film: f64, blockers: &mut Vec<FilmId>) -> bool {
+    let mut safe = true;
     for (fi, f) in net.films.iter().enumerate() {
         if !(f.phi.abs() < PHI_LIMIT) {
-            return false;
+            safe = false;
+            continue;
         }
         let old = base.pos[f.ends[1]] + net.domain.offset(f.shift) - base.pos[f.ends[0]];
         let new = net.chord(fi);
-        if !(new.dot(&old) > 0.0) || new.norm() < CHORD_SHRINK_LIMIT * old.norm() {
-            return false;
+        if !(new.dot(&old) > 0.0) {
+            safe = false;
+            if old.norm() < short_film {
+                blockers.push(fi);
+            }
+        } else if new.norm() < CHORD_SHRINK_LIMIT * old.norm() {
+            safe = false;
         }
     }
-    (0..net.bubbles.len()).all(|b| net.area(b) > 0.0)
+    safe && (0..net.bubbles.len()).all(|b| net.area(b) > 0.0)
 }
