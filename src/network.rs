@@ -168,14 +168,18 @@ impl Network {
     /// Bubble area: polygon of its corners (relative to the first corner, to keep digits) plus
     /// the signed segment areas of its films.
     pub fn area(&self, bubble: BubbleId) -> f64 {
-        let poly = self.polygon(bubble);
-        let p0 = poly[0];
-        let n = poly.len();
+        let sides = &self.bubbles[bubble].sides;
         let mut a = 0.0;
-        for k in 1..n.saturating_sub(1) {
-            a += 0.5 * cross(poly[k] - p0, poly[k + 1] - p0);
-        }
-        for &s in &self.bubbles[bubble].sides {
+        let mut offset = [0, 0];
+        let mut first = None;
+        let mut prev = Vec2::zeros();
+        for &s in sides {
+            let d = self.side(s);
+            let corner = self.vertices[d.from].pos + self.domain.offset(offset);
+            let p0 = *first.get_or_insert(corner);
+            a += 0.5 * cross(prev, corner - p0);
+            prev = corner - p0;
+            offset = domain::add(offset, d.shift);
             if let Side::Film { film, reversed } = s {
                 let seg = arc::segment_area(self.chord(film), self.films[film].phi);
                 a += if reversed { -seg } else { seg };

@@ -204,7 +204,8 @@ pub fn plan_t1(net: &Network, f: FilmId) -> Option<T1Plan> {
     if r == s || other(b, q) != r || other(d, q) != s || p == q || [p, q].contains(&r) || [p, q].contains(&s) {
         return None;
     }
-    if net.film_sides(p) <= 3 || net.film_sides(q) <= 3 {
+    // P and Q each lose a side and must keep at least three (films and contacts).
+    if net.bubbles[p].sides.len() <= 3 || net.bubbles[q].sides.len() <= 3 {
         return None;
     }
     Some(T1Plan { f, u, v, p, q, r, s, a, b, c, d })

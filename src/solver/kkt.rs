@@ -47,38 +47,28 @@ impl KktPattern {
     /// `entries`: (row, col) with row >= col of every assembled value, in assembly order
     /// (duplicates allowed, they add up). Unknowns `0..n_primal` are positions and shapes,
     /// `n_primal..n` pressures. Every diagonal entry must be present.
-    pub fn new(n: usize, n_primal: usize, entries: &[(usize, usize)]) -> Result<Self, KktError> {
-        // Full symmetric pattern for AMD.
-        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for &(r, c) in entries {
-            adj[c].push(r);
-            if r != c {
-                adj[r].push(c);
-            }
-        }
-        let (full_ptr, full_idx) = compress(&mut adj);
-        let mut fwd = vec![0usize; n];
-        let mut inv = vec![0usize; n];
-        {
-            let a = SymbolicSparseColMatRef::new_checked(n, n, &full_ptr, None, &full_idx);
-            let req = amd::order_scratch::<usize>(n, full_idx.len());
-            let mut buf = MemBuffer::new(req);
-            amd::order(&mut fwd, &mut inv, a, amd::Control::default(), MemStack::new(&mut buf))
-                .map_err(KktError::Symbolic)?;
-        }
-        // fwd[k] = unknown eliminated k-th; perm = inv.
-        let perm = inv;
-        // Lower pattern in permuted indices.
-        let mut lower: Vec<Vec<usize>> = vec![Vec::new(); n];
-        let mut upper: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for &(r, c) in entries {
+    ///
+    /// `ordering`: an elimination order to reuse (`perm[i]` = position of unknown `i`), e.g. the
+    /// previous topology's after a T1, which keeps the unknowns and nearly keeps the pattern; any
+    /// order is valid, a stale one only costs some fill. `None` computes AMD.
+    pub fn new(
+        n: usize,
+        n_primal: usize,
+        entries: &[(usize, usize)],
+        ordering: Option<&[usize]>,
+    ) -> Result<Self, KktError> {
+        let perm = match ordering {
+            Some(p) if p.len() == n => p.to_vec(),
+            _ => amd_ordering(n, entries)?,
+        };
+        // Lower pattern in permuted indices, and its transpose (the upper pattern) for the
+        // symbolic analysis.
+        let permuted = |&(r, c): &(usize, usize)| {
             let (pr, pc) = (perm[r], perm[c]);
-            let (hi, lo) = if pr >= pc { (pr, pc) } else { (pc, pr) };
-            lower[lo].push(hi);
-            upper[hi].push(lo);
-        }
-        let (col_ptr, row_idx) = compress(&mut lower);
-        let (up_ptr, up_idx) = compress(&mut upper);
+            if pr >= pc { (pr, pc) } else { (pc, pr) }
+        };
+        let (col_ptr, row_idx) = csc_pattern(n, entries.iter().map(permuted));
+        let (up_ptr, up_idx) = csc_pattern(n, entries.iter().map(permuted).map(|(hi, lo)| (lo, hi)));
         let slot = entries
             .iter()
             .map(|&(r, c)| {
@@ -144,6 +134,11 @@ impl KktPattern {
 
     pub fn len(&self) -> usize {
         self.n
+    }
+
+    /// The elimination order (`perm[i]` = position of unknown `i`), for reuse.
+    pub fn ordering(&self) -> &[usize] {
+        &self.perm
     }
 
     /// Scatter assembled values (same order as the entries given to `new`), add `shift` to every
@@ -264,16 +259,54 @@ impl KktPattern {
     }
 }
 
-/// Sort and deduplicate adjacency lists into CSC arrays.
-fn compress(cols: &mut [Vec<usize>]) -> (Vec<usize>, Vec<usize>) {
-    let mut ptr = Vec::with_capacity(cols.len() + 1);
-    let mut idx = Vec::new();
-    ptr.push(0);
-    for c in cols.iter_mut() {
-        c.sort_unstable();
-        c.dedup();
-        idx.extend_from_slice(c);
-        ptr.push(idx.len());
+/// Approximate minimum degree order of the symmetric pattern of `entries`.
+fn amd_ordering(n: usize, entries: &[(usize, usize)]) -> Result<Vec<usize>, KktError> {
+    let (full_ptr, full_idx) = csc_pattern(
+        n,
+        entries.iter().flat_map(|&(r, c)| [(r, c), (c, r)].into_iter().take(if r == c { 1 } else { 2 })),
+    );
+    let mut fwd = vec![0usize; n];
+    let mut inv = vec![0usize; n];
+    let a = SymbolicSparseColMatRef::new_checked(n, n, &full_ptr, None, &full_idx);
+    let req = amd::order_scratch::<usize>(n, full_idx.len());
+    let mut buf = MemBuffer::new(req);
+    amd::order(&mut fwd, &mut inv, a, amd::Control::default(), MemStack::new(&mut buf)).map_err(KktError::Symbolic)?;
+    // fwd[k] = unknown eliminated k-th, inv[i] = position of unknown i.
+    Ok(inv)
+}
+
+/// CSC pattern (column pointers, sorted unique row indices) of the (row, col) pairs, by a
+/// counting sort: no per-column allocation, linear in the number of pairs.
+fn csc_pattern(n: usize, pairs: impl Iterator<Item = (usize, usize)> + Clone) -> (Vec<usize>, Vec<usize>) {
+    let mut ptr = vec![0usize; n + 1];
+    for (_, c) in pairs.clone() {
+        ptr[c + 1] += 1;
     }
+    for j in 0..n {
+        ptr[j + 1] += ptr[j];
+    }
+    let mut fill = ptr.clone();
+    let mut idx = vec![0usize; ptr[n]];
+    for (r, c) in pairs {
+        idx[fill[c]] = r;
+        fill[c] += 1;
+    }
+    // Sort and deduplicate each column in place, compacting as we go.
+    let mut out = 0;
+    let mut start = 0;
+    for j in 0..n {
+        let end = ptr[j + 1];
+        idx[start..end].sort_unstable();
+        let col_start = out;
+        for k in start..end {
+            if out == col_start || idx[out - 1] != idx[k] {
+                idx[out] = idx[k];
+                out += 1;
+            }
+        }
+        start = end;
+        ptr[j + 1] = out;
+    }
+    idx.truncate(out);
     (ptr, idx)
 }

@@ -88,6 +88,8 @@ const INVERSION_T1_FACTOR: f64 = 4.0;
 /// Below this step length a line search blocked by inverting short films does their T1s instead.
 const INVERSION_STALL: f64 = 1.0 / 16.0;
 const ARMIJO: f64 = 1e-4;
+/// How many topologies in a row may reuse one fill-reducing order.
+const ORDERING_REUSES: usize = 8;
 /// Refinement sweeps after each KKT solve.
 const REFINEMENT_SWEEPS: usize = 2;
 
@@ -115,6 +117,10 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
     let mut ev = Evaluation::new();
     let mut grad = Vec::new();
     let mut rhs = Vec::new();
+    // The elimination order survives T1s (same unknowns); it is recomputed when the unknowns
+    // change (contact changes) and every few reuses, as fill grows slowly with each swap.
+    let mut ordering: Option<Vec<usize>> = None;
+    let mut ordering_reuses = 0usize;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let dofs = DofMap::new(net, pin);
@@ -150,9 +156,14 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
             let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
             let pat = match &mut pattern {
                 Some(p) => p,
-                None => pattern.insert(
-                    KktPattern::new(dofs.n, dofs.n_primal, &ev.entries).map_err(|e| factorisation(e.to_string()))?,
-                ),
+                None => {
+                    let reuse = ordering.as_deref().filter(|o| o.len() == dofs.n && ordering_reuses < ORDERING_REUSES);
+                    ordering_reuses = if reuse.is_some() { ordering_reuses + 1 } else { 0 };
+                    let pat = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, reuse)
+                        .map_err(|e| factorisation(e.to_string()))?;
+                    ordering = Some(pat.ordering().to_vec());
+                    pattern.insert(pat)
+                }
             };
             // Inertia control: shift the primal block until the factorisation shows a minimum;
             // start each step from a tenth of the last shift that worked.
