@@ -2,11 +2,12 @@
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use foamflow::diagnostics::{self, Residuals};
+use foamflow::evolver::{self, ExportOptions};
 use foamflow::scene::{self, Scene};
 use foamflow::{generate, solver};
 use serde::Serialize;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -29,6 +30,23 @@ enum Command {
         /// Print the report as one JSON object on stdout (and nothing else there).
         #[arg(long)]
         json: bool,
+    },
+    /// Generate the scene's foam, relax it and write it as a Surface Evolver datafile (each film
+    /// as straight segments through its arc; walls as constraints; periodicity as the torus
+    /// model).
+    ExportEvolver {
+        /// Scene file (TOML); the embedded default scene when absent.
+        scene: Option<PathBuf>,
+        /// Datafile to write; default: the scene file's name with the extension `.fe` in the
+        /// current directory (`default.fe` for the embedded default scene).
+        #[arg(short, long, value_name = "FILE.fe")]
+        output: Option<PathBuf>,
+        /// Straight segments per film (their interior vertices lie on the exact arc).
+        #[arg(long, value_name = "K", default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+        segments: u32,
+        /// Overwrite the datafile if it exists.
+        #[arg(long)]
+        force: bool,
     },
     /// Print the JSON schema of scene files (the content of schemas/scene.schema.json).
     Schema,
@@ -161,9 +179,104 @@ fn relax(scene_path: Option<PathBuf>, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// The default datafile of `export-evolver`: the scene file's stem (or `default`) plus `.fe`, in
+/// the current directory.
+fn default_datafile_name(scene_path: Option<&Path>) -> PathBuf {
+    let stem = scene_path.and_then(|p| p.file_stem()).map(|s| s.to_os_string()).unwrap_or_else(|| "default".into());
+    let mut name = stem;
+    name.push(".fe");
+    PathBuf::from(name)
+}
+
+fn export_evolver(scene_path: Option<PathBuf>, output: Option<PathBuf>, segments: u32, force: bool) -> Result<()> {
+    let out = output.unwrap_or_else(|| default_datafile_name(scene_path.as_deref()));
+    // Refuse early, before the (possibly long) relaxation; checked again atomically when the
+    // file is put in place.
+    if !force && out.exists() {
+        bail!("`{}` exists; use --force to overwrite it", out.display());
+    }
+    let (scene, name) = match &scene_path {
+        Some(path) => (Scene::load(path)?, path.display().to_string()),
+        None => (Scene::default_scene(), scene::DEFAULT_SCENE_NAME.to_string()),
+    };
+    let mut net = generate::voronoi_foam(&scene.foam_spec())
+        .with_context(|| format!("cannot generate the foam of scene `{name}`"))?;
+    let start = Instant::now();
+    let report = solver::relax(&mut net, &scene.solver_options())
+        .with_context(|| format!("cannot relax the foam of scene `{name}`"))?;
+    let relaxation_seconds = start.elapsed().as_secs_f64();
+    if !report.energy.is_finite() {
+        bail!("the relaxed foam of scene `{name}` has a non-finite energy");
+    }
+    let opts = ExportOptions { segments: segments as usize, ..Default::default() };
+    let mut text = format!(
+        "// scene: {name}\n// relaxed by foamflow {}: energy {:.17e}, {} Newton steps, {} T1s\n",
+        env!("CARGO_PKG_VERSION"),
+        report.energy,
+        report.newton_steps,
+        report.t1_count
+    );
+    text.push_str(&evolver::datafile_with(&net, &opts));
+    write_new_file(&out, text.as_bytes(), force)?;
+    println!(
+        "wrote {}: {} bubbles, {} films, {segments} segments per film (foamflow energy {:.12e}, relaxed in {:.3} s)",
+        out.display(),
+        net.bubbles.len(),
+        net.films.len(),
+        report.energy,
+        relaxation_seconds
+    );
+    Ok(())
+}
+
+/// Write `bytes` to `path` through a temporary file in the same directory, renamed into place,
+/// so that no half-written file is ever left at `path`. Without `force` an existing `path` is an
+/// error (checked atomically where the file system has hard links).
+fn write_new_file(path: &Path, bytes: &[u8], force: bool) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let file_name = path.file_name().with_context(|| format!("`{}` is not a file name", path.display()))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(file_name);
+    tmp_name.push(format!(".tmp-{}", std::process::id()));
+    let tmp = dir.join(tmp_name);
+    let result = (|| -> Result<()> {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .with_context(|| format!("cannot create the temporary file `{}`", tmp.display()))?;
+        f.write_all(bytes).and_then(|()| f.sync_all()).with_context(|| format!("cannot write `{}`", tmp.display()))?;
+        drop(f);
+        if force {
+            return std::fs::rename(&tmp, path).with_context(|| format!("cannot rename `{}`", tmp.display()));
+        }
+        // No clobbering: a hard link fails if `path` exists (also if it appeared meanwhile).
+        match std::fs::hard_link(&tmp, path) {
+            Ok(()) => {
+                let _ = std::fs::remove_file(&tmp);
+                Ok(())
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                bail!("`{}` exists; use --force to overwrite it", path.display())
+            }
+            Err(_) if path.exists() => bail!("`{}` exists; use --force to overwrite it", path.display()),
+            // No hard links on this file system: fall back to a rename.
+            Err(_) => std::fs::rename(&tmp, path).with_context(|| format!("cannot rename `{}`", tmp.display())),
+        }
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write the Evolver datafile `{}`", path.display()))
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Relax { scene, json } => relax(scene, json),
+        Command::ExportEvolver { scene, output, segments, force } => export_evolver(scene, output, segments, force),
         Command::Schema => {
             let mut out = std::io::stdout().lock();
             out.write_all(scene::json_schema().as_bytes()).and_then(|()| out.flush()).context("cannot write the schema")

@@ -81,7 +81,6 @@ fn bad_usage_fails() {
 }
 
 #[test]
-#[ignore = "needs solver"]
 fn relax_small_scene_json() {
     let path = scene_file("small.toml", SMALL);
     let out = foamflow(&["relax", path.to_str().unwrap(), "--json"]);
@@ -104,4 +103,93 @@ fn relax_small_scene_json() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("energy:") && !text.contains("NaN"), "{text}");
+}
+
+/// A fresh empty directory under the test scratch directory.
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn small_scene() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small.toml")
+}
+
+#[test]
+fn export_evolver_writes_refuses_to_overwrite_and_evolver_loads_it() {
+    let dir = fresh_dir("cli-export");
+    let fe = dir.join("small.fe");
+    let (scene, fe_s) = (small_scene(), fe.to_str().unwrap().to_string());
+    let scene = scene.to_str().unwrap();
+    let out = foamflow(&["export-evolver", scene, "-o", &fe_s, "--segments", "3"]);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("wrote") && stdout.contains("small.fe"), "{stdout}");
+    let text = std::fs::read_to_string(&fe).expect("the datafile is written");
+    assert!(text.starts_with("// scene: "), "{}", &text[..200.min(text.len())]);
+    assert!(text.contains("STRING") && text.contains("VERTICES") && text.contains("BODIES"));
+    assert!(text.contains("3 segments per film"));
+    // Only the datafile is left in the directory (no temporary file).
+    let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, vec![std::ffi::OsString::from("small.fe")]);
+
+    // A second run without --force fails, names the file and leaves it untouched.
+    let before = std::fs::metadata(&fe).unwrap().modified().unwrap();
+    let out = foamflow(&["export-evolver", scene, "-o", &fe_s]);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(stderr.starts_with("error: ") && stderr.contains("small.fe") && stderr.contains("--force"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&fe).unwrap(), text);
+    assert_eq!(std::fs::metadata(&fe).unwrap().modified().unwrap(), before);
+
+    // With --force it is rewritten (the same foam: generation and relaxation are deterministic).
+    let out = foamflow(&["export-evolver", scene, "-o", &fe_s, "--segments", "3", "--force"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read_to_string(&fe).unwrap(), text);
+
+    // An impossible destination is an error naming the file, and leaves nothing behind.
+    let missing = dir.join("no-such-dir").join("x.fe");
+    let out = foamflow(&["export-evolver", scene, "-o", missing.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success() && stderr.contains("x.fe") && !stderr.contains("panicked"), "{stderr}");
+    assert!(!missing.exists());
+
+    // Evolver loads the file: one body per bubble, the energy of the 3-chord polygons (within the
+    // chord error of foamflow's arc energy, far below 1%).
+    if !foamflow::evolver::evolver_available_or_skip("export_evolver (Evolver loads the datafile)") {
+        return;
+    }
+    let ours: f64 = stdout
+        .split("foamflow energy ")
+        .nth(1)
+        .and_then(|s| s.split(',').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no energy in {stdout}"));
+    let log =
+        foamflow::evolver::run_evolver(&text, foamflow::evolver::REPORT_COMMANDS).expect("evolver loads the file");
+    let reps = foamflow::evolver::parse_reports(&log);
+    assert_eq!(reps.len(), 1, "{log}");
+    assert_eq!(reps[0].areas.len(), 30);
+    assert!(reps[0].areas.iter().all(|a| *a > 0.0), "{:?}", reps[0].areas);
+    let rel = (reps[0].energy - ours).abs() / ours;
+    assert!(rel < 1e-2, "Evolver energy {} vs foamflow {ours}", reps[0].energy);
+}
+
+#[test]
+fn export_evolver_default_name_from_scene() {
+    let dir = fresh_dir("cli-export-default-name");
+    let out = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .args(["export-evolver", small_scene().to_str().unwrap()])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(dir.join("small.fe").is_file());
+    let text = std::fs::read_to_string(dir.join("small.fe")).unwrap();
+    assert!(text.contains("4 segments per film"), "the default is 4 segments per film");
+    let out = foamflow(&["export-evolver", "--segments", "0", "-o", "x.fe"]);
+    assert!(!out.status.success());
 }
