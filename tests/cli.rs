@@ -81,7 +81,6 @@ fn bad_usage_fails() {
 }
 
 #[test]
-#[ignore = "needs solver"]
 fn relax_small_scene_json() {
     let path = scene_file("small.toml", SMALL);
     let out = foamflow(&["relax", path.to_str().unwrap(), "--json"]);

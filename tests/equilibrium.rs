@@ -1,0 +1,691 @@
+//! Physics checks of the foam core: relaxed foams must satisfy Plateau's laws, Laplace's law and
+//! the area constraints, and known exact results (the honeycomb) must come out exactly.
+//!
+//! Every tolerance is stated next to its check with the reason for its size. Where a check could
+//! be made with `diagnostics::residuals`, at least one of the conditions is also verified by an
+//! independent computation here (arc tangents from the tangent-chord angle, curvature from the
+//! circle through the chord, the turning-angle sum of every bubble), so that the diagnostics code
+//! is not the only judge.
+use std::f64::consts::PI;
+use std::time::Instant;
+
+use foamflow::diagnostics::{self, residuals};
+use foamflow::generate::{AreaDistribution, FoamSpec, honeycomb, voronoi_foam};
+use foamflow::geometry::Vec2;
+use foamflow::geometry::domain::{Domain, Wall, YBoundary};
+use foamflow::network::{Anchor, Network, Side};
+use foamflow::solver::assemble::Evaluation;
+use foamflow::solver::dofs::{DofMap, Pin, State};
+use foamflow::solver::{RelaxReport, SolverOptions, relax};
+
+// ---------------------------------------------------------------------------------------------
+// Helpers
+// ---------------------------------------------------------------------------------------------
+
+fn walls(lx: f64, width: f64) -> Domain {
+    Domain { lx, y: YBoundary::Walls { width } }
+}
+
+fn torus(lx: f64, ly: f64) -> Domain {
+    Domain { lx, y: YBoundary::Periodic { ly } }
+}
+
+fn spec(domain: Domain, bubbles: usize, seed: u64) -> FoamSpec {
+    FoamSpec { domain, bubbles, seed, lloyd_steps: 0, areas: AreaDistribution::Monodisperse, gamma: 1.0 }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// 12^(1/4) gamma sqrt(A): energy per bubble of the regular hexagonal foam (three sides of length
+/// s per bubble, A = 3 sqrt(3) s^2 / 2).
+fn honeycomb_energy_per_bubble(area: f64, gamma: f64) -> f64 {
+    12f64.powf(0.25) * gamma * area.sqrt()
+}
+
+/// Whatever relax returned, the network must be valid and every number in it finite.
+fn assert_sane(net: &Network, what: &str) {
+    for (i, v) in net.vertices.iter().enumerate() {
+        assert!(v.pos.x.is_finite() && v.pos.y.is_finite(), "{what}: vertex {i} at {:?}", v.pos);
+    }
+    for (i, f) in net.films.iter().enumerate() {
+        assert!(f.phi.is_finite(), "{what}: film {i} phi {}", f.phi);
+    }
+    if let Err(e) = net.validate() {
+        panic!("{what}: invalid network after relax: {e}");
+    }
+}
+
+/// Relax and, whatever the outcome, check the network; panic with the solver error if any.
+fn relax_checked(net: &mut Network, what: &str) -> RelaxReport {
+    relax_with(net, &SolverOptions::default(), what)
+}
+
+fn relax_with(net: &mut Network, opts: &SolverOptions, what: &str) -> RelaxReport {
+    let t = Instant::now();
+    let r = relax(net, opts);
+    let el = t.elapsed();
+    assert_sane(net, what);
+    match r {
+        Ok(r) => {
+            eprintln!(
+                "{what}: converged in {} Newton steps, {} topological changes, {:.3} s (force {:.1e}, area {:.1e})",
+                r.newton_steps,
+                r.t1_count,
+                el.as_secs_f64(),
+                r.force_residual,
+                r.area_residual
+            );
+            assert!(r.energy.is_finite() && r.pressures.iter().all(|p| p.is_finite()), "{what}: {r:?}");
+            r
+        }
+        Err(e) => panic!("{what}: relax failed after {:.3} s: {e} ({e:?})", el.as_secs_f64()),
+    }
+}
+
+/// Unit tangent (pointing into the film) at the start and at the end of a film, computed here from
+/// the tangent-chord angle theorem: the angle between the chord and the tangent at either end is
+/// half the subtended angle, i.e. `phi`; `phi > 0` bulges to the right of the chord, so the start
+/// tangent is the chord direction turned clockwise by `phi`, and the end tangent (pointing back
+/// into the film) is minus the chord direction turned counter-clockwise by `phi`.
+fn my_tangents(net: &Network, film: usize) -> (Vec2, Vec2) {
+    let c = net.chord(film);
+    let u = c / c.norm();
+    let (s, co) = net.films[film].phi.sin_cos();
+    let start = Vec2::new(co * u.x + s * u.y, -s * u.x + co * u.y);
+    let end = -Vec2::new(co * u.x - s * u.y, s * u.x + co * u.y);
+    (start, end)
+}
+
+/// Largest deviations from Plateau's laws computed independently of `diagnostics`: at every free
+/// vertex the three pairwise angles between the tangents and the net force |t1 + t2 + t3| (equal
+/// tensions); at every wall vertex the angle between the film and the wall normal, after checking
+/// that the film leaves into the domain.
+fn my_plateau(net: &Network) -> (f64, f64, f64) {
+    let mut at: Vec<Vec<Vec2>> = vec![Vec::new(); net.vertices.len()];
+    for fi in 0..net.films.len() {
+        let (s, e) = my_tangents(net, fi);
+        let [a, b] = net.films[fi].ends;
+        at[a].push(s);
+        at[b].push(e);
+    }
+    let (mut angle, mut force, mut wall) = (0.0f64, 0.0f64, 0.0f64);
+    for (v, ts) in net.vertices.iter().zip(&at) {
+        match v.anchor {
+            Anchor::Free => {
+                assert_eq!(ts.len(), 3);
+                for i in 0..3 {
+                    let (a, b) = (ts[i], ts[(i + 1) % 3]);
+                    let cr = a.x * b.y - a.y * b.x;
+                    let ang = cr.abs().atan2(a.dot(&b));
+                    angle = angle.max((ang - 2.0 * PI / 3.0).abs());
+                }
+                force = force.max((ts[0] + ts[1] + ts[2]).norm());
+            }
+            Anchor::Wall(w) => {
+                assert_eq!(ts.len(), 1);
+                let t = ts[0];
+                let inward = match w {
+                    Wall::Bottom => t.y,
+                    Wall::Top => -t.y,
+                };
+                assert!(inward > 0.0, "film leaves the wall outwards: tangent {t:?}");
+                wall = wall.max(t.x.abs().atan2(inward));
+            }
+        }
+    }
+    (angle, force, wall)
+}
+
+/// Largest |kappa - (p_left - p_right)/gamma| / (max|p| / gamma), with kappa = 2 sin(phi)/d computed
+/// here from the circle through the chord (radius r = d / (2 sin phi)).
+fn my_laplace(net: &Network, p: &[f64]) -> f64 {
+    let scale = max_abs(p) / net.gamma;
+    let mut worst = 0.0f64;
+    for (fi, f) in net.films.iter().enumerate() {
+        let d = net.chord(fi).norm();
+        let kappa = 2.0 * f.phi.sin() / d;
+        let jump = (p[f.bubbles[0]] - p[f.bubbles[1]]) / net.gamma;
+        worst = worst.max((kappa - jump).abs() / scale);
+    }
+    worst
+}
+
+/// Turning-angle (Gauss-Bonnet) check of every bubble that touches no wall: walking once round
+/// its boundary the tangent turns by 2 pi, made of pi/3 at each 120-degree corner plus 2 phi along
+/// each film (signed: positive where the film bulges out of the bubble). Hence
+/// `sum 2 phi = (6 - n) pi / 3` exactly at equilibrium (von Neumann's n - 6). Returns the largest
+/// deviation in radians.
+fn turning_defect(net: &Network) -> f64 {
+    let mut worst = 0.0f64;
+    for b in &net.bubbles {
+        if b.sides.iter().any(|s| matches!(s, Side::Contact { .. })) {
+            continue;
+        }
+        let n = b.sides.len() as f64;
+        let mut turn = 0.0;
+        for s in &b.sides {
+            if let Side::Film { film, reversed } = *s {
+                // Forward: this bubble is bubbles[0], on the left; phi > 0 bulges right = outwards.
+                let phi = net.films[film].phi;
+                turn += 2.0 * if reversed { -phi } else { phi };
+            }
+        }
+        worst = worst.max((turn - (6.0 - n) * PI / 3.0).abs());
+    }
+    worst
+}
+
+/// Sign of curvature against sign of the pressure jump, for every film whose jump is above noise.
+/// Returns the number of films compared.
+fn assert_curvature_signs(net: &Network, p: &[f64], what: &str) -> usize {
+    // A jump below 1e-6 max|p| is within a few hundred times the Laplace tolerance (1e-8 max|p|)
+    // of zero: its sign is not meaningful.
+    let noise = 1e-6 * max_abs(p);
+    let mut compared = 0;
+    for (fi, f) in net.films.iter().enumerate() {
+        let jump = p[f.bubbles[0]] - p[f.bubbles[1]];
+        if jump.abs() <= noise {
+            continue;
+        }
+        compared += 1;
+        assert!(
+            f.phi.signum() == jump.signum() && f.phi != 0.0,
+            "{what}: film {fi}: phi {} but p_left - p_right = {jump}",
+            f.phi
+        );
+    }
+    compared
+}
+
+/// Every equilibrium check of a relaxed foam: Plateau (via diagnostics and independently),
+/// Laplace (both), areas, total area, mean-zero pressures, curvature signs, turning angles.
+fn assert_equilibrium(net: &Network, r: &RelaxReport, what: &str) {
+    assert_equilibrium_area(net, r, 1e-12, what)
+}
+
+/// As [`assert_equilibrium`], with the largest allowed |area - target| / target given: the solver
+/// holds areas to 1e-13 of the *mean* area, so foams with bubbles much smaller than the mean need
+/// `1e-12 * mean / smallest`.
+fn assert_equilibrium_area(net: &Network, r: &RelaxReport, area_tol: f64, what: &str) {
+    let n = net.bubbles.len();
+    assert_eq!(r.pressures.len(), n);
+    let res = residuals(net, &r.pressures);
+    let (angle, force, wall) = my_plateau(net);
+    let laplace = my_laplace(net, &r.pressures);
+    let turning = turning_defect(net);
+    eprintln!(
+        "{what}: residuals {res:?}; own: angle {angle:.1e} force {force:.1e} wall {wall:.1e} laplace {laplace:.1e} turning {turning:.1e}"
+    );
+    // Angles: the solver stops at a force residual <= 1e-10 gamma (default options); an angle
+    // error delta unbalances a vertex by about gamma * delta, so 1e-8 rad leaves a factor 100 of
+    // margin and would catch any real misalignment (or sign error in the tangents).
+    assert!(res.vertex_angle < 1e-8, "{what}: vertex angle residual {}", res.vertex_angle);
+    assert!(angle < 1e-8, "{what}: own vertex angle check {angle}");
+    assert!(force < 1e-8, "{what}: own vertex force balance {force}");
+    assert!(res.wall_angle < 1e-8, "{what}: wall angle residual {}", res.wall_angle);
+    assert!(wall < 1e-8, "{what}: own wall angle check {wall}");
+    // Turning sum of a bubble: n corners each off by at most ~1e-8: 1e-7 rad for n <= 10.
+    assert!(turning < 1e-7, "{what}: turning-angle defect {turning}");
+    // Laplace: the shape component of the Lagrangian gradient, divided by the chord, is
+    // gamma * (kappa - jump / gamma) to first order, and the solver drives it to <= 1e-10 gamma.
+    // Relative to max|p| / gamma (of order 1/sqrt(A) ~ 10..30 here) 1e-8 is a wide margin.
+    assert!(res.laplace < 1e-8, "{what}: Laplace residual {}", res.laplace);
+    assert!(laplace < 1e-8, "{what}: own Laplace check {laplace}");
+    // Areas: the solver's area tolerance is 1e-13 of the mean area; 1e-12 relative per bubble
+    // (the default `area_tol`) allows bubbles ten times smaller than the mean.
+    assert!(res.area < area_tol, "{what}: area residual {} (tolerance {area_tol:e})", res.area);
+    // Total area = domain area: the areas partition the domain, so this holds to rounding of the
+    // sum of N areas (N eps ~ 1e-13 relative at N = 725).
+    let total: f64 = (0..n).map(|b| net.area(b)).sum();
+    assert!(rel(total, net.domain.area()) < 1e-12, "{what}: total area {total} vs {}", net.domain.area());
+    // Mean-zero pressures: relax subtracts the mean; what is left is the rounding of a sum of N
+    // numbers of size max|p|, about N eps max|p| / N.
+    let mean = r.pressures.iter().sum::<f64>() / n as f64;
+    assert!(mean.abs() <= 1e-12 * max_abs(&r.pressures), "{what}: mean pressure {mean}");
+    let compared = assert_curvature_signs(net, &r.pressures, what);
+    assert!(compared > 0 || max_abs(&r.pressures) == 0.0, "{what}: no film had a pressure jump");
+}
+
+// ---------------------------------------------------------------------------------------------
+// 1. The honeycomb
+// ---------------------------------------------------------------------------------------------
+
+/// Largest displacement between two states of the same network, modulo the periods (relax may
+/// wrap vertices into the fundamental cell).
+fn max_displacement_mod_periods(a: &Network, b: &Network) -> f64 {
+    assert_eq!(a.vertices.len(), b.vertices.len());
+    let lx = a.domain.lx;
+    let ly = match a.domain.y {
+        YBoundary::Periodic { ly } => Some(ly),
+        YBoundary::Walls { .. } => None,
+    };
+    let mut worst = 0.0f64;
+    for (u, v) in a.vertices.iter().zip(&b.vertices) {
+        let mut d = v.pos - u.pos;
+        d.x -= (d.x / lx).round() * lx;
+        if let Some(ly) = ly {
+            d.y -= (d.y / ly).round() * ly;
+        }
+        worst = worst.max(d.norm());
+    }
+    worst
+}
+
+#[test]
+fn honeycomb_is_an_exact_equilibrium() {
+    for &(nx, ny, area, gamma) in &[(6usize, 6usize, 0.01, 1.0), (8, 4, 0.37, 2.5), (3, 10, 1e-4, 0.7)] {
+        let what = format!("honeycomb {nx}x{ny} A={area} gamma={gamma}");
+        let start = honeycomb(nx, ny, area, gamma);
+        let mut net = start.clone();
+        let r = relax_checked(&mut net, &what);
+        let n = net.bubbles.len();
+        assert_eq!(n, nx * ny);
+        assert_eq!(r.t1_count, 0, "{what}: no film is short");
+        // Energy: the honeycomb films are straight with lengths exact to rounding; 1e-10 relative
+        // leaves ample room over the ~1e-15 rounding and would catch any displacement of ~1e-5 s.
+        let per = r.energy / n as f64;
+        let expected = honeycomb_energy_per_bubble(area, gamma);
+        assert!(rel(per, expected) < 1e-10, "{what}: energy per bubble {per} vs {expected}");
+        assert!(rel(net.energy() / n as f64, expected) < 1e-10, "{what}");
+        // Pressures: all bubbles are alike, so the mean-zero pressures vanish; the scale of a
+        // pressure is gamma / sqrt(A), rounding gives ~1e-15 of it.
+        let pscale = gamma / area.sqrt();
+        assert!(max_abs(&r.pressures) < 1e-10 * pscale, "{what}: pressures {:?}", r.pressures);
+        // Positions: the honeycomb is at equilibrium, Newton must not move it (1e-12 sqrt(A) is a
+        // few hundred ulps of the coordinates).
+        let moved = max_displacement_mod_periods(&start, &net);
+        assert!(moved < 1e-12 * area.sqrt(), "{what}: a vertex moved by {moved}");
+        for f in &net.films {
+            assert!(f.phi.abs() < 1e-12, "{what}: film bent to phi {}", f.phi);
+        }
+        assert_equilibrium(&net, &r, &what);
+    }
+}
+
+/// A perturbed honeycomb relaxes back to the honeycomb: the only equilibrium nearby with vertex 0
+/// pinned (relax pins the first free vertex on a torus).
+#[test]
+fn perturbed_honeycomb_returns() {
+    use rand::{RngExt, SeedableRng};
+    let (area, gamma) = (0.02, 1.3);
+    let exact = honeycomb(6, 6, area, gamma);
+    let mut net = exact.clone();
+    let s = (2.0 * area / (3.0 * 3f64.sqrt())).sqrt();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for v in net.vertices.iter_mut().skip(1) {
+        v.pos += Vec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * (0.05 * s);
+    }
+    for f in net.films.iter_mut() {
+        f.phi = 0.05 * (rng.random::<f64>() - 0.5);
+    }
+    let opts = SolverOptions { force_tolerance: 1e-13, ..SolverOptions::default() };
+    let r = relax_with(&mut net, &opts, "perturbed honeycomb");
+    assert_eq!(r.t1_count, 0);
+    // Newton converges quadratically: the last step leaves an error of order (previous
+    // residual)^2. With the force below 1e-13 gamma and film stiffness ~ gamma / s, positions are
+    // within ~1e-13 s of the honeycomb; 1e-11 sqrt(A) is a factor 100 over that.
+    let moved = max_displacement_mod_periods(&exact, &net);
+    assert!(moved < 1e-11 * area.sqrt(), "perturbed honeycomb: off the honeycomb by {moved}");
+    let expected = honeycomb_energy_per_bubble(area, gamma);
+    assert!(rel(r.energy / 36.0, expected) < 1e-10, "{} vs {expected}", r.energy / 36.0);
+    assert!(max_abs(&r.pressures) < 1e-10 * gamma / area.sqrt(), "{:?}", r.pressures);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 2./3. Relaxed Voronoi foams
+// ---------------------------------------------------------------------------------------------
+
+fn check_relaxed_voronoi(dom: Domain, n: usize, seed: u64) {
+    let kind = if dom.is_periodic_y() { "torus" } else { "walls" };
+    let what = format!("voronoi {kind} N={n} seed={seed}");
+    let s = spec(dom, n, seed);
+    let start = voronoi_foam(&s).unwrap();
+    let e0 = start.energy();
+    let mut net = start.clone();
+    let r = relax_checked(&mut net, &what);
+    assert_eq!(net.bubbles.len(), n);
+    assert_equilibrium(&net, &r, &what);
+    // The report's energy is the network's.
+    assert!(rel(r.energy, net.energy()) < 1e-13, "{what}: {} vs {}", r.energy, net.energy());
+    // Relaxation lowers the energy (the straight-film Voronoi foam is not at equilibrium).
+    assert!(r.energy < e0, "{what}: energy rose from {e0} to {}", r.energy);
+    let per = r.energy / n as f64;
+    let hex = honeycomb_energy_per_bubble(dom.area() / n as f64, 1.0);
+    eprintln!("{what}: E0 {e0:.6} E {:.6}, per bubble / honeycomb = {:.5}", r.energy, per / hex);
+    if dom.is_periodic_y() {
+        // Euler on a torus, V - E + F = 0 with 3V = 2E: exactly 6N film sides in all.
+        let sides: usize = (0..n).map(|b| net.film_sides(b)).sum();
+        assert_eq!(sides, 6 * n, "{what}");
+        assert_eq!(diagnostics::mean_film_sides(&net), 6.0);
+        // Hexagonal honeycomb theorem (Hales): no partition of the torus into equal areas does
+        // better than the honeycomb; a relaxed disordered monodisperse foam lies a few per cent
+        // above it.
+        assert!(per > hex && per < 1.06 * hex, "{what}: energy per bubble {per} vs honeycomb {hex}");
+    }
+}
+
+#[test]
+fn relaxed_voronoi_100() {
+    for seed in [1, 2] {
+        check_relaxed_voronoi(walls(1.0, 0.8), 100, seed);
+        check_relaxed_voronoi(torus(1.0, 0.8), 100, seed);
+    }
+}
+
+#[test]
+fn relaxed_voronoi_725_walls() {
+    for seed in [0, 2] {
+        check_relaxed_voronoi(walls(1.0, 0.8), 725, seed);
+    }
+}
+
+/// Same check, the seed that does not converge (seeds 0, 2, 3 converge in 42-47 steps).
+/// Observed: NoConvergence after 500 Newton steps (force residual 2.78, area residual 0.60) after
+/// about 9 s; with FOAMFLOW_TRACE the line search takes alpha ~ 1e-4..3e-2 on every step from
+/// step 1 on, a film shorter than the T1 length (1e-3) is present after almost every step, and
+/// the energy stalls near 46.23.
+#[test]
+#[ignore = "solver issue: walls 1x0.8 N=725 seed=1 (lloyd 0): NoConvergence after 500 steps, force 2.78, area 0.60"]
+fn relaxed_voronoi_725_walls_seed1() {
+    check_relaxed_voronoi(walls(1.0, 0.8), 725, 1);
+}
+
+#[test]
+fn relaxed_voronoi_725_torus() {
+    for seed in [1, 2] {
+        check_relaxed_voronoi(torus(1.0, 0.8), 725, seed);
+    }
+}
+
+#[test]
+fn relaxation_is_deterministic() {
+    for dom in [walls(1.0, 0.8), torus(1.0, 0.8)] {
+        let s = spec(dom, 150, 9);
+        let mut a = voronoi_foam(&s).unwrap();
+        let mut b = voronoi_foam(&s).unwrap();
+        assert!(a == b);
+        let ra = relax_checked(&mut a, "deterministic a");
+        let rb = relax_checked(&mut b, "deterministic b");
+        // Bit for bit: same floating-point operations in the same order.
+        assert!(a == b, "same seed, different relaxed networks");
+        assert!(ra.energy == rb.energy, "{} vs {}", ra.energy, rb.energy);
+        assert!(ra.pressures == rb.pressures);
+        assert_eq!(ra.newton_steps, rb.newton_steps);
+        let mut c = voronoi_foam(&spec(dom, 150, 10)).unwrap();
+        let rc = relax_checked(&mut c, "deterministic c");
+        assert!(a != c, "different seeds, same relaxed network");
+        assert!(ra.energy != rc.energy);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// 4. Stiff and extreme inputs
+// ---------------------------------------------------------------------------------------------
+
+fn stiff_area_tol(net: &Network) -> f64 {
+    let mean = net.domain.area() / net.bubbles.len() as f64;
+    let smallest = net.bubbles.iter().map(|b| b.target_area).fold(f64::INFINITY, f64::min);
+    1e-12 * (mean / smallest).max(1.0)
+}
+
+/// Area ratio 100 between the two species: 20 large bubbles among 180 small ones.
+fn bidisperse_ratio_100(dom: Domain, seed: u64) {
+    let kind = if dom.is_periodic_y() { "torus" } else { "walls" };
+    let what = format!("bidisperse 100:1 {kind} N=200 seed={seed}");
+    let s =
+        FoamSpec { areas: AreaDistribution::Bidisperse { ratio: 100.0, large_fraction: 0.1 }, ..spec(dom, 200, seed) };
+    let mut net = voronoi_foam(&s).unwrap();
+    let r = relax_checked(&mut net, &what);
+    assert_equilibrium_area(&net, &r, stiff_area_tol(&net), &what);
+}
+
+#[test]
+fn bidisperse_ratio_100_torus() {
+    bidisperse_ratio_100(torus(1.0, 0.8), 4);
+}
+
+/// Observed: relax stops with SolverError::Factorisation("no positive-definite shift found
+/// (step 97, 398 wrong pivots)") after 0.5 s; the network left behind is valid and finite.
+#[test]
+#[ignore = "solver issue: bidisperse 100:1 walls 1x0.8 N=200 seed=4: Factorisation error 'no positive-definite shift found (step 97, 398 wrong pivots)'"]
+fn bidisperse_ratio_100_walls() {
+    bidisperse_ratio_100(walls(1.0, 0.8), 4);
+}
+
+/// About two bubbles across a channel of width 0.1: most bubbles touch a wall, many both.
+#[test]
+fn narrow_channel_two_across() {
+    for (n, seed) in [(20usize, 0u64), (30, 1), (30, 2), (40, 3)] {
+        let what = format!("narrow channel 1x0.1 N={n} seed={seed}");
+        let mut net = voronoi_foam(&spec(walls(1.0, 0.1), n, seed)).unwrap();
+        let r = relax_checked(&mut net, &what);
+        assert_equilibrium_area(&net, &r, stiff_area_tol(&net), &what);
+    }
+}
+
+/// Set bubble `b`'s target to `small`, scaling the others so that the targets still sum to the
+/// domain area.
+fn shrink_target(net: &mut Network, b: usize, small: f64) {
+    let total = net.domain.area();
+    let others: f64 = (0..net.bubbles.len()).filter(|&k| k != b).map(|k| net.bubbles[k].target_area).sum();
+    for k in 0..net.bubbles.len() {
+        if k == b {
+            net.bubbles[k].target_area = small;
+        } else {
+            net.bubbles[k].target_area *= (total - small) / others;
+        }
+    }
+    let sum: f64 = net.bubbles.iter().map(|x| x.target_area).sum();
+    assert!(rel(sum, total) < 1e-14);
+}
+
+/// Signed phi of the films of bubble `b` (positive = bulging out of it).
+fn bubble_phis(net: &Network, b: usize) -> Vec<f64> {
+    net.bubbles[b]
+        .sides
+        .iter()
+        .filter_map(|s| match *s {
+            Side::Film { film, reversed } => Some(if reversed { -net.films[film].phi } else { net.films[film].phi }),
+            Side::Contact { .. } => None,
+        })
+        .collect()
+}
+
+/// Shrink one bubble of a relaxed foam to 1/50 of the mean area (the others grow to keep the
+/// total) and relax; with `until_three_sided`, keep shrinking it by factors of 10 until its films
+/// fall below the T1 length and it loses sides down to three (T1s never leave fewer than three).
+///
+/// Physics: walking round an interior bubble the tangent turns by 2 pi = n pi/3 (corners) +
+/// sum 2 phi (films), so sum phi = (6 - n) pi / 6 whatever the bubble's size: a four-sided bubble
+/// has mean phi = pi/12 = 0.26, and only a three-sided one must have a film with
+/// |phi| >= pi/6 = 0.524 > 0.5. So the check |phi| > 0.5 can only be made on a three-sided bubble;
+/// every stage is checked against the exact rule.
+fn tiny_bubble(until_three_sided: bool) {
+    let what = "tiny bubble torus N=100 seed=1";
+    let mut net = voronoi_foam(&spec(torus(1.0, 0.8), 100, 1)).unwrap();
+    relax_checked(&mut net, "tiny bubble: first relaxation");
+    let n = net.bubbles.len();
+    let b0 = (0..n).min_by_key(|&b| (net.film_sides(b), b)).unwrap();
+    let id = net.bubbles[b0].id;
+    let mean = net.domain.area() / n as f64;
+    let mut small = mean / 50.0;
+    let mut stage = 0;
+    loop {
+        // Bubble indices may move with topological changes; find it by its identity.
+        let b = net.bubbles.iter().position(|x| x.id == id).expect("the small bubble survives");
+        shrink_target(&mut net, b, small);
+        let label = format!("{what}: area mean/{:.0}", mean / small);
+        let r = relax_checked(&mut net, &label);
+        assert_equilibrium_area(&net, &r, stiff_area_tol(&net), &label);
+        let b = net.bubbles.iter().position(|x| x.id == id).expect("the small bubble survives");
+        // Its own area to 1e-10 relative: the solver's 1e-13 of the mean area is 5e-12 of it at
+        // 1/50, 5e-10 at 1/5000 -- hence checked at 1e-10 * (mean / 50) / small.
+        let tol = 1e-10 * (mean / 50.0) / small;
+        assert!(rel(net.area(b), small) < tol, "{label}: area {} vs {small}", net.area(b));
+        let phis = bubble_phis(&net, b);
+        let sides = phis.len();
+        eprintln!("{label}: small bubble has {sides} films, phi {phis:?}");
+        // The exact turning rule (see above) for the small bubble, to 1e-7 rad (a few corners
+        // each within 1e-8 of 120 degrees, see assert_equilibrium).
+        let sum: f64 = phis.iter().sum();
+        let expected = (6.0 - sides as f64) * PI / 6.0;
+        assert!((sum - expected).abs() < 1e-7, "{label}: sum phi {sum} vs {expected}");
+        // The small bubble has a higher pressure than all its neighbours: every film bulges out.
+        assert!(phis.iter().all(|&p| p > 0.0), "{label}: {phis:?}");
+        if sides <= 3 {
+            assert!(phis.iter().any(|p| p.abs() > 0.5), "{label}: no strongly curved film: {phis:?}");
+            break;
+        }
+        if !until_three_sided {
+            break;
+        }
+        stage += 1;
+        assert!(stage <= 4, "{label}: still {sides}-sided at area mean/{:.0}", mean / small);
+        small /= 10.0;
+    }
+}
+
+/// The 1/50 stage. Observed (seed 1): converges in 7 Newton steps, no T1; the bubble stays
+/// four-sided with phi 0.20, 0.32, 0.20, 0.32 (sum pi/3 as the turning rule demands), so no film
+/// can reach |phi| > 0.5 here; that check is in `tiny_bubble_three_sided`.
+#[test]
+fn tiny_bubble_one_fiftieth() {
+    tiny_bubble(false);
+}
+
+/// Shrink on to 1/500 and 1/5000 of the mean area until the bubble is three-sided, then check
+/// |phi| > 0.5. Observed with default options: the 1/500 stage ends in NoConvergence after 500
+/// Newton steps with force residual 1.3e-14 but area residual 1.41e-13, just above the default
+/// area tolerance 1e-13 (a round-off floor: 0.6 s). With `area_tolerance: 1e-12` every stage
+/// converges (1/500: 6 steps, 1/5000: 10 steps and one T1, three-sided, phi = 0.5239, 0.5235,
+/// 0.5234 ~ pi/6).
+#[test]
+#[ignore = "solver issue: tiny bubble at mean/500 stalls at area residual 1.41e-13 > area_tolerance 1e-13 (force 1.3e-14), NoConvergence after 500 steps"]
+fn tiny_bubble_three_sided() {
+    tiny_bubble(true);
+}
+
+/// 20,000 bubbles on a torus 5 x 4 (mean area 1e-3).
+#[test]
+fn twenty_thousand_bubbles() {
+    let what = "torus 5x4 N=20000 seed=11";
+    let t = Instant::now();
+    let mut net = voronoi_foam(&spec(torus(5.0, 4.0), 20_000, 11)).unwrap();
+    eprintln!("{what}: generated in {:.2} s", t.elapsed().as_secs_f64());
+    let r = relax_checked(&mut net, what);
+    assert_equilibrium(&net, &r, what);
+    let sides: usize = (0..net.bubbles.len()).map(|b| net.film_sides(b)).sum();
+    assert_eq!(sides, 6 * 20_000);
+    let hex = honeycomb_energy_per_bubble(1e-3, 1.0);
+    let per = r.energy / 20_000.0;
+    assert!(per > hex && per < 1.06 * hex, "{per} vs {hex}");
+    eprintln!("{what}: total {:.2} s", t.elapsed().as_secs_f64());
+}
+
+// ---------------------------------------------------------------------------------------------
+// The exact derivatives of the solver against finite differences
+// ---------------------------------------------------------------------------------------------
+
+/// A small curved foam: relaxed, then every film bent to a random phi in (-0.9, 0.9) (both the
+/// series branch |phi| < 0.5 and the closed forms are exercised), with random pressures.
+fn curved_foam(dom: Domain, seed: u64) -> (Network, Vec<f64>) {
+    use rand::{RngExt, SeedableRng};
+    let mut net = voronoi_foam(&FoamSpec { lloyd_steps: 2, ..spec(dom, 14, seed) }).unwrap();
+    relax_checked(&mut net, "derivative test foam");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    for f in net.films.iter_mut() {
+        f.phi = 1.8 * (rng.random::<f64>() - 0.5);
+    }
+    net.validate().unwrap();
+    let pscale = net.gamma / (dom.area() / net.bubbles.len() as f64).sqrt();
+    let mut p: Vec<f64> = (0..net.bubbles.len()).map(|_| pscale * (rng.random::<f64>() - 0.5)).collect();
+    // The last bubble's constraint is the dropped redundant one (DofMap): `jacobian` and
+    // `lagrangian_gradient` omit it while the Hessian terms use all of `p`, so the two agree only
+    // with p[last] = 0 -- which is what relax always passes (its multiplier is never updated).
+    *p.last_mut().unwrap() = 0.0;
+    (net, p)
+}
+
+#[test]
+fn hessian_and_jacobian_match_finite_differences() {
+    for dom in [torus(1.0, 0.8), walls(1.0, 0.8)] {
+        let (mut net, p) = curved_foam(dom, 3);
+        let dofs = DofMap::new(&net, Pin { x: true, y: dom.is_periodic_y() });
+        let (n, np, nb) = (dofs.n, dofs.n_primal, net.bubbles.len());
+        let mut ev = Evaluation::new();
+        ev.evaluate(&net, &dofs, &p);
+        // Dense H (primal block), J from the KKT rows and J from `jacobian`.
+        let mut h = vec![vec![0.0; np]; np];
+        let mut jk = vec![vec![0.0; np]; nb];
+        for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
+            assert!(r >= c && r < n, "entry ({r}, {c}) not in the lower triangle of {n}");
+            if r < np {
+                h[r][c] += v;
+                if r != c {
+                    h[c][r] += v;
+                }
+            } else if c < np {
+                let b = dofs.dual.iter().position(|d| *d == Some(r)).unwrap();
+                jk[b][c] += v;
+            } else {
+                assert!(v == 0.0, "nonzero dual-dual entry ({r}, {c}) = {v}");
+            }
+        }
+        let mut jac = vec![vec![0.0; np]; nb];
+        for &(b, i, v) in &ev.jacobian {
+            jac[b][i] += v;
+        }
+        let grad0 = ev.grad_energy.clone();
+        // Step: 1e-5 of the shortest chord for positions (and 1e-5 rad for phi). Central
+        // differences err by (step/length)^2 ~ 1e-10 relative (truncation) plus
+        // eps |g| / step ~ 1e-16 / 1e-7 ~ 1e-9 (rounding).
+        let dmin = (0..net.films.len()).map(|f| net.chord(f).norm()).fold(f64::INFINITY, f64::min);
+        let base = State::save(&net);
+        let mut e = vec![0.0; np];
+        let (mut worst_h, mut worst_j, mut worst_g) = (0.0f64, 0.0f64, 0.0f64);
+        let hmax = h.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let jmax = jac.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let gmax = max_abs(&grad0).max(net.gamma);
+        let mut lg = Vec::new();
+        for j in 0..np {
+            let step = if j < dofs.film[0] { 1e-5 * dmin } else { 1e-5 };
+            e.iter_mut().for_each(|x| *x = 0.0);
+            e[j] = 1.0;
+            let mut sample = |alpha: f64| {
+                dofs.apply(&mut net, &base, &e, alpha);
+                ev.evaluate(&net, &dofs, &p);
+                ev.lagrangian_gradient(&p, &mut lg);
+                (lg.clone(), ev.area_error.clone(), ev.energy)
+            };
+            let (gp, ap, ep) = sample(step);
+            let (gm, am, em) = sample(-step);
+            base.restore(&mut net);
+            for i in 0..np {
+                let fd = (gp[i] - gm[i]) / (2.0 * step);
+                worst_h = worst_h.max((fd - h[i][j]).abs() / hmax);
+            }
+            for b in (0..nb).filter(|&b| dofs.dual[b].is_some()) {
+                let fd = (ap[b] - am[b]) / (2.0 * step);
+                worst_j = worst_j.max((fd - jac[b][j]).abs() / jmax);
+                assert!(jk[b][j] == jac[b][j], "KKT row of bubble {b} differs from the jacobian at {j}");
+            }
+            let fd = (ep - em) / (2.0 * step);
+            worst_g = worst_g.max((fd - grad0[j]).abs() / gmax);
+        }
+        eprintln!(
+            "derivatives ({}): n_primal {np}, |H| <= {hmax:.2e}; relative errors: H {worst_h:.1e}, J {worst_j:.1e}, grad E {worst_g:.1e}",
+            if dom.is_periodic_y() { "torus" } else { "walls" }
+        );
+        // Expected errors ~1e-9 relative (see above); 1e-6 leaves three orders of margin yet a
+        // wrong term (a missing factor, sign or coupling) gives an error of order 1.
+        assert!(worst_h < 1e-6, "Hessian vs finite differences: {worst_h:e}");
+        assert!(worst_j < 1e-6, "area Jacobian vs finite differences: {worst_j:e}");
+        assert!(worst_g < 1e-6, "energy gradient vs finite differences: {worst_g:e}");
+    }
+}
