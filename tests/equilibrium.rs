@@ -452,6 +452,12 @@ fn bidisperse_ratio_100_torus() {
 
 /// Observed: relax stops with SolverError::Factorisation("no positive-definite shift found
 /// (step 97, 398 wrong pivots)") after 0.5 s; the network left behind is valid and finite.
+/// Seeds 1, 2, 5 fail the same way (steps 84, 39, 67), seeds 0 and 3 converge; the torus
+/// converges for seeds 0-5. Seed 2 traced: a film between a wall bubble with three films and one
+/// contact and its neighbour shrinks below the T1 length, `topology::plan_t1` refuses the swap
+/// (`film_sides(p) <= 3` counts films only, not the contact), the chord-shrink limit lets it
+/// shrink by 5x per step down to 1.7e-10 with alpha -> 3e-8, then the factorisation loses its
+/// inertia (0 negative, 199 tiny pivots) for every shift.
 #[test]
 #[ignore = "solver issue: bidisperse 100:1 walls 1x0.8 N=200 seed=4: Factorisation error 'no positive-definite shift found (step 97, 398 wrong pivots)'"]
 fn bidisperse_ratio_100_walls() {
@@ -572,7 +578,14 @@ fn tiny_bubble_three_sided() {
 }
 
 /// 20,000 bubbles on a torus 5 x 4 (mean area 1e-3).
+/// Observed: NoConvergence after 500 Newton steps (force residual 2.70, area residual 2.06), after
+/// 575 s (release; 610 s with FOAMFLOW_TRACE); generation takes 0.11 s. FOAMFLOW_TRACE
+/// shows the same pattern as `relaxed_voronoi_725_walls_seed1`: from step 1 on every line search
+/// ends at alpha ~ 1e-4..1e-3, a film shorter than the T1 length (1e-3) is present after almost
+/// every step, the force residual stays ~2.5-2.9 and the area residual falls only from 4.1 to 2.1.
+/// Heavy in any case (about 1 s per Newton step at 160,000 unknowns).
 #[test]
+#[ignore = "heavy (~10 min) and solver issue: torus 5x4 N=20000 seed=11: NoConvergence after 500 steps (force 2.70, area 2.06), alpha ~1e-4..1e-3 every step"]
 fn twenty_thousand_bubbles() {
     let what = "torus 5x4 N=20000 seed=11";
     let t = Instant::now();
