@@ -50,6 +50,20 @@ enum Command {
     },
     /// Print the JSON schema of scene files (the content of schemas/scene.schema.json).
     Schema,
+    /// Measure speed: the default scene's relaxation from its Voronoi state, and one Newton step
+    /// by stage for channels of the paper's bubble size with the given numbers of bubbles.
+    Bench {
+        /// Numbers of bubbles for the Newton-step timing (channel width 0.8, bubble area
+        /// 0.8/725, length scaled to fit).
+        #[arg(long, value_delimiter = ',', default_values_t = [725usize, 10_000, 100_000])]
+        sizes: Vec<usize>,
+        /// Repetitions of the relaxation and of each step (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Print the results as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// What `foamflow relax` reports. Every number is checked to be finite before it is printed.
@@ -162,7 +176,7 @@ fn relax(scene_path: Option<PathBuf>, json: bool) -> Result<()> {
         force_residual: report.force_residual,
         area_residual: report.area_residual,
         newton_steps: report.newton_steps,
-        t1_count: report.t1_count,
+        t1_count: report.t1_count(),
         generation_seconds,
         relaxation_seconds,
     };
@@ -176,6 +190,83 @@ fn relax(scene_path: Option<PathBuf>, json: bool) -> Result<()> {
         summary.write_text(&mut out).context("cannot write the report")?;
     }
     out.flush().context("cannot write the report")?;
+    Ok(())
+}
+
+/// What `foamflow bench` measures.
+#[derive(Serialize, Debug)]
+struct BenchReport {
+    /// The default scene (725 bubbles) relaxed from its Voronoi state: median seconds.
+    default_relax_seconds: f64,
+    default_relax_newton_steps: usize,
+    default_relax_t1s: usize,
+    /// One Newton step by stage, per number of bubbles.
+    steps: Vec<(usize, solver::timing::StepTimes)>,
+}
+
+fn bench(sizes: &[usize], repeats: usize, json: bool) -> Result<()> {
+    let scene = Scene::default_scene();
+    let spec = scene.foam_spec();
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let mut net = generate::voronoi_foam(&spec).context("cannot generate the default foam")?;
+        let start = Instant::now();
+        let report = solver::relax(&mut net, &scene.solver_options()).context("cannot relax the default foam")?;
+        times.push(start.elapsed().as_secs_f64());
+        last = Some(report);
+    }
+    times.sort_by(f64::total_cmp);
+    let report = last.expect("at least one repetition");
+    let mut steps = Vec::new();
+    for &n in sizes {
+        if n < 2 {
+            bail!("--sizes: {n} bubbles is too few (need at least 2)");
+        }
+        let bubble_area = 0.8 / 725.0;
+        let mut spec = spec.clone();
+        spec.bubbles = n;
+        spec.domain.lx = n as f64 * bubble_area / 0.8;
+        let net = generate::voronoi_foam(&spec).with_context(|| format!("cannot generate {n} bubbles"))?;
+        let t =
+            solver::timing::time_newton_step(&net, repeats).with_context(|| format!("Newton step at {n} bubbles"))?;
+        if !json {
+            eprintln!("{n} bubbles: {:.1} ms per Newton step", t.step_ms);
+        }
+        steps.push((n, t));
+    }
+    let out = BenchReport {
+        default_relax_seconds: times[times.len() / 2],
+        default_relax_newton_steps: report.newton_steps,
+        default_relax_t1s: report.t1_count(),
+        steps,
+    };
+    let mut stdout = std::io::stdout().lock();
+    if json {
+        serde_json::to_writer(&mut stdout, &out).context("cannot write the report")?;
+        writeln!(stdout).context("cannot write the report")?;
+    } else {
+        writeln!(
+            stdout,
+            "default scene relax: {:.3} s ({} Newton steps, {} topological changes; median of {})",
+            out.default_relax_seconds,
+            out.default_relax_newton_steps,
+            out.default_relax_t1s,
+            times.len()
+        )?;
+        writeln!(
+            stdout,
+            "{:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "bubbles", "unknowns", "symbolic", "evaluate", "factorise", "solve", "trial", "step ms"
+        )?;
+        for (n, t) in &out.steps {
+            writeln!(
+                stdout,
+                "{n:>9} {:>10} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
+                t.unknowns, t.symbolic_ms, t.evaluate_ms, t.factorise_ms, t.solve_ms, t.trial_ms, t.step_ms
+            )?;
+        }
+    }
     Ok(())
 }
 
@@ -214,7 +305,7 @@ fn export_evolver(scene_path: Option<PathBuf>, output: Option<PathBuf>, segments
         env!("CARGO_PKG_VERSION"),
         report.energy,
         report.newton_steps,
-        report.t1_count
+        report.t1_count()
     );
     text.push_str(&evolver::datafile_with(&net, &opts));
     write_new_file(&out, text.as_bytes(), force)?;
@@ -277,6 +368,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Relax { scene, json } => relax(scene, json),
         Command::ExportEvolver { scene, output, segments, force } => export_evolver(scene, output, segments, force),
+        Command::Bench { sizes, repeats, json } => bench(&sizes, repeats, json),
         Command::Schema => {
             let mut out = std::io::stdout().lock();
             out.write_all(scene::json_schema().as_bytes()).and_then(|()| out.flush()).context("cannot write the schema")

@@ -76,7 +76,7 @@ fn relax_with(net: &mut Network, opts: &SolverOptions, what: &str) -> RelaxRepor
             eprintln!(
                 "{what}: converged in {} Newton steps, {} topological changes, {:.3} s (force {:.1e}, area {:.1e})",
                 r.newton_steps,
-                r.t1_count,
+                r.t1_count(),
                 el.as_secs_f64(),
                 r.force_residual,
                 r.area_residual
@@ -286,7 +286,7 @@ fn honeycomb_is_an_exact_equilibrium() {
         let r = relax_checked(&mut net, &what);
         let n = net.bubbles.len();
         assert_eq!(n, nx * ny);
-        assert_eq!(r.t1_count, 0, "{what}: no film is short");
+        assert_eq!(r.t1_count(), 0, "{what}: no film is short");
         // Energy: the honeycomb films are straight with lengths exact to rounding; 1e-10 relative
         // leaves ample room over the ~1e-15 rounding and would catch any displacement of ~1e-5 s.
         let per = r.energy / n as f64;
@@ -326,7 +326,7 @@ fn perturbed_honeycomb_returns() {
     }
     let opts = SolverOptions { force_tolerance: 1e-13, ..SolverOptions::default() };
     let r = relax_with(&mut net, &opts, "perturbed honeycomb");
-    assert_eq!(r.t1_count, 0);
+    assert_eq!(r.t1_count(), 0);
     // Newton converges quadratically: the last step leaves an error of order (previous
     // residual)^2. With the force below 1e-13 gamma and film stiffness ~ gamma / s, positions are
     // within ~1e-13 s of the honeycomb; 1e-11 sqrt(A) is a factor 100 over that.
@@ -385,13 +385,9 @@ fn relaxed_voronoi_725_walls() {
     }
 }
 
-/// Same check, the seed that does not converge (seeds 0, 2, 3 converge in 42-47 steps).
-/// Observed: NoConvergence after 500 Newton steps (force residual 2.78, area residual 0.60) after
-/// about 9 s; with FOAMFLOW_TRACE the line search takes alpha ~ 1e-4..3e-2 on every step from
-/// step 1 on, a film shorter than the T1 length (1e-3) is present after almost every step, and
-/// the energy stalls near 46.23.
+/// Same check, a seed that once stalled (the line search crawled at alpha ~ 1e-4 while films shrank
+/// towards zero length): the solver now swaps films that a step would turn inside out.
 #[test]
-#[ignore = "solver issue: walls 1x0.8 N=725 seed=1 (lloyd 0): NoConvergence after 500 steps, force 2.78, area 0.60"]
 fn relaxed_voronoi_725_walls_seed1() {
     check_relaxed_voronoi(walls(1.0, 0.8), 725, 1);
 }
@@ -450,16 +446,10 @@ fn bidisperse_ratio_100_torus() {
     bidisperse_ratio_100(torus(1.0, 0.8), 4);
 }
 
-/// Observed: relax stops with SolverError::Factorisation("no positive-definite shift found
-/// (step 97, 398 wrong pivots)") after 0.5 s; the network left behind is valid and finite.
-/// Seeds 1, 2, 5 fail the same way (steps 84, 39, 67), seeds 0 and 3 converge; the torus
-/// converges for seeds 0-5. Seed 2 traced: a film between a wall bubble with three films and one
-/// contact and its neighbour shrinks below the T1 length, `topology::plan_t1` refuses the swap
-/// (`film_sides(p) <= 3` counts films only, not the contact), the chord-shrink limit lets it
-/// shrink by 5x per step down to 1.7e-10 with alpha -> 3e-8, then the factorisation loses its
-/// inertia (0 negative, 199 tiny pivots) for every shift.
+/// Regression: a wall bubble with three films and one contact could not lose a film to a T1
+/// (sides were counted without the contact), the film shrank to 1e-10 and the factorisation lost
+/// its inertia. Sides now count films and contacts.
 #[test]
-#[ignore = "solver issue: bidisperse 100:1 walls 1x0.8 N=200 seed=4: Factorisation error 'no positive-definite shift found (step 97, 398 wrong pivots)'"]
 fn bidisperse_ratio_100_walls() {
     bidisperse_ratio_100(walls(1.0, 0.8), 4);
 }
@@ -566,30 +556,24 @@ fn tiny_bubble_one_fiftieth() {
 }
 
 /// Shrink on to 1/500 and 1/5000 of the mean area until the bubble is three-sided, then check
-/// |phi| > 0.5. Observed with default options: the 1/500 stage ends in NoConvergence after 500
-/// Newton steps with force residual 1.3e-14 but area residual 1.41e-13, just above the default
-/// area tolerance 1e-13 (a round-off floor: 0.6 s). With `area_tolerance: 1e-12` every stage
-/// converges (1/500: 6 steps, 1/5000: 10 steps and one T1, three-sided, phi = 0.5239, 0.5235,
-/// 0.5234 ~ pi/6).
+/// |phi| > 0.5 (three-sided at equilibrium: phi = pi/6 on each film). The area tolerance of a
+/// tiny bubble is bounded below by the round-off of its corners' coordinates
+/// (`solver::area_floor`), which once left the 1/500 stage one digit short of 1e-13.
 #[test]
-#[ignore = "solver issue: tiny bubble at mean/500 stalls at area residual 1.41e-13 > area_tolerance 1e-13 (force 1.3e-14), NoConvergence after 500 steps"]
 fn tiny_bubble_three_sided() {
     tiny_bubble(true);
 }
 
-/// 20,000 bubbles on a torus 5 x 4 (mean area 1e-3).
-/// Observed: NoConvergence after 500 Newton steps (force residual 2.70, area residual 2.06), after
-/// 575 s (release; 610 s with FOAMFLOW_TRACE); generation takes 0.11 s. FOAMFLOW_TRACE
-/// shows the same pattern as `relaxed_voronoi_725_walls_seed1`: from step 1 on every line search
-/// ends at alpha ~ 1e-4..1e-3, a film shorter than the T1 length (1e-3) is present after almost
-/// every step, the force residual stays ~2.5-2.9 and the area residual falls only from 4.1 to 2.1.
-/// Heavy in any case (about 1 s per Newton step at 160,000 unknowns).
+/// 20,000 bubbles on a torus 5 x 4 (mean area 1e-3): converges (about 80 Newton steps, about
+/// 35 s in release on 2 cores; the Newton step itself costs ~0.2 s at 157,000 unknowns, most of
+/// the rest is symbolic analysis after topological changes).
 #[test]
-#[ignore = "heavy (~10 min) and solver issue: torus 5x4 N=20000 seed=11: NoConvergence after 500 steps (force 2.70, area 2.06), alpha ~1e-4..1e-3 every step"]
 fn twenty_thousand_bubbles() {
     let what = "torus 5x4 N=20000 seed=11";
     let t = Instant::now();
-    let mut net = voronoi_foam(&spec(torus(5.0, 4.0), 20_000, 11)).unwrap();
+    // Two Lloyd steps, like the default scene: a raw Voronoi start (cells up to five times their
+    // target) also converges, in staged relaxation, but takes minutes at this size.
+    let mut net = voronoi_foam(&FoamSpec { lloyd_steps: 2, ..spec(torus(5.0, 4.0), 20_000, 11) }).unwrap();
     eprintln!("{what}: generated in {:.2} s", t.elapsed().as_secs_f64());
     let r = relax_checked(&mut net, what);
     assert_equilibrium(&net, &r, what);

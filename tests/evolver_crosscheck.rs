@@ -214,7 +214,7 @@ fn foamflow_equilibrium_matches_evolver() {
             rep.newton_steps,
             shortest_film(&net)
         );
-        assert_eq!(rep.t1_count, 0);
+        assert_eq!(rep.t1_count(), 0);
         // A genuine T1-free equilibrium: no film anywhere near the T1 length.
         assert!(shortest_film(&net) > 0.1, "{label}: shortest film {}", shortest_film(&net));
         let (reps, x) = evolver_relax(&start, label);
@@ -240,9 +240,9 @@ fn evolver_stays_at_foamflow_equilibrium() {
             "{label} (relaxed export): foamflow relax {:.3} s, {} Newton steps, {} T1s",
             t.elapsed().as_secs_f64(),
             rep.newton_steps,
-            rep.t1_count
+            rep.t1_count()
         );
-        t1_total += rep.t1_count;
+        t1_total += rep.t1_count();
         net.validate().unwrap();
         let (reps, x) = evolver_relax(&net, label);
         // Evolver's first level starts from the inscribed polygon of foamflow's equilibrium (whose

@@ -8,6 +8,7 @@
 pub mod assemble;
 pub mod dofs;
 pub mod kkt;
+pub mod timing;
 
 use crate::network::{FilmId, Network};
 use crate::topology::{self, PassCounts};
@@ -88,10 +89,12 @@ const INVERSION_T1_FACTOR: f64 = 4.0;
 /// Below this step length a line search blocked by inverting short films does their T1s instead.
 const INVERSION_STALL: f64 = 1.0 / 16.0;
 const ARMIJO: f64 = 1e-4;
+/// Largest relative change of any target area within one stage of a relaxation (see [`relax`]).
+pub const STAGE_AREA_STEP: f64 = 1.0;
 /// How many topologies in a row may reuse one fill-reducing order.
 const ORDERING_REUSES: usize = 8;
 /// Refinement sweeps after each KKT solve.
-const REFINEMENT_SWEEPS: usize = 2;
+pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 
 /// The relative area accuracy that the coordinates can carry: an area computed from corners at
 /// distance X from the origin has round-off about eps * X * perimeter, i.e. relative
@@ -102,13 +105,62 @@ pub fn area_floor(net: &Network) -> f64 {
     32.0 * f64::EPSILON * extent / smallest.sqrt()
 }
 
-/// Relax `net` to equilibrium in place. On error the network is left at its last valid state.
+/// Relax `net` to equilibrium in place. On error the network is left at its last valid state
+/// (with its own target areas).
+///
+/// A start far from its targets (a raw Voronoi foam can have cells five times their target) is
+/// relaxed in stages: the targets move from the current areas towards the real ones by a common
+/// fraction, at most [`STAGE_AREA_STEP`] of a target per stage, each stage relaxed loosely; the
+/// last stage is the real problem at full tolerance. The targets keep adding up to the available
+/// area at every stage, so the dropped constraint stays implied.
 pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, SolverError> {
     net.validate()?;
+    let targets: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
+    let mut p = vec![0.0; net.bubbles.len()];
+    let mut steps = 0usize;
+    let mut counts = PassCounts::default();
+    let stage_opts = SolverOptions { force_tolerance: 1e-6, area_tolerance: 1e-9, ..opts.clone() };
+    loop {
+        let worst =
+            (0..net.bubbles.len()).map(|b| (targets[b] - net.area(b)).abs() / targets[b]).fold(0.0f64, f64::max);
+        if worst <= STAGE_AREA_STEP {
+            break;
+        }
+        let s = STAGE_AREA_STEP / worst;
+        for b in 0..net.bubbles.len() {
+            let a = net.area(b);
+            net.bubbles[b].target_area = a + s * (targets[b] - a);
+        }
+        let stage = newton(net, &stage_opts, &mut p, opts.max_newton_steps.saturating_sub(steps));
+        for (b, t) in net.bubbles.iter_mut().zip(&targets) {
+            b.target_area = *t;
+        }
+        let stage = stage?;
+        steps += stage.newton_steps;
+        counts.add(stage.topology);
+    }
+    let mut report = newton(net, opts, &mut p, opts.max_newton_steps.saturating_sub(steps)).map_err(|e| match e {
+        SolverError::NoConvergence { steps: s, force_residual, area_residual } => {
+            SolverError::NoConvergence { steps: s + steps, force_residual, area_residual }
+        }
+        other => other,
+    })?;
+    report.newton_steps += steps;
+    report.topology.add(counts);
+    Ok(report)
+}
+
+/// Newton iterations (with topological changes) from the current state and pressure estimates
+/// `p` to the targets in the network, within `max_steps`.
+fn newton(
+    net: &mut Network,
+    opts: &SolverOptions,
+    p: &mut [f64],
+    max_steps: usize,
+) -> Result<RelaxReport, SolverError> {
     let trace = std::env::var_os("FOAMFLOW_TRACE").is_some();
     let pin = Pin { x: true, y: net.domain.is_periodic_y() };
     let area_tolerance = opts.area_tolerance.max(area_floor(net));
-    let mut p = vec![0.0; net.bubbles.len()];
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
     // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
@@ -128,8 +180,8 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
         loop {
-            ev.evaluate(net, &dofs, &p);
-            ev.lagrangian_gradient(&p, &mut grad);
+            ev.evaluate(net, &dofs, p);
+            ev.lagrangian_gradient(p, &mut grad);
             let force_residual = force_residual(net, &dofs, &grad);
             let area_residual =
                 ev.area_error.iter().zip(&net.bubbles).fold(0.0f64, |m, (e, b)| m.max(e.abs() / b.target_area));
@@ -149,7 +201,7 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
                     area_residual,
                 });
             }
-            if steps >= opts.max_newton_steps {
+            if steps >= max_steps {
                 return Err(SolverError::NoConvergence { steps, force_residual, area_residual });
             }
             steps += 1;
