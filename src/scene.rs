@@ -174,8 +174,10 @@ pub struct Solver {
     #[serde(default = "default_force_tolerance")]
     #[schemars(extend("exclusiveMinimum" = 0))]
     pub force_tolerance: f64,
-    /// Converged when every |area - target area| is below this times the mean bubble area
-    /// (dimensionless). Default: 1e-13; must be positive.
+    /// Converged when every bubble's |area - target| / target is below this (dimensionless), or
+    /// below the round-off floor of the coordinates (8 eps times the domain extent over
+    /// the square root of the smallest target area), whichever is larger. Default: 1e-13; must be
+    /// positive.
     #[serde(default = "default_area_tolerance")]
     #[schemars(extend("exclusiveMinimum" = 0))]
     pub area_tolerance: f64,

@@ -98,11 +98,12 @@ pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 
 /// The relative area accuracy that the coordinates can carry: an area computed from corners at
 /// distance X from the origin has round-off about eps * X * perimeter, i.e. relative
-/// 4 eps X / sqrt(A) for a bubble of area A. Eight times that is the floor of `area_tolerance`.
+/// 4 eps X / sqrt(A) for a bubble of area A (observed: 0.4 to 0.7 of that). Twice that is the
+/// floor of `area_tolerance`.
 pub fn area_floor(net: &Network) -> f64 {
     let extent = net.domain.lx.max(net.domain.height());
     let smallest = net.bubbles.iter().map(|b| b.target_area).fold(f64::INFINITY, f64::min);
-    32.0 * f64::EPSILON * extent / smallest.sqrt()
+    8.0 * f64::EPSILON * extent / smallest.sqrt()
 }
 
 /// Relax `net` to equilibrium in place. On error the network is left at its last valid state
