@@ -5,7 +5,6 @@
 //! (the new film is straight and short); the relaxation that follows restores them.
 use crate::geometry::Vec2;
 use crate::geometry::arc::{cross, rotate};
-use crate::geometry::domain::Shift;
 use crate::network::{Anchor, BubbleId, FilmId, Network, Side, VertexId};
 
 /// The film created by a T1 is this many times the T1 threshold, so it cannot flip straight back.
@@ -217,16 +216,10 @@ pub fn apply_t1(net: &mut Network, t: &T1Plan, new_length: f64) {
     let chord = net.chord(t.f);
     // Everything is placed in u's periodic frame; v's image there is pos_u + chord.
     let frame_v = pos_u + chord;
-    let far = |net: &Network, g: FilmId, at: VertexId, at_pos: Vec2| -> Vec2 {
-        // Position of g's other end, unwrapped relative to `at` placed at `at_pos`.
-        let film = &net.films[g];
-        let c = net.chord(g);
-        if film.ends[0] == at { at_pos + c } else { at_pos - c }
-    };
-    let far_a = far(net, t.a, t.u, pos_u);
-    let far_b = far(net, t.b, t.u, pos_u);
-    let far_c = far(net, t.c, t.v, frame_v);
-    let far_d = far(net, t.d, t.v, frame_v);
+    let far_a = far_end(net, t.a, t.u, pos_u);
+    let far_b = far_end(net, t.b, t.u, pos_u);
+    let far_c = far_end(net, t.c, t.v, frame_v);
+    let far_d = far_end(net, t.d, t.v, frame_v);
     let mid = pos_u + chord * 0.5;
     // Left normal of u -> v points into P.
     let n = rotate(chord / chord.norm(), std::f64::consts::FRAC_PI_2);
@@ -258,26 +251,23 @@ pub fn apply_t1(net: &mut Network, t: &T1Plan, new_length: f64) {
 fn reattach(net: &mut Network, g: FilmId, old: VertexId, new: VertexId, far: Vec2) {
     let dom = net.domain;
     let film = net.films[g];
-    let pos_new = net.vertices[new].pos;
-    let shift_to = |target: Vec2, actual: Vec2| -> Shift {
-        // Integer periods s with actual + offset(s) = target.
-        let d = target - actual;
-        let sx = (d.x / dom.lx).round() as i32;
-        let sy = if dom.is_periodic_y() { (d.y / dom.height()).round() as i32 } else { 0 };
-        [sx, sy]
-    };
     let f = &mut net.films[g];
     if film.ends[0] == old {
         f.ends[0] = new;
         // chord = pos(ends1) + off(s) - pos_new must equal far - pos_new.
-        f.shift = shift_to(far, net.vertices[film.ends[1]].pos);
+        f.shift = dom.shift_between(far, net.vertices[film.ends[1]].pos);
     } else {
         debug_assert_eq!(film.ends[1], old);
         f.ends[1] = new;
         // chord = pos_new + off(s) - pos(ends0) must equal pos_new - far.
-        f.shift = shift_to(net.vertices[film.ends[0]].pos, far);
+        f.shift = dom.shift_between(net.vertices[film.ends[0]].pos, far);
     }
-    let _ = pos_new;
+}
+
+/// Position of film `g`'s other end, unwrapped relative to its end `at` placed at `at_pos`.
+fn far_end(net: &Network, g: FilmId, at: VertexId, at_pos: Vec2) -> Vec2 {
+    let c = net.chord(g);
+    if net.films[g].ends[0] == at { at_pos + c } else { at_pos - c }
 }
 
 fn remove_side(net: &mut Network, bubble: BubbleId, f: FilmId) {
@@ -352,13 +342,8 @@ pub fn apply_foot_on(net: &mut Network, t: &FootOnPlan, new_length: f64) {
     // Chord from v to w, and v placed in w's frame.
     let c_vw = if net.films[t.g].ends[0] == t.v { net.chord(t.g) } else { -net.chord(t.g) };
     let frame_v = pos_w - c_vw;
-    let far = |net: &Network, g: FilmId| -> Vec2 {
-        let film = &net.films[g];
-        let c = net.chord(g);
-        if film.ends[0] == t.v { frame_v + c } else { frame_v - c }
-    };
-    let far_a = far(net, t.a);
-    let far_b = far(net, t.b);
+    let far_a = far_end(net, t.a, t.v, frame_v);
+    let far_b = far_end(net, t.b, t.v, frame_v);
     // Along the wall towards L: L is on the left of v -> w.
     let along = Vec2::new(if cross(c_vw, Vec2::new(1.0, 0.0)) > 0.0 { 1.0 } else { -1.0 }, 0.0);
     let half = 0.5 * new_length;
@@ -441,13 +426,8 @@ pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
     };
     let pos_b = net.vertices[t.wb].pos;
     let pos_a_frame = net.vertices[t.wa].pos + net.domain.offset(shift);
-    let far = |net: &Network, g: FilmId, at: VertexId, at_pos: Vec2| -> Vec2 {
-        let film = &net.films[g];
-        let c = net.chord(g);
-        if film.ends[0] == at { at_pos + c } else { at_pos - c }
-    };
-    let far_a = far(net, t.a, t.wa, pos_a_frame);
-    let far_b = far(net, t.b, t.wb, pos_b);
+    let far_a = far_end(net, t.a, t.wa, pos_a_frame);
+    let far_b = far_end(net, t.b, t.wb, pos_b);
     // Contacts of L (starting at wa) and R (ending at wb): remember their far ends.
     let mid = (pos_b + pos_a_frame) * 0.5;
     let inward = Vec2::new(0.0, if wall == crate::geometry::domain::Wall::Bottom { 1.0 } else { -1.0 });
@@ -474,17 +454,13 @@ pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
     reattach(net, t.a, t.wa, v, far_a);
     reattach(net, t.b, t.wb, v, far_b);
     let dom = net.domain;
-    let period = |target: Vec2, actual: Vec2| -> Shift {
-        let d = target - actual;
-        [(d.x / dom.lx).round() as i32, if dom.is_periodic_y() { (d.y / dom.height()).round() as i32 } else { 0 }]
-    };
     let pos_w = net.vertices[w].pos;
     // L's contact now runs from w; R's now ends at w.
     for s in net.bubbles[t.l].sides.iter_mut() {
         if let Side::Contact { from, to, shift, .. } = s
             && *from == t.wa
         {
-            *shift = period(l_contact_to.expect("L continues along the wall"), net.vertices[*to].pos);
+            *shift = dom.shift_between(l_contact_to.expect("L continues along the wall"), net.vertices[*to].pos);
             *from = w;
         }
     }
@@ -494,7 +470,7 @@ pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
         {
             let start = r_contact_from.expect("R arrives along the wall");
             // pos(from) + chord = pos_w with chord = pos_w + off(s) - pos(from) unwrapped.
-            *shift = period(net.vertices[*from].pos + (pos_w - start), pos_w);
+            *shift = dom.shift_between(net.vertices[*from].pos + (pos_w - start), pos_w);
             *to = w;
         }
     }

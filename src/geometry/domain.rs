@@ -61,6 +61,17 @@ impl Domain {
         }
     }
 
+    /// The integer periods `s` with `actual + offset(s) = target`, for two points known to be
+    /// periodic images of each other up to round-off.
+    pub fn shift_between(&self, target: Vec2, actual: Vec2) -> Shift {
+        let d = target - actual;
+        let sy = match self.y {
+            YBoundary::Periodic { ly } => (d.y / ly).round() as i32,
+            YBoundary::Walls { .. } => 0,
+        };
+        [(d.x / self.lx).round() as i32, sy]
+    }
+
     pub fn is_periodic_y(&self) -> bool {
         matches!(self.y, YBoundary::Periodic { .. })
     }
