@@ -209,9 +209,9 @@ fn assert_equilibrium(net: &Network, r: &RelaxReport, what: &str) {
     assert_equilibrium_area(net, r, 1e-12, what)
 }
 
-/// As [`assert_equilibrium`], with the largest allowed |area - target| / target given: the solver
-/// holds areas to 1e-13 of the *mean* area, so foams with bubbles much smaller than the mean need
-/// `1e-12 * mean / smallest`.
+/// As [`assert_equilibrium`], with the largest allowed |area - target| / target given: the
+/// solver's round-off floor on relative areas grows like 1/sqrt(area) (`solver::area_floor`), so
+/// foams with bubbles much smaller than the mean are given `1e-12 * mean / smallest`.
 fn assert_equilibrium_area(net: &Network, r: &RelaxReport, area_tol: f64, what: &str) {
     let n = net.bubbles.len();
     assert_eq!(r.pressures.len(), n);
@@ -684,5 +684,24 @@ fn hessian_and_jacobian_match_finite_differences() {
         assert!(worst_h < 1e-6, "Hessian vs finite differences: {worst_h:e}");
         assert!(worst_j < 1e-6, "area Jacobian vs finite differences: {worst_j:e}");
         assert!(worst_g < 1e-6, "energy gradient vs finite differences: {worst_g:e}");
+    }
+}
+
+/// Every scene shipped in `scenes/` relaxes to an equilibrium that passes the same checks (they
+/// are what users start from).
+#[test]
+fn bundled_scenes_relax() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut paths: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    paths.sort();
+    assert!(paths.len() >= 4, "scenes/ holds the bundled scenes");
+    for path in paths.iter().filter(|p| p.extension().is_some_and(|e| e == "toml")) {
+        let what = path.display().to_string();
+        let scene = foamflow::scene::Scene::load(path).unwrap();
+        let mut net = voronoi_foam(&scene.foam_spec()).unwrap();
+        let r = relax(&mut net, &scene.solver_options()).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let smallest = net.bubbles.iter().map(|b| b.target_area).fold(f64::INFINITY, f64::min);
+        let mean = net.domain.area() / net.bubbles.len() as f64;
+        assert_equilibrium_area(&net, &r, 1e-12 * (mean / smallest).max(1.0), &what);
     }
 }

@@ -91,6 +91,10 @@ const INVERSION_STALL: f64 = 1.0 / 16.0;
 const ARMIJO: f64 = 1e-4;
 /// Largest relative change of any target area within one stage of a relaxation (see [`relax`]).
 pub const STAGE_AREA_STEP: f64 = 1.0;
+/// Steps without halving the area residual after which it counts as round-off...
+const STALE_STEPS: usize = 3;
+/// ...if it is within this factor of the area tolerance.
+const ROUNDOFF_MARGIN: f64 = 10.0;
 /// How many topologies in a row may reuse one fill-reducing order.
 const ORDERING_REUSES: usize = 8;
 /// Refinement sweeps after each KKT solve.
@@ -164,6 +168,7 @@ fn newton(
     let area_tolerance = opts.area_tolerance.max(area_floor(net));
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
+    let (mut best_area, mut stale) = (f64::INFINITY, 0usize);
     // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
     // can swap back and forth for ever.
     let mut forced_budget = 16 + net.films.len() / 4;
@@ -189,7 +194,17 @@ fn newton(
             if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
                 return Err(SolverError::NotFinite { step: steps });
             }
-            if force_residual <= opts.force_tolerance && area_residual <= area_tolerance {
+            // Newton's last digits of the areas can sit in the round-off of the solve: a residual
+            // within ten times the tolerance that has stopped improving counts as converged.
+            if area_residual < 0.5 * best_area {
+                best_area = area_residual;
+                stale = 0;
+            } else {
+                stale += 1;
+            }
+            let areas_done = area_residual <= area_tolerance
+                || (stale >= STALE_STEPS && area_residual <= ROUNDOFF_MARGIN * area_tolerance);
+            if force_residual <= opts.force_tolerance && areas_done {
                 let mean = p.iter().sum::<f64>() / p.len() as f64;
                 let pressures = p.iter().map(|x| x - mean).collect();
                 net.wrap_into_cell();
