@@ -155,7 +155,7 @@ pub fn voronoi_foam(spec: &FoamSpec) -> Result<Network, GenerateError> {
 /// If `nx < 1`, `ny` is odd or zero, or `bubble_area` or `gamma` is not positive and finite (or
 /// `nx * ny < 2`).
 pub fn honeycomb(nx: usize, ny: usize, bubble_area: f64, gamma: f64) -> Network {
-    assert!(nx >= 1 && ny >= 2 && ny % 2 == 0, "honeycomb: need nx >= 1 and ny even >= 2, got {nx} x {ny}");
+    assert!(nx >= 1 && ny >= 2 && ny.is_multiple_of(2), "honeycomb: need nx >= 1 and ny even >= 2, got {nx} x {ny}");
     assert!(bubble_area.is_finite() && bubble_area > 0.0, "honeycomb: bad bubble_area {bubble_area}");
     assert!(gamma.is_finite() && gamma > 0.0, "honeycomb: bad gamma {gamma}");
     let s = (2.0 * bubble_area / (3.0 * 3f64.sqrt())).sqrt();
@@ -421,7 +421,7 @@ fn build_with_band(dom: &Domain, points: &[Vec2], gamma: f64, band: f64) -> Resu
                 c.y * b.norm_squared() - b.y * c.norm_squared(),
                 b.x * c.norm_squared() - c.x * b.norm_squared(),
             ) / d;
-            if !(u.x.is_finite() && u.y.is_finite()) || !covered(pi + u, u.norm()) {
+            if !(u.x.is_finite() && u.y.is_finite() && covered(pi + u, u.norm())) {
                 return Ok(None);
             }
         }

@@ -2,6 +2,9 @@
 //!
 //! Films are true circular arcs; equilibrium is found by Newton's method on the KKT system of
 //! "minimum total film length at fixed bubble areas".
+// Checks like `!(x > 0.0)` are meant to catch NaN too; they stay as written.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod diagnostics;
 pub mod evolver;
 pub mod generate;

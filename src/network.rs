@@ -261,13 +261,9 @@ impl Network {
             }
         }
         for (fi, s) in seen.iter().enumerate() {
-            for slot in 0..2 {
-                if s[slot] != 1 {
-                    return Err(InvalidNetwork::FilmSides {
-                        film: fi,
-                        bubble: self.films[fi].bubbles[slot],
-                        count: s[slot],
-                    });
+            for (slot, &count) in s.iter().enumerate() {
+                if count != 1 {
+                    return Err(InvalidNetwork::FilmSides { film: fi, bubble: self.films[fi].bubbles[slot], count });
                 }
             }
         }

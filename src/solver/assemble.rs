@@ -11,6 +11,7 @@ use crate::network::Network;
 use nalgebra::Matrix2;
 
 /// Everything one Newton step needs at the current point.
+#[derive(Default)]
 pub struct Evaluation {
     pub energy: f64,
     /// Area minus target, per bubble.
@@ -26,14 +27,7 @@ pub struct Evaluation {
 
 impl Evaluation {
     pub fn new() -> Self {
-        Evaluation {
-            energy: 0.0,
-            area_error: Vec::new(),
-            grad_energy: Vec::new(),
-            jacobian: Vec::new(),
-            entries: Vec::new(),
-            values: Vec::new(),
-        }
+        Self::default()
     }
 
     fn emit(&mut self, r: usize, c: usize, v: f64) {
@@ -121,8 +115,7 @@ impl Evaluation {
             self.grad_energy[k] += gamma * len.grad[2];
             let sc = Vec2::new(seg.grad[0], seg.grad[1]);
             for (bubble, sign) in [(left, 1.0), (right, -1.0)] {
-                if let Some(row) = dofs.dual[bubble] {
-                    let _ = row;
+                if dofs.dual[bubble].is_some() {
                     self.add_jac(dofs, bubble, b, sc * sign);
                     self.add_jac(dofs, bubble, a, -sc * sign);
                     self.jacobian.push((bubble, k, sign * seg.grad[2]));
@@ -169,16 +162,11 @@ impl Evaluation {
                     self.add_jac(dofs, bi, v, g);
                     self.emit_vertex_scalar(dofs, v, row, g);
                 }
-                // -p_b d2(poly)/dP_k dP_{k+1} = -p_b [[0, 1/2], [-1/2, 0]]
-                if p[bi] != 0.0 {
-                    let w = corners[(k + 1) % n].0;
-                    let blk = Matrix2::new(0.0, -0.5 * p[bi], 0.5 * p[bi], 0.0);
-                    self.emit_pair_block(dofs, v, w, &blk);
-                } else {
-                    // Keep the pattern independent of the pressure values.
-                    let w = corners[(k + 1) % n].0;
-                    self.emit_pair_block(dofs, v, w, &Matrix2::zeros());
-                }
+                // -p_b d2(poly)/dP_k dP_{k+1} = -p_b [[0, 1/2], [-1/2, 0]] (emitted even when
+                // p_b = 0, so that the pattern does not depend on the pressures).
+                let w = corners[(k + 1) % n].0;
+                let blk = Matrix2::new(0.0, -0.5 * p[bi], 0.5 * p[bi], 0.0);
+                self.emit_pair_block(dofs, v, w, &blk);
             }
         }
     }

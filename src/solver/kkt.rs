@@ -132,10 +132,6 @@ impl KktPattern {
         })
     }
 
-    pub fn len(&self) -> usize {
-        self.n
-    }
-
     /// The elimination order (`perm[i]` = position of unknown `i`), for reuse.
     pub fn ordering(&self) -> &[usize] {
         &self.perm

@@ -132,9 +132,9 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
             break;
         }
         let s = STAGE_AREA_STEP / worst;
-        for b in 0..net.bubbles.len() {
+        for (b, &target) in targets.iter().enumerate() {
             let a = net.area(b);
-            net.bubbles[b].target_area = a + s * (targets[b] - a);
+            net.bubbles[b].target_area = a + s * (target - a);
         }
         let stage = newton(net, &stage_opts, &mut p, opts.max_newton_steps.saturating_sub(steps));
         for (b, t) in net.bubbles.iter_mut().zip(&targets) {
