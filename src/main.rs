@@ -82,9 +82,10 @@ struct RelaxSummary {
     residuals: Residuals,
     /// Largest |gradient of the Lagrangian| component reported by the solver.
     force_residual: f64,
-    /// Largest |area - target| / mean area reported by the solver.
+    /// Largest |area - target| / target reported by the solver.
     area_residual: f64,
     newton_steps: usize,
+    /// Topological changes during the relaxation: T1s plus wall contact changes.
     t1_count: usize,
     generation_seconds: f64,
     relaxation_seconds: f64,
@@ -129,7 +130,7 @@ impl RelaxSummary {
         )?;
         writeln!(out, "solver residuals:  force {:.3e}, area {:.3e}", self.force_residual, self.area_residual)?;
         writeln!(out, "Newton steps:      {}", self.newton_steps)?;
-        writeln!(out, "T1s:               {}", self.t1_count)?;
+        writeln!(out, "T1s and contacts:  {}", self.t1_count)?;
         writeln!(
             out,
             "wall time:         generation {:.3} s, relaxation {:.3} s",
