@@ -257,14 +257,21 @@ fn bench(sizes: &[usize], repeats: usize, json: bool) -> Result<()> {
         )?;
         writeln!(
             stdout,
-            "{:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
-            "bubbles", "unknowns", "symbolic", "evaluate", "factorise", "solve", "trial", "step ms"
+            "{:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "bubbles", "unknowns", "symbolic", "sym.reuse", "evaluate", "factorise", "solve", "trial", "step ms"
         )?;
         for (n, t) in &out.steps {
             writeln!(
                 stdout,
-                "{n:>9} {:>10} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
-                t.unknowns, t.symbolic_ms, t.evaluate_ms, t.factorise_ms, t.solve_ms, t.trial_ms, t.step_ms
+                "{n:>9} {:>10} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
+                t.unknowns,
+                t.symbolic_ms,
+                t.symbolic_reused_order_ms,
+                t.evaluate_ms,
+                t.factorise_ms,
+                t.solve_ms,
+                t.trial_ms,
+                t.step_ms
             )?;
         }
     }

@@ -15,7 +15,10 @@ use std::time::Instant;
 #[derive(Clone, Debug, Serialize)]
 pub struct StepTimes {
     pub unknowns: usize,
+    /// Fill-reducing order plus symbolic factorisation (a new topology).
     pub symbolic_ms: f64,
+    /// Symbolic factorisation reusing the order (a topology after a T1).
+    pub symbolic_reused_order_ms: f64,
     pub evaluate_ms: f64,
     pub factorise_ms: f64,
     pub solve_ms: f64,
@@ -38,6 +41,11 @@ pub fn time_newton_step(net: &Network, repeats: usize) -> Result<StepTimes, Solv
     let mut pattern =
         KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None).map_err(|e| factorisation(e.to_string()))?;
     let symbolic_ms = ms(t);
+    let t = Instant::now();
+    let order = pattern.ordering().to_vec();
+    pattern =
+        KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, Some(&order)).map_err(|e| factorisation(e.to_string()))?;
+    let symbolic_reused_order_ms = ms(t);
     let (mut evaluate, mut factorise, mut solve, mut trial) = (vec![], vec![], vec![], vec![]);
     let base = State::save(&work);
     let mut rhs = Vec::new();
@@ -66,6 +74,7 @@ pub fn time_newton_step(net: &Network, repeats: usize) -> Result<StepTimes, Solv
     Ok(StepTimes {
         unknowns: dofs.n,
         symbolic_ms,
+        symbolic_reused_order_ms,
         evaluate_ms,
         factorise_ms,
         solve_ms,
