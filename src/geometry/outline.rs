@@ -1,0 +1,956 @@
+//! Obstacle outlines: closed, tangent-continuous, counter-clockwise chains of circular arcs and
+//! straight segments, so that every boundary integral has a closed form.
+//!
+//! Conventions:
+//! - An [`Outline`] is parametrised by arc length `s` from the start of its first piece, running
+//!   counter-clockwise; every function of `s` takes it modulo the perimeter.
+//! - The outward normal is the unit tangent rotated by -90 degrees (`(t_y, -t_x)`), the signed
+//!   curvature is `+1/r` on a counter-clockwise (convex) arc, `-1/r` on a clockwise (concave) arc
+//!   and 0 on a segment.
+//! - At a joint between pieces the functions of `s` use the piece that starts there
+//!   (right-continuous); position and tangent are continuous, the curvature jumps.
+//! - Areas of partial arcs use `r^2 (sigma - sin sigma) / 2` with a series below |sigma| = 1, so
+//!   short contacts keep all their digits.
+
+use super::Vec2;
+use super::arc::{cross, rotate};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+/// Closure tolerance between consecutive pieces, relative to the outline's size (see [`Outline::new`]).
+pub const CLOSURE_TOLERANCE: f64 = 1e-12;
+/// Largest allowed angle (radians) between the end tangent of a piece and the start tangent of the next.
+pub const TANGENT_TOLERANCE: f64 = 1e-9;
+
+/// One piece of an outline.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Piece {
+    /// Straight segment from `from` to `to`.
+    Segment { from: Vec2, to: Vec2 },
+    /// Circular arc: points `centre + radius (cos a, sin a)` for `a` from `start_angle` to
+    /// `start_angle + sweep`; `sweep > 0` runs counter-clockwise (convex on a ccw outline),
+    /// `sweep < 0` clockwise (concave). `0 < |sweep| < 2 pi`.
+    Arc { centre: Vec2, radius: f64, start_angle: f64, sweep: f64 },
+}
+
+fn unit(a: f64) -> Vec2 {
+    Vec2::new(a.cos(), a.sin())
+}
+
+/// `sigma - sin(sigma)`, accurate near 0 (series below |sigma| = 1).
+fn sigma_minus_sin(sigma: f64) -> f64 {
+    if sigma.abs() >= 1.0 {
+        return sigma - sigma.sin();
+    }
+    // sum_{k>=1} (-1)^(k+1) sigma^(2k+1) / (2k+1)!
+    let s2 = sigma * sigma;
+    let mut term = sigma * s2 / 6.0;
+    let mut sum = 0.0f64;
+    let mut k = 1.0f64;
+    while term.abs() > 1e-20 * sum.abs().max(f64::MIN_POSITIVE) {
+        sum += term;
+        term *= -s2 / ((2.0 * k + 2.0) * (2.0 * k + 3.0));
+        k += 1.0;
+    }
+    sum
+}
+
+impl Piece {
+    /// Start point.
+    pub fn start(&self) -> Vec2 {
+        match *self {
+            Piece::Segment { from, .. } => from,
+            Piece::Arc { centre, radius, start_angle, .. } => centre + unit(start_angle) * radius,
+        }
+    }
+
+    /// End point.
+    pub fn end(&self) -> Vec2 {
+        match *self {
+            Piece::Segment { to, .. } => to,
+            Piece::Arc { centre, radius, start_angle, sweep } => centre + unit(start_angle + sweep) * radius,
+        }
+    }
+
+    /// Arc length of the piece.
+    pub fn length(&self) -> f64 {
+        match *self {
+            Piece::Segment { from, to } => (to - from).norm(),
+            Piece::Arc { radius, sweep, .. } => radius * sweep.abs(),
+        }
+    }
+
+    /// Signed curvature (`+1/r` ccw arc, `-1/r` cw arc, 0 segment).
+    pub fn curvature(&self) -> f64 {
+        match *self {
+            Piece::Segment { .. } => 0.0,
+            Piece::Arc { radius, sweep, .. } => sweep.signum() / radius,
+        }
+    }
+
+    /// Point at local arc length `t` in `[0, length]`.
+    pub fn point_at(&self, t: f64) -> Vec2 {
+        match *self {
+            Piece::Segment { from, to } => {
+                let l = (to - from).norm();
+                from + (to - from) * (t / l)
+            }
+            Piece::Arc { centre, radius, start_angle, sweep } => {
+                centre + unit(start_angle + sweep.signum() * t / radius) * radius
+            }
+        }
+    }
+
+    /// Unit tangent (direction of travel) at local arc length `t`.
+    pub fn tangent_at(&self, t: f64) -> Vec2 {
+        match *self {
+            Piece::Segment { from, to } => (to - from) / (to - from).norm(),
+            Piece::Arc { radius, start_angle, sweep, .. } => {
+                let a = start_angle + sweep.signum() * t / radius;
+                Vec2::new(-a.sin(), a.cos()) * sweep.signum()
+            }
+        }
+    }
+
+    /// The piece with every point mapped by `p -> about + k R(angle) (p - about)`, `k > 0`.
+    fn transformed(&self, about: Vec2, angle: f64, k: f64, shift: Vec2) -> Piece {
+        let map = |p: Vec2| about + rotate(p - about, angle) * k + shift;
+        match *self {
+            Piece::Segment { from, to } => Piece::Segment { from: map(from), to: map(to) },
+            Piece::Arc { centre, radius, start_angle, sweep } => {
+                Piece::Arc { centre: map(centre), radius: radius * k, start_angle: start_angle + angle, sweep }
+            }
+        }
+    }
+
+    /// Whether `p` (assumed on the underlying line or circle) lies within the piece, with
+    /// tolerance `eps` in length.
+    fn contains(&self, p: Vec2, eps: f64) -> bool {
+        match *self {
+            Piece::Segment { from, to } => {
+                let e = to - from;
+                let l = e.norm();
+                let u = (p - from).dot(&e) / l;
+                u >= -eps && u <= l + eps
+            }
+            Piece::Arc { centre, radius, start_angle, sweep } => {
+                let q = p - centre;
+                let a = q.y.atan2(q.x);
+                let t = ((a - start_angle) * sweep.signum()).rem_euclid(TAU);
+                let ea = eps / radius;
+                t <= sweep.abs() + ea || t >= TAU - ea
+            }
+        }
+    }
+}
+
+/// What is wrong with a chain of pieces.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OutlineError {
+    #[error("an outline needs at least one piece")]
+    Empty,
+    #[error("piece {index} is degenerate: {what}")]
+    Degenerate { index: usize, what: String },
+    #[error("open chain: piece {index} ends {gap:e} away from the start of piece {next}")]
+    Open { index: usize, next: usize, gap: f64 },
+    #[error("kink: the tangent turns by {angle:e} rad between piece {index} and piece {next}")]
+    Kink { index: usize, next: usize, angle: f64 },
+    #[error("the chain is clockwise (signed area {area:e}); outlines must be counter-clockwise")]
+    Clockwise { area: f64 },
+    #[error("self-intersecting: piece {first} meets piece {second} at ({x}, {y})")]
+    SelfIntersecting { first: usize, second: usize, x: f64, y: f64 },
+    #[error("impossible shape: {0}")]
+    Shape(String),
+}
+
+/// A validated obstacle outline (see the module docs for conventions).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outline {
+    pieces: Vec<Piece>,
+    /// `cumulative[i]` = arc length at the start of piece `i`; `cumulative[n]` = perimeter.
+    cumulative: Vec<f64>,
+}
+
+/// Points where the underlying line/circle of two pieces meet (not yet filtered by the pieces'
+/// extents). Coincident carriers are handled by the caller.
+fn carrier_intersections(p: &Piece, q: &Piece, eps: f64) -> Vec<Vec2> {
+    match (*p, *q) {
+        (Piece::Segment { from: a, to: b }, Piece::Segment { from: c, to: d }) => {
+            let e = b - a;
+            let f = d - c;
+            let den = cross(e, f);
+            if den.abs() <= 1e-14 * e.norm() * f.norm() {
+                // Parallel: collinear overlap gives the overlap's end points.
+                let el = e.norm();
+                if (cross(e, c - a) / el).abs() > eps {
+                    return vec![];
+                }
+                let u = |x: Vec2| (x - a).dot(&e) / (el * el);
+                let (uc, ud) = (u(c), u(d));
+                let lo = uc.min(ud).max(0.0);
+                let hi = uc.max(ud).min(1.0);
+                if lo <= hi + eps / el { vec![a + e * lo, a + e * hi] } else { vec![] }
+            } else {
+                let u = cross(c - a, f) / den;
+                vec![a + e * u]
+            }
+        }
+        (Piece::Segment { from, to }, Piece::Arc { centre, radius, .. })
+        | (Piece::Arc { centre, radius, .. }, Piece::Segment { from, to }) => {
+            let e = (to - from) / (to - from).norm();
+            let w = from - centre;
+            // |w + u e|^2 = r^2: u^2 + 2 (w.e) u + |w|^2 - r^2 = 0
+            let bh = w.dot(&e);
+            let foot = from - e * bh;
+            let dist = cross(e, w).abs();
+            if dist > radius + eps {
+                return vec![];
+            }
+            let half = (radius * radius - dist * dist).max(0.0).sqrt();
+            vec![foot + e * half, foot - e * half]
+        }
+        (Piece::Arc { centre: c1, radius: r1, .. }, Piece::Arc { centre: c2, radius: r2, .. }) => {
+            let d = (c2 - c1).norm();
+            if d > r1 + r2 + eps || d < (r1 - r2).abs() - eps || d == 0.0 {
+                return vec![];
+            }
+            let u = (c2 - c1) / d;
+            let a = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
+            let h = (r1 * r1 - a * a).max(0.0).sqrt();
+            let m = c1 + u * a;
+            let w = Vec2::new(-u.y, u.x);
+            vec![m + w * h, m - w * h]
+        }
+    }
+}
+
+/// Intersections of two pieces that share the joint `joint` (adjacent, tangent-continuous): the
+/// joint itself is a known intersection, so the other one is found without cancellation.
+fn adjacent_other_intersections(p: &Piece, q: &Piece) -> Vec<Vec2> {
+    let joint = p.end();
+    match (*p, *q) {
+        (Piece::Segment { .. }, Piece::Segment { .. }) => vec![],
+        (Piece::Segment { from, to }, Piece::Arc { centre, .. })
+        | (Piece::Arc { centre, .. }, Piece::Segment { from, to }) => {
+            // Roots u of |joint + u e - c|^2 = r^2 sum to -2 e.(joint - c); one is 0.
+            let e = (to - from) / (to - from).norm();
+            vec![joint - e * (2.0 * e.dot(&(joint - centre)))]
+        }
+        (
+            Piece::Arc { centre: c1, radius: r1, sweep: s1, .. },
+            Piece::Arc { centre: c2, radius: r2, sweep: s2, .. },
+        ) => {
+            let d = (c2 - c1).norm();
+            if d <= 1e-12 * (r1 + r2) && (r1 - r2).abs() <= 1e-12 * (r1 + r2) {
+                // Same circle, same direction: they overlap iff together they wrap round.
+                if s1.abs() + s2.abs() > TAU { vec![p.start()] } else { vec![] }
+            } else {
+                // The other intersection is the mirror image of the joint in the line of centres.
+                let u = (c2 - c1) / d;
+                let v = joint - c1;
+                vec![c1 + u * (2.0 * v.dot(&u)) - v]
+            }
+        }
+    }
+}
+
+fn same_circle(p: &Piece, q: &Piece, eps: f64) -> bool {
+    match (*p, *q) {
+        (Piece::Arc { centre: c1, radius: r1, .. }, Piece::Arc { centre: c2, radius: r2, .. }) => {
+            (c1 - c2).norm() <= eps && (r1 - r2).abs() <= eps
+        }
+        _ => false,
+    }
+}
+
+impl Outline {
+    /// Validate a chain and build the outline. Checks, in order:
+    /// - non-degenerate pieces (finite, positive length, positive radius, `0 < |sweep| < 2 pi`);
+    /// - closed: each piece ends within `CLOSURE_TOLERANCE * scale` of the next one's start, where
+    ///   `scale` = max(bounding-box diagonal of the end points, largest coordinate magnitude);
+    /// - tangent-continuous to `TANGENT_TOLERANCE` rad at every joint;
+    /// - counter-clockwise (positive exact area);
+    /// - not self-intersecting: every pair of pieces is intersected exactly (line/circle algebra;
+    ///   for adjacent pieces the shared joint is deflated out, so tangent joints are not reported).
+    ///
+    /// Errors name the piece index(es) and the defect.
+    pub fn new(pieces: Vec<Piece>) -> Result<Outline, OutlineError> {
+        let n = pieces.len();
+        if n == 0 {
+            return Err(OutlineError::Empty);
+        }
+        let (mut lo, mut hi, mut big) = (Vec2::repeat(f64::INFINITY), Vec2::repeat(-f64::INFINITY), 0.0f64);
+        for (index, p) in pieces.iter().enumerate() {
+            let bad = |what: &str| Err(OutlineError::Degenerate { index, what: what.to_string() });
+            match *p {
+                Piece::Segment { from, to } => {
+                    if !(from.iter().chain(to.iter()).all(|x| x.is_finite())) {
+                        return bad("non-finite end point");
+                    }
+                    if (to - from).norm() <= 1e-14 * (from.norm() + to.norm()).max(f64::MIN_POSITIVE) {
+                        return bad("zero-length segment");
+                    }
+                }
+                Piece::Arc { centre, radius, start_angle, sweep } => {
+                    if !(centre.iter().all(|x| x.is_finite()) && start_angle.is_finite() && sweep.is_finite()) {
+                        return bad("non-finite arc parameter");
+                    }
+                    if !(radius > 0.0 && radius.is_finite()) {
+                        return bad("radius must be positive and finite");
+                    }
+                    if sweep == 0.0 || sweep.abs() >= TAU {
+                        return bad("sweep must satisfy 0 < |sweep| < 2 pi");
+                    }
+                }
+            }
+            for q in [p.start(), p.end()] {
+                lo = lo.inf(&q);
+                hi = hi.sup(&q);
+                big = big.max(q.abs().max());
+            }
+        }
+        let scale = (hi - lo).norm().max(big);
+        let gap_tol = CLOSURE_TOLERANCE * scale;
+        for i in 0..n {
+            let j = (i + 1) % n;
+            let gap = (pieces[i].end() - pieces[j].start()).norm();
+            if gap > gap_tol {
+                return Err(OutlineError::Open { index: i, next: j, gap });
+            }
+        }
+        for i in 0..n {
+            let j = (i + 1) % n;
+            let t0 = pieces[i].tangent_at(pieces[i].length());
+            let t1 = pieces[j].tangent_at(0.0);
+            let angle = cross(t0, t1).atan2(t0.dot(&t1)).abs();
+            if angle > TANGENT_TOLERANCE {
+                return Err(OutlineError::Kink { index: i, next: j, angle });
+            }
+        }
+        let outline = Outline::unchecked(pieces);
+        let area = outline.area();
+        if area <= 0.0 {
+            return Err(OutlineError::Clockwise { area });
+        }
+        outline.check_self_intersection(scale)?;
+        Ok(outline)
+    }
+
+    fn unchecked(pieces: Vec<Piece>) -> Outline {
+        let mut cumulative = Vec::with_capacity(pieces.len() + 1);
+        let mut s = 0.0;
+        cumulative.push(0.0);
+        for p in &pieces {
+            s += p.length();
+            cumulative.push(s);
+        }
+        Outline { pieces, cumulative }
+    }
+
+    fn check_self_intersection(&self, scale: f64) -> Result<(), OutlineError> {
+        let n = self.pieces.len();
+        let eps = 1e-10 * scale;
+        let joint_eps = 1e-9 * scale;
+        for i in 0..n {
+            for j in i + 1..n {
+                let (p, q) = (&self.pieces[i], &self.pieces[j]);
+                let adjacent_fwd = j == i + 1;
+                let adjacent_back = i == 0 && j == n - 1;
+                let mut joints = vec![];
+                if adjacent_fwd {
+                    joints.push(p.end());
+                }
+                if adjacent_back {
+                    joints.push(q.end());
+                }
+                let candidates = if adjacent_fwd {
+                    adjacent_other_intersections(p, q)
+                } else if adjacent_back {
+                    adjacent_other_intersections(q, p)
+                } else if same_circle(p, q, eps) {
+                    // Two arcs of one circle: they meet where an end of one lies on the other.
+                    vec![p.start(), p.end(), q.start(), q.end()]
+                } else {
+                    carrier_intersections(p, q, eps)
+                };
+                for x in candidates {
+                    if joints.iter().any(|jt| (x - jt).norm() <= joint_eps) {
+                        continue;
+                    }
+                    if p.contains(x, eps) && q.contains(x, eps) {
+                        return Err(OutlineError::SelfIntersecting { first: i, second: j, x: x.x, y: x.y });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The pieces, in order (counter-clockwise).
+    pub fn pieces(&self) -> &[Piece] {
+        &self.pieces
+    }
+
+    /// Arc length at the start of piece `i` (`i = pieces().len()` gives the perimeter).
+    pub fn piece_start(&self, i: usize) -> f64 {
+        self.cumulative[i]
+    }
+
+    /// Piece index and local arc length of `s` (taken modulo the perimeter).
+    pub fn locate(&self, s: f64) -> (usize, f64) {
+        let p = self.perimeter();
+        let s = s.rem_euclid(p);
+        let n = self.pieces.len();
+        // Last i with cumulative[i] <= s.
+        let i = self.cumulative[..n].partition_point(|&c| c <= s).saturating_sub(1);
+        (i, (s - self.cumulative[i]).min(self.pieces[i].length()))
+    }
+
+    /// Total length.
+    pub fn perimeter(&self) -> f64 {
+        *self.cumulative.last().unwrap()
+    }
+
+    /// Origin used for the area sums (reduces cancellation far from the coordinate origin).
+    fn origin(&self) -> Vec2 {
+        self.pieces[0].start()
+    }
+
+    /// Exact enclosed area (Green's theorem per piece: a triangle from a reference point plus,
+    /// for arcs, the signed circular segment `r^2 (sigma - sin sigma) / 2`).
+    pub fn area(&self) -> f64 {
+        let o = self.origin();
+        self.pieces
+            .iter()
+            .map(|p| {
+                let t = 0.5 * cross(p.start() - o, p.end() - o);
+                match *p {
+                    Piece::Segment { .. } => t,
+                    Piece::Arc { radius, sweep, .. } => t + 0.5 * radius * radius * sigma_minus_sin(sweep),
+                }
+            })
+            .sum()
+    }
+
+    /// Exact centroid of the enclosed region.
+    pub fn centroid(&self) -> Vec2 {
+        let o = self.origin();
+        let mut area = 0.0;
+        let mut moment = Vec2::zeros();
+        for p in &self.pieces {
+            let (a, b) = (p.start() - o, p.end() - o);
+            let t = 0.5 * cross(a, b);
+            area += t;
+            moment += (a + b) * (t / 3.0);
+            if let Piece::Arc { centre, radius, start_angle, sweep } = *p {
+                // Circular segment: signed area S = r^2 (sigma - sin sigma)/2, centroid at
+                // c + e_mid 4 r sin^3(sigma/2) / (3 (sigma - sin sigma)), so
+                // S * centroid = S (c - o) + e_mid (2/3) r^3 sin^3(sigma/2).
+                let s = 0.5 * radius * radius * sigma_minus_sin(sweep);
+                area += s;
+                let h = (0.5 * sweep).sin();
+                moment += (centre - o) * s + unit(start_angle + 0.5 * sweep) * (2.0 / 3.0 * radius.powi(3) * h * h * h);
+            }
+        }
+        o + moment / area
+    }
+
+    /// Position at arc length `s` (modulo the perimeter).
+    pub fn point(&self, s: f64) -> Vec2 {
+        let (i, t) = self.locate(s);
+        self.pieces[i].point_at(t)
+    }
+
+    /// Unit tangent (counter-clockwise direction) at `s`.
+    pub fn tangent(&self, s: f64) -> Vec2 {
+        let (i, t) = self.locate(s);
+        self.pieces[i].tangent_at(t)
+    }
+
+    /// Outward unit normal at `s`: the tangent rotated by -90 degrees.
+    pub fn normal(&self, s: f64) -> Vec2 {
+        let t = self.tangent(s);
+        Vec2::new(t.y, -t.x)
+    }
+
+    /// Signed curvature at `s` (positive where convex), right-continuous at joints.
+    pub fn curvature(&self, s: f64) -> f64 {
+        let (i, _) = self.locate(s);
+        self.pieces[i].curvature()
+    }
+
+    /// Second derivative of position in `s`: curvature times the inward normal.
+    pub fn point_dd(&self, s: f64) -> Vec2 {
+        let (i, t) = self.locate(s);
+        let tg = self.pieces[i].tangent_at(t);
+        Vec2::new(-tg.y, tg.x) * self.pieces[i].curvature()
+    }
+
+    /// Area of the region bounded by the outline stretch from `s_a` forward (ccw) to `s_b` (it
+    /// runs across the start point when `s_b < s_a` modulo the perimeter) and the chord from
+    /// `point(s_b)` back to `point(s_a)`, with its gradient and Hessian in `(s_a, s_b)`.
+    ///
+    /// Positive when the stretch bulges to the right of the chord direction
+    /// `point(s_a) -> point(s_b)` (the outward side for a convex ccw outline). Equal `s_a`, `s_b`
+    /// (modulo the perimeter) give an empty stretch (0). With `c = p_b - p_a`:
+    /// `dA/ds_a = cross(c, t_a)/2`, `dA/ds_b = cross(c, t_b)/2`,
+    /// `d2A/ds_a2 = cross(c, p''_a)/2`, `d2A/ds_b2 = cross(c, p''_b)/2`,
+    /// `d2A/ds_a ds_b = -cross(t_a, t_b)/2` (one-sided curvature at joints, as [`Outline::point_dd`]).
+    pub fn contact_area(&self, s_a: f64, s_b: f64) -> (f64, [f64; 2], [[f64; 2]; 2]) {
+        let per = self.perimeter();
+        let len = (s_b - s_a).rem_euclid(per);
+        let (mut i, mut t0) = self.locate(s_a);
+        let pa = self.pieces[i].point_at(t0);
+        let mut area = 0.0;
+        let mut remaining = len;
+        let n = self.pieces.len();
+        let mut steps = 0;
+        while remaining > 0.0 && steps <= n {
+            let piece = &self.pieces[i];
+            let l = piece.length();
+            let t1 = (t0 + remaining).min(l);
+            let q0 = piece.point_at(t0);
+            let q1 = piece.point_at(t1);
+            area += 0.5 * cross(q0 - pa, q1 - pa);
+            if let Piece::Arc { radius, sweep, .. } = *piece {
+                let sigma = sweep.signum() * (t1 - t0) / radius;
+                area += 0.5 * radius * radius * sigma_minus_sin(sigma);
+            }
+            remaining -= t1 - t0;
+            i = (i + 1) % n;
+            t0 = 0.0;
+            steps += 1;
+        }
+        // Sign: Green's theorem gives the loop (stretch, chord back) ccw-positive, i.e. positive
+        // for a stretch on the right of the chord; the integral above is that loop's area.
+        let pb = self.point(s_b);
+        let (ta, tb) = (self.tangent(s_a), self.tangent(s_b));
+        let (dda, ddb) = (self.point_dd(s_a), self.point_dd(s_b));
+        let c = pb - pa;
+        let grad = [0.5 * cross(c, ta), 0.5 * cross(c, tb)];
+        let off = -0.5 * cross(ta, tb);
+        let hess = [[0.5 * cross(c, dda), off], [off, 0.5 * cross(c, ddb)]];
+        (area, grad, hess)
+    }
+
+    /// The outline moved by `d`.
+    pub fn translated(&self, d: Vec2) -> Outline {
+        self.map(Vec2::zeros(), 0.0, 1.0, d)
+    }
+
+    /// The outline rotated by `angle` (ccw) about `about`.
+    pub fn rotated(&self, angle: f64, about: Vec2) -> Outline {
+        self.map(about, angle, 1.0, Vec2::zeros())
+    }
+
+    /// The outline scaled by `k > 0` about `about`. Panics unless `k` is positive and finite.
+    pub fn scaled(&self, k: f64, about: Vec2) -> Outline {
+        assert!(k > 0.0 && k.is_finite(), "scale factor must be positive, got {k}");
+        self.map(about, 0.0, k, Vec2::zeros())
+    }
+
+    fn map(&self, about: Vec2, angle: f64, k: f64, shift: Vec2) -> Outline {
+        Outline::unchecked(self.pieces.iter().map(|p| p.transformed(about, angle, k, shift)).collect())
+    }
+
+    /// Exact axis-aligned bounding box `(min, max)`, including arc extrema.
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        let (mut lo, mut hi) = (Vec2::repeat(f64::INFINITY), Vec2::repeat(-f64::INFINITY));
+        for p in &self.pieces {
+            for q in [p.start(), p.end()] {
+                lo = lo.inf(&q);
+                hi = hi.sup(&q);
+            }
+            if let Piece::Arc { centre, radius, .. } = *p {
+                for k in 0..4 {
+                    let dir = unit(k as f64 * FRAC_PI_2);
+                    let q = centre + dir * radius;
+                    if p.contains(q, 0.0) {
+                        lo = lo.inf(&q);
+                        hi = hi.sup(&q);
+                    }
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Arc length `s` in `[0, perimeter)` of the point of the outline closest to `p` (exact per
+    /// piece; ties go to the first piece).
+    pub fn project(&self, p: Vec2) -> f64 {
+        let mut best = (f64::INFINITY, 0.0);
+        for (i, piece) in self.pieces.iter().enumerate() {
+            let l = piece.length();
+            let mut consider = |t: f64| {
+                let d = (piece.point_at(t) - p).norm();
+                if d < best.0 {
+                    best = (d, self.cumulative[i] + t);
+                }
+            };
+            match *piece {
+                Piece::Segment { from, to } => {
+                    let e = to - from;
+                    consider(((p - from).dot(&e) / e.norm()).clamp(0.0, l));
+                }
+                Piece::Arc { centre, radius, start_angle, sweep } => {
+                    consider(0.0);
+                    consider(l);
+                    let q = p - centre;
+                    if q.norm() > 0.0 {
+                        let a = q.y.atan2(q.x);
+                        let t = ((a - start_angle) * sweep.signum()).rem_euclid(TAU);
+                        if t <= sweep.abs() {
+                            consider(t * radius);
+                        }
+                    }
+                }
+            }
+        }
+        best.1.rem_euclid(self.perimeter())
+    }
+}
+
+/// Obstacle shapes (REFERENCE section 1). Lengths may be given in any unit: [`build`] rescales.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// Circle (four quarter arcs).
+    Circle,
+    /// Square of side 2R with semicircles of radius R left and right: H = 2R.
+    HorizontalStadium,
+    /// The same, standing up: H = 4R.
+    VerticalStadium,
+    /// Square of side L with corner radius R = L * corner_fraction (paper: 1/8), `0 < f < 1/2`.
+    RoundedSquare { corner_fraction: f64 },
+    /// The rounded square rotated by pi/4 (corners pointing up/down/left/right).
+    Diamond { corner_fraction: f64 },
+    /// Leading circle of radius r1 (left), trailing circle r2 (right), centres l apart on the
+    /// axis, joined by tangent lines; needs `l > |r1 - r2|`.
+    SymmetricAerofoil { r1: f64, r2: f64, l: f64 },
+    /// Bent stadium: annular sector between radii r1 and r1 + 2 r2 spanning 2 theta1 about the
+    /// vertical, capped by semicircles of radius r2; concave side down. Needs positive r1, r2,
+    /// `0 < theta1 < pi` and non-overlapping caps.
+    AsymmetricAerofoil { r1: f64, r2: f64, theta1: f64 },
+    /// Flat underside tangent to a leading circle (radius `leading`) and a trailing circle
+    /// (`trailing`), an upper arc of radius `upper` internally tangent to both, and total
+    /// height (cross-section) `height`. Figure 7b of the paper: 0.41, 0.17, 3.46, 1.59 (units d_b).
+    /// The three radii alone do not fix the shape; `height` is the fourth parameter.
+    FlatBottomedAerofoil { leading: f64, trailing: f64, upper: f64, height: f64 },
+    /// Convex polygon with corners given counter-clockwise, each corner replaced by an arc of
+    /// `radius` tangent to both sides.
+    RoundedPolygon { corners: Vec<Vec2>, radius: f64 },
+    /// Ellipse with semi-axes `aspect : 1` (`aspect >= 1`, long axis along x before incidence),
+    /// approximated by a tangent-continuous chain of circular arcs: every point of the chain lies
+    /// within `tolerance * semi-major axis` of the ellipse with the same aspect, centre,
+    /// orientation and area as the chain.
+    Ellipse { aspect: f64, tolerance: f64 },
+}
+
+impl Shape {
+    /// The paper's rounded square (R = L/8).
+    pub fn square() -> Shape {
+        Shape::RoundedSquare { corner_fraction: 0.125 }
+    }
+    /// The paper's diamond (R = L/8).
+    pub fn diamond() -> Shape {
+        Shape::Diamond { corner_fraction: 0.125 }
+    }
+    /// Figure 7b's flat-bottomed aerofoil.
+    pub fn flat_bottomed_figure_7b() -> Shape {
+        Shape::FlatBottomedAerofoil { leading: 0.41, trailing: 0.17, upper: 3.46, height: 1.59 }
+    }
+}
+
+fn shape_err<T>(msg: impl Into<String>) -> Result<T, OutlineError> {
+    Err(OutlineError::Shape(msg.into()))
+}
+
+/// Arc on `centre`/`radius` from direction angle `a0` counter-clockwise to `a1`.
+fn ccw_arc(centre: Vec2, radius: f64, a0: f64, a1: f64) -> Piece {
+    let sweep = (a1 - a0).rem_euclid(TAU);
+    Piece::Arc { centre, radius, start_angle: a0, sweep }
+}
+
+fn angle_of(v: Vec2) -> f64 {
+    v.y.atan2(v.x)
+}
+
+/// The convex hull belt around circles given in ccw order: outer tangent segments from each circle
+/// to the next, and ccw arcs on each circle between the incoming and outgoing tangent points.
+/// Segments shorter than 1e-14 of the size are dropped (consecutive arcs then already meet tangentially).
+fn belt(circles: &[(Vec2, f64)]) -> Result<Vec<Piece>, OutlineError> {
+    let n = circles.len();
+    if n < 2 {
+        return shape_err("a belt needs at least two circles");
+    }
+    // Outward normal of the tangent line from circle i to circle i+1.
+    let mut normals = Vec::with_capacity(n);
+    let size: f64 = circles.iter().map(|c| c.0.norm() + c.1).fold(0.0, f64::max);
+    for i in 0..n {
+        let (ci, ri) = circles[i];
+        let (cj, rj) = circles[(i + 1) % n];
+        let d = cj - ci;
+        let dist = d.norm();
+        let a = (ri - rj) / dist;
+        if !(a.abs() < 1.0) {
+            return shape_err(format!("circle {i} and circle {} are nested, no common tangent", (i + 1) % n));
+        }
+        let u = d / dist;
+        let w = Vec2::new(u.y, -u.x);
+        normals.push(u * a + w * (1.0 - a * a).sqrt());
+    }
+    let mut pieces = vec![];
+    for i in 0..n {
+        let j = (i + 1) % n;
+        let (ci, ri) = circles[i];
+        let (cj, rj) = circles[j];
+        let nrm = normals[i];
+        let from = ci + nrm * ri;
+        let to = cj + nrm * rj;
+        if (to - from).norm() > 1e-14 * size {
+            pieces.push(Piece::Segment { from, to });
+        }
+        pieces.push(ccw_arc(cj, rj, angle_of(nrm), angle_of(normals[j])));
+    }
+    Ok(pieces)
+}
+
+fn circle_pieces(c: Vec2, r: f64) -> Vec<Piece> {
+    (0..4).map(|k| Piece::Arc { centre: c, radius: r, start_angle: k as f64 * FRAC_PI_2 - FRAC_PI_2, sweep: FRAC_PI_2 }).collect()
+}
+
+fn positive(name: &str, x: f64) -> Result<(), OutlineError> {
+    if x > 0.0 && x.is_finite() { Ok(()) } else { shape_err(format!("{name} must be positive and finite, got {x}")) }
+}
+
+fn rounded_square(f: f64) -> Result<Vec<Piece>, OutlineError> {
+    if !(f > 0.0 && f < 0.5) {
+        return shape_err(format!("corner fraction must be in (0, 1/2), got {f}"));
+    }
+    let h = 0.5 - f;
+    belt(&[(Vec2::new(h, -h), f), (Vec2::new(h, h), f), (Vec2::new(-h, h), f), (Vec2::new(-h, -h), f)])
+}
+
+fn rounded_polygon(corners: &[Vec2], radius: f64) -> Result<Vec<Piece>, OutlineError> {
+    positive("radius", radius)?;
+    let n = corners.len();
+    if n < 3 {
+        return shape_err("a polygon needs at least three corners");
+    }
+    let mut circles = vec![];
+    for i in 0..n {
+        let prev = corners[(i + n - 1) % n];
+        let here = corners[i];
+        let next = corners[(i + 1) % n];
+        let e0 = (here - prev).normalize();
+        let e1 = (next - here).normalize();
+        let turn = cross(e0, e1).atan2(e0.dot(&e1));
+        if !(turn > 1e-12) {
+            return shape_err(format!("corner {i} is not convex (corners must be counter-clockwise and convex)"));
+        }
+        // Tangent points lie r tan(turn/2) from the corner; the centre is inset along the bisector.
+        let back = radius * (0.5 * turn).tan();
+        let inward0 = Vec2::new(-e0.y, e0.x);
+        circles.push((here - e0 * back + inward0 * radius, radius, back));
+    }
+    for i in 0..n {
+        let j = (i + 1) % n;
+        let side = (corners[j] - corners[i]).norm();
+        if circles[i].2 + circles[j].2 > side * (1.0 + 1e-12) {
+            return shape_err(format!("radius {radius} does not fit on the side from corner {i} to corner {j}"));
+        }
+    }
+    belt(&circles.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>())
+}
+
+fn asymmetric_aerofoil(r1: f64, r2: f64, theta1: f64) -> Result<Vec<Piece>, OutlineError> {
+    positive("r1", r1)?;
+    positive("r2", r2)?;
+    if !(theta1 > 0.0 && theta1 < PI) {
+        return shape_err(format!("theta1 must be in (0, pi), got {theta1}"));
+    }
+    let rm = r1 + r2;
+    let (ar, al) = (FRAC_PI_2 - theta1, FRAC_PI_2 + theta1);
+    let (cr, cl) = (unit(ar) * rm, unit(al) * rm);
+    if (cr - cl).norm() <= 2.0 * r2 && theta1 > FRAC_PI_2 {
+        return shape_err("the end caps overlap (theta1 too large)");
+    }
+    Ok(vec![
+        Piece::Arc { centre: Vec2::zeros(), radius: r1 + 2.0 * r2, start_angle: ar, sweep: 2.0 * theta1 },
+        Piece::Arc { centre: cl, radius: r2, start_angle: al, sweep: PI },
+        Piece::Arc { centre: Vec2::zeros(), radius: r1, start_angle: al, sweep: -2.0 * theta1 },
+        Piece::Arc { centre: cr, radius: r2, start_angle: ar + PI, sweep: PI },
+    ])
+}
+
+fn flat_bottomed(a: f64, b: f64, u: f64, h: f64) -> Result<Vec<Piece>, OutlineError> {
+    for (name, x) in [("leading", a), ("trailing", b), ("upper", u), ("height", h)] {
+        positive(name, x)?;
+    }
+    if !(u > a && u > b) {
+        return shape_err("the upper radius must exceed both edge radii");
+    }
+    if !(h > 2.0 * a && h > 2.0 * b && h < 2.0 * u) {
+        return shape_err("height must exceed both edge diameters and be below the upper diameter");
+    }
+    let yc = h - u;
+    let xa2 = (u - a).powi(2) - (yc - a).powi(2);
+    let xb2 = (u - b).powi(2) - (yc - b).powi(2);
+    if !(xa2 > 0.0 && xb2 > 0.0) {
+        return shape_err("the upper arc cannot touch both edge circles with this height");
+    }
+    let cu = Vec2::new(xa2.sqrt(), yc);
+    let c1 = Vec2::new(0.0, a);
+    let c2 = Vec2::new(cu.x + xb2.sqrt(), b);
+    let e1 = angle_of(c1 - cu);
+    let e2 = angle_of(c2 - cu);
+    let down = -FRAC_PI_2;
+    Ok(vec![
+        Piece::Segment { from: Vec2::new(0.0, 0.0), to: Vec2::new(c2.x, 0.0) },
+        ccw_arc(c2, b, down, e2),
+        ccw_arc(cu, u, e2, e1),
+        ccw_arc(c1, a, e1, down),
+    ])
+}
+
+/// Quarter of an arc-spline ellipse with semi-axes (a, 1), from (a, 0) to (0, 1), with `m` arcs:
+/// tangent angles at uniformly spaced ellipse parameters, radii the ellipse's curvature radii at
+/// the mid parameters, corrected (least change, weighted by the radii) so the quarter closes
+/// exactly; mirrored into the other quadrants.
+fn ellipse_pieces(a: f64, m: usize) -> Option<Vec<Piece>> {
+    let b = 1.0;
+    let psi = |t: f64| angle_of(Vec2::new(-a * t.sin(), b * t.cos()));
+    let rho = |t: f64| (a * a * t.sin().powi(2) + b * b * t.cos().powi(2)).powf(1.5) / (a * b);
+    let ts: Vec<f64> = (0..=m).map(|k| FRAC_PI_2 * k as f64 / m as f64).collect();
+    let ps: Vec<f64> = ts.iter().map(|&t| psi(t)).collect();
+    let mut r: Vec<f64> = (0..m).map(|k| rho(0.5 * (ts[k] + ts[k + 1]))).collect();
+    // Displacement per unit radius of arc k: (sin p1 - sin p0, cos p0 - cos p1).
+    let dk: Vec<Vec2> = (0..m).map(|k| Vec2::new(ps[k + 1].sin() - ps[k].sin(), ps[k].cos() - ps[k + 1].cos())).collect();
+    let target = Vec2::new(-a, b);
+    let got: Vec2 = (0..m).map(|k| dk[k] * r[k]).sum();
+    let res = target - got;
+    // r += W D^T (D W D^T)^-1 res, W = diag(r).
+    let mut g = nalgebra::Matrix2::zeros();
+    for k in 0..m {
+        g += dk[k] * dk[k].transpose() * r[k];
+    }
+    let lam = g.try_inverse()? * res;
+    for k in 0..m {
+        r[k] += r[k] * dk[k].dot(&lam);
+        if !(r[k] > 0.0) {
+            return None;
+        }
+    }
+    // Quarter arcs in the first quadrant, then mirrors: (x,y)->(-x,y) reversed, (-x,-y), (x,-y) reversed.
+    let mut q1 = vec![];
+    let mut p = Vec2::new(a, 0.0);
+    for k in 0..m {
+        let nrm = Vec2::new(ps[k].sin(), -ps[k].cos()); // outward normal (tangent rotated -90)
+        let c = p - nrm * r[k];
+        q1.push((c, r[k], angle_of(nrm), ps[k + 1] - ps[k]));
+        p = p + dk[k] * r[k];
+    }
+    let mut pieces = vec![];
+    for &(c, r, s, w) in &q1 {
+        pieces.push(Piece::Arc { centre: c, radius: r, start_angle: s, sweep: w });
+    }
+    // Mirror in x (reverses the order): arc (c, s, w) -> centre (-cx, cy), angles pi - s - w ... .
+    for &(c, r, s, w) in q1.iter().rev() {
+        pieces.push(Piece::Arc { centre: Vec2::new(-c.x, c.y), radius: r, start_angle: PI - (s + w), sweep: w });
+    }
+    for &(c, r, s, w) in &q1 {
+        pieces.push(Piece::Arc { centre: -c, radius: r, start_angle: s + PI, sweep: w });
+    }
+    for &(c, r, s, w) in q1.iter().rev() {
+        pieces.push(Piece::Arc { centre: Vec2::new(c.x, -c.y), radius: r, start_angle: -(s + w), sweep: w });
+    }
+    Some(pieces)
+}
+
+/// Largest distance from the chain (sampled) to the ellipse with semi-axes (a, b) centred at the
+/// origin, axes along x and y.
+pub fn ellipse_deviation(outline: &Outline, centre: Vec2, incidence: f64, a: f64, b: f64) -> f64 {
+    let per = outline.perimeter();
+    let n = 64 * outline.pieces().len().max(16);
+    let mut worst = 0.0f64;
+    for k in 0..n {
+        let q = rotate(outline.point(per * k as f64 / n as f64) - centre, -incidence);
+        worst = worst.max(distance_to_ellipse(q, a, b));
+    }
+    worst
+}
+
+/// Distance from `q` to the ellipse `x^2/a^2 + y^2/b^2 = 1` (Newton on the parameter).
+fn distance_to_ellipse(q: Vec2, a: f64, b: f64) -> f64 {
+    let mut t = (q.y / b).atan2(q.x / a);
+    for _ in 0..30 {
+        let (s, c) = t.sin_cos();
+        let e = Vec2::new(a * c, b * s) - q;
+        let d1 = Vec2::new(-a * s, b * c);
+        let d2 = Vec2::new(-a * c, -b * s);
+        let f = e.dot(&d1);
+        let fp = d1.dot(&d1) + e.dot(&d2);
+        let step = f / fp;
+        t -= step;
+        if step.abs() < 1e-15 {
+            break;
+        }
+    }
+    (Vec2::new(a * t.cos(), b * t.sin()) - q).norm()
+}
+
+/// Build `shape` with area `area`, centroid at `centre`, rotated by `incidence` (radians, ccw)
+/// about the centroid. The result is validated by [`Outline::new`].
+pub fn build(shape: &Shape, area: f64, centre: Vec2, incidence: f64) -> Result<Outline, OutlineError> {
+    positive("area", area)?;
+    let place = |pieces: Vec<Piece>| -> Result<Outline, OutlineError> {
+        let raw = Outline::new(pieces)?;
+        let k = (area / raw.area()).sqrt();
+        let c = raw.centroid();
+        let out = raw.map(c, incidence, k, centre - c);
+        // Re-validate after the transformation (and correct the residual rounding of the centroid).
+        let fix = centre - out.centroid();
+        Outline::new(out.translated(fix).pieces)
+    };
+    match shape {
+        Shape::Circle => place(circle_pieces(Vec2::zeros(), 1.0)),
+        Shape::HorizontalStadium => place(belt(&[(Vec2::new(-1.0, 0.0), 1.0), (Vec2::new(1.0, 0.0), 1.0)])?),
+        Shape::VerticalStadium => place(belt(&[(Vec2::new(0.0, -1.0), 1.0), (Vec2::new(0.0, 1.0), 1.0)])?),
+        Shape::RoundedSquare { corner_fraction } => place(rounded_square(*corner_fraction)?),
+        Shape::Diamond { corner_fraction } => {
+            place(rounded_square(*corner_fraction)?.iter().map(|p| p.transformed(Vec2::zeros(), PI / 4.0, 1.0, Vec2::zeros())).collect())
+        }
+        Shape::SymmetricAerofoil { r1, r2, l } => {
+            positive("r1", *r1)?;
+            positive("r2", *r2)?;
+            positive("l", *l)?;
+            if *l <= (r1 - r2).abs() {
+                return shape_err("l must exceed |r1 - r2| (one circle would contain the other)");
+            }
+            place(belt(&[(Vec2::zeros(), *r1), (Vec2::new(*l, 0.0), *r2)])?)
+        }
+        Shape::AsymmetricAerofoil { r1, r2, theta1 } => place(asymmetric_aerofoil(*r1, *r2, *theta1)?),
+        Shape::FlatBottomedAerofoil { leading, trailing, upper, height } => {
+            place(flat_bottomed(*leading, *trailing, *upper, *height)?)
+        }
+        Shape::RoundedPolygon { corners, radius } => place(rounded_polygon(corners, *radius)?),
+        Shape::Ellipse { aspect, tolerance } => {
+            if !(*aspect >= 1.0 && aspect.is_finite()) {
+                return shape_err(format!("aspect must be >= 1, got {aspect}"));
+            }
+            positive("tolerance", *tolerance)?;
+            let mut m = 2;
+            while m <= 4096 {
+                if let Some(pieces) = ellipse_pieces(*aspect, m) {
+                    let out = place(pieces)?;
+                    // The reference ellipse has the chain's area.
+                    let b = (area / (PI * aspect)).sqrt();
+                    let a = aspect * b;
+                    if ellipse_deviation(&out, centre, incidence, a, b) <= tolerance * a {
+                        return Ok(out);
+                    }
+                }
+                m *= 2;
+            }
+            shape_err(format!("could not reach ellipse tolerance {tolerance}"))
+        }
+    }
+}
