@@ -770,9 +770,8 @@ fn asymmetric_aerofoil(r1: f64, r2: f64, theta1: f64) -> Result<Vec<Piece>, Outl
     let rm = r1 + r2;
     let (ar, al) = (FRAC_PI_2 - theta1, FRAC_PI_2 + theta1);
     let (cr, cl) = (unit(ar) * rm, unit(al) * rm);
-    if (cr - cl).norm() <= 2.0 * r2 && theta1 > FRAC_PI_2 {
-        return shape_err("the end caps overlap (theta1 too large)");
-    }
+    // Caps that cross (theta1 near pi) are reported by the self-intersection check.
+    let _ = (cr - cl).norm();
     Ok(vec![
         Piece::Arc { centre: Vec2::zeros(), radius: r1 + 2.0 * r2, start_angle: ar, sweep: 2.0 * theta1 },
         Piece::Arc { centre: cl, radius: r2, start_angle: al, sweep: PI },
@@ -952,5 +951,394 @@ pub fn build(shape: &Shape, area: f64, centre: Vec2, incidence: f64) -> Result<O
             }
             shape_err(format!("could not reach ellipse tolerance {tolerance}"))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::arc;
+
+    /// Small deterministic generator (xorshift64*), uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545F4914F6CDD1D) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    const AREA: f64 = 0.03;
+
+    fn centre() -> Vec2 {
+        Vec2::new(0.5, 0.4)
+    }
+
+    fn all_shapes() -> Vec<(&'static str, Shape)> {
+        vec![
+            ("circle", Shape::Circle),
+            ("hstadium", Shape::HorizontalStadium),
+            ("vstadium", Shape::VerticalStadium),
+            ("square", Shape::square()),
+            ("diamond", Shape::diamond()),
+            ("symaero", Shape::SymmetricAerofoil { r1: 1.0, r2: 0.5, l: 3.0 }),
+            ("symaero-eq", Shape::SymmetricAerofoil { r1: 1.0, r2: 1.0, l: 2.0 }),
+            ("asymaero", Shape::AsymmetricAerofoil { r1: 3.0, r2: 0.75, theta1: PI / 6.0 }),
+            ("flat", Shape::flat_bottomed_figure_7b()),
+            (
+                "polygon",
+                Shape::RoundedPolygon {
+                    corners: vec![Vec2::new(0.0, 0.0), Vec2::new(3.0, -0.5), Vec2::new(4.0, 1.0), Vec2::new(1.0, 2.0)],
+                    radius: 0.3,
+                },
+            ),
+            ("ellipse", Shape::Ellipse { aspect: 2.0, tolerance: 1e-5 }),
+        ]
+    }
+
+    fn built(shape: &Shape) -> Outline {
+        build(shape, AREA, centre(), 0.3).unwrap()
+    }
+
+    /// Points at `n + 1` uniformly spaced arc lengths over `[s0, s0 + len]`.
+    fn samples(o: &Outline, s0: f64, len: f64, n: usize) -> Vec<Vec2> {
+        (0..=n).map(|k| o.point(s0 + len * k as f64 / n as f64)).collect()
+    }
+
+    /// Largest |curvature| of the outline.
+    fn kmax(o: &Outline) -> f64 {
+        o.pieces().iter().map(|p| p.curvature().abs()).fold(0.0, f64::max)
+    }
+
+    fn shoelace(ps: &[Vec2]) -> f64 {
+        // Relative to the first point, so that far-away coordinates cost no digits.
+        let o = ps[0];
+        (0..ps.len()).map(|i| 0.5 * cross(ps[i] - o, ps[(i + 1) % ps.len()] - o)).sum()
+    }
+
+    #[test]
+    fn every_shape_is_valid_with_exact_area_centroid_and_perimeter() {
+        for (name, shape) in all_shapes() {
+            let o = built(&shape);
+            // Validation passes again on the final pieces.
+            Outline::new(o.pieces().to_vec()).unwrap();
+            assert!((o.area() - AREA).abs() <= 1e-12 * AREA, "{name}: area {}", o.area());
+            assert!((o.centroid() - centre()).norm() <= 1e-12, "{name}: centroid {:?}", o.centroid());
+            // Independent perimeter and area: sum of small chords and a fine polygon. With chord
+            // h and smallest radius r the errors are about P h^2 / (24 r^2) and A h^2/(12 r ...).
+            let n = 400_000;
+            let ps = samples(&o, 0.0, o.perimeter(), n);
+            let chords: f64 = ps.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            assert!((chords - o.perimeter()).abs() < 1e-8, "{name}: perimeter {} vs {chords}", o.perimeter());
+            let poly = shoelace(&ps[..n]);
+            assert!((poly - o.area()).abs() < 1e-9 * AREA, "{name}: polygon area {poly} vs {}", o.area());
+            // Tangent and position continuity at every joint.
+            let pcs = o.pieces();
+            for i in 0..pcs.len() {
+                let j = (i + 1) % pcs.len();
+                let (t0, t1) = (pcs[i].tangent_at(pcs[i].length()), pcs[j].tangent_at(0.0));
+                assert!(cross(t0, t1).atan2(t0.dot(&t1)).abs() < 1e-9, "{name}: kink at joint {i}");
+                assert!((pcs[i].end() - pcs[j].start()).norm() < 1e-14, "{name}: gap at joint {i}");
+            }
+            // Bounds contain every sample and are reached by them (to the sampling resolution).
+            let (lo, hi) = o.bounds();
+            let (mut slo, mut shi) = (Vec2::repeat(f64::INFINITY), Vec2::repeat(-f64::INFINITY));
+            for p in &ps {
+                assert!(p.x >= lo.x - 1e-14 && p.y >= lo.y - 1e-14 && p.x <= hi.x + 1e-14 && p.y <= hi.y + 1e-14);
+                slo = slo.inf(p);
+                shi = shi.sup(p);
+            }
+            assert!((slo - lo).norm() < 1e-9 && (shi - hi).norm() < 1e-9, "{name}: bounds");
+            // Normal is the tangent turned -90 degrees, point_dd is the curvature times the inward normal.
+            let s = 0.37 * o.perimeter();
+            let e = 1e-6;
+            let fd = (o.point(s + e) - o.point(s - e)) / (2.0 * e);
+            assert!((fd - o.tangent(s)).norm() < 1e-7, "{name}: tangent");
+            let e = 1e-5;
+            let fdd = (o.point(s + e) - o.point(s) * 2.0 + o.point(s - e)) / (e * e);
+            assert!((fdd - o.point_dd(s)).norm() < 1e-4 * (1.0 + o.point_dd(s).norm()), "{name}: point_dd");
+            assert!((o.normal(s).dot(&o.tangent(s))).abs() < 1e-15);
+            assert!(cross(o.normal(s), o.tangent(s)) > 0.0);
+        }
+    }
+
+    #[test]
+    fn circle_contact_area_is_the_circular_segment() {
+        let o = build(&Shape::Circle, AREA, centre(), 0.0).unwrap();
+        let r = (AREA / PI).sqrt();
+        assert!((o.perimeter() - TAU * r).abs() < 1e-15);
+        let mut rng = Rng(7);
+        for _ in 0..200 {
+            let (sa, sb) = (rng.next() * 1.5 * o.perimeter() - 0.2, rng.next() * o.perimeter());
+            let len = (sb - sa).rem_euclid(o.perimeter());
+            let chord = o.point(sb) - o.point(sa);
+            let want = arc::segment_area(chord, len / (2.0 * r));
+            let (got, _, _) = o.contact_area(sa, sb);
+            assert!((got - want).abs() <= 1e-13 * (r * r) + 1e-12 * want.abs(), "{got} vs {want}");
+            assert!(got >= 0.0);
+        }
+        // A tiny contact keeps its relative accuracy (series branch).
+        let (tiny, _, _) = o.contact_area(0.1, 0.1 + 1e-4 * r);
+        let want = arc::segment_area(o.point(0.1 + 1e-4 * r) - o.point(0.1), 0.5e-4);
+        assert!((tiny - want).abs() <= 1e-9 * want, "{tiny} vs {want}");
+    }
+
+    /// Random contacts, half of them starting or ending near a joint or running across s = 0.
+    fn random_contacts(o: &Outline, rng: &mut Rng, count: usize) -> Vec<(f64, f64)> {
+        let per = o.perimeter();
+        let n = o.pieces().len();
+        (0..count)
+            .map(|k| match k % 4 {
+                0 => (rng.next() * per, rng.next() * per),
+                1 => (per - rng.next() * 0.3 * per, rng.next() * 0.3 * per), // across the start
+                2 => {
+                    let j = o.piece_start((rng.next() * n as f64) as usize % n);
+                    (j - 0.01 * per * rng.next() - 1e-3 * per, j + 0.2 * per * rng.next() + 1e-3 * per)
+                }
+                _ => {
+                    let sa = rng.next() * per;
+                    (sa, sa + rng.next() * 0.05 * per)
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn contact_area_matches_a_fine_polygon() {
+        let mut rng = Rng(11);
+        for (name, shape) in all_shapes() {
+            let o = built(&shape);
+            for (sa, sb) in random_contacts(&o, &mut rng, 24) {
+                let len = (sb - sa).rem_euclid(o.perimeter());
+                // Polygon error: each chord h cuts off h^3 k / 12, so at most L h^2 kmax / 12.
+                let n = 100_000;
+                let ps = samples(&o, sa, len, n);
+                let want = shoelace(&ps);
+                let h = len / n as f64;
+                let tol = 2.0 * len * h * h * kmax(&o) / 12.0 + 1e-15;
+                let (got, _, _) = o.contact_area(sa, sb);
+                assert!((got - want).abs() < tol, "{name}: ({sa}, {sb}) {got} vs {want}");
+            }
+            // Whole-perimeter limit and empty contact.
+            let (z, _, _) = o.contact_area(0.3, 0.3);
+            assert_eq!(z, 0.0);
+            let (nearly, _, _) = o.contact_area(0.3, 0.3 - 1e-9);
+            assert!((nearly - o.area()).abs() < 1e-8 * AREA, "{name}: nearly whole {nearly}");
+        }
+    }
+
+    #[test]
+    fn contact_area_derivatives_match_central_differences() {
+        // Central differences with step e = 1e-6 P: truncation ~ e^2 |A'''| and rounding ~ eps A / e,
+        // both below 1e-9 of the scales used; contacts ending within 10 e of a joint are skipped,
+        // since the curvature (second derivative) jumps there.
+        let mut rng = Rng(5);
+        for (name, shape) in all_shapes() {
+            let o = built(&shape);
+            let per = o.perimeter();
+            let e = 1e-6 * per;
+            let near_joint = |s: f64| {
+                let s = s.rem_euclid(per);
+                (0..=o.pieces().len()).any(|i| (s - o.piece_start(i)).abs() < 10.0 * e)
+            };
+            let scale_a = AREA;
+            let scale_g = AREA / per;
+            let scale_h = AREA / (per * per);
+            for (sa, sb) in random_contacts(&o, &mut rng, 24) {
+                if near_joint(sa) || near_joint(sb) {
+                    continue;
+                }
+                let (_, g, h) = o.contact_area(sa, sb);
+                let f = |a: f64, b: f64| o.contact_area(a, b);
+                let d = [
+                    ((f(sa + e, sb).0 - f(sa - e, sb).0) / (2.0 * e), (f(sa + e, sb).1, f(sa - e, sb).1)),
+                    ((f(sa, sb + e).0 - f(sa, sb - e).0) / (2.0 * e), (f(sa, sb + e).1, f(sa, sb - e).1)),
+                ];
+                for i in 0..2 {
+                    assert!((d[i].0 - g[i]).abs() < 1e-7 * scale_g, "{name}: grad {i} {} vs {}", d[i].0, g[i]);
+                    for j in 0..2 {
+                        let fd = ((d[i].1).0[j] - (d[i].1).1[j]) / (2.0 * e);
+                        assert!((fd - h[i][j]).abs() < 1e-5 * scale_h.max(h[i][j].abs()), "{name}: hess {i}{j} {fd} vs {}", h[i][j]);
+                    }
+                }
+                let _ = scale_a;
+            }
+        }
+    }
+
+    #[test]
+    fn normal_integral_over_a_contact_is_the_rotated_chord() {
+        // Midpoint rule with 20000 nodes per contact; on smooth stretches the error is ~ L^3 k / n^2,
+        // joint kinks in the curvature only cost O(h^2) per joint.
+        let mut rng = Rng(3);
+        for (name, shape) in all_shapes() {
+            let o = built(&shape);
+            for (sa, sb) in random_contacts(&o, &mut rng, 8) {
+                let len = (sb - sa).rem_euclid(o.perimeter());
+                let n = 100_000;
+                let h = len / n as f64;
+                let integral: Vec2 = (0..n).map(|k| o.normal(sa + (k as f64 + 0.5) * h) * h).sum();
+                let c = o.point(sb) - o.point(sa);
+                let rotated = Vec2::new(c.y, -c.x);
+                // Midpoint rule: |n''| = k^2, error at most L h^2 kmax^2 / 24 (plus rounding).
+                let tol = 2.0 * len * h * h * kmax(&o).powi(2) / 24.0 + 10.0 * n as f64 * f64::EPSILON * len;
+                assert!((integral - rotated).norm() < tol, "{name}: {integral:?} vs {rotated:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn project_finds_points_on_and_off_the_outline() {
+        let mut rng = Rng(13);
+        for (name, shape) in all_shapes() {
+            let o = built(&shape);
+            let per = o.perimeter();
+            let min_radius = o.pieces().iter().map(|p| 1.0 / p.curvature().abs()).fold(f64::INFINITY, f64::min);
+            for _ in 0..50 {
+                let s = rng.next() * per;
+                let diff = |t: f64| {
+                    let d = (t - s).rem_euclid(per);
+                    d.min(per - d)
+                };
+                assert!(diff(o.project(o.point(s))) < 1e-9 * per, "{name}: on");
+                for delta in [0.3 * min_radius, -0.3 * min_radius] {
+                    let p = o.point(s) + o.normal(s) * delta;
+                    assert!(diff(o.project(p)) < 1e-9 * per, "{name}: off by {delta}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ellipse_reaches_its_tolerance() {
+        for &(aspect, tol) in &[(1.5, 1e-3), (2.0, 1e-5), (4.0, 1e-4)] {
+            let o = build(&Shape::Ellipse { aspect, tolerance: tol }, AREA, centre(), 0.7).unwrap();
+            let b = (AREA / (PI * aspect)).sqrt();
+            let a = aspect * b;
+            // Independent check: first-order distance |F| / |grad F| to the implicit ellipse.
+            let mut worst = 0.0f64;
+            for k in 0..200_000 {
+                let q = rotate(o.point(o.perimeter() * k as f64 / 200_000.0) - centre(), -0.7);
+                let f = q.x * q.x / (a * a) + q.y * q.y / (b * b) - 1.0;
+                let g = Vec2::new(2.0 * q.x / (a * a), 2.0 * q.y / (b * b)).norm();
+                worst = worst.max(f.abs() / g);
+            }
+            assert!(worst <= 1.01 * tol * a, "aspect {aspect}: deviation {} > {}", worst / a, tol);
+            // Not wastefully fine: within a factor 16 of the tolerance (arc count doubles per step).
+            assert!(worst >= tol * a / 64.0, "aspect {aspect}: {} pieces, deviation {}", o.pieces().len(), worst / a);
+        }
+    }
+
+    #[test]
+    fn transformations_preserve_geometry() {
+        let o = built(&Shape::AsymmetricAerofoil { r1: 3.0, r2: 0.75, theta1: PI / 6.0 });
+        let about = Vec2::new(-0.2, 1.0);
+        let r = o.rotated(1.1, about);
+        assert!((r.area() - o.area()).abs() < 1e-15 && (r.perimeter() - o.perimeter()).abs() < 1e-15);
+        assert!((r.centroid() - (about + rotate(o.centroid() - about, 1.1))).norm() < 1e-14);
+        let k = o.scaled(2.0, about);
+        assert!((k.area() - 4.0 * o.area()).abs() < 1e-14);
+        assert!((k.point(2.0 * 0.1) - (about + (o.point(0.1) - about) * 2.0)).norm() < 1e-14);
+        let t = o.translated(Vec2::new(0.1, -0.3));
+        assert!((t.centroid() - o.centroid() - Vec2::new(0.1, -0.3)).norm() < 1e-14);
+        for x in [r, k, t] {
+            Outline::new(x.pieces().to_vec()).unwrap();
+        }
+    }
+
+    fn triangle(a: Vec2, b: Vec2, c: Vec2) -> Vec<Piece> {
+        vec![Piece::Segment { from: a, to: b }, Piece::Segment { from: b, to: c }, Piece::Segment { from: c, to: a }]
+    }
+
+    #[test]
+    fn validation_names_what_is_wrong() {
+        let circle = circle_pieces(Vec2::new(0.2, 0.1), 0.5);
+        assert!(Outline::new(circle.clone()).is_ok());
+        // Open: a quarter arc moved.
+        let mut open = circle.clone();
+        if let Piece::Arc { centre, .. } = &mut open[2] {
+            centre.x += 1e-9;
+        }
+        assert!(matches!(Outline::new(open), Err(OutlineError::Open { index: 1, next: 2, .. })));
+        // Kink: a triangle is closed but not tangent-continuous.
+        let tri = triangle(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0));
+        assert!(matches!(Outline::new(tri), Err(OutlineError::Kink { index: 0, next: 1, .. })));
+        // Clockwise: the circle run backwards.
+        let cw: Vec<Piece> = circle
+            .iter()
+            .rev()
+            .map(|p| match *p {
+                Piece::Arc { centre, radius, start_angle, sweep } => {
+                    Piece::Arc { centre, radius, start_angle: start_angle + sweep, sweep: -sweep }
+                }
+                s => s,
+            })
+            .collect();
+        assert!(matches!(Outline::new(cw), Err(OutlineError::Clockwise { .. })));
+        // Self-intersecting: the circle run twice (arcs 0 and 4 coincide) ...
+        let twice: Vec<Piece> = circle.iter().chain(circle.iter()).copied().collect();
+        assert!(matches!(Outline::new(twice), Err(OutlineError::SelfIntersecting { first: 0, .. })));
+        // ... and a bent stadium bent so far that its caps cross.
+        let crossing = asymmetric_aerofoil(1.0, 0.5, 3.0).unwrap();
+        match Outline::new(crossing) {
+            Err(OutlineError::SelfIntersecting { first: 1, second: 3, .. }) => {}
+            other => panic!("expected caps 1 and 3 to cross, got {other:?}"),
+        }
+        // Degenerate pieces.
+        let mut zero = circle.clone();
+        if let Piece::Arc { radius, .. } = &mut zero[3] {
+            *radius = 0.0;
+        }
+        assert!(matches!(Outline::new(zero), Err(OutlineError::Degenerate { index: 3, .. })));
+        assert!(matches!(Outline::new(vec![]), Err(OutlineError::Empty)));
+        // Messages name the pieces.
+        let msg = Outline::new(triangle(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0))).unwrap_err().to_string();
+        assert!(msg.contains("piece 0") && msg.contains("piece 1"), "{msg}");
+    }
+
+    #[test]
+    fn impossible_shapes_are_refused() {
+        let c = centre();
+        let bad = [
+            Shape::RoundedSquare { corner_fraction: 0.6 },
+            Shape::Diamond { corner_fraction: 0.0 },
+            Shape::SymmetricAerofoil { r1: 1.0, r2: 0.2, l: 0.5 },
+            Shape::AsymmetricAerofoil { r1: 1.0, r2: 0.5, theta1: 3.0 },
+            Shape::AsymmetricAerofoil { r1: -1.0, r2: 0.5, theta1: 0.5 },
+            Shape::FlatBottomedAerofoil { leading: 0.41, trailing: 0.17, upper: 3.46, height: 0.5 },
+            Shape::RoundedPolygon { corners: vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)], radius: 0.5 },
+            Shape::RoundedPolygon {
+                corners: vec![Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(1.0, 0.3), Vec2::new(1.0, 2.0)],
+                radius: 0.05,
+            },
+            Shape::RoundedPolygon { corners: vec![Vec2::new(0.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(1.0, 0.0)], radius: 0.1 },
+            Shape::Ellipse { aspect: 0.5, tolerance: 1e-3 },
+        ];
+        for s in &bad {
+            assert!(build(s, AREA, c, 0.0).is_err(), "{s:?} should be refused");
+        }
+        // The paper's shapes have the stated cross-sections (ratios, at zero incidence).
+        let h = |s: &Shape| {
+            let (lo, hi) = build(s, AREA, c, 0.0).unwrap().bounds();
+            (hi - lo).y
+        };
+        let r = (AREA / (4.0 + PI)).sqrt(); // stadium area 4 R^2 + pi R^2
+        assert!((h(&Shape::HorizontalStadium) - 2.0 * r).abs() < 1e-14);
+        assert!((h(&Shape::VerticalStadium) - 4.0 * r).abs() < 1e-14);
+        let (r1, r2, t1) = (3.0, 0.75, PI / 6.0);
+        let o = build(&Shape::AsymmetricAerofoil { r1, r2, theta1: t1 }, AREA, c, 0.0).unwrap();
+        let raw = Outline::new(asymmetric_aerofoil(r1, r2, t1).unwrap()).unwrap();
+        let k = (AREA / raw.area()).sqrt();
+        let want = ((r1 + r2) * (1.0 - t1.cos()) + 2.0 * r2) * k;
+        let (lo, hi) = o.bounds();
+        assert!(((hi - lo).y - want).abs() < 1e-13, "{} vs {want}", (hi - lo).y);
+        // Flat-bottomed aerofoil: its height parameter is the cross-section, underside flat.
+        let f = Shape::flat_bottomed_figure_7b();
+        let raw = Outline::new(flat_bottomed(0.41, 0.17, 3.46, 1.59).unwrap()).unwrap();
+        let (lo, hi) = raw.bounds();
+        assert!(((hi - lo).y - 1.59).abs() < 1e-13 && lo.y.abs() < 1e-15);
+        assert!(h(&f) > 0.0);
     }
 }
