@@ -146,18 +146,26 @@ impl Piece {
 /// What is wrong with a chain of pieces.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OutlineError {
+    /// No pieces at all.
     #[error("an outline needs at least one piece")]
     Empty,
+    /// Piece `index` has zero length, a non-positive radius, a sweep outside `(0, 2 pi)` in
+    /// magnitude, or non-finite data.
     #[error("piece {index} is degenerate: {what}")]
     Degenerate { index: usize, what: String },
+    /// Piece `index` ends `gap` away from the start of piece `next`.
     #[error("open chain: piece {index} ends {gap:e} away from the start of piece {next}")]
     Open { index: usize, next: usize, gap: f64 },
+    /// The tangent turns by `angle` (radians, > `TANGENT_TOLERANCE`) from piece `index` to `next`.
     #[error("kink: the tangent turns by {angle:e} rad between piece {index} and piece {next}")]
     Kink { index: usize, next: usize, angle: f64 },
+    /// The enclosed signed area is not positive.
     #[error("the chain is clockwise (signed area {area:e}); outlines must be counter-clockwise")]
     Clockwise { area: f64 },
+    /// Pieces `first < second` meet at `(x, y)` away from their shared joint (if any).
     #[error("self-intersecting: piece {first} meets piece {second} at ({x}, {y})")]
     SelfIntersecting { first: usize, second: usize, x: f64, y: f64 },
+    /// [`build`] was given impossible shape parameters.
     #[error("impossible shape: {0}")]
     Shape(String),
 }
@@ -770,8 +778,7 @@ fn asymmetric_aerofoil(r1: f64, r2: f64, theta1: f64) -> Result<Vec<Piece>, Outl
     let rm = r1 + r2;
     let (ar, al) = (FRAC_PI_2 - theta1, FRAC_PI_2 + theta1);
     let (cr, cl) = (unit(ar) * rm, unit(al) * rm);
-    // Caps that cross (theta1 near pi) are reported by the self-intersection check.
-    let _ = (cr - cl).norm();
+    // Caps that cross (theta1 near pi) are reported by the self-intersection check in `Outline::new`.
     Ok(vec![
         Piece::Arc { centre: Vec2::zeros(), radius: r1 + 2.0 * r2, start_angle: ar, sweep: 2.0 * theta1 },
         Piece::Arc { centre: cl, radius: r2, start_angle: al, sweep: PI },
@@ -845,7 +852,7 @@ fn ellipse_pieces(a: f64, m: usize) -> Option<Vec<Piece>> {
         let nrm = Vec2::new(ps[k].sin(), -ps[k].cos()); // outward normal (tangent rotated -90)
         let c = p - nrm * r[k];
         q1.push((c, r[k], angle_of(nrm), ps[k + 1] - ps[k]));
-        p = p + dk[k] * r[k];
+        p += dk[k] * r[k];
     }
     let mut pieces = vec![];
     for &(c, r, s, w) in &q1 {
@@ -1130,6 +1137,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn contact_area_derivatives_match_central_differences() {
         // Central differences with step e = 1e-6 P: truncation ~ e^2 |A'''| and rounding ~ eps A / e,
         // both below 1e-9 of the scales used; contacts ending within 10 e of a joint are skipped,
@@ -1143,7 +1151,6 @@ mod tests {
                 let s = s.rem_euclid(per);
                 (0..=o.pieces().len()).any(|i| (s - o.piece_start(i)).abs() < 10.0 * e)
             };
-            let scale_a = AREA;
             let scale_g = AREA / per;
             let scale_h = AREA / (per * per);
             for (sa, sb) in random_contacts(&o, &mut rng, 24) {
@@ -1163,7 +1170,6 @@ mod tests {
                         assert!((fd - h[i][j]).abs() < 1e-5 * scale_h.max(h[i][j].abs()), "{name}: hess {i}{j} {fd} vs {}", h[i][j]);
                     }
                 }
-                let _ = scale_a;
             }
         }
     }
