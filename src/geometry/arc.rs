@@ -15,7 +15,7 @@
 //! two derivatives come from Taylor series (to 30th order) whose coefficients are derived at start-up
 //! by power-series arithmetic from the series of sine and cosine, so no coefficient is typed by hand.
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix3, Matrix5, Vector2, Vector3, Vector5};
 use std::sync::OnceLock;
 
 pub type Vec2 = Vector2<f64>;
@@ -196,6 +196,121 @@ pub fn segment_area_derivatives(chord: Vec2, phi: f64) -> Local3 {
     Local3 { value: d2 * f.h, grad: Vector3::new(2.0 * f.h * chord.x, 2.0 * f.h * chord.y, d2 * f.dh), hess }
 }
 
+/// The first-moment shape function of a segment and its first two derivatives in `phi`.
+///
+/// In the chord frame (origin at the chord midpoint, `t` along the right-hand normal
+/// `n = (u_y, -u_x)`, `u = c / d`) the signed segment region has `integral t dA = d^3 q(phi)`:
+/// the first moment about the circle centre is `A * 4 R sin^3 / (3 (2 phi - sin 2 phi)) = d^3 / 12`
+/// for every `phi` (with `A = R^2 (phi - sin cos)`, `R = d / (2 sin)`), and the centre lies at
+/// `t = -R cos(phi)`, so `q = 1/12 - h cot(phi) / 2 = 1/12 - cos (phi - sin cos) / (8 sin^3)`.
+/// `q` is even, `q = phi^2/60 + ...`; below [`SERIES_LIMIT`] it comes from its series.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MomentShape {
+    pub q: f64,
+    pub dq: f64,
+    pub ddq: f64,
+}
+
+/// Series of `q(phi) = phi^2 sum Q[k] phi^(2k)` (built from the series of `h`, cos and sinc).
+fn moment_series() -> &'static [f64; TERMS] {
+    static COEFFS: OnceLock<[f64; TERMS]> = OnceLock::new();
+    COEFFS.get_or_init(|| {
+        let mut sinc = [0.0; TERMS];
+        let mut cos = [0.0; TERMS];
+        let mut fact = 1.0f64;
+        for k in 0..TERMS {
+            if k > 0 {
+                fact *= (2 * k - 1) as f64 * (2 * k) as f64;
+            }
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            cos[k] = sign / fact;
+            sinc[k] = sign / (fact * (2 * k + 1) as f64);
+        }
+        // h cot = (h / phi) * cos / (sin / phi): an even series P with P[0] = 1/6; q = -(P - 1/6) / 2.
+        let p = mul(&mul(&series().h, &cos), &recip(&sinc));
+        let mut q = [0.0; TERMS];
+        for k in 0..TERMS - 1 {
+            q[k] = -0.5 * p[k + 1];
+        }
+        q
+    })
+}
+
+impl MomentShape {
+    pub fn at(phi: f64) -> Self {
+        if phi.abs() < SERIES_LIMIT { Self::by_series(phi) } else { Self::closed_form(phi) }
+    }
+
+    fn by_series(phi: f64) -> Self {
+        // q = t Q(t), t = phi^2: evaluate Q with its phi-derivatives, then multiply by phi^2.
+        let (s, d1, d2) = eval_even_series(moment_series(), phi, false);
+        let t = phi * phi;
+        MomentShape { q: t * s, dq: 2.0 * phi * s + t * d1, ddq: 2.0 * s + 4.0 * phi * d1 + t * d2 }
+    }
+
+    fn closed_form(phi: f64) -> Self {
+        let (s, c) = phi.sin_cos();
+        let s2 = s * s;
+        let q = 1.0 / 12.0 - c * (phi - s * c) / (8.0 * s2 * s);
+        // q' = (phi (1 + 2 cos^2) - 3 sin cos) / (8 sin^4)
+        let u = phi * (1.0 + 2.0 * c * c) - 3.0 * s * c;
+        let dq = u / (8.0 * s2 * s2);
+        // u' = 4 sin (sin - phi cos): q'' = (sin^2 (sin - phi cos) - cos u) / (2 sin^5)
+        let ddq = (s2 * (s - phi * c) - c * u) / (2.0 * s2 * s2 * s);
+        MomentShape { q, dq, ddq }
+    }
+}
+
+/// A value with its gradient and Hessian in five local variables `(a_x, a_y, c_x, c_y, phi)`.
+#[derive(Clone, Copy, Debug)]
+pub struct Local5 {
+    pub value: f64,
+    pub grad: Vector5<f64>,
+    pub hess: Matrix5<f64>,
+}
+
+/// First x-moment `integral x dA` of the segment between the chord (from `a` to `a + chord`) and
+/// the arc, signed like [`segment_area`]:
+/// `M = |c|^2 (h(phi) (a_x + c_x / 2) + q(phi) c_y)` (area times the chord midpoint's x, plus the
+/// moment about the chord, `d^3 q` along `n`, whose x-component is `c_y / d`).
+pub fn segment_moment_x(a: Vec2, chord: Vec2, phi: f64) -> f64 {
+    let h = ShapeFunctions::at(phi).h;
+    let q = MomentShape::at(phi).q;
+    chord.norm_squared() * (h * (a.x + 0.5 * chord.x) + q * chord.y)
+}
+
+/// [`segment_moment_x`] with exact first and second derivatives in `(a_x, a_y, c_x, c_y, phi)`.
+pub fn segment_moment_x_derivatives(a: Vec2, chord: Vec2, phi: f64) -> Local5 {
+    let f = ShapeFunctions::at(phi);
+    let g = MomentShape::at(phi);
+    let (cx, cy) = (chord.x, chord.y);
+    let d2 = chord.norm_squared();
+    let m = a.x + 0.5 * cx;
+    let value = d2 * (f.h * m + g.q * cy);
+    let grad = Vector5::new(
+        f.h * d2,
+        0.0,
+        f.h * (2.0 * cx * m + 0.5 * d2) + 2.0 * g.q * cx * cy,
+        2.0 * f.h * cy * m + g.q * (2.0 * cy * cy + d2),
+        d2 * (f.dh * m + g.dq * cy),
+    );
+    let mut hess = Matrix5::zeros();
+    let mut set = |i: usize, j: usize, v: f64| {
+        hess[(i, j)] = v;
+        hess[(j, i)] = v;
+    };
+    set(0, 2, 2.0 * f.h * cx);
+    set(0, 3, 2.0 * f.h * cy);
+    set(0, 4, f.dh * d2);
+    set(2, 2, 2.0 * f.h * (m + cx) + 2.0 * g.q * cy);
+    set(2, 3, f.h * cy + 2.0 * g.q * cx);
+    set(3, 3, 2.0 * f.h * m + 6.0 * g.q * cy);
+    set(2, 4, f.dh * (2.0 * cx * m + 0.5 * d2) + 2.0 * g.dq * cx * cy);
+    set(3, 4, 2.0 * f.dh * cy * m + g.dq * (2.0 * cy * cy + d2));
+    set(4, 4, d2 * (f.ddh * m + g.ddq * cy));
+    Local5 { value, grad, hess }
+}
+
 /// Arc length.
 pub fn length(chord: Vec2, phi: f64) -> f64 {
     chord.norm() * ShapeFunctions::at(phi).g
@@ -367,6 +482,116 @@ mod tests {
                     .norm();
             }
             assert!((s - length(chord, phi)).abs() < 1e-8);
+        }
+    }
+    /// Signed area and x-moment of the polygon a -> arc points -> b (closed by the chord), with
+    /// `n` arc pieces; the orientation makes its area match `segment_area` in sign.
+    fn polygonised_segment(a: Vec2, chord: Vec2, phi: f64, n: usize) -> (f64, f64) {
+        let pts: Vec<Vec2> = (0..=n).map(|k| a + point_at(chord, phi, k as f64 / n as f64)).collect();
+        let (mut area, mut mom) = (0.0, 0.0);
+        for k in 0..pts.len() {
+            // Relative to a for accuracy; the moment is shifted back by a.x * area.
+            let (u, v) = (pts[k] - a, pts[(k + 1) % pts.len()] - a);
+            let w = cross(u, v);
+            area += 0.5 * w;
+            mom += (u.x + v.x) * w / 6.0;
+        }
+        // The polygon runs along the arc from a to b and back along the chord: for phi > 0 the
+        // region is on the left of b -> a, so the polygon is counter-clockwise, like the sign of
+        // `segment_area`.
+        (area, mom + a.x * area)
+    }
+
+    #[test]
+    fn moment_series_matches_closed_form_where_both_hold() {
+        // q'' of the closed form cancels worst (its numerator is O(phi^5) from O(phi) terms):
+        // relative round-off about 10 eps / phi^4; 200 eps / phi^4 has margin.
+        for &phi in &[0.2f64, -0.3, 0.45, 0.5, -0.6, 0.8] {
+            let a = MomentShape::by_series(phi);
+            let b = MomentShape::closed_form(phi);
+            let tol = 200.0 * f64::EPSILON / phi.powi(4);
+            for (x, y) in [(a.q, b.q), (a.dq, b.dq), (a.ddq, b.ddq)] {
+                assert!((x - y).abs() <= tol * y.abs(), "phi {phi}: {x} vs {y}");
+            }
+        }
+        // Leading terms: q = phi^2/60 + ..., and smooth across the switch.
+        let c = moment_series();
+        assert!((c[0] - 1.0 / 60.0).abs() < 1e-17);
+        let (lo, hi) = (MomentShape::at(SERIES_LIMIT * (1.0 - 1e-15)), MomentShape::at(SERIES_LIMIT));
+        assert!((lo.q - hi.q).abs() < 1e-15 * hi.q);
+        assert!((lo.dq - hi.dq).abs() < 1e-14 * hi.dq);
+        assert!((lo.ddq - hi.ddq).abs() < 1e-13 * hi.ddq);
+    }
+
+    #[test]
+    fn moment_shape_derivatives_match_finite_differences() {
+        for &phi in &[-2.9, -1.5, -0.6, -0.49, -0.1, 0.0, 1e-7, 0.3, 0.51, 1.2, 2.5, 3.0] {
+            let e = 1e-6;
+            let (p, m, f) = (MomentShape::at(phi + e), MomentShape::at(phi - e), MomentShape::at(phi));
+            let close = |fd: f64, exact: f64| (fd - exact).abs() < 1e-7 * (1.0 + exact.abs());
+            assert!(close((p.q - m.q) / (2.0 * e), f.dq), "dq {phi}");
+            assert!(close((p.dq - m.dq) / (2.0 * e), f.ddq), "ddq {phi}");
+        }
+    }
+
+    #[test]
+    fn segment_moment_matches_numerical_integration() {
+        // Polygonised with n and 2n pieces; the error is c2/n^2 + c4/n^4 + ..., so Richardson
+        // extrapolation leaves O(1/n^4) ~ 1e-16 relative; round-off of the sums about 1e-13.
+        let a = Vec2::new(1.7, -0.4);
+        for &chord in &[Vec2::new(0.3, 0.1), Vec2::new(-0.05, 0.21), Vec2::new(0.0, -0.7)] {
+            for &phi in &[-2.8, -1.0, -0.3, 1e-3, 0.2, 0.49, 0.51, 1.4, 2.9] {
+                let n = 4000;
+                let (a1, m1) = polygonised_segment(a, chord, phi, n);
+                let (a2, m2) = polygonised_segment(a, chord, phi, 2 * n);
+                let area = (4.0 * a2 - a1) / 3.0;
+                let mom = (4.0 * m2 - m1) / 3.0;
+                let exact_a = segment_area(chord, phi);
+                // The arc points carry round-off eps R (R = d / (2 sin phi), large for small phi): an
+                // absolute floor 1e-12 d^2 (times the lever arm for moments) on top of 1e-10 relative.
+                let d2 = chord.norm_squared();
+                let lever = a.norm() + chord.norm();
+                assert!((area - exact_a).abs() < 1e-10 * exact_a.abs() + 1e-12 * d2, "area {phi}: {area} vs {exact_a}");
+                let exact = segment_moment_x(a, chord, phi);
+                let tol = 1e-10 * exact.abs() + 1e-12 * d2 * lever;
+                assert!((mom - exact).abs() < tol, "moment {chord:?} {phi}: {mom} vs {exact}");
+                // The moment about a vertical line through the midpoint: centroid offset only.
+                let mid = a + chord * 0.5;
+                let own = exact - mid.x * exact_a;
+                // (the part that the series carries: it is ~ d^3 phi^2 / 60 for small phi)
+                let shifted = a - Vec2::new(mid.x, 0.0);
+                let (_, o1) = polygonised_segment(shifted, chord, phi, n);
+                let (_, o2) = polygonised_segment(shifted, chord, phi, 2 * n);
+                let o = (4.0 * o2 - o1) / 3.0;
+                assert!((own - o).abs() < 1e-10 * own.abs() + 1e-12 * d2 * chord.norm(), "own {chord:?} {phi}: {own} vs {o}");
+            }
+        }
+    }
+
+    #[test]
+    fn segment_moment_derivatives_match_finite_differences() {
+        let a0 = Vec2::new(0.8, 0.3);
+        let chord = Vec2::new(0.031, -0.012);
+        for &phi in &[-1.3, -0.2, 0.0, 0.05, 0.4999, 0.5, 0.7, 2.2] {
+            let x0 = Vector5::new(a0.x, a0.y, chord.x, chord.y, phi);
+            let f = |x: Vector5<f64>| segment_moment_x_derivatives(Vec2::new(x[0], x[1]), Vec2::new(x[2], x[3]), x[4]);
+            let l = f(x0);
+            assert!((l.value - segment_moment_x(a0, chord, phi)).abs() <= 1e-16 * (1.0 + l.value.abs()));
+            for i in 0..5 {
+                let e = 1e-6;
+                let mut xp = x0;
+                xp[i] += e;
+                let mut xm = x0;
+                xm[i] -= e;
+                let (p, m) = (f(xp), f(xm));
+                let scale = 1e-3 + l.grad.norm();
+                assert!(((p.value - m.value) / (2.0 * e) - l.grad[i]).abs() < 1e-8 * scale, "grad {i} phi {phi}");
+                let hscale = 1e-3 + l.hess.norm();
+                for j in 0..5 {
+                    let fd = (p.grad[j] - m.grad[j]) / (2.0 * e);
+                    assert!((fd - l.hess[(j, i)]).abs() < 1e-7 * hscale, "hess {i}{j} phi {phi}");
+                }
+            }
         }
     }
 }
