@@ -8,6 +8,7 @@
 pub mod assemble;
 pub mod dofs;
 pub mod kkt;
+pub mod moment;
 pub mod timing;
 
 use crate::network::{FilmId, Network};
