@@ -563,7 +563,10 @@ mod tests {
                 let (_, o1) = polygonised_segment(shifted, chord, phi, n);
                 let (_, o2) = polygonised_segment(shifted, chord, phi, 2 * n);
                 let o = (4.0 * o2 - o1) / 3.0;
-                assert!((own - o).abs() < 1e-10 * own.abs() + 1e-12 * d2 * chord.norm(), "own {chord:?} {phi}: {own} vs {o}");
+                assert!(
+                    (own - o).abs() < 1e-10 * own.abs() + 1e-12 * d2 * chord.norm(),
+                    "own {chord:?} {phi}: {own} vs {o}"
+                );
             }
         }
     }

@@ -12,7 +12,9 @@
 //! (`Network::wrap_into_cell`, a topological change that edits the first side) changes the
 //! unwrapping. Record [`unwrapped_centroids_x`] before and restore with [`follow_offsets`] after.
 use crate::geometry::Vec2;
-use crate::geometry::arc::{Local5, cross, segment_area, segment_area_derivatives, segment_moment_x, segment_moment_x_derivatives};
+use crate::geometry::arc::{
+    Local5, cross, segment_area, segment_area_derivatives, segment_moment_x, segment_moment_x_derivatives,
+};
 use crate::geometry::domain;
 use crate::network::{BubbleId, FilmId, Network, Side, VertexId};
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix5, Vector5};
@@ -154,12 +156,12 @@ pub fn x_moment_derivatives(net: &Network, offsets: &[i32]) -> MomentDerivatives
         pairs: Vec::new(),
         films: Vec::new(),
     };
-    for b in 0..net.bubbles.len() {
+    for (b, &k) in offsets.iter().enumerate() {
         let cs = corners(net, b);
         let n = cs.len();
         let pt = |i: usize| net.vertices[cs[i % n].0].pos + cs[i % n].1;
         let p0 = pt(0);
-        let x_ref = p0.x + offsets[b] as f64 * net.domain.lx;
+        let x_ref = p0.x + k as f64 * net.domain.lx;
         let mut value = 0.0;
         for (i, &side) in net.bubbles[b].sides.iter().enumerate() {
             let (vi, vj) = (cs[i].0, cs[(i + 1) % n].0);
@@ -239,14 +241,14 @@ pub fn follow_offsets(net: &Network, previous: &[f64]) -> Vec<i32> {
 /// regions: 0 inside the domain, +-1 on the seam.
 pub fn film_period_jumps(net: &Network, offsets: &[i32]) -> Vec<i32> {
     let mut start = vec![[None::<i32>; 2]; net.films.len()];
-    for b in 0..net.bubbles.len() {
+    for (bubble, &k) in net.bubbles.iter().zip(offsets) {
         let mut offset = [0, 0];
-        for &s in &net.bubbles[b].sides {
+        for &s in &bubble.sides {
             let d = net.side(s);
             if let Side::Film { film, reversed } = s {
                 // Image of ends[0]: this side's start (forward) or end (reversed).
                 let o = if reversed { domain::add(offset, d.shift) } else { offset };
-                start[film][reversed as usize] = Some(o[0] + offsets[b]);
+                start[film][reversed as usize] = Some(o[0] + k);
             }
             offset = domain::add(offset, d.shift);
         }
@@ -374,13 +376,13 @@ mod tests {
         // one period: dM = jump lx dA_seg.
         let jumps = film_period_jumps(&net, &off);
         assert!(jumps.iter().any(|&j| j != 0), "a seam exists");
-        for f in 0..net.films.len() {
+        for (f, &jump) in jumps.iter().enumerate() {
             let mut p = net.clone();
             p.films[f].phi += 1e-3;
             let da = segment_area(p.chord(f), p.films[f].phi) - segment_area(net.chord(f), net.films[f].phi);
             let dm = x_moment(&p, &off) - m;
-            let expected = jumps[f] as f64 * net.domain.lx * da;
-            assert!((dm - expected).abs() < tol, "film {f} (jump {}): {dm} vs {expected}", jumps[f]);
+            let expected = jump as f64 * net.domain.lx * da;
+            assert!((dm - expected).abs() < tol, "film {f} (jump {jump}): {dm} vs {expected}");
         }
         // A vertex whose films all lie inside the domain: moving it changes nothing.
         let vf = net.vertex_films();
