@@ -722,7 +722,9 @@ fn belt(circles: &[(Vec2, f64)]) -> Result<Vec<Piece>, OutlineError> {
 }
 
 fn circle_pieces(c: Vec2, r: f64) -> Vec<Piece> {
-    (0..4).map(|k| Piece::Arc { centre: c, radius: r, start_angle: k as f64 * FRAC_PI_2 - FRAC_PI_2, sweep: FRAC_PI_2 }).collect()
+    (0..4)
+        .map(|k| Piece::Arc { centre: c, radius: r, start_angle: k as f64 * FRAC_PI_2 - FRAC_PI_2, sweep: FRAC_PI_2 })
+        .collect()
 }
 
 fn positive(name: &str, x: f64) -> Result<(), OutlineError> {
@@ -829,7 +831,8 @@ fn ellipse_pieces(a: f64, m: usize) -> Option<Vec<Piece>> {
     let ps: Vec<f64> = ts.iter().map(|&t| psi(t)).collect();
     let mut r: Vec<f64> = (0..m).map(|k| rho(0.5 * (ts[k] + ts[k + 1]))).collect();
     // Displacement per unit radius of arc k: (sin p1 - sin p0, cos p0 - cos p1).
-    let dk: Vec<Vec2> = (0..m).map(|k| Vec2::new(ps[k + 1].sin() - ps[k].sin(), ps[k].cos() - ps[k + 1].cos())).collect();
+    let dk: Vec<Vec2> =
+        (0..m).map(|k| Vec2::new(ps[k + 1].sin() - ps[k].sin(), ps[k].cos() - ps[k + 1].cos())).collect();
     let target = Vec2::new(-a, b);
     let got: Vec2 = (0..m).map(|k| dk[k] * r[k]).sum();
     let res = target - got;
@@ -921,9 +924,12 @@ pub fn build(shape: &Shape, area: f64, centre: Vec2, incidence: f64) -> Result<O
         Shape::HorizontalStadium => place(belt(&[(Vec2::new(-1.0, 0.0), 1.0), (Vec2::new(1.0, 0.0), 1.0)])?),
         Shape::VerticalStadium => place(belt(&[(Vec2::new(0.0, -1.0), 1.0), (Vec2::new(0.0, 1.0), 1.0)])?),
         Shape::RoundedSquare { corner_fraction } => place(rounded_square(*corner_fraction)?),
-        Shape::Diamond { corner_fraction } => {
-            place(rounded_square(*corner_fraction)?.iter().map(|p| p.transformed(Vec2::zeros(), PI / 4.0, 1.0, Vec2::zeros())).collect())
-        }
+        Shape::Diamond { corner_fraction } => place(
+            rounded_square(*corner_fraction)?
+                .iter()
+                .map(|p| p.transformed(Vec2::zeros(), PI / 4.0, 1.0, Vec2::zeros()))
+                .collect(),
+        ),
         Shape::SymmetricAerofoil { r1, r2, l } => {
             positive("r1", *r1)?;
             positive("r2", *r2)?;
@@ -1167,7 +1173,11 @@ mod tests {
                     assert!((d[i].0 - g[i]).abs() < 1e-7 * scale_g, "{name}: grad {i} {} vs {}", d[i].0, g[i]);
                     for j in 0..2 {
                         let fd = ((d[i].1).0[j] - (d[i].1).1[j]) / (2.0 * e);
-                        assert!((fd - h[i][j]).abs() < 1e-5 * scale_h.max(h[i][j].abs()), "{name}: hess {i}{j} {fd} vs {}", h[i][j]);
+                        assert!(
+                            (fd - h[i][j]).abs() < 1e-5 * scale_h.max(h[i][j].abs()),
+                            "{name}: hess {i}{j} {fd} vs {}",
+                            h[i][j]
+                        );
                     }
                 }
             }
@@ -1300,7 +1310,9 @@ mod tests {
         assert!(matches!(Outline::new(zero), Err(OutlineError::Degenerate { index: 3, .. })));
         assert!(matches!(Outline::new(vec![]), Err(OutlineError::Empty)));
         // Messages name the pieces.
-        let msg = Outline::new(triangle(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0))).unwrap_err().to_string();
+        let msg = Outline::new(triangle(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)))
+            .unwrap_err()
+            .to_string();
         assert!(msg.contains("piece 0") && msg.contains("piece 1"), "{msg}");
     }
 
@@ -1314,12 +1326,18 @@ mod tests {
             Shape::AsymmetricAerofoil { r1: 1.0, r2: 0.5, theta1: 3.0 },
             Shape::AsymmetricAerofoil { r1: -1.0, r2: 0.5, theta1: 0.5 },
             Shape::FlatBottomedAerofoil { leading: 0.41, trailing: 0.17, upper: 3.46, height: 0.5 },
-            Shape::RoundedPolygon { corners: vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)], radius: 0.5 },
+            Shape::RoundedPolygon {
+                corners: vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)],
+                radius: 0.5,
+            },
             Shape::RoundedPolygon {
                 corners: vec![Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(1.0, 0.3), Vec2::new(1.0, 2.0)],
                 radius: 0.05,
             },
-            Shape::RoundedPolygon { corners: vec![Vec2::new(0.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(1.0, 0.0)], radius: 0.1 },
+            Shape::RoundedPolygon {
+                corners: vec![Vec2::new(0.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(1.0, 0.0)],
+                radius: 0.1,
+            },
             Shape::Ellipse { aspect: 0.5, tolerance: 1e-3 },
         ];
         for s in &bad {
