@@ -402,6 +402,7 @@ impl Scene {
             area_tolerance: solver.area_tolerance,
             max_newton_steps: solver.max_newton_steps,
             t1_length: topology.t1_length,
+            push: None,
         }
     }
 }

@@ -16,9 +16,13 @@ pub struct Evaluation {
     pub energy: f64,
     /// Area minus target, per bubble.
     pub area_error: Vec<f64>,
+    /// x-moment minus its target, when the push constraint is assembled (else 0).
+    pub push_error: f64,
     /// dE/dz over the primal unknowns.
     pub grad_energy: Vec<f64>,
-    /// Constraint gradients: (bubble, primal unknown, value); duplicates add.
+    /// Constraint gradients: (bubble, primal unknown, value); duplicates add. The push
+    /// constraint's gradient, when assembled, has index `net.bubbles.len()` (its multiplier is
+    /// `p[net.bubbles.len()]`).
     pub jacobian: Vec<(usize, usize, f64)>,
     /// Lower-triangle KKT entries in a fixed order for a given topology, and their values.
     pub entries: Vec<(usize, usize)>,
@@ -86,7 +90,16 @@ impl Evaluation {
 
     /// Evaluate at the network's current state with pressure estimates `p` (per bubble).
     pub fn evaluate(&mut self, net: &Network, dofs: &DofMap, p: &[f64]) {
+        self.evaluate_with_push(net, dofs, p, None);
+    }
+
+    /// [`Evaluation::evaluate`] with, when `push = Some((offsets, target))` (and `dofs.push` is
+    /// set), the push constraint `M - target = 0` on the fundamental domain's x-moment
+    /// ([`super::moment::x_moment`]): its row, and its Hessian times `-mu` with
+    /// `mu = p[net.bubbles.len()]` its multiplier (like the area rows use `-p_b`).
+    pub fn evaluate_with_push(&mut self, net: &Network, dofs: &DofMap, p: &[f64], push: Option<(&[i32], f64)>) {
         let gamma = net.gamma;
+        self.push_error = 0.0;
         self.energy = 0.0;
         self.area_error.clear();
         self.area_error.extend(net.bubbles.iter().map(|b| -b.target_area));
@@ -168,6 +181,46 @@ impl Evaluation {
                 let blk = Matrix2::new(0.0, -0.5 * p[bi], 0.5 * p[bi], 0.0);
                 self.emit_pair_block(dofs, v, w, &blk);
             }
+        }
+        if let (Some(row), Some((offsets, target))) = (dofs.push, push) {
+            self.emit_push(net, dofs, p, row, offsets, target);
+        }
+    }
+
+    /// The push row and its Hessian contribution (see [`Evaluation::evaluate_with_push`]).
+    fn emit_push(&mut self, net: &Network, dofs: &DofMap, p: &[f64], row: usize, offsets: &[i32], target: f64) {
+        let nb = net.bubbles.len();
+        let mu = p[nb];
+        let d = super::moment::x_moment_derivatives(net, offsets);
+        self.push_error = d.value - target;
+        for (v, &g) in d.vertex_grad.iter().enumerate() {
+            self.add_jac(dofs, nb, v, g);
+            self.emit_vertex_scalar(dofs, v, row, g);
+        }
+        for (f, &g) in d.film_grad.iter().enumerate() {
+            let k = dofs.film[f];
+            self.jacobian.push((nb, k, g));
+            self.emit(row, k, g);
+        }
+        // Emitted even when mu = 0, so that the pattern does not depend on the multiplier.
+        for pb in &d.pairs {
+            self.emit_pair_block(dofs, pb.u, pb.v, &(pb.block * -mu));
+        }
+        for t in &d.films {
+            let (_, h) = t.endpoint_form();
+            let h = h * -mu;
+            let [a, b] = t.ends;
+            let k = dofs.film[t.film];
+            let h00 = Matrix2::new(h[(0, 0)], h[(0, 1)], h[(1, 0)], h[(1, 1)]);
+            let h11 = Matrix2::new(h[(2, 2)], h[(2, 3)], h[(3, 2)], h[(3, 3)]);
+            let h01 = Matrix2::new(h[(0, 2)], h[(0, 3)], h[(1, 2)], h[(1, 3)]);
+            // With a == b the three blocks add up to the vertex's whole block, as they should.
+            self.emit_vertex_block(dofs, a, &h00);
+            self.emit_vertex_block(dofs, b, &h11);
+            self.emit_pair_block(dofs, a, b, &h01);
+            self.emit_vertex_scalar(dofs, a, k, Vec2::new(h[(0, 4)], h[(1, 4)]));
+            self.emit_vertex_scalar(dofs, b, k, Vec2::new(h[(2, 4)], h[(3, 4)]));
+            self.emit(k, k, h[(4, 4)]);
         }
     }
 

@@ -30,6 +30,8 @@ pub struct DofMap {
     pub n_primal: usize,
     /// Index (in the full system) of each bubble's pressure; `None` for the dropped bubble.
     pub dual: Vec<Option<usize>>,
+    /// Index of the push constraint's multiplier (after the pressures), when there is one.
+    pub push: Option<usize>,
     pub n: usize,
     /// Per bubble: its corner vertices with the periodic offset that unwraps each corner.
     pub corners: Vec<Vec<(VertexId, Vec2)>>,
@@ -37,6 +39,12 @@ pub struct DofMap {
 
 impl DofMap {
     pub fn new(net: &Network, pin: Pin) -> Self {
+        Self::with_push(net, pin, false)
+    }
+
+    /// [`DofMap::new`] with, when `push`, one more dual unknown after the pressures: the
+    /// multiplier of the push constraint on the fundamental domain's x-moment.
+    pub fn with_push(net: &Network, pin: Pin, push: bool) -> Self {
         let mut next = 0;
         let pinned = net.vertices.iter().position(|v| v.anchor == Anchor::Free);
         let vertex = net
@@ -67,7 +75,11 @@ impl DofMap {
         let n_primal = next;
         let nb = net.bubbles.len();
         let dual = (0..nb).map(|b| if b + 1 < nb { Some(n_primal + b) } else { None }).collect();
-        let n = n_primal + nb.saturating_sub(1);
+        let mut n = n_primal + nb.saturating_sub(1);
+        let push = push.then(|| {
+            n += 1;
+            n - 1
+        });
         let corners = (0..nb)
             .map(|b| {
                 let mut offset = [0, 0];
@@ -83,7 +95,7 @@ impl DofMap {
                     .collect()
             })
             .collect();
-        DofMap { vertex, film, n_primal, dual, n, corners }
+        DofMap { vertex, film, n_primal, dual, push, n, corners }
     }
 
     /// Add `alpha * dz` to the network's vertex positions and film shapes, starting from the

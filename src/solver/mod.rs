@@ -31,11 +31,27 @@ pub struct SolverOptions {
     /// A film (or boundary contact) shorter than this undergoes a T1 (or contact change); 0
     /// disables topological changes.
     pub t1_length: f64,
+    /// An optional push: a constraint on the x-moment of a fundamental domain (REFERENCE section
+    /// 6, "the push without an explicit line"). `None`: no push.
+    pub push: Option<PushConstraint>,
+}
+
+/// The push constraint `x_moment(net, offsets) = target` ([`moment::x_moment`]). It fixes the
+/// rigid x translation of the foam (a shift dx changes M by A_total dx), so the x pin is dropped.
+/// The offsets are carried through topological changes and wraps during the relaxation
+/// ([`moment::follow_offsets`]); the carried offsets are reported in
+/// [`RelaxReport::push_offsets`] and are the ones to use afterwards.
+#[derive(Clone, Debug)]
+pub struct PushConstraint {
+    /// Per-bubble period offsets of the fundamental domain.
+    pub offsets: Vec<i32>,
+    /// Target of the domain's x-moment.
+    pub target: f64,
 }
 
 impl Default for SolverOptions {
     fn default() -> Self {
-        SolverOptions { force_tolerance: 1e-10, area_tolerance: 1e-13, max_newton_steps: 500, t1_length: 1e-3 }
+        SolverOptions { force_tolerance: 1e-10, area_tolerance: 1e-13, max_newton_steps: 500, t1_length: 1e-3, push: None }
     }
 }
 
@@ -51,8 +67,16 @@ pub struct RelaxReport {
     pub pressures: Vec<f64>,
     /// Largest |gradient of the Lagrangian| component at the end (units of gamma).
     pub force_residual: f64,
-    /// Largest |area - target| / target at the end.
+    /// Largest |area - target| / target at the end (and, with a push, |M - target| / (lx A_total)).
     pub area_residual: f64,
+    /// The push constraint's multiplier mu (`dE / d target`), when pushed.
+    pub push_multiplier: Option<f64>,
+    /// `lx * mu`: the jump of the physical pressure across the seam, when pushed. A film with
+    /// period jump `j` ([`moment::film_period_jumps`]) between bubbles `left` and `right` has
+    /// Laplace pressure difference `p_left - p_right + j * push_pressure_jump`.
+    pub push_pressure_jump: Option<f64>,
+    /// The push offsets carried to the final network (after its topological changes and wrap).
+    pub push_offsets: Option<Vec<i32>>,
 }
 
 impl RelaxReport {
@@ -122,7 +146,11 @@ pub fn area_floor(net: &Network) -> f64 {
 pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, SolverError> {
     net.validate()?;
     let targets: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
-    let mut p = vec![0.0; net.bubbles.len()];
+    let mut push = opts.push.clone();
+    if let Some(push) = &push {
+        assert_eq!(push.offsets.len(), net.bubbles.len(), "one push offset per bubble");
+    }
+    let mut p = vec![0.0; net.bubbles.len() + push.is_some() as usize];
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
     let stage_opts = SolverOptions { force_tolerance: 1e-6, area_tolerance: 1e-9, ..opts.clone() };
@@ -137,7 +165,7 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
             let a = net.area(b);
             net.bubbles[b].target_area = a + s * (target - a);
         }
-        let stage = newton(net, &stage_opts, &mut p, opts.max_newton_steps.saturating_sub(steps));
+        let stage = newton(net, &stage_opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps));
         for (b, t) in net.bubbles.iter_mut().zip(&targets) {
             b.target_area = *t;
         }
@@ -145,7 +173,7 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
         steps += stage.newton_steps;
         counts.add(stage.topology);
     }
-    let mut report = newton(net, opts, &mut p, opts.max_newton_steps.saturating_sub(steps)).map_err(|e| match e {
+    let mut report = newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps)).map_err(|e| match e {
         SolverError::NoConvergence { steps: s, force_residual, area_residual } => {
             SolverError::NoConvergence { steps: s + steps, force_residual, area_residual }
         }
@@ -157,15 +185,20 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
 }
 
 /// Newton iterations (with topological changes) from the current state and pressure estimates
-/// `p` to the targets in the network, within `max_steps`.
+/// `p` to the targets in the network, within `max_steps`. With a push, `p` ends with its
+/// multiplier and `push.offsets` is carried through every change of the network.
 fn newton(
     net: &mut Network,
     opts: &SolverOptions,
     p: &mut [f64],
+    push: &mut Option<PushConstraint>,
     max_steps: usize,
 ) -> Result<RelaxReport, SolverError> {
     let trace = std::env::var_os("FOAMFLOW_TRACE").is_some();
-    let pin = Pin { x: true, y: net.domain.is_periodic_y() };
+    let nb = net.bubbles.len();
+    // The push fixes the rigid x translation itself.
+    let pin = Pin { x: push.is_none(), y: net.domain.is_periodic_y() };
+    let moment_scale = net.domain.lx * net.bubbles.iter().map(|b| b.target_area).sum::<f64>();
     let area_tolerance = opts.area_tolerance.max(area_floor(net));
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
@@ -182,16 +215,19 @@ fn newton(
     let mut ordering_reuses = 0usize;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
-        let dofs = DofMap::new(net, pin);
+        let dofs = DofMap::with_push(net, pin, push.is_some());
         let mut pattern: Option<KktPattern> = None;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
         loop {
-            ev.evaluate(net, &dofs, p);
+            ev.evaluate_with_push(net, &dofs, p, push.as_ref().map(|c| (&c.offsets[..], c.target)));
             ev.lagrangian_gradient(p, &mut grad);
             let force_residual = force_residual(net, &dofs, &grad);
-            let area_residual =
-                ev.area_error.iter().zip(&net.bubbles).fold(0.0f64, |m, (e, b)| m.max(e.abs() / b.target_area));
+            let area_residual = ev
+                .area_error
+                .iter()
+                .zip(&net.bubbles)
+                .fold((ev.push_error / moment_scale).abs(), |m, (e, b)| m.max(e.abs() / b.target_area));
             if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
                 return Err(SolverError::NotFinite { step: steps });
             }
@@ -206,9 +242,10 @@ fn newton(
             let areas_done = area_residual <= area_tolerance
                 || (stale >= STALE_STEPS && area_residual <= ROUNDOFF_MARGIN * area_tolerance);
             if force_residual <= opts.force_tolerance && areas_done {
-                let mean = p.iter().sum::<f64>() / p.len() as f64;
-                let pressures = p.iter().map(|x| x - mean).collect();
-                net.wrap_into_cell();
+                let mean = p[..nb].iter().sum::<f64>() / nb as f64;
+                let pressures = p[..nb].iter().map(|x| x - mean).collect();
+                follow(net, push, |net| net.wrap_into_cell());
+                let mu = push.as_ref().map(|_| p[nb]);
                 return Ok(RelaxReport {
                     newton_steps: steps,
                     topology: counts,
@@ -216,6 +253,9 @@ fn newton(
                     pressures,
                     force_residual,
                     area_residual,
+                    push_multiplier: mu,
+                    push_pressure_jump: mu.map(|m| net.domain.lx * m),
+                    push_offsets: push.as_ref().map(|c| c.offsets.clone()),
                 });
             }
             if steps >= max_steps {
@@ -253,14 +293,20 @@ fn newton(
             rhs.clear();
             rhs.extend(ev.grad_energy.iter().map(|g| -g));
             rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
+            if dofs.push.is_some() {
+                rhs.push(-ev.push_error);
+            }
             pat.solve_refined(&mut rhs, REFINEMENT_SWEEPS);
             let dz = &rhs[..dofs.n_primal];
-            let p_new: Vec<f64> = dofs.dual.iter().map(|d| d.map_or(0.0, |d| -rhs[d])).collect();
+            let mut p_new: Vec<f64> = dofs.dual.iter().map(|d| d.map_or(0.0, |d| -rhs[d])).collect();
+            if let Some(row) = dofs.push {
+                p_new.push(-rhs[row]);
+            }
             let base = State::save(net);
             // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
             let pmax = p_new.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             merit_weight = merit_weight.max(2.0 * pmax + 1e-3 * net.gamma);
-            let violation = constraint_violation(&dofs, &ev.area_error);
+            let violation = constraint_violation(&dofs, &ev.area_error) + ev.push_error.abs();
             let merit0 = ev.energy + merit_weight * violation;
             let slope = ev.grad_energy.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>() - merit_weight * violation;
             // At round-off level the merit cannot decrease measurably: a full step within the
@@ -272,7 +318,7 @@ fn newton(
             let accepted = loop {
                 dofs.apply(net, &base, dz, alpha);
                 if step_is_safe(net, &base, short_film, &mut blockers) {
-                    let merit = net.energy() + merit_weight * trial_violation(net, &dofs);
+                    let merit = net.energy() + merit_weight * trial_violation(net, &dofs, push.as_ref());
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
                     }
@@ -303,7 +349,7 @@ fn newton(
             if alpha < INVERSION_STALL && !blockers.is_empty() && forced_budget > 0 {
                 blockers.sort_unstable();
                 blockers.dedup();
-                let done = topology::change_films(net, &blockers, opts.t1_length);
+                let done = follow(net, push, |net| topology::change_films(net, &blockers, opts.t1_length));
                 if done.total() > 0 {
                     forced_budget = forced_budget.saturating_sub(done.total());
                     counts.add(done);
@@ -315,7 +361,7 @@ fn newton(
                 }
             }
             if opts.t1_length > 0.0 {
-                let done = topology::t1_pass(net, opts.t1_length);
+                let done = follow(net, push, |net| topology::t1_pass(net, opts.t1_length));
                 if done.total() > 0 {
                     counts.add(done);
                     net.validate()?;
@@ -361,13 +407,26 @@ fn constraint_violation(dofs: &DofMap, area_error: &[f64]) -> f64 {
     dofs.dual.iter().zip(area_error).filter(|(d, _)| d.is_some()).map(|(_, e)| e.abs()).sum()
 }
 
-fn trial_violation(net: &Network, dofs: &DofMap) -> f64 {
-    dofs.dual
+fn trial_violation(net: &Network, dofs: &DofMap, push: Option<&PushConstraint>) -> f64 {
+    let areas: f64 = dofs
+        .dual
         .iter()
         .enumerate()
         .filter(|(_, d)| d.is_some())
         .map(|(b, _)| (net.area(b) - net.bubbles[b].target_area).abs())
-        .sum()
+        .sum();
+    areas + push.map_or(0.0, |c| (moment::x_moment(net, &c.offsets) - c.target).abs())
+}
+
+/// Run `change` on the network and carry the push offsets across it (a wrap or a topological
+/// change can move a bubble's first corner by a period), so that M is unchanged by it.
+fn follow<T>(net: &mut Network, push: &mut Option<PushConstraint>, change: impl FnOnce(&mut Network) -> T) -> T {
+    let before = push.as_ref().map(|c| moment::unwrapped_centroids_x(net, &c.offsets));
+    let out = change(net);
+    if let (Some(c), Some(before)) = (push.as_mut(), before) {
+        c.offsets = moment::follow_offsets(net, &before);
+    }
+    out
 }
 
 /// No film inverts, collapses or closes into a circle, and every bubble keeps a positive area.
