@@ -59,7 +59,7 @@ impl KktPattern {
     ) -> Result<Self, KktError> {
         let perm = match ordering {
             Some(p) if p.len() == n => p.to_vec(),
-            _ => amd_ordering(n, entries)?,
+            _ => amd_ordering(n, n_primal, entries)?,
         };
         // Lower pattern in permuted indices, and its transpose (the upper pattern) for the
         // symbolic analysis.
@@ -256,7 +256,10 @@ impl KktPattern {
 }
 
 /// Approximate minimum degree order of the symmetric pattern of `entries`.
-fn amd_ordering(n: usize, entries: &[(usize, usize)]) -> Result<Vec<usize>, KktError> {
+/// A constraint row (zero diagonal) is never eliminated before one of its primal neighbours
+/// (which would be an exact zero pivot): such rows are postponed until one is (this leaves
+/// AMD's order unchanged when it already satisfies this).
+fn amd_ordering(n: usize, n_primal: usize, entries: &[(usize, usize)]) -> Result<Vec<usize>, KktError> {
     let (full_ptr, full_idx) = csc_pattern(
         n,
         entries.iter().flat_map(|&(r, c)| [(r, c), (c, r)].into_iter().take(if r == c { 1 } else { 2 })),
@@ -268,6 +271,33 @@ fn amd_ordering(n: usize, entries: &[(usize, usize)]) -> Result<Vec<usize>, KktE
     let mut buf = MemBuffer::new(req);
     amd::order(&mut fwd, &mut inv, a, amd::Control::default(), MemStack::new(&mut buf)).map_err(KktError::Symbolic)?;
     // fwd[k] = unknown eliminated k-th, inv[i] = position of unknown i.
+    let mut ready = vec![false; n];
+    let mut pending = Vec::new();
+    let mut order = Vec::with_capacity(n);
+    for &u in &fwd {
+        if u < n_primal {
+            order.push(u);
+            for &w in &full_idx[full_ptr[u]..full_ptr[u + 1]] {
+                ready[w] = true;
+            }
+            let mut k = 0;
+            while k < pending.len() {
+                if ready[pending[k]] {
+                    order.push(pending.remove(k));
+                } else {
+                    k += 1;
+                }
+            }
+        } else if ready[u] {
+            order.push(u);
+        } else {
+            pending.push(u);
+        }
+    }
+    order.extend(pending);
+    for (k, &u) in order.iter().enumerate() {
+        inv[u] = k;
+    }
     Ok(inv)
 }
 

@@ -280,6 +280,9 @@ fn newton(
             shift = if shift * 0.1 < 1e-10 * scale { 0.0 } else { shift * 0.1 };
             loop {
                 let wrong = pat.factorise(&ev.values, shift).map_err(|e| factorisation(e.to_string()))?;
+                if trace && wrong > 0 {
+                    eprintln!("step {steps}: shift {shift:.3e} leaves {wrong} wrong pivots");
+                }
                 if wrong == 0 {
                     break;
                 }
