@@ -14,16 +14,24 @@ use foamflow::solver::moment::{
 use foamflow::solver::{PushConstraint, SolverOptions, relax};
 use foamflow::topology;
 
-fn channel(bubbles: usize, seed: u64) -> Network {
-    let spec = FoamSpec {
+fn channel_spec(bubbles: usize, seed: u64) -> FoamSpec {
+    FoamSpec {
         domain: Domain { lx: 1.0, y: YBoundary::Walls { width: 0.5 } },
         bubbles,
         seed,
         lloyd_steps: 2,
         areas: AreaDistribution::Polydisperse { spread: 0.3 },
         gamma: 1.0,
-    };
-    voronoi_foam(&spec).unwrap()
+    }
+}
+
+fn channel(bubbles: usize, seed: u64) -> Network {
+    voronoi_foam(&channel_spec(bubbles, seed)).unwrap()
+}
+
+/// Without Lloyd steps: cells far from their targets, many topological changes on relaxing.
+fn raw_channel(bubbles: usize, seed: u64) -> Network {
+    voronoi_foam(&FoamSpec { lloyd_steps: 0, ..channel_spec(bubbles, seed) }).unwrap()
 }
 
 fn relaxed_channel(bubbles: usize, seed: u64) -> Network {
@@ -144,19 +152,24 @@ fn moment_is_continuous_across_t1s_and_wraps() {
 
 #[test]
 fn push_relaxation_through_topological_changes() {
-    // From a raw foam (stages and many T1s): the carried offsets keep a consistent domain and
-    // the constraint holds with them at the end.
-    let mut net = channel(60, 2);
-    let off = default_offsets(&net);
-    let target = x_moment(&net, &off);
-    let r = relax(&mut net, &push_opts(off, target)).unwrap();
-    eprintln!("push relaxation from a raw foam: {} topological changes", r.t1_count());
-    let off2 = r.push_offsets.clone().unwrap();
-    fundamental_domain_is_consistent(&net, &off2).unwrap();
-    let m = x_moment(&net, &off2);
-    assert!((m - target).abs() < 1e-12 * net.domain.lx * total_area(&net), "M {m} vs {target}");
-    // Equilibrium with no obstacle: no push pressure.
-    assert!(r.push_pressure_jump.unwrap().abs() < 1e-8 * net.gamma / mean_area(&net).sqrt());
+    // From raw Voronoi foams (no Lloyd steps: stages and T1s during the push relaxation): the
+    // offsets carried through every change keep a consistent domain, and the constraint holds
+    // with them at the end (to 1e-12 of lx times the total area, the moment's round-off scale).
+    let mut changes = 0;
+    for seed in 0..4 {
+        let mut net = raw_channel(60, seed);
+        let off = default_offsets(&net);
+        let target = x_moment(&net, &off);
+        let r = relax(&mut net, &push_opts(off, target)).unwrap();
+        changes += r.t1_count();
+        let off2 = r.push_offsets.clone().unwrap();
+        fundamental_domain_is_consistent(&net, &off2).unwrap();
+        let m = x_moment(&net, &off2);
+        assert!((m - target).abs() < 1e-12 * net.domain.lx * total_area(&net), "seed {seed}: M {m} vs {target}");
+        // Equilibrium with no obstacle: no push pressure.
+        assert!(r.push_pressure_jump.unwrap().abs() < 1e-8 * net.gamma / mean_area(&net).sqrt());
+    }
+    assert!(changes > 0, "the raw foams must exercise topological changes during the push relaxation");
 }
 
 #[test]

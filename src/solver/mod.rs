@@ -51,7 +51,13 @@ pub struct PushConstraint {
 
 impl Default for SolverOptions {
     fn default() -> Self {
-        SolverOptions { force_tolerance: 1e-10, area_tolerance: 1e-13, max_newton_steps: 500, t1_length: 1e-3, push: None }
+        SolverOptions {
+            force_tolerance: 1e-10,
+            area_tolerance: 1e-13,
+            max_newton_steps: 500,
+            t1_length: 1e-3,
+            push: None,
+        }
     }
 }
 
@@ -173,12 +179,13 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
         steps += stage.newton_steps;
         counts.add(stage.topology);
     }
-    let mut report = newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps)).map_err(|e| match e {
-        SolverError::NoConvergence { steps: s, force_residual, area_residual } => {
-            SolverError::NoConvergence { steps: s + steps, force_residual, area_residual }
-        }
-        other => other,
-    })?;
+    let mut report =
+        newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps)).map_err(|e| match e {
+            SolverError::NoConvergence { steps: s, force_residual, area_residual } => {
+                SolverError::NoConvergence { steps: s + steps, force_residual, area_residual }
+            }
+            other => other,
+        })?;
     report.newton_steps += steps;
     report.topology.add(counts);
     Ok(report)
