@@ -560,12 +560,6 @@ mod tests {
     use super::*;
     use crate::geometry::arc;
 
-    fn walls(lx: f64, width: f64) -> Domain {
-        Domain { lx, y: YBoundary::Walls { width } }
-    }
-    fn torus(lx: f64, ly: f64) -> Domain {
-        Domain { lx, y: YBoundary::Periodic { ly } }
-    }
     fn spec(domain: Domain, bubbles: usize, seed: u64) -> FoamSpec {
         FoamSpec { domain, bubbles, seed, lloyd_steps: 0, areas: AreaDistribution::Monodisperse, gamma: 1.0 }
     }
@@ -619,7 +613,7 @@ mod tests {
     fn walls_and_torus_validate() {
         for &n in &[10usize, 100, 725] {
             for seed in 0..4u64 {
-                for dom in [walls(1.0, 0.8), torus(1.0, 0.8)] {
+                for dom in [Domain::walls(1.0, 0.8), Domain::torus(1.0, 0.8)] {
                     let net = voronoi_foam(&spec(dom, n, seed)).unwrap_or_else(|e| panic!("n {n} seed {seed}: {e}"));
                     assert_eq!(net.bubbles.len(), n);
                     check(&net);
@@ -643,7 +637,7 @@ mod tests {
             AreaDistribution::Polydisperse { spread: 0.3 },
             AreaDistribution::Bidisperse { ratio: 2.0, large_fraction: 0.3 },
         ] {
-            for dom in [walls(1.0, 0.8), torus(1.0, 0.8)] {
+            for dom in [Domain::walls(1.0, 0.8), Domain::torus(1.0, 0.8)] {
                 let s = FoamSpec { domain: dom, bubbles: 200, seed: 7, lloyd_steps: 3, areas, gamma: 1.0 };
                 let net = voronoi_foam(&s).unwrap();
                 check(&net);
@@ -672,7 +666,7 @@ mod tests {
             let m = a.iter().sum::<f64>() / a.len() as f64;
             (a.iter().map(|x| (x - m).powi(2)).sum::<f64>() / a.len() as f64).sqrt() / m
         };
-        let mut s = spec(walls(1.0, 0.8), 300, 1);
+        let mut s = spec(Domain::walls(1.0, 0.8), 300, 1);
         let raw = voronoi_foam(&s).unwrap();
         s.lloyd_steps = 5;
         let smooth = voronoi_foam(&s).unwrap();
@@ -681,7 +675,7 @@ mod tests {
 
     #[test]
     fn deterministic() {
-        for dom in [walls(1.0, 0.8), torus(1.0, 0.8)] {
+        for dom in [Domain::walls(1.0, 0.8), Domain::torus(1.0, 0.8)] {
             let mut s = spec(dom, 300, 42);
             s.lloyd_steps = 2;
             s.areas = AreaDistribution::Polydisperse { spread: 0.2 };
@@ -698,18 +692,19 @@ mod tests {
     fn narrow_and_tiny() {
         // About two bubbles across the channel: cells touch both walls.
         for seed in 0..20 {
-            let net = voronoi_foam(&spec(walls(1.0, 0.1), 20, seed)).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            let net =
+                voronoi_foam(&spec(Domain::walls(1.0, 0.1), 20, seed)).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
             check(&net);
         }
         // One bubble across: every cell spans the channel.
         for seed in 0..10 {
-            match voronoi_foam(&spec(walls(1.0, 0.01), 10, seed)) {
+            match voronoi_foam(&spec(Domain::walls(1.0, 0.01), 10, seed)) {
                 Ok(net) => check(&net),
                 Err(e) => panic!("seed {seed}: {e}"),
             }
         }
         for seed in 0..10 {
-            for dom in [walls(1.0, 1.0), torus(1.0, 1.0), torus(3.0, 0.2)] {
+            for dom in [Domain::walls(1.0, 1.0), Domain::torus(1.0, 1.0), Domain::torus(3.0, 0.2)] {
                 match voronoi_foam(&spec(dom, 2, seed)) {
                     Ok(net) => check(&net),
                     Err(GenerateError::NarrowChannel { .. }) => {}
@@ -721,7 +716,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_reported() {
-        let ok = spec(walls(1.0, 0.8), 10, 0);
+        let ok = spec(Domain::walls(1.0, 0.8), 10, 0);
         let mut s = ok.clone();
         s.bubbles = 1;
         assert!(matches!(voronoi_foam(&s), Err(GenerateError::TooFewBubbles(1))));
@@ -752,7 +747,7 @@ mod tests {
 
     #[test]
     fn degenerate_points_are_reported() {
-        let dom = torus(1.0, 1.0);
+        let dom = Domain::torus(1.0, 1.0);
         // Coincident points.
         let pts = vec![Vec2::new(0.2, 0.3), Vec2::new(0.2, 0.3), Vec2::new(0.7, 0.6)];
         assert!(matches!(build_voronoi(&dom, &pts, 1.0), Err(GenerateError::CoincidentPoints)));
@@ -765,7 +760,7 @@ mod tests {
         }
         assert!(matches!(build_voronoi(&dom, &sq, 1.0), Err(GenerateError::DegenerateEdge { .. })));
         // Same on walls (wall vertices of neighbours coincide).
-        let w = walls(1.0, 1.0);
+        let w = Domain::walls(1.0, 1.0);
         assert!(matches!(build_voronoi(&w, &sq, 1.0), Err(GenerateError::DegenerateEdge { .. })));
     }
 
@@ -799,7 +794,7 @@ mod tests {
 
     #[test]
     fn twenty_thousand_bubbles() {
-        for dom in [walls(5.0, 4.0), torus(5.0, 4.0)] {
+        for dom in [Domain::walls(5.0, 4.0), Domain::torus(5.0, 4.0)] {
             let t = std::time::Instant::now();
             let net = voronoi_foam(&spec(dom, 20_000, 11)).unwrap();
             let el = t.elapsed();
@@ -807,7 +802,7 @@ mod tests {
             check(&net);
         }
         let t = std::time::Instant::now();
-        let net = voronoi_foam(&spec(walls(1.0, 0.8), 725, 0)).unwrap();
+        let net = voronoi_foam(&spec(Domain::walls(1.0, 0.8), 725, 0)).unwrap();
         eprintln!("725 bubbles: {:?}", t.elapsed());
         check(&net);
     }

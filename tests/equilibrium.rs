@@ -22,14 +22,6 @@ use foamflow::solver::{RelaxReport, SolverOptions, relax};
 // Helpers
 // ---------------------------------------------------------------------------------------------
 
-fn walls(lx: f64, width: f64) -> Domain {
-    Domain { lx, y: YBoundary::Walls { width } }
-}
-
-fn torus(lx: f64, ly: f64) -> Domain {
-    Domain { lx, y: YBoundary::Periodic { ly } }
-}
-
 fn spec(domain: Domain, bubbles: usize, seed: u64) -> FoamSpec {
     FoamSpec { domain, bubbles, seed, lloyd_steps: 0, areas: AreaDistribution::Monodisperse, gamma: 1.0 }
 }
@@ -373,15 +365,15 @@ fn check_relaxed_voronoi(dom: Domain, n: usize, seed: u64) {
 #[test]
 fn relaxed_voronoi_100() {
     for seed in [1, 2] {
-        check_relaxed_voronoi(walls(1.0, 0.8), 100, seed);
-        check_relaxed_voronoi(torus(1.0, 0.8), 100, seed);
+        check_relaxed_voronoi(Domain::walls(1.0, 0.8), 100, seed);
+        check_relaxed_voronoi(Domain::torus(1.0, 0.8), 100, seed);
     }
 }
 
 #[test]
 fn relaxed_voronoi_725_walls() {
     for seed in [0, 2] {
-        check_relaxed_voronoi(walls(1.0, 0.8), 725, seed);
+        check_relaxed_voronoi(Domain::walls(1.0, 0.8), 725, seed);
     }
 }
 
@@ -389,19 +381,19 @@ fn relaxed_voronoi_725_walls() {
 /// towards zero length): the solver now swaps films that a step would turn inside out.
 #[test]
 fn relaxed_voronoi_725_walls_seed1() {
-    check_relaxed_voronoi(walls(1.0, 0.8), 725, 1);
+    check_relaxed_voronoi(Domain::walls(1.0, 0.8), 725, 1);
 }
 
 #[test]
 fn relaxed_voronoi_725_torus() {
     for seed in [1, 2] {
-        check_relaxed_voronoi(torus(1.0, 0.8), 725, seed);
+        check_relaxed_voronoi(Domain::torus(1.0, 0.8), 725, seed);
     }
 }
 
 #[test]
 fn relaxation_is_deterministic() {
-    for dom in [walls(1.0, 0.8), torus(1.0, 0.8)] {
+    for dom in [Domain::walls(1.0, 0.8), Domain::torus(1.0, 0.8)] {
         let s = spec(dom, 150, 9);
         let mut a = voronoi_foam(&s).unwrap();
         let mut b = voronoi_foam(&s).unwrap();
@@ -443,7 +435,7 @@ fn bidisperse_ratio_100(dom: Domain, seed: u64) {
 
 #[test]
 fn bidisperse_ratio_100_torus() {
-    bidisperse_ratio_100(torus(1.0, 0.8), 4);
+    bidisperse_ratio_100(Domain::torus(1.0, 0.8), 4);
 }
 
 /// Regression: a wall bubble with three films and one contact could not lose a film to a T1
@@ -451,7 +443,7 @@ fn bidisperse_ratio_100_torus() {
 /// its inertia. Sides now count films and contacts.
 #[test]
 fn bidisperse_ratio_100_walls() {
-    bidisperse_ratio_100(walls(1.0, 0.8), 4);
+    bidisperse_ratio_100(Domain::walls(1.0, 0.8), 4);
 }
 
 /// About two bubbles across a channel of width 0.1: most bubbles touch a wall, many both.
@@ -459,7 +451,7 @@ fn bidisperse_ratio_100_walls() {
 fn narrow_channel_two_across() {
     for (n, seed) in [(20usize, 0u64), (30, 1), (30, 2), (40, 3)] {
         let what = format!("narrow channel 1x0.1 N={n} seed={seed}");
-        let mut net = voronoi_foam(&spec(walls(1.0, 0.1), n, seed)).unwrap();
+        let mut net = voronoi_foam(&spec(Domain::walls(1.0, 0.1), n, seed)).unwrap();
         let r = relax_checked(&mut net, &what);
         assert_equilibrium_area(&net, &r, stiff_area_tol(&net), &what);
     }
@@ -504,7 +496,7 @@ fn bubble_phis(net: &Network, b: usize) -> Vec<f64> {
 /// every stage is checked against the exact rule.
 fn tiny_bubble(until_three_sided: bool) {
     let what = "tiny bubble torus N=100 seed=1";
-    let mut net = voronoi_foam(&spec(torus(1.0, 0.8), 100, 1)).unwrap();
+    let mut net = voronoi_foam(&spec(Domain::torus(1.0, 0.8), 100, 1)).unwrap();
     relax_checked(&mut net, "tiny bubble: first relaxation");
     let n = net.bubbles.len();
     let b0 = (0..n).min_by_key(|&b| (net.film_sides(b), b)).unwrap();
@@ -573,7 +565,7 @@ fn twenty_thousand_bubbles() {
     let t = Instant::now();
     // Two Lloyd steps, like the default scene: a raw Voronoi start (cells up to five times their
     // target) also converges, in staged relaxation, but takes minutes at this size.
-    let mut net = voronoi_foam(&FoamSpec { lloyd_steps: 2, ..spec(torus(5.0, 4.0), 20_000, 11) }).unwrap();
+    let mut net = voronoi_foam(&FoamSpec { lloyd_steps: 2, ..spec(Domain::torus(5.0, 4.0), 20_000, 11) }).unwrap();
     eprintln!("{what}: generated in {:.2} s", t.elapsed().as_secs_f64());
     let r = relax_checked(&mut net, what);
     assert_equilibrium(&net, &r, what);
@@ -611,7 +603,7 @@ fn curved_foam(dom: Domain, seed: u64) -> (Network, Vec<f64>) {
 
 #[test]
 fn hessian_and_jacobian_match_finite_differences() {
-    for dom in [torus(1.0, 0.8), walls(1.0, 0.8)] {
+    for dom in [Domain::torus(1.0, 0.8), Domain::walls(1.0, 0.8)] {
         let (mut net, p) = curved_foam(dom, 3);
         let dofs = DofMap::new(&net, Pin { x: true, y: dom.is_periodic_y() });
         let (n, np, nb) = (dofs.n, dofs.n_primal, net.bubbles.len());

@@ -30,6 +30,16 @@ pub enum YBoundary {
 }
 
 impl Domain {
+    /// A channel of length `lx` (periodic) between walls at y = 0 and y = `width`.
+    pub fn walls(lx: f64, width: f64) -> Self {
+        Domain { lx, y: YBoundary::Walls { width } }
+    }
+
+    /// A torus of periods `lx` and `ly`.
+    pub fn torus(lx: f64, ly: f64) -> Self {
+        Domain { lx, y: YBoundary::Periodic { ly } }
+    }
+
     /// Height of the domain (wall distance or y period).
     pub fn height(&self) -> f64 {
         match self.y {

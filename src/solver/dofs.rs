@@ -115,7 +115,7 @@ impl DofMap {
 }
 
 /// The continuous state (positions and shapes) of a network, for line-search restarts.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct State {
     pub pos: Vec<Vec2>,
     pub phi: Vec<f64>,
@@ -123,7 +123,17 @@ pub struct State {
 
 impl State {
     pub fn save(net: &Network) -> Self {
-        State { pos: net.vertices.iter().map(|v| v.pos).collect(), phi: net.films.iter().map(|f| f.phi).collect() }
+        let mut s = State::default();
+        s.save_from(net);
+        s
+    }
+
+    /// Overwrite with the network's state, reusing the storage (no allocation per Newton step).
+    pub fn save_from(&mut self, net: &Network) {
+        self.pos.clear();
+        self.pos.extend(net.vertices.iter().map(|v| v.pos));
+        self.phi.clear();
+        self.phi.extend(net.films.iter().map(|f| f.phi));
     }
 
     pub fn restore(&self, net: &mut Network) {

@@ -35,6 +35,18 @@ pub struct KktPattern {
     values: Vec<f64>,
     buffer: MemBuffer,
     rhs: Vec<f64>,
+    /// Primal shift currently added to `values`.
+    applied_shift: f64,
+    refine: Refinement,
+}
+
+/// Scratch vectors of the refined solve, kept so that a Newton step allocates nothing.
+#[derive(Default)]
+struct Refinement {
+    original: Vec<f64>,
+    correction: Vec<f64>,
+    xp: Vec<f64>,
+    yp: Vec<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -129,6 +141,8 @@ impl KktPattern {
             values,
             buffer: MemBuffer::new(req),
             rhs: vec![0.0; n],
+            applied_shift: 0.0,
+            refine: Refinement::default(),
         })
     }
 
@@ -137,24 +151,43 @@ impl KktPattern {
         &self.perm
     }
 
-    /// Scatter assembled values (same order as the entries given to `new`), add `shift` to every
-    /// primal diagonal entry, factorise, and return how far the inertia is from that of a
-    /// minimum (0: exactly `n - n_primal` negative pivots and no zero pivot).
-    pub fn factorise(&mut self, vals: &[f64], primal_shift: f64) -> Result<usize, KktError> {
+    /// Scatter the assembled values (same order as the entries given to `new`) into the
+    /// matrix; the primal shift starts at zero.
+    pub fn scatter(&mut self, vals: &[f64]) {
         debug_assert_eq!(vals.len(), self.slot.len());
         self.values.iter_mut().for_each(|v| *v = 0.0);
         for (&s, &v) in self.slot.iter().zip(vals) {
             self.values[s] += v;
         }
-        if primal_shift != 0.0 {
+        self.applied_shift = 0.0;
+    }
+
+    /// Mean |diagonal| of the primal block of the scattered matrix (without shift): the scale of
+    /// the inertia shifts.
+    pub fn primal_diagonal_scale(&self) -> f64 {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for j in (0..self.n).filter(|&j| self.is_primal[j]) {
+            sum += (self.values[self.col_ptr[j]] - self.applied_shift).abs();
+            count += 1;
+        }
+        sum / count.max(1) as f64
+    }
+
+    /// Factorise the scattered matrix with `primal_shift` added to every primal diagonal entry,
+    /// and return how far the inertia is from that of a minimum (0: exactly `n - n_primal`
+    /// negative pivots and no zero pivot).
+    pub fn factorise(&mut self, primal_shift: f64) -> Result<usize, KktError> {
+        let change = primal_shift - self.applied_shift;
+        if change != 0.0 {
             for j in 0..self.n {
                 if self.is_primal[j] {
                     // The diagonal is the first (smallest-row) entry of its lower column.
                     let d = self.col_ptr[j];
                     debug_assert_eq!(self.row_idx[d], j);
-                    self.values[d] += primal_shift;
+                    self.values[d] += change;
                 }
             }
+            self.applied_shift = primal_shift;
         }
         let a = SparseColMatRef::new(
             SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx),
@@ -220,25 +253,32 @@ impl KktPattern {
     /// (pressures and positions differ in scale by the bubble size), and one or two refinement
     /// sweeps restore them, so that Newton reaches areas to round-off.
     pub fn solve_refined(&mut self, b: &mut [f64], sweeps: usize) {
-        let rhs = b.to_vec();
+        let mut original = std::mem::take(&mut self.refine.original);
+        let mut r = std::mem::take(&mut self.refine.correction);
+        original.clear();
+        original.extend_from_slice(b);
+        r.resize(self.n, 0.0);
         self.solve(b);
-        let mut r = vec![0.0; self.n];
         for _ in 0..sweeps {
-            self.residual(&rhs, b, &mut r);
+            self.residual(&original, b, &mut r);
             self.solve(&mut r);
             for (x, d) in b.iter_mut().zip(&r) {
                 *x += d;
             }
         }
+        self.refine.original = original;
+        self.refine.correction = r;
     }
 
     /// `out = rhs - K x` with the factorised (shifted) matrix.
-    fn residual(&self, rhs: &[f64], x: &[f64], out: &mut [f64]) {
-        let xp = &mut vec![0.0; self.n];
+    fn residual(&mut self, rhs: &[f64], x: &[f64], out: &mut [f64]) {
+        let Refinement { xp, yp, .. } = &mut self.refine;
+        xp.resize(self.n, 0.0);
         for (i, &p) in self.perm.iter().enumerate() {
             xp[p] = x[i];
         }
-        let mut yp = vec![0.0; self.n];
+        yp.clear();
+        yp.resize(self.n, 0.0);
         for j in 0..self.n {
             for k in self.col_ptr[j]..self.col_ptr[j + 1] {
                 let i = self.row_idx[k];

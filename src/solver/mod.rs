@@ -216,6 +216,8 @@ fn newton(
     let mut ev = Evaluation::new();
     let mut grad = Vec::new();
     let mut rhs = Vec::new();
+    let mut p_new = Vec::new();
+    let mut base = State::default();
     // The elimination order survives T1s (same unknowns); it is recomputed when the unknowns
     // change (contact changes) and every few reuses, as fill grows slowly with each swap.
     let mut ordering: Option<Vec<usize>> = None;
@@ -283,10 +285,11 @@ fn newton(
             };
             // Inertia control: shift the primal block until the factorisation shows a minimum;
             // start each step from a tenth of the last shift that worked.
-            let scale = diagonal_scale(&ev, dofs.n_primal);
+            pat.scatter(&ev.values);
+            let scale = pat.primal_diagonal_scale();
             shift = if shift * 0.1 < 1e-10 * scale { 0.0 } else { shift * 0.1 };
             loop {
-                let wrong = pat.factorise(&ev.values, shift).map_err(|e| factorisation(e.to_string()))?;
+                let wrong = pat.factorise(shift).map_err(|e| factorisation(e.to_string()))?;
                 if trace && wrong > 0 {
                     eprintln!("step {steps}: shift {shift:.3e} leaves {wrong} wrong pivots");
                 }
@@ -308,11 +311,12 @@ fn newton(
             }
             pat.solve_refined(&mut rhs, REFINEMENT_SWEEPS);
             let dz = &rhs[..dofs.n_primal];
-            let mut p_new: Vec<f64> = dofs.dual.iter().map(|d| d.map_or(0.0, |d| -rhs[d])).collect();
+            p_new.clear();
+            p_new.extend(dofs.dual.iter().map(|d| d.map_or(0.0, |d| -rhs[d])));
             if let Some(row) = dofs.push {
                 p_new.push(-rhs[row]);
             }
-            let base = State::save(net);
+            base.save_from(net);
             // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
             let pmax = p_new.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             merit_weight = merit_weight.max(2.0 * pmax + 1e-3 * net.gamma);
@@ -395,21 +399,6 @@ fn force_residual(net: &Network, dofs: &DofMap, grad: &[f64]) -> f64 {
         r = r.max(grad[k].abs() / net.chord(fi).norm());
     }
     r
-}
-
-/// Mean |diagonal| of the primal block: the scale of the inertia shifts.
-fn diagonal_scale(ev: &Evaluation, n_primal: usize) -> f64 {
-    let mut sum = 0.0;
-    let mut diag = vec![0.0; n_primal];
-    for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
-        if r == c && r < n_primal {
-            diag[r] += v;
-        }
-    }
-    for d in diag {
-        sum += d.abs();
-    }
-    sum / n_primal.max(1) as f64
 }
 
 /// Sum of |area error| over the constrained bubbles.

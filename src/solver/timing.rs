@@ -54,7 +54,8 @@ pub fn time_newton_step(net: &Network, repeats: usize) -> Result<StepTimes, Solv
         ev.evaluate(&work, &dofs, &p);
         evaluate.push(ms(t));
         let t = Instant::now();
-        pattern.factorise(&ev.values, 0.0).map_err(|e| factorisation(e.to_string()))?;
+        pattern.scatter(&ev.values);
+        pattern.factorise(0.0).map_err(|e| factorisation(e.to_string()))?;
         factorise.push(ms(t));
         rhs.clear();
         rhs.extend(ev.grad_energy.iter().map(|g| -g));
