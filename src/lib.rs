@@ -7,6 +7,7 @@
 
 pub mod diagnostics;
 pub mod evolver;
+pub mod flow;
 pub mod forces;
 pub mod generate;
 pub mod geometry;
