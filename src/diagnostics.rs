@@ -11,6 +11,9 @@ pub struct Residuals {
     pub vertex_angle: f64,
     /// Largest |angle - pi/2| (radians) between a film's tangent and the wall at a wall vertex (0 if no walls).
     pub wall_angle: f64,
+    /// Largest angle (radians) between a film's tangent and the obstacle's outward normal at an
+    /// obstacle vertex (0 without obstacle): films meet the obstacle at 90 degrees.
+    pub obstacle_angle: f64,
     /// Largest |curvature - (p_left - p_right)/gamma| over films, divided by max_b |p_b| / gamma (use an absolute measure if all pressures are 0).
     pub laplace: f64,
     /// Largest |area - target| / target.
@@ -39,7 +42,7 @@ fn vertex_tangents(net: &Network) -> Vec<Vec<Vec2>> {
 pub fn residuals(net: &Network, pressures: &[f64]) -> Residuals {
     assert_eq!(pressures.len(), net.bubbles.len(), "residuals: one pressure per bubble");
     let tangents = vertex_tangents(net);
-    let (mut vertex_angle, mut wall_angle) = (0.0f64, 0.0f64);
+    let (mut vertex_angle, mut wall_angle, mut obstacle_angle) = (0.0f64, 0.0f64, 0.0f64);
     for (v, ts) in net.vertices.iter().zip(&tangents) {
         match v.anchor {
             Anchor::Free => {
@@ -57,6 +60,12 @@ pub fn residuals(net: &Network, pressures: &[f64]) -> Residuals {
                     wall_angle = wall_angle.max(t.x.abs().atan2(t.y.abs()));
                 }
             }
+            Anchor::Obstacle { s } => {
+                let n = net.obstacle.as_ref().expect("a validated network has its obstacle").normal(s);
+                for t in ts {
+                    obstacle_angle = obstacle_angle.max(arc::cross(n, *t).abs().atan2(n.dot(t)));
+                }
+            }
         }
     }
     let pmax = pressures.iter().fold(0.0f64, |m, p| m.max(p.abs()));
@@ -71,7 +80,7 @@ pub fn residuals(net: &Network, pressures: &[f64]) -> Residuals {
     for (b, bub) in net.bubbles.iter().enumerate() {
         area = area.max((net.area(b) - bub.target_area).abs() / bub.target_area);
     }
-    Residuals { vertex_angle, wall_angle, laplace, area }
+    Residuals { vertex_angle, wall_angle, obstacle_angle, laplace, area }
 }
 
 /// Mean number of film sides per bubble (contacts not counted); 0 for an empty network.

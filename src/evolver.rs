@@ -37,7 +37,7 @@
 use crate::geometry::Vec2;
 use crate::geometry::arc;
 use crate::geometry::domain::{self, Shift, Wall, YBoundary};
-use crate::network::{Anchor, Network, Side};
+use crate::network::{Anchor, Boundary, Network, Side};
 use std::fmt::Write as _;
 use std::io::{self, Read};
 use std::path::PathBuf;
@@ -74,8 +74,10 @@ pub fn datafile(net: &Network) -> String {
 ///
 /// Evolver element numbers: body and facet `b + 1` is bubble `b`; vertex `v + 1` is vertex `v`
 /// (interior film points follow). Panics if a film or contact wraps by more than one period
-/// (Evolver's wrap flags are +-1); [`Network::wrap_into_cell`] networks never do.
+/// (Evolver's wrap flags are +-1); [`Network::wrap_into_cell`] networks never do. Panics on a
+/// network with an obstacle (not exported: scenes export the foam before the obstacle is grown).
 pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
+    assert!(net.obstacle.is_none(), "the Evolver export does not write obstacles");
     let k = opts.segments.max(1);
     let mut net = net.clone();
     net.wrap_into_cell();
@@ -186,7 +188,7 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
                 Side::Film { film, reversed: true } => {
                     loop_.extend((0..k).rev().map(|j| -((film * k + j + 1) as i64)));
                 }
-                Side::Contact { wall, from, to, shift } => {
+                Side::Contact { boundary: Boundary::Wall(wall), from, to, shift } => {
                     let _ = writeln!(
                         s,
                         "{} {} {} {} density 0 constraint {} // wall contact of bubble {}",
@@ -200,6 +202,7 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
                     loop_.push(next_edge as i64);
                     next_edge += 1;
                 }
+                Side::Contact { boundary: Boundary::Obstacle, .. } => unreachable!("checked on entry"),
             }
         }
         facets.push(loop_);
@@ -475,7 +478,7 @@ pub mod fixtures {
     use crate::geometry::Vec2;
     use crate::geometry::arc;
     use crate::geometry::domain::{self, Domain, Shift, Wall, YBoundary};
-    use crate::network::{Anchor, Bubble, Film, Network, Side, Vertex};
+    use crate::network::{Anchor, Boundary, Bubble, Film, Network, Side, Vertex};
 
     /// A film before the bubbles are known.
     #[derive(Clone, Copy, Debug)]
@@ -592,7 +595,7 @@ pub mod fixtures {
                         film_bubbles[film][reversed as usize] = b;
                         sides.push(Side::Film { film, reversed });
                     }
-                    Kind::Wall(wall) => sides.push(Side::Contact { wall, from: hh.from, to: hh.to, shift: hh.shift }),
+                    Kind::Wall(wall) => sides.push(Side::Contact { boundary: Boundary::Wall(wall), from: hh.from, to: hh.to, shift: hh.shift }),
                 }
             }
             bubbles.push(Bubble { id: b as u64, target_area: 0.0, sides });
@@ -602,7 +605,7 @@ pub mod fixtures {
             .zip(&film_bubbles)
             .map(|(f, &bubbles)| Film { ends: f.ends, shift: f.shift, phi: f.phi, bubbles })
             .collect();
-        let mut net = Network { domain, gamma, vertices, films, bubbles };
+        let mut net = Network { domain, gamma, vertices, films, bubbles, obstacle: None };
         for b in 0..net.bubbles.len() {
             net.bubbles[b].target_area = net.area(b);
         }

@@ -4,14 +4,17 @@
 //! The push is the x-moment constraint of [`crate::solver::PushConstraint`] (REFERENCE section 6):
 //! each iteration its target rises by `lx * area_step`, so the foam moves by `area_step` across the
 //! seam of the fundamental domain, which is kept opposite the obstacle.
-use crate::forces::ObstacleForces;
-use crate::generate::FoamSpec;
+use crate::forces::{ObstacleContact, ObstacleForces, obstacle_forces};
+use crate::generate::{FoamSpec, voronoi_foam};
 use crate::geometry::Vec2;
-use crate::geometry::outline::Shape;
-use crate::network::Network;
-use crate::solver::SolverOptions;
-use crate::topology::PassCounts;
+use crate::geometry::arc;
+use crate::geometry::domain::{Domain, YBoundary};
+use crate::geometry::outline::{self, Outline, Shape};
+use crate::network::{Anchor, Boundary, BubbleId, FilmId, Network, Side, Vertex};
+use crate::solver::{PushConstraint, SolverError, SolverOptions, moment, relax, relax_from};
+use crate::topology::{self, PassCounts};
 use serde::Serialize;
+use std::time::Instant;
 
 /// The obstacle: its shape, size, place and orientation, and how it is grown.
 #[derive(Clone, Debug, PartialEq)]
@@ -69,14 +72,16 @@ pub struct IterationRecord {
 
 #[derive(Debug, thiserror::Error)]
 pub enum FlowError {
+    #[error("foam: {0}")]
+    Foam(String),
     #[error("obstacle: {0}")]
     Obstacle(String),
     #[error("relaxing the initial foam failed: {0}")]
-    InitialRelaxation(crate::solver::SolverError),
-    #[error("growing the obstacle failed at growth step {step}: {source}")]
-    Growth { step: usize, source: crate::solver::SolverError },
+    InitialRelaxation(SolverError),
+    #[error("growing the obstacle failed at area {area:.6e} (target {target:.6e}): {source}")]
+    Growth { area: f64, target: f64, source: SolverError },
     #[error("iteration {iteration} failed: {source}")]
-    Iteration { iteration: usize, source: crate::solver::SolverError },
+    Iteration { iteration: usize, source: SolverError },
 }
 
 /// A run in progress: the foam with its obstacle, and the push state.
@@ -84,18 +89,95 @@ pub struct Flow {
     pub net: Network,
     spec: FlowSpec,
     iteration: usize,
+    push: PushConstraint,
+    /// Multipliers of the last equilibrium (pressures, then the push multiplier): the warm start
+    /// of the next relaxation.
+    multipliers: Vec<f64>,
+    /// The seam is kept at bubbles whose centroids are near `x_cut` (modulo lx), opposite the
+    /// obstacle.
+    x_cut: f64,
 }
 
 impl Flow {
     /// Generate and relax the foam, insert and grow the obstacle: the state before iteration 1.
     pub fn prepare(spec: &FlowSpec) -> Result<Flow, FlowError> {
-        let _ = spec;
-        todo!("obstacle insertion")
+        if !(spec.area_step.is_finite() && spec.area_step > 0.0) {
+            return Err(FlowError::Foam(format!("the push area step must be positive, not {}", spec.area_step)));
+        }
+        let mut net = voronoi_foam(&spec.foam).map_err(|e| FlowError::Foam(e.to_string()))?;
+        let opts = SolverOptions { push: None, ..spec.solver.clone() };
+        let mut multipliers = relax(&mut net, &opts).map_err(FlowError::InitialRelaxation)?.pressures;
+        let x_cut = match &spec.obstacle {
+            Some(obstacle) => {
+                multipliers = insert_obstacle(&mut net, obstacle, &opts)?;
+                obstacle.centre.x - 0.5 * net.domain.lx
+            }
+            None => 0.0,
+        };
+        let offsets = moment::offsets_with_cut(&net, x_cut);
+        let target = moment::x_moment(&net, &offsets);
+        multipliers.push(0.0);
+        Ok(Flow {
+            net,
+            spec: spec.clone(),
+            iteration: 0,
+            push: PushConstraint { offsets, target },
+            multipliers,
+            x_cut,
+        })
     }
 
-    /// One iteration: push by `area_step`, relax with T1s, compute the forces.
+    /// One iteration: push by `area_step`, relax with T1s, compute the forces. On error the foam
+    /// is left at the previous iteration's equilibrium.
     pub fn step(&mut self) -> Result<IterationRecord, FlowError> {
-        todo!("push iteration")
+        let start = Instant::now();
+        let iteration = self.iteration + 1;
+        let lx = self.net.domain.lx;
+        let saved = self.net.clone();
+        let mut push = self.push.clone();
+        push.target += lx * self.spec.area_step;
+        let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
+        let report = match relax_from(&mut self.net, &opts, Some(&self.multipliers)) {
+            Ok(r) => r,
+            Err(source) => {
+                self.net = saved;
+                return Err(FlowError::Iteration { iteration, source });
+            }
+        };
+        push.offsets = report.push_offsets.clone().expect("a pushed relaxation reports its offsets");
+        // Keep the seam opposite the obstacle: a bubble carried across it moves to the other end
+        // of the domain, which changes M by exactly lx times its area (nothing moves).
+        let centroids = moment::unwrapped_centroids_x(&self.net, &push.offsets);
+        for (b, c) in centroids.iter().enumerate() {
+            let periods = ((c - self.x_cut) / lx).floor() as i32;
+            if periods != 0 {
+                push.offsets[b] -= periods;
+                push.target -= periods as f64 * lx * self.net.area(b);
+            }
+        }
+        self.push = push;
+        self.multipliers.clear();
+        self.multipliers.extend_from_slice(&report.pressures);
+        self.multipliers.push(report.push_multiplier.unwrap_or(0.0));
+        self.iteration = iteration;
+        let forces = network_obstacle_forces(&self.net, &report.pressures);
+        let jump = report.push_pressure_jump.unwrap_or(0.0);
+        let momentum_residual = match (forces, self.net.domain.y) {
+            (Some(f), YBoundary::Walls { width }) => Some(width * jump - f.drag),
+            _ => None,
+        };
+        Ok(IterationRecord {
+            iteration,
+            forces,
+            push_pressure_jump: jump,
+            momentum_residual,
+            topology: report.topology,
+            newton_steps: report.newton_steps,
+            energy: report.energy,
+            force_residual: report.force_residual,
+            area_residual: report.area_residual,
+            seconds: start.elapsed().as_secs_f64(),
+        })
     }
 
     /// Iterations done so far.
@@ -106,4 +188,268 @@ impl Flow {
     pub fn spec(&self) -> &FlowSpec {
         &self.spec
     }
+}
+
+/// The obstacle must lie strictly inside the fundamental cell (and between the walls).
+fn check_fits(outline: &Outline, domain: &Domain) -> Result<(), FlowError> {
+    let (lo, hi) = outline.bounds();
+    let inside_x = lo.x > 0.0 && hi.x < domain.lx;
+    let inside_y = lo.y > 0.0 && hi.y < domain.height();
+    if inside_x && inside_y {
+        Ok(())
+    } else {
+        Err(FlowError::Obstacle(format!(
+            "the obstacle spans x {:.4}..{:.4}, y {:.4}..{:.4}: it must lie inside the channel cell 0..{} x 0..{}",
+            lo.x,
+            hi.x,
+            lo.y,
+            hi.y,
+            domain.lx,
+            domain.height()
+        )))
+    }
+}
+
+/// Whether `p` lies inside the closed polygon `poly`.
+fn polygon_contains(poly: &[Vec2], p: Vec2) -> bool {
+    let mut inside = false;
+    for k in 0..poly.len() {
+        let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+/// The bubble whose polygon (some periodic image of it) contains `p`, with that image's corners.
+fn bubble_at(net: &Network, p: Vec2) -> Option<(BubbleId, Vec<Vec2>)> {
+    for b in 0..net.bubbles.len() {
+        let poly = net.polygon(b);
+        for i in -1..=1 {
+            for j in -1..=1 {
+                let off = net.domain.offset([i, j]);
+                let image: Vec<Vec2> = poly.iter().map(|q| q + off).collect();
+                if polygon_contains(&image, p) {
+                    return Some((b, image));
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Forces on the network's obstacle with bubble pressures `pressures`; `None` without obstacle.
+pub fn network_obstacle_forces(net: &Network, pressures: &[f64]) -> Option<ObstacleForces> {
+    let outline = net.obstacle.as_ref()?;
+    let feet: Vec<f64> = net.vertices.iter().filter_map(|v| v.anchor.obstacle_s()).collect();
+    let mut contacts = Vec::new();
+    for (b, bubble) in net.bubbles.iter().enumerate() {
+        for &side in &bubble.sides {
+            if let Side::Contact { boundary: Boundary::Obstacle, from, to, .. } = side {
+                let (_, s_from, s_to) = net.obstacle_contact(from, to);
+                contacts.push(ObstacleContact { start: s_to, end: s_from, pressure: pressures[b] });
+            }
+        }
+    }
+    Some(obstacle_forces(outline, net.gamma, &feet, &contacts, outline.centroid()))
+}
+
+/// Replace the network's obstacle by `outline`, a scaled copy of it about the same centre: every
+/// obstacle vertex keeps its fraction of the perimeter. Returns false (network unchanged) when a
+/// free vertex or film would end up inside the new outline.
+fn set_obstacle(net: &mut Network, outline: Outline) -> bool {
+    let old = net.obstacle.as_ref().expect("growing an inserted obstacle");
+    let ratio = outline.perimeter() / old.perimeter();
+    let (lo, hi) = outline.bounds();
+    let near = |p: Vec2| p.x > lo.x && p.x < hi.x && p.y > lo.y && p.y < hi.y;
+    let mut moved = net.clone();
+    for v in moved.vertices.iter_mut() {
+        match v.anchor {
+            Anchor::Obstacle { s } => {
+                let s = outline.wrap(s * ratio);
+                *v = Vertex { pos: outline.point(s), anchor: Anchor::Obstacle { s } };
+            }
+            _ if near(v.pos) && outline.contains(v.pos) => return false,
+            _ => {}
+        }
+    }
+    for (fi, f) in moved.films.iter().enumerate() {
+        let mid = moved.vertices[f.ends[0]].pos + arc::point_at(moved.chord(fi), f.phi, 0.5);
+        if near(mid) && outline.contains(mid) {
+            return false;
+        }
+    }
+    moved.obstacle = Some(outline);
+    if moved.validate().is_err() {
+        return false;
+    }
+    *net = moved;
+    true
+}
+
+/// Scale the target areas so that they fill the channel around an obstacle of area `obstacle`
+/// (the outline's own area: any mismatch would all land on the bubble whose constraint is
+/// dropped).
+fn fit_targets(net: &mut Network, base: &[f64], obstacle: f64) {
+    let free = net.domain.area() - obstacle;
+    let sum: f64 = base.iter().sum();
+    for (b, t) in net.bubbles.iter_mut().zip(base) {
+        b.target_area = t * free / sum;
+    }
+    // The scaled targets add up to `free` only to ~n ulps; the last bubble (whose constraint the
+    // solver drops as redundant) takes the remainder, so that the constraints stay consistent.
+    let n = net.bubbles.len();
+    let others: f64 = net.bubbles[..n - 1].iter().map(|b| b.target_area).sum();
+    net.bubbles[n - 1].target_area = free - others;
+}
+
+/// Insertion as in the paper: the bubble containing the obstacle's centre becomes the obstacle
+/// (its corners move onto a small copy of the outline, one coordinate each, and its films go),
+/// then the obstacle grows in steps to its final area, each relaxed with T1s. The final area is
+/// `a_r` times the mean bubble area left around it: `a_r * A / (N - 1 + a_r)` for a channel of
+/// area `A` and `N` bubbles before insertion. Returns the final pressures.
+fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions) -> Result<Vec<f64>, FlowError> {
+    let fail = |m: String| FlowError::Obstacle(m);
+    if !(spec.area_ratio.is_finite() && spec.area_ratio > 0.0) {
+        return Err(fail(format!("the area ratio must be positive, not {}", spec.area_ratio)));
+    }
+    let nb = net.bubbles.len();
+    if nb < 3 {
+        return Err(fail(format!("a foam of {nb} bubbles is too small for an obstacle")));
+    }
+    let final_area = spec.area_ratio * net.domain.area() / (nb as f64 - 1.0 + spec.area_ratio);
+    let final_outline =
+        outline::build(&spec.shape, final_area, spec.centre, spec.incidence).map_err(|e| fail(e.to_string()))?;
+    check_fits(&final_outline, &net.domain)?;
+    let centre = final_outline.centroid();
+    let Some((b0, corners)) = bubble_at(net, centre) else {
+        return Err(fail(format!("no bubble contains the obstacle centre ({}, {})", centre.x, centre.y)));
+    };
+    let sides = net.bubbles[b0].sides.clone();
+    if sides.iter().any(|s| matches!(s, Side::Contact { .. })) {
+        return Err(fail(format!(
+            "the bubble at the obstacle centre ({}, {}) touches a wall: move the obstacle away from the walls",
+            centre.x, centre.y
+        )));
+    }
+    // A small copy of the outline inside the bubble's polygon.
+    let samples = 64;
+    let mut scale = (0.3 * net.area(b0) / final_area).sqrt();
+    let small = loop {
+        let candidate = final_outline.scaled(scale, centre);
+        let inside = (0..samples)
+            .all(|k| polygon_contains(&corners, candidate.point(candidate.perimeter() * k as f64 / samples as f64)));
+        if inside && corners.iter().all(|&q| !candidate.contains(q)) {
+            break candidate;
+        }
+        scale *= 0.5;
+        if scale < 1e-6 {
+            return Err(fail("no copy of the outline fits inside the bubble at its centre".into()));
+        }
+    };
+    // The corners' places on the outline must keep their counter-clockwise order.
+    let s_corner: Vec<f64> = corners.iter().map(|&q| small.project(q)).collect();
+    let n = s_corner.len();
+    let descents = (0..n).filter(|&k| s_corner[(k + 1) % n] <= s_corner[k]).count();
+    if descents != 1 {
+        return Err(fail(
+            "the captured bubble's corners do not project onto the outline in order: move the obstacle centre".into(),
+        ));
+    }
+    let b0_films: Vec<FilmId> = sides
+        .iter()
+        .map(|s| match s {
+            Side::Film { film, .. } => *film,
+            Side::Contact { .. } => unreachable!("checked above"),
+        })
+        .collect();
+    // Each corner's third film (the spoke), with its far end in the cell frame of the corners.
+    let mut spokes = Vec::with_capacity(n);
+    for (k, &side) in sides.iter().enumerate() {
+        let u = net.side(side).from;
+        let spoke = (0..net.films.len())
+            .find(|&g| !b0_films.contains(&g) && net.films[g].ends.contains(&u))
+            .ok_or_else(|| fail("the captured bubble's corner has no film leaving it".into()))?;
+        let c = net.chord(spoke);
+        let far = if net.films[spoke].ends[0] == u { corners[k] + c } else { corners[k] - c };
+        spokes.push((u, spoke, far));
+    }
+    // Neighbours: their film sides with b0 become obstacle contacts (same direction).
+    for &f in &b0_films {
+        let film = net.films[f];
+        let neighbour = if film.bubbles[0] == b0 { film.bubbles[1] } else { film.bubbles[0] };
+        if neighbour == b0 {
+            return Err(fail("the captured bubble borders itself".into()));
+        }
+        let sides = net.bubbles[neighbour].sides.clone();
+        for (i, side) in sides.iter().enumerate() {
+            if matches!(side, Side::Film { film, .. } if *film == f) {
+                let d = net.side(*side);
+                net.bubbles[neighbour].sides[i] =
+                    Side::Contact { boundary: Boundary::Obstacle, from: d.from, to: d.to, shift: [0, 0] };
+            }
+        }
+    }
+    for (k, &(u, spoke, far)) in spokes.iter().enumerate() {
+        let s = s_corner[k];
+        net.vertices[u] = Vertex { pos: small.point(s), anchor: Anchor::Obstacle { s } };
+        topology::reattach(net, spoke, u, u, far);
+    }
+    let mut doomed = b0_films.clone();
+    doomed.sort_unstable_by(|a, b| b.cmp(a));
+    for f in doomed {
+        topology::remove_film(net, f);
+    }
+    net.bubbles.remove(b0);
+    for f in net.films.iter_mut() {
+        for b in f.bubbles.iter_mut() {
+            if *b > b0 {
+                *b -= 1;
+            }
+        }
+    }
+    net.obstacle = Some(small);
+    net.validate().map_err(|e| fail(format!("inserting the obstacle left an invalid network: {e}")))?;
+    let base: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
+    // Grow geometrically in area; a step that would swallow a vertex or fails to relax is halved.
+    let start_area = net.obstacle.as_ref().map_or(0.0, |o| o.area());
+    let steps = spec.growth_steps.max(1) as f64;
+    let (mut done, mut step) = (0.0f64, 1.0 / steps);
+    let mut area = start_area;
+    let mut pressures;
+    let relax_at = |net: &mut Network, area: f64| {
+        fit_targets(net, &base, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
+        relax(net, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
+    };
+    pressures = relax_at(net, area)?.pressures;
+    while done < 1.0 {
+        let next = (done + step).min(1.0);
+        let next_area = if next >= 1.0 { final_area } else { start_area * (final_area / start_area).powf(next) };
+        let saved = net.clone();
+        let outline =
+            if next >= 1.0 { final_outline.clone() } else { final_outline.scaled((next_area / final_area).sqrt(), centre) };
+        let grown = set_obstacle(net, outline);
+        let relaxed = if grown { Some(relax_at(net, next_area)) } else { None };
+        match relaxed {
+            Some(Ok(report)) => {
+                pressures = report.pressures;
+                done = next;
+                area = next_area;
+            }
+            other => {
+                *net = saved;
+                step *= 0.5;
+                if step < 1.0 / (64.0 * steps) {
+                    return Err(match other {
+                        Some(Err(e)) => e,
+                        _ => fail(format!(
+                            "growing the obstacle beyond area {area:.6e} (target {final_area:.6e}) would swallow films"
+                        )),
+                    });
+                }
+            }
+        }
+    }
+    Ok(pressures)
 }

@@ -23,7 +23,7 @@ use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 use crate::geometry::Vec2;
 use crate::geometry::domain::{self, Domain, Shift, Wall, YBoundary};
-use crate::network::{Anchor, Bubble, Film, InvalidNetwork, Network, Side, Vertex};
+use crate::network::{Anchor, Boundary, Bubble, Film, InvalidNetwork, Network, Side, Vertex};
 
 /// How the target bubble areas are distributed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -521,14 +521,14 @@ fn build_with_band(dom: &Domain, points: &[Vec2], gamma: f64, band: f64) -> Resu
                         b += 1;
                     }
                     let to = corner[b].expect("run ends before a real neighbour");
-                    sides.push(Side::Contact { wall: w, from: from.0, to: to.0, shift: sub(to.1, from.1) });
+                    sides.push(Side::Contact { boundary: Boundary::Wall(w), from: from.0, to: to.0, shift: sub(to.1, from.1) });
                     a = b + 1;
                 }
             }
         }
         bubbles.push(Bubble { id: i as u64, target_area: 0.0, sides });
     }
-    let mut net = Network { domain: *dom, gamma, vertices, films, bubbles };
+    let mut net = Network { domain: *dom, gamma, vertices, films, bubbles, obstacle: None };
     // Degenerate edges.
     let tol = 1e-12 * spacing;
     if walls {

@@ -13,18 +13,29 @@
 use crate::geometry::Vec2;
 use crate::geometry::arc::{self, cross};
 use crate::geometry::domain::{self, Domain, Shift, Wall};
+use crate::geometry::outline::Outline;
 
 pub type VertexId = usize;
 pub type FilmId = usize;
 pub type BubbleId = usize;
 
 /// What a vertex is attached to: this decides its degrees of freedom.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Anchor {
     /// Two coordinates, three films.
     Free,
     /// Slides along a wall (one coordinate: x), one film.
     Wall(Wall),
+    /// Slides along the obstacle's outline (one coordinate: the arc length `s` in
+    /// `[0, perimeter)`; the position is always `outline.point(s)`), one film.
+    Obstacle { s: f64 },
+}
+
+/// A boundary that bubbles touch: a wall or the obstacle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Boundary {
+    Wall(Wall),
+    Obstacle,
 }
 
 impl Anchor {
@@ -32,7 +43,7 @@ impl Anchor {
     pub fn dof(self) -> usize {
         match self {
             Anchor::Free => 2,
-            Anchor::Wall(_) => 1,
+            Anchor::Wall(_) | Anchor::Obstacle { .. } => 1,
         }
     }
 
@@ -40,7 +51,24 @@ impl Anchor {
     pub fn films(self) -> usize {
         match self {
             Anchor::Free => 3,
-            Anchor::Wall(_) => 1,
+            Anchor::Wall(_) | Anchor::Obstacle { .. } => 1,
+        }
+    }
+
+    /// Arc length along the obstacle, for an obstacle vertex.
+    pub fn obstacle_s(self) -> Option<f64> {
+        match self {
+            Anchor::Obstacle { s } => Some(s),
+            _ => None,
+        }
+    }
+
+    /// The boundary the vertex sits on, if any.
+    pub fn boundary(self) -> Option<Boundary> {
+        match self {
+            Anchor::Free => None,
+            Anchor::Wall(w) => Some(Boundary::Wall(w)),
+            Anchor::Obstacle { .. } => Some(Boundary::Obstacle),
         }
     }
 }
@@ -67,8 +95,10 @@ pub struct Film {
 pub enum Side {
     /// A film, forward (`reversed == false`, this bubble is `bubbles[0]`) or reversed.
     Film { film: FilmId, reversed: bool },
-    /// A stretch of wall between two wall vertices, running counter-clockwise around the bubble.
-    Contact { wall: Wall, from: VertexId, to: VertexId, shift: Shift },
+    /// A stretch of boundary between two boundary vertices, running counter-clockwise around the
+    /// bubble (so clockwise around the obstacle: from larger to smaller arc length). Obstacle
+    /// contacts always have shift `[0, 0]` (the obstacle lies inside the fundamental cell).
+    Contact { boundary: Boundary, from: VertexId, to: VertexId, shift: Shift },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -89,6 +119,8 @@ pub struct Network {
     pub vertices: Vec<Vertex>,
     pub films: Vec<Film>,
     pub bubbles: Vec<Bubble>,
+    /// The fixed obstacle, inside the fundamental cell, if any. Its outline is a hole in the foam.
+    pub obstacle: Option<Outline>,
 }
 
 /// A side seen as a directed chord: start vertex, end vertex and the shift from start to end.
@@ -120,6 +152,10 @@ pub enum InvalidNetwork {
     OffWall { vertex: VertexId, anchor: Anchor, y: f64 },
     #[error("vertex {vertex}: position is not finite")]
     NotFinite { vertex: VertexId },
+    #[error("vertex {vertex}: an obstacle vertex is off the outline (or there is no obstacle)")]
+    OffObstacle { vertex: VertexId },
+    #[error("bubble {bubble}: side {side} is a boundary contact whose ends are not both on that boundary")]
+    BadContact { bubble: BubbleId, side: usize },
 }
 
 impl Network {
@@ -180,12 +216,31 @@ impl Network {
             a += 0.5 * cross(prev, corner - p0);
             prev = corner - p0;
             offset = domain::add(offset, d.shift);
-            if let Side::Film { film, reversed } = s {
-                let seg = arc::segment_area(self.chord(film), self.films[film].phi);
-                a += if reversed { -seg } else { seg };
+            match s {
+                Side::Film { film, reversed } => {
+                    let seg = arc::segment_area(self.chord(film), self.films[film].phi);
+                    a += if reversed { -seg } else { seg };
+                }
+                Side::Contact { boundary: Boundary::Obstacle, from, to, .. } => a -= self.obstacle_contact_area(from, to),
+                Side::Contact { .. } => {}
             }
         }
         a
+    }
+
+    /// Area between an obstacle contact's chord (`from -> to`) and the outline, which bulges into
+    /// the bubble where the outline is convex: the bubble's area is its polygon minus this.
+    pub fn obstacle_contact_area(&self, from: VertexId, to: VertexId) -> f64 {
+        let (outline, s_from, s_to) = self.obstacle_contact(from, to);
+        outline.contact_area(s_to, s_from).0
+    }
+
+    /// The outline and the arc lengths of an obstacle contact's ends. Panics unless both are
+    /// obstacle vertices (a validated network guarantees it).
+    pub fn obstacle_contact(&self, from: VertexId, to: VertexId) -> (&Outline, f64, f64) {
+        let outline = self.obstacle.as_ref().expect("an obstacle contact needs an obstacle");
+        let s = |v: VertexId| self.vertices[v].anchor.obstacle_s().expect("obstacle contacts join obstacle vertices");
+        (outline, s(from), s(to))
     }
 
     /// Films at each vertex (the derived vertex-to-film adjacency).
@@ -210,6 +265,12 @@ impl Network {
                 && v.pos.y != self.domain.wall_y(w)
             {
                 return Err(InvalidNetwork::OffWall { vertex: vi, anchor: v.anchor, y: v.pos.y });
+            }
+            if let Anchor::Obstacle { s } = v.anchor {
+                let on = self.obstacle.as_ref().is_some_and(|o| s.is_finite() && s >= 0.0 && s < o.perimeter() && o.point(s) == v.pos);
+                if !on {
+                    return Err(InvalidNetwork::OffObstacle { vertex: vi });
+                }
             }
         }
         let mut degree = vec![0usize; self.vertices.len()];
@@ -244,6 +305,13 @@ impl Network {
                     return Err(InvalidNetwork::OpenCycle { bubble: bi, side: (k + 1) % n });
                 }
                 net = domain::add(net, cur.shift);
+                if let Side::Contact { boundary, from, to, shift } = b.sides[k] {
+                    let on = |v: VertexId| self.vertices[v].anchor.boundary() == Some(boundary);
+                    let obstacle_ok = boundary != Boundary::Obstacle || (shift == [0, 0] && from != to);
+                    if !(on(from) && on(to) && obstacle_ok) {
+                        return Err(InvalidNetwork::BadContact { bubble: bi, side: k });
+                    }
+                }
                 if let Side::Film { film, reversed } = b.sides[k] {
                     let slot = reversed as usize;
                     if self.films[film].bubbles[slot] != bi {
@@ -273,7 +341,12 @@ impl Network {
     /// Move every vertex into the fundamental cell, adjusting the shifts of the films and contacts
     /// that reach it, so that nothing moves physically.
     pub fn wrap_into_cell(&mut self) {
-        let shifts: Vec<Shift> = self.vertices.iter().map(|v| self.domain.wrap_shift(v.pos)).collect();
+        // Obstacle vertices stay put: the obstacle lies inside the cell.
+        let shifts: Vec<Shift> = self
+            .vertices
+            .iter()
+            .map(|v| if v.anchor.obstacle_s().is_some() { [0, 0] } else { self.domain.wrap_shift(v.pos) })
+            .collect();
         for (v, s) in self.vertices.iter_mut().zip(&shifts) {
             v.pos -= self.domain.offset(*s);
             // Keep wall vertices exactly on their wall.

@@ -1,11 +1,13 @@
-//! Topological changes: T1 neighbour swaps (and, later, contact changes at walls and obstacle).
+//! Topological changes: T1 neighbour swaps, and contact changes (foot on, foot off) at walls and
+//! at the obstacle (REFERENCE section 6). On the obstacle, "along the boundary" is the outline's
+//! tangent and positions are set through the arc length.
 //!
 //! Every change is local: it edits the side cycles of the four bubbles around the film and the
 //! ends of the four films next to it, nothing else. Areas are not conserved by the swap itself
 //! (the new film is straight and short); the relaxation that follows restores them.
 use crate::geometry::Vec2;
 use crate::geometry::arc::{cross, rotate};
-use crate::network::{Anchor, BubbleId, FilmId, Network, Side, VertexId};
+use crate::network::{Anchor, BubbleId, FilmId, Network, Side, Vertex, VertexId};
 
 /// The film created by a T1 is this many times the T1 threshold, so it cannot flip straight back.
 pub const NEW_FILM_FACTOR: f64 = 1.5;
@@ -132,9 +134,7 @@ fn plan_change(net: &Network, item: Short) -> Option<Change> {
             let [u, v] = net.films[f].ends;
             match (net.vertices[u].anchor, net.vertices[v].anchor) {
                 (Anchor::Free, Anchor::Free) => plan_t1(net, f).map(Change::T1),
-                (Anchor::Free, Anchor::Wall(_)) | (Anchor::Wall(_), Anchor::Free) => {
-                    plan_foot_on(net, f).map(Change::FootOn)
-                }
+                (Anchor::Free, _) | (_, Anchor::Free) => plan_foot_on(net, f).map(Change::FootOn),
                 _ => None,
             }
         }
@@ -248,7 +248,7 @@ pub fn apply_t1(net: &mut Network, t: &T1Plan, new_length: f64) {
 
 /// Film `g` ended at `old`; make it end at `new` (already placed) with its far end at `far`
 /// (unwrapped in the same frame), fixing the periodic shift.
-fn reattach(net: &mut Network, g: FilmId, old: VertexId, new: VertexId, far: Vec2) {
+pub(crate) fn reattach(net: &mut Network, g: FilmId, old: VertexId, new: VertexId, far: Vec2) {
     let dom = net.domain;
     let film = net.films[g];
     let f = &mut net.films[g];
@@ -286,7 +286,7 @@ fn insert_after(net: &mut Network, bubble: BubbleId, after: FilmId, side: Side) 
     sides.insert(i + 1, side);
 }
 
-/// Film `g` from free vertex `v` to wall vertex `w`; `L` on its left, `R` on its right, `T` the
+/// Film `g` from free vertex `v` to boundary vertex `w`; `L` on its left, `R` on its right, `T` the
 /// bubble beyond `v` between films `a` (T|L) and `b` (T|R).
 pub struct FootOnPlan {
     g: FilmId,
@@ -306,7 +306,7 @@ pub fn plan_foot_on(net: &Network, g: FilmId) -> Option<FootOnPlan> {
     } else {
         (film.ends[1], film.ends[0], film.bubbles[1], film.bubbles[0])
     };
-    if !matches!(net.vertices[w].anchor, Anchor::Wall(_)) || v == w {
+    if net.vertices[w].anchor.boundary().is_none() || net.vertices[v].anchor != Anchor::Free || v == w {
         return None;
     }
     let at_v = other_films_at(net, v, g);
@@ -333,23 +333,37 @@ pub fn plan_foot_on(net: &Network, g: FilmId) -> Option<FootOnPlan> {
     Some(FootOnPlan { g, v, w, l, r, t, a, b })
 }
 
-/// The foot of `g` slides onto the wall: `v` and `g` go, `a` and `b` end on the wall either side
-/// of the old foot (`a` on L's side), and the wall between them becomes T's contact, of length
-/// `new_length`.
+/// The foot of `g` slides onto the boundary: `v` and `g` go, `a` and `b` end on the boundary
+/// either side of the old foot (`a` on L's side), and the boundary between them becomes T's
+/// contact, of length `new_length`.
 pub fn apply_foot_on(net: &mut Network, t: &FootOnPlan, new_length: f64) {
-    let Anchor::Wall(wall) = net.vertices[t.w].anchor else { unreachable!("planned on a wall") };
+    let anchor = net.vertices[t.w].anchor;
+    let boundary = anchor.boundary().expect("planned on a boundary");
     let pos_w = net.vertices[t.w].pos;
     // Chord from v to w, and v placed in w's frame.
     let c_vw = if net.films[t.g].ends[0] == t.v { net.chord(t.g) } else { -net.chord(t.g) };
     let frame_v = pos_w - c_vw;
     let far_a = far_end(net, t.a, t.v, frame_v);
     let far_b = far_end(net, t.b, t.v, frame_v);
-    // Along the wall towards L: L is on the left of v -> w.
-    let along = Vec2::new(if cross(c_vw, Vec2::new(1.0, 0.0)) > 0.0 { 1.0 } else { -1.0 }, 0.0);
     let half = 0.5 * new_length;
-    // w becomes a's foot (L's side); v becomes b's foot (R's side).
-    net.vertices[t.w].pos = pos_w + along * half;
-    net.vertices[t.v] = crate::network::Vertex { pos: pos_w - along * half, anchor: Anchor::Wall(wall) };
+    // w becomes a's foot (L's side); v becomes b's foot (R's side). Along the boundary towards
+    // L: L is on the left of v -> w.
+    match anchor {
+        Anchor::Obstacle { s } => {
+            let outline = net.obstacle.as_ref().expect("obstacle vertices need the obstacle");
+            let sign = if cross(c_vw, outline.tangent(s)) > 0.0 { 1.0 } else { -1.0 };
+            let s_w = outline.wrap(s + sign * half);
+            let s_v = outline.wrap(s - sign * half);
+            let (p_w, p_v) = (outline.point(s_w), outline.point(s_v));
+            net.vertices[t.w] = Vertex { pos: p_w, anchor: Anchor::Obstacle { s: s_w } };
+            net.vertices[t.v] = Vertex { pos: p_v, anchor: Anchor::Obstacle { s: s_v } };
+        }
+        _ => {
+            let along = Vec2::new(if cross(c_vw, Vec2::new(1.0, 0.0)) > 0.0 { 1.0 } else { -1.0 }, 0.0);
+            net.vertices[t.w].pos = pos_w + along * half;
+            net.vertices[t.v] = Vertex { pos: pos_w - along * half, anchor };
+        }
+    }
     reattach(net, t.a, t.v, t.w, far_a);
     reattach(net, t.b, t.v, t.v, far_b);
     // L's contact started at w: it still does (w moved within its frame). R's contact ended at
@@ -364,7 +378,7 @@ pub fn apply_foot_on(net: &mut Network, t: &FootOnPlan, new_length: f64) {
     remove_side(net, t.l, t.g);
     remove_side(net, t.r, t.g);
     // T: ... b, a ... becomes ... b, contact(v -> w), a ...
-    insert_after(net, t.t, t.b, Side::Contact { wall, from: t.v, to: t.w, shift: [0, 0] });
+    insert_after(net, t.t, t.b, Side::Contact { boundary, from: t.v, to: t.w, shift: [0, 0] });
     remove_film(net, t.g);
 }
 
@@ -421,16 +435,14 @@ pub fn plan_foot_off(net: &Network, bubble: BubbleId, side: usize) -> Option<Foo
 /// distance `new_length` from the wall, joined to the wall (at the old `wa`) by a new film that
 /// L and R share.
 pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
-    let Side::Contact { wall, shift, .. } = net.bubbles[t.t].sides[t.side] else {
-        unreachable!("planned on a contact")
-    };
+    let Side::Contact { shift, .. } = net.bubbles[t.t].sides[t.side] else { unreachable!("planned on a contact") };
+    let anchor = net.vertices[t.wa].anchor;
     let pos_b = net.vertices[t.wb].pos;
     let pos_a_frame = net.vertices[t.wa].pos + net.domain.offset(shift);
     let far_a = far_end(net, t.a, t.wa, pos_a_frame);
     let far_b = far_end(net, t.b, t.wb, pos_b);
     // Contacts of L (starting at wa) and R (ending at wb): remember their far ends.
     let mid = (pos_b + pos_a_frame) * 0.5;
-    let inward = Vec2::new(0.0, if wall == crate::geometry::domain::Wall::Bottom { 1.0 } else { -1.0 });
     // Everything in wb's frame: w (old wa) on the wall at mid, v (old wb) above it.
     let w = t.wa;
     let v = t.wb;
@@ -446,11 +458,24 @@ pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
         }
         _ => None,
     });
-    net.vertices[w].pos = Vec2::new(mid.x, net.domain.wall_y(wall));
-    net.vertices[v] = crate::network::Vertex {
-        pos: Vec2::new(mid.x, net.domain.wall_y(wall)) + inward * new_length,
-        anchor: Anchor::Free,
+    // The new foot at the middle of the contact, the new free vertex `new_length` off the boundary.
+    let (foot, off) = match anchor {
+        Anchor::Obstacle { s: s_a } => {
+            let outline = net.obstacle.as_ref().expect("obstacle vertices need the obstacle");
+            let s_b = net.vertices[t.wb].anchor.obstacle_s().expect("both ends on the obstacle");
+            // T's contact runs from wb back (clockwise) to wa: the stretch is ccw from s_a to s_b.
+            let s_mid = outline.wrap(s_a + 0.5 * (s_b - s_a).rem_euclid(outline.perimeter()));
+            net.vertices[w].anchor = Anchor::Obstacle { s: s_mid };
+            (outline.point(s_mid), outline.normal(s_mid))
+        }
+        Anchor::Wall(wall) => {
+            let inward = Vec2::new(0.0, if wall == crate::geometry::domain::Wall::Bottom { 1.0 } else { -1.0 });
+            (Vec2::new(mid.x, net.domain.wall_y(wall)), inward)
+        }
+        Anchor::Free => unreachable!("planned on a contact"),
     };
+    net.vertices[w].pos = foot;
+    net.vertices[v] = Vertex { pos: foot + off * new_length, anchor: Anchor::Free };
     reattach(net, t.a, t.wa, v, far_a);
     reattach(net, t.b, t.wb, v, far_b);
     let dom = net.domain;
@@ -487,7 +512,7 @@ pub fn apply_foot_off(net: &mut Network, t: &FootOffPlan, new_length: f64) {
 }
 
 /// Remove film `g` (no longer referenced by any bubble): the last film takes its index.
-fn remove_film(net: &mut Network, g: FilmId) {
+pub(crate) fn remove_film(net: &mut Network, g: FilmId) {
     let last = net.films.len() - 1;
     net.films.swap_remove(g);
     if g == last {

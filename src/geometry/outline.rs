@@ -418,6 +418,14 @@ impl Outline {
         *self.cumulative.last().unwrap()
     }
 
+    /// `s` taken modulo the perimeter, in `[0, perimeter)`.
+    pub fn wrap(&self, s: f64) -> f64 {
+        let p = self.perimeter();
+        let w = s.rem_euclid(p);
+        // rem_euclid can round up to the perimeter itself.
+        if w < p { w } else { 0.0 }
+    }
+
     /// Origin used for the area sums (reduces cancellation far from the coordinate origin).
     fn origin(&self) -> Vec2 {
         self.pieces[0].start()

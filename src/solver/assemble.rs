@@ -4,10 +4,16 @@
 //! give the local (chord, phi) derivatives; per bubble the polygon part of the area contributes a
 //! constant antisymmetric coupling between consecutive corners. Position derivatives are projected
 //! on each vertex's degrees of freedom.
+//!
+//! An obstacle vertex's unknown is its arc length `s`, with `P(s)` on the outline: first
+//! derivatives project on the tangent `P'`, and the Hessian gains the curvature term
+//! `(dL/dP) . P''(s)`, with `dL/dP` the whole Lagrangian's position gradient (collected in
+//! `pos_grad`). A bubble touching the obstacle loses the area between its contact's chord and the
+//! outline ([`crate::geometry::outline::Outline::contact_area`]), a function of the two `s` alone.
 use super::dofs::DofMap;
 use crate::geometry::Vec2;
 use crate::geometry::arc::{length_derivatives, segment_area_derivatives};
-use crate::network::Network;
+use crate::network::{Anchor, Boundary, Network, Side};
 use nalgebra::Matrix2;
 
 /// Everything one Newton step needs at the current point.
@@ -27,6 +33,9 @@ pub struct Evaluation {
     /// Lower-triangle KKT entries in a fixed order for a given topology, and their values.
     pub entries: Vec<(usize, usize)>,
     pub values: Vec<f64>,
+    /// Position gradient of the Lagrangian per vertex (energy minus multipliers times constraint
+    /// gradients), for the obstacle vertices' curvature terms.
+    pos_grad: Vec<crate::geometry::Vec2>,
 }
 
 impl Evaluation {
@@ -74,18 +83,22 @@ impl Evaluation {
         }
     }
 
-    fn add_grad(grad: &mut [f64], dofs: &DofMap, u: usize, g: Vec2) {
+    /// Energy gradient `g` with respect to vertex `u`'s position.
+    fn add_grad(&mut self, dofs: &DofMap, u: usize, g: Vec2) {
         let du = dofs.vertex[u];
         for i in 0..du.count {
-            grad[du.start + i] += du.dirs[i].dot(&g);
+            self.grad_energy[du.start + i] += du.dirs[i].dot(&g);
         }
+        self.pos_grad[u] += g;
     }
 
-    fn add_jac(&mut self, dofs: &DofMap, bubble: usize, u: usize, g: Vec2) {
+    /// Gradient `g` of constraint `row` (multiplier `p[row]`) with respect to vertex `u`'s position.
+    fn add_jac(&mut self, dofs: &DofMap, p: &[f64], row: usize, u: usize, g: Vec2) {
         let du = dofs.vertex[u];
         for i in 0..du.count {
-            self.jacobian.push((bubble, du.start + i, du.dirs[i].dot(&g)));
+            self.jacobian.push((row, du.start + i, du.dirs[i].dot(&g)));
         }
+        self.pos_grad[u] -= g * p[row];
     }
 
     /// Evaluate at the network's current state with pressure estimates `p` (per bubble).
@@ -108,6 +121,8 @@ impl Evaluation {
         self.jacobian.clear();
         self.entries.clear();
         self.values.clear();
+        self.pos_grad.clear();
+        self.pos_grad.resize(net.vertices.len(), Vec2::zeros());
         // Every diagonal entry exists, so that shifts and pivots always have a slot.
         for i in 0..dofs.n {
             self.emit(i, i, 0.0);
@@ -123,14 +138,14 @@ impl Evaluation {
             self.area_error[left] += seg.value;
             self.area_error[right] -= seg.value;
             let gc = Vec2::new(len.grad[0], len.grad[1]) * gamma;
-            Self::add_grad(&mut self.grad_energy, dofs, b, gc);
-            Self::add_grad(&mut self.grad_energy, dofs, a, -gc);
+            self.add_grad(dofs, b, gc);
+            self.add_grad(dofs, a, -gc);
             self.grad_energy[k] += gamma * len.grad[2];
             let sc = Vec2::new(seg.grad[0], seg.grad[1]);
             for (bubble, sign) in [(left, 1.0), (right, -1.0)] {
                 if dofs.dual[bubble].is_some() {
-                    self.add_jac(dofs, bubble, b, sc * sign);
-                    self.add_jac(dofs, bubble, a, -sc * sign);
+                    self.add_jac(dofs, p, bubble, b, sc * sign);
+                    self.add_jac(dofs, p, bubble, a, -sc * sign);
                     self.jacobian.push((bubble, k, sign * seg.grad[2]));
                 }
             }
@@ -172,7 +187,7 @@ impl Evaluation {
                 let g = Vec2::new(next.y - prev.y, prev.x - next.x) * 0.5;
                 let v = corners[k].0;
                 if let Some(row) = row {
-                    self.add_jac(dofs, bi, v, g);
+                    self.add_jac(dofs, p, bi, v, g);
                     self.emit_vertex_scalar(dofs, v, row, g);
                 }
                 // -p_b d2(poly)/dP_k dP_{k+1} = -p_b [[0, 1/2], [-1/2, 0]] (emitted even when
@@ -182,8 +197,52 @@ impl Evaluation {
                 self.emit_pair_block(dofs, v, w, &blk);
             }
         }
+        self.emit_obstacle_contacts(net, dofs, p);
         if let (Some(row), Some((offsets, target))) = (dofs.push, push) {
             self.emit_push(net, dofs, p, row, offsets, target);
+        }
+        self.emit_curvature_terms(net, dofs);
+    }
+
+    /// `-contact_area` in the areas of bubbles touching the obstacle: value, row and Hessian
+    /// (times `-p_b`), all in the two arc lengths.
+    fn emit_obstacle_contacts(&mut self, net: &Network, dofs: &DofMap, p: &[f64]) {
+        for (bi, bubble) in net.bubbles.iter().enumerate() {
+            for &side in &bubble.sides {
+                let Side::Contact { boundary: Boundary::Obstacle, from, to, .. } = side else { continue };
+                let (outline, s_from, s_to) = net.obstacle_contact(from, to);
+                let (value, grad, hess) = outline.contact_area(s_to, s_from);
+                self.area_error[bi] -= value;
+                let Some(row) = dofs.dual[bi] else { continue };
+                // -p_b times the Hessian of -contact_area.
+                let h = hess.map(|r| r.map(|x| p[bi] * x));
+                self.emit_obstacle_terms(dofs, bi, row, [to, from], [-grad[0], -grad[1]], h);
+            }
+        }
+    }
+
+    /// A constraint term in the arc lengths of obstacle vertices `ends`: its gradient `grad` in
+    /// constraint `row` (Jacobian) and KKT row `kkt_row`, and `hess`, its contribution to the
+    /// Lagrangian's Hessian (already times minus the multiplier).
+    fn emit_obstacle_terms(&mut self, dofs: &DofMap, row: usize, kkt_row: usize, ends: [usize; 2], grad: [f64; 2], hess: [[f64; 2]; 2]) {
+        let k = ends.map(|v| dofs.vertex[v].start);
+        for i in 0..2 {
+            self.jacobian.push((row, k[i], grad[i]));
+            self.emit(kkt_row, k[i], grad[i]);
+        }
+        self.emit(k[0], k[0], hess[0][0]);
+        self.emit(k[1], k[1], hess[1][1]);
+        self.emit(k[1], k[0], hess[1][0]);
+    }
+
+    /// `(dL/dP) . P''(s)` on the diagonal of every obstacle vertex (see the module docs).
+    fn emit_curvature_terms(&mut self, net: &Network, dofs: &DofMap) {
+        let Some(outline) = &net.obstacle else { return };
+        for (vi, v) in net.vertices.iter().enumerate() {
+            if let Anchor::Obstacle { s } = v.anchor {
+                let k = dofs.vertex[vi].start;
+                self.emit(k, k, self.pos_grad[vi].dot(&outline.point_dd(s)));
+            }
         }
     }
 
@@ -194,13 +253,17 @@ impl Evaluation {
         let d = super::moment::x_moment_derivatives(net, offsets);
         self.push_error = d.value - target;
         for (v, &g) in d.vertex_grad.iter().enumerate() {
-            self.add_jac(dofs, nb, v, g);
+            self.add_jac(dofs, p, nb, v, g);
             self.emit_vertex_scalar(dofs, v, row, g);
         }
         for (f, &g) in d.film_grad.iter().enumerate() {
             let k = dofs.film[f];
             self.jacobian.push((nb, k, g));
             self.emit(row, k, g);
+        }
+        for c in &d.contacts {
+            let h = c.hess.map(|r| r.map(|x| -mu * x));
+            self.emit_obstacle_terms(dofs, nb, row, c.ends, c.grad, h);
         }
         // Emitted even when mu = 0, so that the pattern does not depend on the multiplier.
         for pb in &d.pairs {

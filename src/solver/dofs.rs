@@ -2,8 +2,9 @@
 //!
 //! Order: vertex coordinates, then one shape number (phi) per film, then one pressure per bubble
 //! but the last (the areas add up to a constant, so one constraint is redundant). A vertex's
-//! degrees of freedom are displacements along fixed directions (`dirs`): both axes for a free
-//! vertex, the wall direction for a wall vertex. When the whole foam can slide (no obstacle in an
+//! degrees of freedom are displacements along directions (`dirs`): both axes for a free vertex,
+//! the wall direction for a wall vertex, the outline's tangent for an obstacle vertex (its unknown
+//! is the arc length `s`; the direction follows `s`, see [`DofMap::refresh`]). When the whole foam can slide (no obstacle in an
 //! x-periodic domain; also in y on a torus) one vertex is pinned in that direction, otherwise the
 //! KKT matrix would be singular.
 use crate::geometry::Vec2;
@@ -24,6 +25,7 @@ pub struct Pin {
     pub y: bool,
 }
 
+#[derive(Clone, Debug)]
 pub struct DofMap {
     pub vertex: Vec<VertexDofs>,
     pub film: Vec<usize>,
@@ -57,6 +59,8 @@ impl DofMap {
                 let axes: &[Vec2] = match v.anchor {
                     Anchor::Free => &[Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)],
                     Anchor::Wall(_) => &[Vec2::new(1.0, 0.0)],
+                    // Set by `refresh`.
+                    Anchor::Obstacle { .. } => &[Vec2::new(1.0, 0.0)],
                 };
                 for (k, &d) in axes.iter().enumerate() {
                     let is_pinned = Some(vi) == pinned && ((k == 0 && pin.x) || (k == 1 && pin.y));
@@ -95,13 +99,33 @@ impl DofMap {
                     .collect()
             })
             .collect();
-        DofMap { vertex, film, n_primal, dual, push, n, corners }
+        let mut map = DofMap { vertex, film, n_primal, dual, push, n, corners };
+        map.refresh(net);
+        map
+    }
+
+    /// Point the dof of every obstacle vertex along the outline's tangent at its current `s`
+    /// (call after every change of the state, before assembling).
+    pub fn refresh(&mut self, net: &Network) {
+        let Some(outline) = &net.obstacle else { return };
+        for (vd, v) in self.vertex.iter_mut().zip(&net.vertices) {
+            if let Anchor::Obstacle { s } = v.anchor {
+                vd.dirs[0] = outline.tangent(s);
+            }
+        }
     }
 
     /// Add `alpha * dz` to the network's vertex positions and film shapes, starting from the
     /// saved `base` state.
     pub fn apply(&self, net: &mut Network, base: &State, dz: &[f64], alpha: f64) {
         for (vi, vd) in self.vertex.iter().enumerate() {
+            if let (Anchor::Obstacle { .. }, Some(outline)) = (net.vertices[vi].anchor, &net.obstacle) {
+                // Obstacle vertices move along the outline itself, not its tangent.
+                let s = outline.wrap(base.s[vi] + alpha * dz[vd.start]);
+                net.vertices[vi].pos = outline.point(s);
+                net.vertices[vi].anchor = Anchor::Obstacle { s };
+                continue;
+            }
             let mut p = base.pos[vi];
             for k in 0..vd.count {
                 p += vd.dirs[k] * (alpha * dz[vd.start + k]);
@@ -119,6 +143,8 @@ impl DofMap {
 pub struct State {
     pub pos: Vec<Vec2>,
     pub phi: Vec<f64>,
+    /// Arc length of each obstacle vertex (0 for the others).
+    pub s: Vec<f64>,
 }
 
 impl State {
@@ -134,11 +160,16 @@ impl State {
         self.pos.extend(net.vertices.iter().map(|v| v.pos));
         self.phi.clear();
         self.phi.extend(net.films.iter().map(|f| f.phi));
+        self.s.clear();
+        self.s.extend(net.vertices.iter().map(|v| v.anchor.obstacle_s().unwrap_or(0.0)));
     }
 
     pub fn restore(&self, net: &mut Network) {
-        for (v, p) in net.vertices.iter_mut().zip(&self.pos) {
+        for ((v, p), s) in net.vertices.iter_mut().zip(&self.pos).zip(&self.s) {
             v.pos = *p;
+            if let Anchor::Obstacle { .. } = v.anchor {
+                v.anchor = Anchor::Obstacle { s: *s };
+            }
         }
         for (f, p) in net.films.iter_mut().zip(&self.phi) {
             f.phi = *p;

@@ -11,7 +11,7 @@ pub mod kkt;
 pub mod moment;
 pub mod timing;
 
-use crate::network::{FilmId, Network};
+use crate::network::{Anchor, Boundary, FilmId, Network, Side};
 use crate::topology::{self, PassCounts};
 use assemble::Evaluation;
 use dofs::{DofMap, Pin, State};
@@ -73,7 +73,8 @@ pub struct RelaxReport {
     pub pressures: Vec<f64>,
     /// Largest |gradient of the Lagrangian| component at the end (units of gamma).
     pub force_residual: f64,
-    /// Largest |area - target| / target at the end (and, with a push, |M - target| / (lx A_total)).
+    /// Largest |area - target| / target at the end (and, with a push, |M - target| / (lx A_total)),
+    /// the last bubble's (whose constraint is implied by the others) divided by sqrt(bubbles).
     pub area_residual: f64,
     /// The push constraint's multiplier mu (`dE / d target`), when pushed.
     pub push_multiplier: Option<f64>,
@@ -150,13 +151,28 @@ pub fn area_floor(net: &Network) -> f64 {
 /// last stage is the real problem at full tolerance. The targets keep adding up to the available
 /// area at every stage, so the dropped constraint stays implied.
 pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, SolverError> {
+    relax_from(net, opts, None)
+}
+
+/// [`relax`] with starting estimates of the multipliers: the bubble pressures, then (with a push)
+/// the push multiplier, e.g. from the previous equilibrium of a quasistatic sequence. Good
+/// estimates make the first Newton step's Hessian right, saving steps.
+pub fn relax_from(
+    net: &mut Network,
+    opts: &SolverOptions,
+    multipliers: Option<&[f64]>,
+) -> Result<RelaxReport, SolverError> {
     net.validate()?;
     let targets: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
     let mut push = opts.push.clone();
     if let Some(push) = &push {
         assert_eq!(push.offsets.len(), net.bubbles.len(), "one push offset per bubble");
     }
-    let mut p = vec![0.0; net.bubbles.len() + push.is_some() as usize];
+    let n_mult = net.bubbles.len() + push.is_some() as usize;
+    let mut p = match multipliers {
+        Some(m) if m.len() == n_mult && m.iter().all(|x| x.is_finite()) => m.to_vec(),
+        _ => vec![0.0; n_mult],
+    };
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
     let stage_opts = SolverOptions { force_tolerance: 1e-6, area_tolerance: 1e-9, ..opts.clone() };
@@ -203,8 +219,9 @@ fn newton(
 ) -> Result<RelaxReport, SolverError> {
     let trace = std::env::var_os("FOAMFLOW_TRACE").is_some();
     let nb = net.bubbles.len();
-    // The push fixes the rigid x translation itself.
-    let pin = Pin { x: push.is_none(), y: net.domain.is_periodic_y() };
+    // The push fixes the rigid x translation itself, an obstacle both.
+    let free = net.obstacle.is_none();
+    let pin = Pin { x: free && push.is_none(), y: free && net.domain.is_periodic_y() };
     let moment_scale = net.domain.lx * net.bubbles.iter().map(|b| b.target_area).sum::<f64>();
     let area_tolerance = opts.area_tolerance.max(area_floor(net));
     let mut steps = 0usize;
@@ -224,19 +241,22 @@ fn newton(
     let mut ordering_reuses = 0usize;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
-        let dofs = DofMap::with_push(net, pin, push.is_some());
+        let mut dofs = DofMap::with_push(net, pin, push.is_some());
         let mut pattern: Option<KktPattern> = None;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
         loop {
+            dofs.refresh(net);
             ev.evaluate_with_push(net, &dofs, p, push.as_ref().map(|c| (&c.offsets[..], c.target)));
             ev.lagrangian_gradient(p, &mut grad);
             let force_residual = force_residual(net, &dofs, &grad);
-            let area_residual = ev
-                .area_error
-                .iter()
-                .zip(&net.bubbles)
-                .fold((ev.push_error / moment_scale).abs(), |m, (e, b)| m.max(e.abs() / b.target_area));
+            // The dropped bubble's area is implied by all the others, so its error collects the
+            // round-off of every area sum: it is held to the tolerance times sqrt(number of
+            // bubbles) (independent roundings add in quadrature).
+            let relative = |b: usize| ev.area_error[b].abs() / net.bubbles[b].target_area;
+            let area_residual =
+                (0..nb.saturating_sub(1)).fold((ev.push_error / moment_scale).abs(), |m, b| m.max(relative(b)));
+            let area_residual = if nb > 0 { area_residual.max(relative(nb - 1) / (nb as f64).sqrt()) } else { 0.0 };
             if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
                 return Err(SolverError::NotFinite { step: steps });
             }
@@ -331,7 +351,7 @@ fn newton(
             let short_film = INVERSION_T1_FACTOR * opts.t1_length;
             let accepted = loop {
                 dofs.apply(net, &base, dz, alpha);
-                if step_is_safe(net, &base, short_film, &mut blockers) {
+                if step_is_safe(net, &base, short_film, &mut blockers) && contacts_are_safe(net, &base) {
                     let merit = net.energy() + merit_weight * trial_violation(net, &dofs, push.as_ref());
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
@@ -350,9 +370,16 @@ fn newton(
                 });
             }
             if trace {
+                let worst = ev
+                    .area_error
+                    .iter()
+                    .zip(&net.bubbles)
+                    .map(|(e, b)| e.abs() / b.target_area)
+                    .enumerate()
+                    .fold((usize::MAX, (ev.push_error / moment_scale).abs()), |m, (i, x)| if x > m.1 { (i, x) } else { m });
                 eprintln!(
-                    "step {steps}: E {:.15} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}",
-                    ev.energy
+                    "step {steps}: E {:.15} force {force_residual:.3e} area {area_residual:.3e} (bubble {}, push {:.1e}) alpha {alpha:.3e} shift {shift:.3e}",
+                    ev.energy, worst.0 as isize, (ev.push_error / moment_scale).abs()
                 );
             }
             for (pb, pn) in p.iter_mut().zip(&p_new) {
@@ -415,6 +442,52 @@ fn trial_violation(net: &Network, dofs: &DofMap, push: Option<&PushConstraint>) 
         .map(|(b, _)| (net.area(b) - net.bubbles[b].target_area).abs())
         .sum();
     areas + push.map_or(0.0, |c| (moment::x_moment(net, &c.offsets) - c.target).abs())
+}
+
+/// No boundary contact passes through zero length or shrinks below [`CHORD_SHRINK_LIMIT`] of its
+/// length in one step, and no free vertex or film midpoint enters the obstacle.
+fn contacts_are_safe(net: &Network, base: &State) -> bool {
+    for b in &net.bubbles {
+        for &side in &b.sides {
+            let Side::Contact { boundary, from, to, shift } = side else { continue };
+            match boundary {
+                Boundary::Obstacle => {
+                    let outline = net.obstacle.as_ref().expect("obstacle contacts need the obstacle");
+                    let per = outline.perimeter();
+                    // The contact is the ccw stretch from `to` to `from`.
+                    let len = |s_from: f64, s_to: f64| (s_from - s_to).rem_euclid(per);
+                    let new = len(net.vertices[from].anchor.obstacle_s().unwrap_or(0.0), net.vertices[to].anchor.obstacle_s().unwrap_or(0.0));
+                    let old = len(base.s[from], base.s[to]);
+                    if !(new > CHORD_SHRINK_LIMIT * old && new < old + 0.5 * per) {
+                        return false;
+                    }
+                }
+                Boundary::Wall(_) => {
+                    let off = net.domain.offset(shift);
+                    let new = net.vertices[to].pos + off - net.vertices[from].pos;
+                    let old = base.pos[to] + off - base.pos[from];
+                    if !(new.dot(&old) > 0.0 && new.norm() > CHORD_SHRINK_LIMIT * old.norm()) {
+                        return false;
+                    }
+                }
+            }
+        }
+    }
+    let Some(outline) = &net.obstacle else { return true };
+    let (lo, hi) = outline.bounds();
+    let near = |p: crate::geometry::Vec2| p.x > lo.x && p.x < hi.x && p.y > lo.y && p.y < hi.y;
+    for v in &net.vertices {
+        if v.anchor == Anchor::Free && near(v.pos) && outline.contains(v.pos) {
+            return false;
+        }
+    }
+    for (fi, f) in net.films.iter().enumerate() {
+        let mid = net.vertices[f.ends[0]].pos + crate::geometry::arc::point_at(net.chord(fi), f.phi, 0.5);
+        if near(mid) && outline.contains(mid) {
+            return false;
+        }
+    }
+    true
 }
 
 /// Run `change` on the network and carry the push offsets across it (a wrap or a topological

@@ -16,7 +16,7 @@ use crate::geometry::arc::{
     Local5, cross, segment_area, segment_area_derivatives, segment_moment_x, segment_moment_x_derivatives,
 };
 use crate::geometry::domain;
-use crate::network::{BubbleId, FilmId, Network, Side, VertexId};
+use crate::network::{Boundary, BubbleId, FilmId, Network, Side, VertexId};
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix5, Vector5};
 
 /// Unwrapped corners of a bubble: vertex and the offset vector of its image.
@@ -54,7 +54,36 @@ pub fn bubble_x_moment(net: &Network, b: BubbleId, k: i32) -> f64 {
             mom += sign * segment_moment_x(a, chord, phi);
         }
     }
-    (p0.x + k as f64 * net.domain.lx) * area + mom
+    let mut total = (p0.x + k as f64 * net.domain.lx) * area + mom;
+    for (i, &side) in net.bubbles[b].sides.iter().enumerate() {
+        if let Some(term) = obstacle_contact_term(net, side, cs[i].1.x + k as f64 * net.domain.lx) {
+            total += term.value;
+        }
+    }
+    total
+}
+
+/// The part of `M_b` from an obstacle contact: minus the x-moment of the region between the
+/// contact's chord and the outline, placed in the bubble's image (`x_offset` = the image's x
+/// shift, including `k lx`). A function of the two arc lengths only.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactTerm {
+    /// The contact's `[to, from]` vertices: the outline stretch runs ccw from `to` to `from`.
+    pub ends: [VertexId; 2],
+    pub value: f64,
+    /// Gradient in `(s_to, s_from)`.
+    pub grad: [f64; 2],
+    pub hess: [[f64; 2]; 2],
+}
+
+fn obstacle_contact_term(net: &Network, side: Side, x_offset: f64) -> Option<ContactTerm> {
+    let Side::Contact { boundary: Boundary::Obstacle, from, to, .. } = side else { return None };
+    let (outline, s_from, s_to) = net.obstacle_contact(from, to);
+    let (a, ga, ha) = outline.contact_area(s_to, s_from);
+    let (m, gm, hm) = outline.contact_moment_x(s_to, s_from);
+    let grad = [0, 1].map(|i| -(gm[i] + x_offset * ga[i]));
+    let hess = [0, 1].map(|i| [0, 1].map(|j| -(hm[i][j] + x_offset * ha[i][j])));
+    Some(ContactTerm { ends: [to, from], value: -(m + x_offset * a), grad, hess })
 }
 
 /// The x-moment of the fundamental domain given by `offsets` (one integer per bubble).
@@ -109,6 +138,8 @@ pub struct MomentDerivatives {
     pub pairs: Vec<PairBlock>,
     /// Film part of the Hessian: one local 5x5 per film side (two per film).
     pub films: Vec<FilmTerm>,
+    /// Obstacle contacts, in the arc lengths of their ends (not in `dense`).
+    pub contacts: Vec<ContactTerm>,
 }
 
 impl MomentDerivatives {
@@ -155,6 +186,7 @@ pub fn x_moment_derivatives(net: &Network, offsets: &[i32]) -> MomentDerivatives
         film_grad: vec![0.0; net.films.len()],
         pairs: Vec::new(),
         films: Vec::new(),
+        contacts: Vec::new(),
     };
     for (b, &k) in offsets.iter().enumerate() {
         let cs = corners(net, b);
@@ -204,6 +236,10 @@ pub fn x_moment_derivatives(net: &Network, offsets: &[i32]) -> MomentDerivatives
                 out.vertex_grad[f.ends[1]] += Vec2::new(g[2], g[3]);
                 out.film_grad[film] += g[4];
                 out.films.push(term);
+            }
+            if let Some(term) = obstacle_contact_term(net, side, cs[i].1.x + k as f64 * net.domain.lx) {
+                value += term.value;
+                out.contacts.push(term);
             }
         }
         out.value += value;

@@ -1,0 +1,172 @@
+//! The obstacle in the network: insertion and growth, obstacle vertices (one coordinate each,
+//! the arc length) and contacts in the exact derivatives, equilibrium at the obstacle (films meet
+//! it at 90 degrees), and contact changes there.
+use foamflow::diagnostics::residuals;
+use foamflow::flow::{Flow, FlowSpec, ObstacleSpec};
+use foamflow::generate::{AreaDistribution, FoamSpec};
+use foamflow::geometry::Vec2;
+use foamflow::geometry::domain::Domain;
+use foamflow::geometry::outline::Shape;
+use foamflow::network::{Anchor, Boundary, Network, Side};
+use foamflow::solver::assemble::Evaluation;
+use foamflow::solver::dofs::{DofMap, Pin, State};
+use foamflow::solver::moment::{offsets_with_cut, x_moment};
+use foamflow::solver::{SolverOptions, relax};
+
+/// A small channel (walls) with an obstacle of `shape` and area ratio `a_r` at its centre.
+fn flow_spec(bubbles: usize, seed: u64, shape: Shape, a_r: f64) -> FlowSpec {
+    let domain = Domain::walls(1.0, 0.5);
+    FlowSpec {
+        foam: FoamSpec { domain, bubbles, seed, lloyd_steps: 2, areas: AreaDistribution::Monodisperse, gamma: 1.0 },
+        solver: SolverOptions::default(),
+        obstacle: Some(ObstacleSpec {
+            shape,
+            area_ratio: a_r,
+            centre: Vec2::new(0.5, 0.25),
+            incidence: 0.0,
+            growth_steps: 6,
+        }),
+        area_step: 5e-4,
+        iterations: 10,
+        transient: 2,
+    }
+}
+
+fn obstacle_vertices(net: &Network) -> usize {
+    net.vertices.iter().filter(|v| matches!(v.anchor, Anchor::Obstacle { .. })).count()
+}
+
+fn obstacle_contacts(net: &Network) -> usize {
+    net.bubbles
+        .iter()
+        .flat_map(|b| &b.sides)
+        .filter(|s| matches!(s, Side::Contact { boundary: Boundary::Obstacle, .. }))
+        .count()
+}
+
+#[test]
+fn inserted_obstacle_is_an_equilibrium_with_right_angles() {
+    for (shape, a_r) in [(Shape::Circle, 4.0), (Shape::square(), 6.0), (Shape::VerticalStadium, 5.0)] {
+        let spec = flow_spec(120, 2, shape.clone(), a_r);
+        let flow = Flow::prepare(&spec).unwrap_or_else(|e| panic!("{shape:?}: {e}"));
+        let net = &flow.net;
+        net.validate().unwrap();
+        let outline = net.obstacle.as_ref().expect("obstacle inserted");
+        // Obstacle area: a_r times the mean bubble area around it (to the build's rounding).
+        let mean = net.bubbles.iter().map(|b| b.target_area).sum::<f64>() / net.bubbles.len() as f64;
+        assert!((outline.area() / mean - a_r).abs() < 1e-9 * a_r, "{shape:?}: a_r {}", outline.area() / mean);
+        // Every obstacle vertex has one film and sits between two contacts.
+        assert!(obstacle_vertices(net) >= 3, "{shape:?}");
+        assert_eq!(obstacle_vertices(net), obstacle_contacts(net), "{shape:?}");
+        // Relaxed again from here: the equilibrium conditions hold, with right angles at the
+        // obstacle. Tolerances: the solver stops at force residual 1e-10 gamma, which leaves angle
+        // errors ~1e-10 rad over films of length >= l_c; 1e-7 rad is far below any physical effect
+        // and far above that noise.
+        let mut net = net.clone();
+        let r = relax(&mut net, &SolverOptions::default()).unwrap();
+        let res = residuals(&net, &r.pressures);
+        eprintln!("{shape:?}: {res:?}");
+        assert!(res.vertex_angle < 1e-7, "{shape:?}: {res:?}");
+        assert!(res.obstacle_angle < 1e-7, "{shape:?}: {res:?}");
+        assert!(res.wall_angle < 1e-7, "{shape:?}: {res:?}");
+        assert!(res.laplace < 1e-7, "{shape:?}: {res:?}");
+        assert!(res.area < 1e-11, "{shape:?}: {res:?}");
+        // No free vertex inside the obstacle.
+        assert!(net.vertices.iter().all(|v| v.anchor != Anchor::Free || !outline.contains(v.pos)));
+    }
+}
+
+/// Bend every film, pick random pressures and push multiplier: the assembled gradient, Jacobian
+/// (areas and the push row) and Hessian must match central differences of the state, with the
+/// obstacle vertices moved along the outline (their unknown is the arc length).
+#[test]
+fn obstacle_derivatives_match_finite_differences() {
+    use rand::{RngExt, SeedableRng};
+    let spec = flow_spec(40, 5, Shape::square(), 3.0);
+    let mut net = Flow::prepare(&spec).unwrap().net;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for f in net.films.iter_mut() {
+        f.phi += 0.6 * (rng.random::<f64>() - 0.5);
+    }
+    net.validate().unwrap();
+    let nb = net.bubbles.len();
+    let pscale = net.gamma / (net.domain.area() / nb as f64).sqrt();
+    let mut p: Vec<f64> = (0..=nb).map(|_| pscale * (rng.random::<f64>() - 0.5)).collect();
+    // The dropped bubble's multiplier is 0 in the solver (see DofMap).
+    p[nb - 1] = 0.0;
+    let offsets = offsets_with_cut(&net, 0.0);
+    let target = x_moment(&net, &offsets) + 1e-4;
+    let mut dofs = DofMap::with_push(&net, Pin::default(), true);
+    dofs.refresh(&net);
+    let (np, n) = (dofs.n_primal, dofs.n);
+    let push_row = dofs.push.unwrap();
+    let mut ev = Evaluation::new();
+    ev.evaluate_with_push(&net, &dofs, &p, Some((&offsets, target)));
+    let mut h = vec![vec![0.0; np]; np];
+    for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
+        assert!(r >= c && r < n);
+        if r < np {
+            h[r][c] += v;
+            if r != c {
+                h[c][r] += v;
+            }
+        }
+    }
+    // Constraint rows: bubbles 0..nb-1 (the last is dropped) and the push (index nb).
+    let mut jac = vec![vec![0.0; np]; nb + 1];
+    for &(b, i, v) in &ev.jacobian {
+        jac[b][i] += v;
+    }
+    let grad0 = ev.grad_energy.clone();
+    let dmin = (0..net.films.len()).map(|f| net.chord(f).norm()).fold(f64::INFINITY, f64::min);
+    let base = State::save(&net);
+    let mut e = vec![0.0; np];
+    let hmax = h.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let jmax = jac.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let gmax = grad0.iter().fold(net.gamma, |m, v| m.max(v.abs()));
+    let (mut worst_h, mut worst_j, mut worst_g) = (0.0f64, 0.0f64, 0.0f64);
+    let mut lg = Vec::new();
+    let obstacle_dofs: Vec<usize> = net
+        .vertices
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| matches!(v.anchor, Anchor::Obstacle { .. }))
+        .map(|(i, _)| dofs.vertex[i].start)
+        .collect();
+    assert!(!obstacle_dofs.is_empty());
+    for j in 0..np {
+        let step = if j < dofs.film[0] { 1e-5 * dmin } else { 1e-5 };
+        e.iter_mut().for_each(|x| *x = 0.0);
+        e[j] = 1.0;
+        let mut sample = |alpha: f64| {
+            dofs.apply(&mut net, &base, &e, alpha);
+            let mut d = dofs.clone();
+            d.refresh(&net);
+            ev.evaluate_with_push(&net, &d, &p, Some((&offsets, target)));
+            ev.lagrangian_gradient(&p, &mut lg);
+            let mut c = ev.area_error.clone();
+            c.push(ev.push_error);
+            (lg.clone(), c, ev.energy)
+        };
+        let (gp, cp, ep) = sample(step);
+        let (gm, cm, em) = sample(-step);
+        base.restore(&mut net);
+        for i in 0..np {
+            let fd = (gp[i] - gm[i]) / (2.0 * step);
+            worst_h = worst_h.max((fd - h[i][j]).abs() / hmax);
+        }
+        for b in (0..=nb).filter(|&b| b == nb || dofs.dual[b].is_some()) {
+            let fd = (cp[b] - cm[b]) / (2.0 * step);
+            worst_j = worst_j.max((fd - jac[b][j]).abs() / jmax);
+        }
+        let fd = (ep - em) / (2.0 * step);
+        worst_g = worst_g.max((fd - grad0[j]).abs() / gmax);
+    }
+    let _ = push_row;
+    eprintln!("obstacle derivatives: n_primal {np}, H {worst_h:.1e}, J {worst_j:.1e}, grad {worst_g:.1e}");
+    // Central differences err by ~1e-9 relative here (truncation (step/length)^2 plus rounding
+    // eps/step); a wrong term is an error of order 1. 1e-6 separates the two.
+    assert!(worst_h < 1e-6, "Hessian vs finite differences: {worst_h:e}");
+    assert!(worst_j < 1e-6, "constraint Jacobian vs finite differences: {worst_j:e}");
+    assert!(worst_g < 1e-6, "energy gradient vs finite differences: {worst_g:e}");
+}
