@@ -96,6 +96,8 @@ pub struct Flow {
     /// The seam is kept at bubbles whose centroids are near `x_cut` (modulo lx), opposite the
     /// obstacle.
     x_cut: f64,
+    /// The equilibrium before the current one, for the secant predictor.
+    previous: Option<Network>,
 }
 
 impl Flow {
@@ -124,6 +126,7 @@ impl Flow {
             push: PushConstraint { offsets, target },
             multipliers,
             x_cut,
+            previous: None,
         })
     }
 
@@ -134,6 +137,9 @@ impl Flow {
         let iteration = self.iteration + 1;
         let lx = self.net.domain.lx;
         let saved = self.net.clone();
+        if let Some(previous) = &self.previous {
+            predict(&mut self.net, previous);
+        }
         let mut push = self.push.clone();
         push.target += lx * self.spec.area_step;
         let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
@@ -156,6 +162,7 @@ impl Flow {
             }
         }
         self.push = push;
+        self.previous = Some(saved);
         self.multipliers.clear();
         self.multipliers.extend_from_slice(&report.pressures);
         self.multipliers.push(report.push_multiplier.unwrap_or(0.0));
@@ -187,6 +194,48 @@ impl Flow {
 
     pub fn spec(&self) -> &FlowSpec {
         &self.spec
+    }
+}
+
+/// Secant predictor of a quasistatic sequence: when `previous` has the same topology as `net`,
+/// move `net` on by the change from `previous` to `net` (each push moves the foam by about the same
+/// amount), so that Newton starts with an error of second order in the push. Unwrapped by
+/// periods (the equilibria are wrapped into the cell); left unchanged if the result is invalid.
+fn predict(net: &mut Network, previous: &Network) {
+    let same = net.vertices.len() == previous.vertices.len()
+        && net.films.len() == previous.films.len()
+        && net.films.iter().zip(&previous.films).all(|(a, b)| a.ends == b.ends && a.bubbles == b.bubbles)
+        && net.vertices.iter().zip(&previous.vertices).all(|(a, b)| {
+            std::mem::discriminant(&a.anchor) == std::mem::discriminant(&b.anchor)
+        });
+    if !same {
+        return;
+    }
+    let dom = net.domain;
+    let unwrap = |d: f64, period: f64| d - period * (d / period).round();
+    let mut next = net.clone();
+    for (v, old) in next.vertices.iter_mut().zip(&previous.vertices) {
+        let mut d = v.pos - old.pos;
+        d.x = unwrap(d.x, dom.lx);
+        if dom.is_periodic_y() {
+            d.y = unwrap(d.y, dom.height());
+        }
+        match (v.anchor, old.anchor) {
+            (Anchor::Free, _) => v.pos += d,
+            (Anchor::Wall(_), _) => v.pos.x += d.x,
+            (Anchor::Obstacle { s }, Anchor::Obstacle { s: s_old }) => {
+                let outline = net.obstacle.as_ref().expect("obstacle vertices need the obstacle");
+                let s = outline.wrap(s + unwrap(s - s_old, outline.perimeter()));
+                *v = Vertex { pos: outline.point(s), anchor: Anchor::Obstacle { s } };
+            }
+            _ => unreachable!("same anchors checked above"),
+        }
+    }
+    for (f, old) in next.films.iter_mut().zip(&previous.films) {
+        f.phi += f.phi - old.phi;
+    }
+    if next.validate().is_ok() {
+        *net = next;
     }
 }
 
@@ -288,20 +337,21 @@ fn set_obstacle(net: &mut Network, outline: Outline) -> bool {
     true
 }
 
-/// Scale the target areas so that they fill the channel around an obstacle of area `obstacle`
-/// (the outline's own area: any mismatch would all land on the bubble whose constraint is
-/// dropped).
+/// Scale the target areas so that they fill the channel around an obstacle of area `obstacle`.
+/// The scaled targets add up to the free area only to ~n ulps, and the geometric sum of the
+/// areas (any state) differs from `domain - obstacle` by round-off: the last bubble, whose
+/// constraint the solver drops as implied, takes what the others leave of the geometric sum, so
+/// that the constraints are consistent to the last digit.
 fn fit_targets(net: &mut Network, base: &[f64], obstacle: f64) {
     let free = net.domain.area() - obstacle;
     let sum: f64 = base.iter().sum();
     for (b, t) in net.bubbles.iter_mut().zip(base) {
         b.target_area = t * free / sum;
     }
-    // The scaled targets add up to `free` only to ~n ulps; the last bubble (whose constraint the
-    // solver drops as redundant) takes the remainder, so that the constraints stay consistent.
     let n = net.bubbles.len();
+    let geometric: f64 = (0..n).map(|b| net.area(b)).sum();
     let others: f64 = net.bubbles[..n - 1].iter().map(|b| b.target_area).sum();
-    net.bubbles[n - 1].target_area = free - others;
+    net.bubbles[n - 1].target_area = geometric - others;
 }
 
 /// Insertion as in the paper: the bubble containing the obstacle's centre becomes the obstacle

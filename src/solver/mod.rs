@@ -173,6 +173,11 @@ pub fn relax_from(
         Some(m) if m.len() == n_mult && m.iter().all(|x| x.is_finite()) => m.to_vec(),
         _ => vec![0.0; n_mult],
     };
+    // Pressures are defined up to a constant, but the solver's are those with the last (dropped)
+    // bubble at 0: its constraint row is absent, so any other choice would show up as a force.
+    if let Some(&last) = p[..net.bubbles.len()].last() {
+        p[..net.bubbles.len()].iter_mut().for_each(|x| *x -= last);
+    }
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
     let stage_opts = SolverOptions { force_tolerance: 1e-6, area_tolerance: 1e-9, ..opts.clone() };
