@@ -6,6 +6,7 @@ use foamflow::geometry::Vec2;
 use foamflow::geometry::domain::Domain;
 use foamflow::geometry::outline::Shape;
 use foamflow::solver::SolverOptions;
+use foamflow::statistics::Summary;
 
 fn flow_spec(bubbles: usize, seed: u64, shape: Shape, a_r: f64, iterations: usize) -> FlowSpec {
     let domain = Domain::walls(1.0, 0.5);
@@ -19,131 +20,171 @@ fn flow_spec(bubbles: usize, seed: u64, shape: Shape, a_r: f64, iterations: usiz
     }
 }
 
+/// Run every iteration, checking after each that the network is valid, every area is held and
+/// nothing is NaN.
 fn run(spec: &FlowSpec) -> (Flow, Vec<IterationRecord>) {
     let mut flow = Flow::prepare(spec).unwrap();
-    let records = (0..spec.iterations).map(|_| flow.step().unwrap()).collect();
+    let mut records = Vec::new();
+    for _ in 0..spec.iterations {
+        let r = flow.step().unwrap_or_else(|e| panic!("{e}"));
+        flow.net.validate().unwrap_or_else(|e| panic!("iteration {}: {e}", r.iteration));
+        // The solver's area tolerance is 1e-13 relative (with a round-off floor near 1e-13 here).
+        assert!(r.area_residual < 1e-12, "iteration {}: area residual {:e}", r.iteration, r.area_residual);
+        assert!(r.force_residual < 1e-9, "iteration {}: force residual {:e}", r.iteration, r.force_residual);
+        records.push(r);
+    }
     (flow, records)
+}
+
+/// A flow with the push ten times the paper's per iteration (small foams need fewer iterations to
+/// reach the steady flow; each push still moves the foam by only 1/8 of a bubble diameter).
+fn summary(shape: Shape, a_r: f64, seed: u64) -> Summary {
+    let spec = FlowSpec { area_step: 5e-3, transient: 40, ..flow_spec(150, seed, shape, a_r, 160) };
+    let (_, records) = run(&spec);
+    Summary::of(&records, spec.transient).unwrap()
 }
 
 #[test]
 fn momentum_balance_holds_at_every_iteration() {
-    let spec = flow_spec(150, 3, Shape::Circle, 4.0, 60);
-    let (flow, records) = run(&spec);
-    flow.net.validate().unwrap();
-    let t1s: usize = records.iter().map(|r| r.topology.total()).sum();
+    let spec = FlowSpec { area_step: 5e-3, ..flow_spec(150, 3, Shape::Circle, 4.0, 80) };
+    let (_, records) = run(&spec);
+    let changes: usize = records.iter().map(|r| r.topology.total()).sum();
+    // The foam travels 0.8 of the channel: many T1s happen, and the balance holds through them.
+    assert!(changes > 10, "only {changes} topological changes");
+    // W * jump = drag exactly at equilibrium; the solver's force residual (1e-10) bounds the
+    // difference far below 1e-8 (measured ~1e-14).
     for r in &records {
-        let f = r.forces.unwrap();
-        eprintln!(
-            "it {:3} drag {:+.6} lift {:+.6} jump*W {:+.6} resid {:+.2e} newton {} t1 {} {:.1} ms",
-            r.iteration, f.drag, f.lift, r.push_pressure_jump * 0.5, r.momentum_residual.unwrap(), r.newton_steps, r.topology.total(), r.seconds * 1e3
-        );
-    }
-    eprintln!("t1s {t1s}");
-    for r in &records {
-        assert!(r.momentum_residual.unwrap().abs() < 1e-8, "iteration {}: {:?}", r.iteration, r.momentum_residual);
+        let residual = r.momentum_residual.unwrap();
+        assert!(residual.abs() < 1e-8, "iteration {}: W * jump - drag = {residual:e}", r.iteration);
     }
 }
 
+
 #[test]
-#[ignore]
-fn trace_one() {
-    let spec = flow_spec(150, 3, Shape::Circle, 4.0, 3);
-    let mut flow = Flow::prepare(&spec).unwrap();
-    flow.step().unwrap();
-    flow.step().unwrap();
-    eprintln!("----");
-    unsafe { std::env::set_var("FOAMFLOW_TRACE", "1") };
-    flow.step().unwrap();
+fn symmetric_obstacles_have_no_mean_lift() {
+    for shape in [Shape::Circle, Shape::square()] {
+        let s = summary(shape.clone(), 4.0, 5);
+        let lift = &s.forces.as_ref().unwrap().lift;
+        eprintln!("{shape:?}: lift {:.4} +- {:.4} (stderr {:.4}, plateau {})", lift.mean, lift.std, lift.stderr, lift.plateau);
+        // Zero within three standard errors of the mean (blocked: successive iterations are
+        // correlated), and small against the drag.
+        assert!(lift.mean.abs() < 3.0 * lift.stderr, "{shape:?}: mean lift {} +- {}", lift.mean, lift.stderr);
+    }
 }
 
 #[test]
-#[ignore]
-fn area_sums() {
-    let spec = flow_spec(150, 3, Shape::Circle, 4.0, 3);
-    let flow = Flow::prepare(&spec).unwrap();
-    let net = &flow.net;
-    let o = net.obstacle.as_ref().unwrap();
-    let sa: f64 = (0..net.bubbles.len()).map(|b| net.area(b)).sum();
-    let st: f64 = net.bubbles.iter().map(|b| b.target_area).sum();
-    eprintln!("sum areas {sa:.17e} sum targets {st:.17e} domain-obstacle {:.17e} obstacle {:.17e}", net.domain.area() - o.area(), o.area());
-    // contact areas total vs obstacle area minus polygon of feet
-    let mut ca = 0.0;
-    for b in &net.bubbles { for s in &b.sides { if let foamflow::network::Side::Contact{boundary: foamflow::network::Boundary::Obstacle, from, to, ..} = s { ca += net.obstacle_contact_area(*from, *to); } } }
-    let feet: Vec<(f64, Vec2)> = { let mut f: Vec<(f64, Vec2)> = net.vertices.iter().filter_map(|v| v.anchor.obstacle_s().map(|s| (s, v.pos))).collect(); f.sort_by(|a,b| a.0.total_cmp(&b.0)); f };
-    let mut poly = 0.0; for k in 0..feet.len() { let (a, b) = (feet[k].1, feet[(k+1)%feet.len()].1); poly += 0.5*(a.x*b.y - a.y*b.x); }
-    eprintln!("contact areas {ca:.17e} feet polygon {poly:.17e} sum {:.17e}", ca + poly);
+fn asymmetric_aerofoil_lifts_downwards_mostly_by_pressure() {
+    let s = summary(Shape::AsymmetricAerofoil { r1: 1.0, r2: 0.35, theta1: 0.9 }, 4.0, 5);
+    let f = s.forces.as_ref().unwrap();
+    eprintln!("lift {:.4} +- {:.4}; network {:.4}, pressure {:.4}", f.lift.mean, f.lift.stderr, f.network_lift.mean, f.pressure_lift.mean);
+    assert!(f.lift.mean + 3.0 * f.lift.stderr < 0.0, "lift {} +- {}", f.lift.mean, f.lift.stderr);
+    assert!(f.pressure_lift.mean < f.network_lift.mean, "pressure {} network {}", f.pressure_lift.mean, f.network_lift.mean);
 }
 
 #[test]
-#[ignore]
-fn paper_scale_timing() {
-    let domain = Domain::walls(1.0, 0.8);
-    let spec = FlowSpec {
-        foam: FoamSpec { domain, bubbles: 725, seed: 1, lloyd_steps: 2, areas: AreaDistribution::Monodisperse, gamma: 1.0 },
-        solver: SolverOptions::default(),
-        obstacle: Some(ObstacleSpec { shape: Shape::Circle, area_ratio: 10.0, centre: Vec2::new(0.5, 0.4), incidence: 0.0, growth_steps: 10 }),
-        area_step: 5e-4,
-        iterations: 200,
-        transient: 0,
+fn blunt_and_large_obstacles_drag_more() {
+    let drag = |shape: Shape, a_r: f64| {
+        let s = summary(shape.clone(), a_r, 5);
+        let d = s.forces.unwrap().drag;
+        eprintln!("{shape:?} a_r {a_r}: drag {:.4} +- {:.4}", d.mean, d.stderr);
+        d
     };
-    let t = std::time::Instant::now();
-    let mut flow = Flow::prepare(&spec).unwrap();
-    eprintln!("prepare {:.2} s", t.elapsed().as_secs_f64());
-    let t = std::time::Instant::now();
-    let (mut newton, mut t1, mut worst) = (0, 0, 0.0f64);
-    for i in 0..spec.iterations {
-        let r = flow.step().unwrap_or_else(|e| panic!("{i}: {e}"));
-        newton += r.newton_steps;
-        t1 += r.topology.total();
-        worst = worst.max(r.momentum_residual.unwrap().abs());
-        if i % 20 == 0 { let f = r.forces.unwrap(); eprintln!("{i}: drag {:.4} lift {:.4} t1 {t1}", f.drag, f.lift); }
-    }
-    let dt = t.elapsed().as_secs_f64();
-    eprintln!("{} iterations in {dt:.2} s ({:.2} ms each), newton {newton}, changes {t1}, worst momentum {worst:.1e}", spec.iterations, 1e3 * dt / spec.iterations as f64);
+    let vertical = drag(Shape::VerticalStadium, 4.0);
+    let horizontal = drag(Shape::HorizontalStadium, 4.0);
+    assert!(vertical.mean - 3.0 * vertical.stderr > horizontal.mean + 3.0 * horizontal.stderr);
+    let small = drag(Shape::Circle, 2.0);
+    let large = drag(Shape::Circle, 8.0);
+    assert!(large.mean - 3.0 * large.stderr > small.mean + 3.0 * small.stderr);
 }
 
+/// Stiff and extreme scenes: each either completes its iterations or stops with an error that
+/// says what failed, and in both cases the foam is a valid equilibrium with finite numbers (the
+/// failed iteration is rolled back).
 #[test]
-#[ignore]
-fn paper_scale_trace() {
-    let domain = Domain::walls(1.0, 0.8);
-    let spec = FlowSpec {
-        foam: FoamSpec { domain, bubbles: 725, seed: 1, lloyd_steps: 2, areas: AreaDistribution::Monodisperse, gamma: 1.0 },
-        solver: SolverOptions::default(),
-        obstacle: Some(ObstacleSpec { shape: Shape::Circle, area_ratio: 10.0, centre: Vec2::new(0.5, 0.4), incidence: 0.0, growth_steps: 10 }),
-        area_step: 5e-4,
-        iterations: 30,
-        transient: 0,
+fn stiff_scenes_complete_or_stop_cleanly() {
+    let base = || flow_spec(150, 7, Shape::Circle, 4.0, 25);
+    let with_obstacle = |spec: FlowSpec, f: &dyn Fn(&mut ObstacleSpec)| {
+        let mut spec = spec;
+        f(spec.obstacle.as_mut().unwrap());
+        spec
     };
-    let mut flow = Flow::prepare(&spec).unwrap();
-    for _ in 0..25 { flow.step().unwrap(); }
-    let net = &flow.net;
-    for b in [5usize] {
-        eprintln!("bubble {b}: centroid {:?} target {:.3e} sides {:?}", net.centroid(b), net.bubbles[b].target_area, net.bubbles[b].sides);
-        for s in &net.bubbles[b].sides { if let foamflow::network::Side::Film{film, ..} = s { eprintln!("  film {film} len {:.3e} phi {:.3} ends {:?}", net.film_length(*film), net.films[*film].phi, net.films[*film].ends.map(|v| net.vertices[v].anchor)); } }
+    let cases: Vec<(&str, FlowSpec)> = vec![
+        ("a_r = 30", with_obstacle(base(), &|o| o.area_ratio = 30.0)),
+        ("corner radius L/32", with_obstacle(base(), &|o| o.shape = Shape::RoundedSquare { corner_fraction: 1.0 / 32.0 })),
+        ("obstacle at y = 0.25 W", with_obstacle(base(), &|o| o.centre.y = 0.125)),
+        ("dA ten times the paper's", FlowSpec { area_step: 5e-3, ..base() }),
+        ("l_c = 1e-5", FlowSpec { solver: SolverOptions { t1_length: 1e-5, ..SolverOptions::default() }, ..base() }),
+        // Circle of radius r = sqrt(4 A_b / pi) (a_r = 4) with a gap of 0.1 d_b to the bottom wall.
+        ("obstacle nearly touching a wall", with_obstacle(base(), &|o| {
+            let a_b = 0.5 / 150.0;
+            let r = (4.0 * a_b / std::f64::consts::PI).sqrt();
+            o.centre.y = r + 0.1 * (4.0 * a_b / std::f64::consts::PI).sqrt();
+        })),
+    ];
+    for (name, spec) in cases {
+        let mut flow = match Flow::prepare(&spec) {
+            Ok(f) => f,
+            Err(e) => {
+                let msg = e.to_string();
+                eprintln!("{name}: stopped while preparing: {msg}");
+                assert!(msg.len() > 10, "{name}: unhelpful error {msg:?}");
+                continue;
+            }
+        };
+        let mut done = 0;
+        for _ in 0..spec.iterations {
+            match flow.step() {
+                Ok(r) => {
+                    let f = r.forces.unwrap();
+                    for x in [f.drag, f.lift, f.torque, r.energy, r.push_pressure_jump] {
+                        assert!(x.is_finite(), "{name}: iteration {}: non-finite output", r.iteration);
+                    }
+                    assert!(r.momentum_residual.unwrap().abs() < 1e-8, "{name}: iteration {}", r.iteration);
+                    done += 1;
+                }
+                Err(e) => {
+                    eprintln!("{name}: stopped at iteration {}: {e}", flow.iteration() + 1);
+                    assert!(e.to_string().contains("iteration"), "{name}: {e}");
+                    break;
+                }
+            }
+            flow.net.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        assert_eq!(films_cross(&flow.net), None, "{name}: crossed films");
+        eprintln!("{name}: {done} of {} iterations", spec.iterations);
     }
-    unsafe { std::env::set_var("FOAMFLOW_TRACE", "1") };
-    for _ in 0..3 { let r = flow.step().unwrap(); eprintln!("---- {} ms", r.seconds * 1e3); }
 }
 
-#[test]
-#[ignore]
-fn predictor_error() {
-    let spec = flow_spec(150, 3, Shape::Circle, 4.0, 3);
-    let mut flow = Flow::prepare(&spec).unwrap();
-    flow.step().unwrap();
-    let a = flow.net.clone();
-    flow.step().unwrap();
-    let b = flow.net.clone();
-    flow.step().unwrap();
-    let c = flow.net.clone();
-    let lx = 1.0;
-    let un = |d: f64| d - lx * (d / lx).round();
-    let mut worst = Vec::new();
-    for v in 0..a.vertices.len() {
-        let d1 = Vec2::new(un(b.vertices[v].pos.x - a.vertices[v].pos.x), b.vertices[v].pos.y - a.vertices[v].pos.y);
-        let d2 = Vec2::new(un(c.vertices[v].pos.x - b.vertices[v].pos.x), c.vertices[v].pos.y - b.vertices[v].pos.y);
-        worst.push(((d2 - d1).norm(), d1.norm(), v, c.vertices[v].anchor));
+/// Whether any two films cross (away from shared vertices): each arc as a 16-segment polyline,
+/// compared with every other film's periodic images. For test-sized foams only (quadratic).
+fn films_cross(net: &foamflow::network::Network) -> Option<(usize, usize)> {
+    use foamflow::geometry::arc::{cross, point_at};
+    let poly = |f: usize| -> Vec<Vec2> {
+        let a = net.vertices[net.films[f].ends[0]].pos;
+        (0..=16).map(|k| a + point_at(net.chord(f), net.films[f].phi, k as f64 / 16.0)).collect()
+    };
+    let polys: Vec<Vec<Vec2>> = (0..net.films.len()).map(poly).collect();
+    let hit = |p: Vec2, q: Vec2, r: Vec2, s: Vec2| {
+        let d = |a: Vec2, b: Vec2, c: Vec2| cross(b - a, c - a);
+        d(p, q, r) * d(p, q, s) < 0.0 && d(r, s, p) * d(r, s, q) < 0.0
+    };
+    for f in 0..polys.len() {
+        for g in f + 1..polys.len() {
+            let (ef, eg) = (net.films[f].ends, net.films[g].ends);
+            if ef.iter().any(|v| eg.contains(v)) {
+                continue;
+            }
+            for i in -1..=1 {
+                let off = net.domain.offset([i, 0]);
+                for a in polys[f].windows(2) {
+                    for b in polys[g].windows(2) {
+                        if hit(a[0], a[1], b[0] + off, b[1] + off) {
+                            return Some((f, g));
+                        }
+                    }
+                }
+            }
+        }
     }
-    worst.sort_by(|x, y| y.0.total_cmp(&x.0));
-    for w in &worst[..8] { eprintln!("{w:?}"); }
+    None
 }

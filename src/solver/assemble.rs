@@ -36,6 +36,8 @@ pub struct Evaluation {
     /// Position gradient of the Lagrangian per vertex (energy minus multipliers times constraint
     /// gradients), for the obstacle vertices' curvature terms.
     pos_grad: Vec<crate::geometry::Vec2>,
+    /// Storage of the push constraint's derivatives, reused between evaluations.
+    moment: super::moment::MomentDerivatives,
 }
 
 impl Evaluation {
@@ -250,7 +252,8 @@ impl Evaluation {
     fn emit_push(&mut self, net: &Network, dofs: &DofMap, p: &[f64], row: usize, offsets: &[i32], target: f64) {
         let nb = net.bubbles.len();
         let mu = p[nb];
-        let d = super::moment::x_moment_derivatives(net, offsets);
+        let mut d = std::mem::take(&mut self.moment);
+        super::moment::x_moment_derivatives_into(net, offsets, &mut d);
         self.push_error = d.value - target;
         for (v, &g) in d.vertex_grad.iter().enumerate() {
             self.add_jac(dofs, p, nb, v, g);
@@ -285,6 +288,7 @@ impl Evaluation {
             self.emit_vertex_scalar(dofs, b, k, Vec2::new(h[(2, 4)], h[(3, 4)]));
             self.emit(k, k, h[(4, 4)]);
         }
+        self.moment = d;
     }
 
     /// Gradient of the Lagrangian, `dE/dz - J^T p`, over the primal unknowns.

@@ -127,7 +127,7 @@ impl FilmTerm {
 
 /// M with its exact gradient and Hessian, in raw variables: vertex positions (both coordinates,
 /// before any projection on vertex dofs) and film shapes `phi`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct MomentDerivatives {
     pub value: f64,
     /// dM / dP_v per vertex (all unwrapped corners of the vertex summed).
@@ -179,15 +179,23 @@ impl MomentDerivatives {
 
 /// [`x_moment`] with its exact gradient and Hessian (see [`MomentDerivatives`]).
 pub fn x_moment_derivatives(net: &Network, offsets: &[i32]) -> MomentDerivatives {
+    let mut out = MomentDerivatives::default();
+    x_moment_derivatives_into(net, offsets, &mut out);
+    out
+}
+
+/// [`x_moment_derivatives`] into `out`, reusing its storage (the solver evaluates it at every
+/// Newton step and line-search trial; fresh buffers of this size cost page faults).
+pub fn x_moment_derivatives_into(net: &Network, offsets: &[i32], out: &mut MomentDerivatives) {
     assert_eq!(offsets.len(), net.bubbles.len());
-    let mut out = MomentDerivatives {
-        value: 0.0,
-        vertex_grad: vec![Vec2::zeros(); net.vertices.len()],
-        film_grad: vec![0.0; net.films.len()],
-        pairs: Vec::new(),
-        films: Vec::new(),
-        contacts: Vec::new(),
-    };
+    out.value = 0.0;
+    out.vertex_grad.clear();
+    out.vertex_grad.resize(net.vertices.len(), Vec2::zeros());
+    out.film_grad.clear();
+    out.film_grad.resize(net.films.len(), 0.0);
+    out.pairs.clear();
+    out.films.clear();
+    out.contacts.clear();
     for (b, &k) in offsets.iter().enumerate() {
         let cs = corners(net, b);
         let n = cs.len();
@@ -244,7 +252,6 @@ pub fn x_moment_derivatives(net: &Network, offsets: &[i32]) -> MomentDerivatives
         }
         out.value += value;
     }
-    out
 }
 
 /// Offsets putting each bubble's unwrapped polygon centroid ([`Network::centroid`]) in
