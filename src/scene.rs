@@ -1,18 +1,22 @@
 //! Scene files: what to simulate, as TOML.
 //!
 //! A scene is one TOML document whose top-level tables are sections, each its own struct:
-//! `[channel]` and `[foam]` are required, `[solver]` and `[topology]` are optional (their keys
-//! take documented defaults). Every struct denies unknown keys, so a misspelt key is an error that
+//! `[channel]` and `[foam]` are required; `[solver]`, `[topology]`, `[obstacle]` and `[run]` are
+//! optional (their keys take documented defaults; without `[obstacle]` the foam flows through an
+//! empty channel). Every struct denies unknown keys, so a misspelt key is an error that
 //! names it, and every value is checked after parsing ([`Scene::validate`]): an impossible value is
 //! an error naming its key path (`foam.bubbles = 1: need at least 2 bubbles`) and the file.
 //!
-//! New sections (obstacle, push, run, record, ...) are added as further optional fields of
-//! [`Scene`], so existing scene files stay valid.
+//! New sections (record, ...) are added as further optional fields of [`Scene`], so existing
+//! scene files stay valid.
 //!
 //! The JSON schema in `schemas/scene.schema.json` is generated from these types
 //! ([`json_schema`]); doc comments become its descriptions.
+use crate::flow::{FlowSpec, ObstacleSpec};
 use crate::generate::{AreaDistribution, FoamSpec};
+use crate::geometry::Vec2;
 use crate::geometry::domain::{Domain, YBoundary};
+use crate::geometry::outline::{self, Shape};
 use crate::solver::SolverOptions;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -24,6 +28,13 @@ pub const DEFAULT_SCENE_TOML: &str = include_str!("../scenes/default.toml");
 
 /// Source name of the embedded default scene in messages.
 pub const DEFAULT_SCENE_NAME: &str = "<embedded default scene>";
+
+/// The embedded default scene of `foamflow run` (`scenes/circle.toml`: the paper's set-up with a
+/// circular obstacle).
+pub const DEFAULT_FLOW_SCENE_TOML: &str = include_str!("../scenes/circle.toml");
+
+/// Source name of the embedded default flow scene in messages.
+pub const DEFAULT_FLOW_SCENE_NAME: &str = "<embedded circle scene>";
 
 /// Most bubbles a scene may ask for (a guard against typos that would exhaust memory).
 pub const MAX_BUBBLES: usize = 1_000_000;
@@ -50,6 +61,16 @@ pub struct Scene {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schemars(with = "Topology")]
     pub topology: Option<Topology>,
+    /// The obstacle the foam flows around (`foamflow run`). Optional: when absent the foam flows
+    /// through an empty channel and no forces are reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "Obstacle")]
+    pub obstacle: Option<Obstacle>,
+    /// Length of the run and size of the push (`foamflow run`). Optional: when absent, every key
+    /// takes its default (the paper's run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "Run")]
+    pub run: Option<Run>,
 }
 
 /// The channel: periodic in x, bounded in y by two free-slip walls (films meet them at 90
@@ -215,6 +236,225 @@ impl Default for Topology {
     }
 }
 
+fn default_corner_fraction() -> f64 {
+    0.125
+}
+fn default_ellipse_tolerance() -> f64 {
+    1e-4
+}
+fn default_growth_steps() -> usize {
+    10
+}
+
+/// The obstacle: a bubble near `centre` is captured, constrained to `shape` and grown to
+/// `area_ratio` mean bubble areas, then held fixed while the foam flows past it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    /// Shape of the outline, as an inline table with a `kind` key, e.g. `{ kind = "circle" }`.
+    /// Lengths in it are in any unit: the outline is scaled to the area `area_ratio * A_b`.
+    /// Required.
+    pub shape: ObstacleShape,
+    /// Obstacle area over the mean bubble area, `a_r = A_obs / A_b` with `A_b = length * width /
+    /// bubbles` (dimensionless). Required; must be positive, and the grown obstacle must fit in
+    /// the channel. The paper: 10 (2 to 30).
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub area_ratio: f64,
+    /// Centroid of the obstacle, `[x, y]` in length units. Default: the centre of the channel,
+    /// `[length / 2, width / 2]` (the paper's reference place; it also tries y = 0.25 and 0.75
+    /// width).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "[f64; 2]")]
+    pub centre: Option<[f64; 2]>,
+    /// Angle of incidence: the shape is turned counter-clockwise by this about its centroid, in
+    /// degrees (the flow runs along +x). Default: 0.
+    #[serde(default)]
+    pub incidence_degrees: f64,
+    /// Number of steps in which the captured bubble grows to the obstacle's area, each relaxed
+    /// with T1s. Default: 10; at least 1.
+    #[serde(default = "default_growth_steps")]
+    #[schemars(range(min = 1))]
+    pub growth_steps: usize,
+}
+
+/// Obstacle shapes (Boulogne & Cox 2011, figure 1, and Dollet et al.'s ellipse). Every shape is a
+/// closed chain of circular arcs and straight segments with rounded corners; lengths in these
+/// tables are relative (the outline is scaled to the obstacle's area).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ObstacleShape {
+    /// Circle of radius R: cross-section H = 2R.
+    Circle {},
+    /// Square of side 2R with a semicircle of radius R on its left and right (upstream and
+    /// downstream): H = 2R.
+    HorizontalStadium {},
+    /// The same standing up, semicircles above and below: H = 4R.
+    VerticalStadium {},
+    /// Square of side L with corners rounded to the radius `corner_fraction * L`: H = L.
+    RoundedSquare {
+        /// Corner radius over side length (dimensionless). Default: 0.125 (the paper's R = L/8);
+        /// strictly between 0 and 0.5.
+        #[serde(default = "default_corner_fraction")]
+        #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 0.5))]
+        corner_fraction: f64,
+    },
+    /// The rounded square turned by 45 degrees, a corner pointing upstream: H about sqrt(2) L.
+    Diamond {
+        /// Corner radius over side length (dimensionless). Default: 0.125 (the paper's R = L/8);
+        /// strictly between 0 and 0.5.
+        #[serde(default = "default_corner_fraction")]
+        #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 0.5))]
+        corner_fraction: f64,
+    },
+    /// Up-down symmetric aerofoil: a leading circle of radius `r1` (upstream) and a trailing
+    /// circle of radius `r2`, centres `l` apart on the axis, joined by tangent lines:
+    /// H = 2 max(r1, r2).
+    SymmetricAerofoil {
+        /// Radius of the leading (upstream) circle, relative length. Required; positive.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        r1: f64,
+        /// Radius of the trailing (downstream) circle, relative length. Required; positive.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        r2: f64,
+        /// Distance between the two centres, relative length. Required; must exceed |r1 - r2|.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        l: f64,
+    },
+    /// Up-down asymmetric aerofoil, a bent stadium: the annular sector between radii `r1` and
+    /// `r1 + 2 r2` spanning `2 theta1`, capped by semicircles of radius `r2`, concave side down:
+    /// H = (r1 + r2)(1 - cos theta1) + 2 r2. The paper's figure 6b: r1 = 3, r2 = 0.75, theta1 =
+    /// 30 degrees.
+    AsymmetricAerofoil {
+        /// Inner radius of the bend, relative length. Required; positive.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        r1: f64,
+        /// Radius of the end caps (half the thickness), relative length. Required; positive.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        r2: f64,
+        /// Half the angle the bend spans, in degrees. Required; strictly between 0 and 180 (the
+        /// caps must not overlap).
+        #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 180))]
+        theta1_degrees: f64,
+    },
+    /// Flat-bottomed aerofoil: a flat underside, round leading and trailing edges and an upper
+    /// arc of large radius. The paper's figure 7b (units of d_b, with area_ratio = 9): leading
+    /// 0.41, trailing 0.17, upper 3.46, height 1.59.
+    FlatBottomedAerofoil {
+        /// Radius of the leading (upstream) edge, relative length. Required; positive.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        leading: f64,
+        /// Radius of the trailing edge, relative length. Required; positive.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        trailing: f64,
+        /// Radius of the upper arc, relative length. Required; must exceed both edge radii.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        upper: f64,
+        /// Total height (the cross-section H), relative length. Required; above both edge
+        /// diameters and below the upper diameter.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        height: f64,
+    },
+    /// Convex polygon whose corners are rounded by arcs of `radius` tangent to both sides.
+    RoundedPolygon {
+        /// Corners `[[x, y], ...]`, counter-clockwise, relative lengths. Required; at least 3,
+        /// convex.
+        #[schemars(length(min = 3))]
+        corners: Vec<[f64; 2]>,
+        /// Radius of the rounded corners, relative length. Required; positive, and it must fit on
+        /// every side.
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        radius: f64,
+    },
+    /// Ellipse with semi-axes `aspect : 1`, long axis along x before incidence (Dollet et al.
+    /// 2006, whose lift is largest at 45 degrees incidence), approximated by circular arcs.
+    Ellipse {
+        /// Semi-major over semi-minor axis (dimensionless). Required; at least 1.
+        #[schemars(range(min = 1))]
+        aspect: f64,
+        /// Largest distance from the arcs to the true ellipse, relative to the semi-major axis.
+        /// Default: 1e-4; positive.
+        #[serde(default = "default_ellipse_tolerance")]
+        #[schemars(extend("exclusiveMinimum" = 0))]
+        tolerance: f64,
+    },
+}
+
+impl ObstacleShape {
+    /// The `kind` of the shape as written in a scene.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ObstacleShape::Circle {} => "circle",
+            ObstacleShape::HorizontalStadium {} => "horizontal_stadium",
+            ObstacleShape::VerticalStadium {} => "vertical_stadium",
+            ObstacleShape::RoundedSquare { .. } => "rounded_square",
+            ObstacleShape::Diamond { .. } => "diamond",
+            ObstacleShape::SymmetricAerofoil { .. } => "symmetric_aerofoil",
+            ObstacleShape::AsymmetricAerofoil { .. } => "asymmetric_aerofoil",
+            ObstacleShape::FlatBottomedAerofoil { .. } => "flat_bottomed_aerofoil",
+            ObstacleShape::RoundedPolygon { .. } => "rounded_polygon",
+            ObstacleShape::Ellipse { .. } => "ellipse",
+        }
+    }
+
+    /// The outline shape of the geometry module (angles in radians there).
+    pub fn to_shape(&self) -> Shape {
+        match *self {
+            ObstacleShape::Circle {} => Shape::Circle,
+            ObstacleShape::HorizontalStadium {} => Shape::HorizontalStadium,
+            ObstacleShape::VerticalStadium {} => Shape::VerticalStadium,
+            ObstacleShape::RoundedSquare { corner_fraction } => Shape::RoundedSquare { corner_fraction },
+            ObstacleShape::Diamond { corner_fraction } => Shape::Diamond { corner_fraction },
+            ObstacleShape::SymmetricAerofoil { r1, r2, l } => Shape::SymmetricAerofoil { r1, r2, l },
+            ObstacleShape::AsymmetricAerofoil { r1, r2, theta1_degrees } => {
+                Shape::AsymmetricAerofoil { r1, r2, theta1: theta1_degrees.to_radians() }
+            }
+            ObstacleShape::FlatBottomedAerofoil { leading, trailing, upper, height } => {
+                Shape::FlatBottomedAerofoil { leading, trailing, upper, height }
+            }
+            ObstacleShape::RoundedPolygon { ref corners, radius } => {
+                Shape::RoundedPolygon { corners: corners.iter().map(|&[x, y]| Vec2::new(x, y)).collect(), radius }
+            }
+            ObstacleShape::Ellipse { aspect, tolerance } => Shape::Ellipse { aspect, tolerance },
+        }
+    }
+}
+
+fn default_iterations() -> usize {
+    1500
+}
+fn default_transient() -> usize {
+    600
+}
+fn default_area_step() -> f64 {
+    5e-4
+}
+
+/// The run: how far the foam is pushed, and which iterations are averaged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// Number of push iterations (push, relax with T1s, forces). Default: 1500 (the paper's);
+    /// at least 1.
+    #[serde(default = "default_iterations")]
+    #[schemars(range(min = 1))]
+    pub iterations: usize,
+    /// Iterations discarded as transient before averaging (the foam's memory of its initial
+    /// state). Default: 600 (the paper's); must be below `iterations`.
+    #[serde(default = "default_transient")]
+    pub transient: usize,
+    /// Area pushed across the seam per iteration, dA, in area units. Default: 5e-4 (the paper's,
+    /// about half a bubble in its channel); must be positive.
+    #[serde(default = "default_area_step")]
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub area_step: f64,
+}
+
+impl Default for Run {
+    fn default() -> Self {
+        Run { iterations: default_iterations(), transient: default_transient(), area_step: default_area_step() }
+    }
+}
+
 /// One impossible value in a scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Problem {
@@ -330,6 +570,13 @@ impl Scene {
             .expect("the embedded default scene is valid (checked by a test)")
     }
 
+    /// The embedded default scene of `foamflow run` (`scenes/circle.toml`): the paper's channel
+    /// and foam with a circular obstacle of area ratio 10, pushed 1500 times by 5e-4.
+    pub fn default_flow_scene() -> Scene {
+        Scene::from_toml_str(DEFAULT_FLOW_SCENE_TOML, DEFAULT_FLOW_SCENE_NAME)
+            .expect("the embedded flow scene is valid (checked by a test)")
+    }
+
     /// Every impossible value of the scene, in key order; empty when the scene is usable.
     pub fn validate(&self) -> Vec<Problem> {
         let mut c = Checker { problems: Vec::new() };
@@ -364,7 +611,120 @@ impl Scene {
         if let Some(t) = &self.topology {
             c.at_least("topology.t1_length", t.t1_length, 0.0);
         }
+        if let Some(run) = &self.run {
+            if run.iterations < 1 {
+                c.fail("run.iterations", run.iterations, "need at least 1 iteration");
+            }
+            if run.transient >= run.iterations {
+                c.fail(
+                    "run.transient",
+                    run.transient,
+                    &format!("must be below run.iterations = {} (some iterations must be averaged)", run.iterations),
+                );
+            }
+            c.positive("run.area_step", run.area_step);
+        }
+        if let Some(obstacle) = &self.obstacle {
+            // The outline is only built when the channel and foam are sound (it needs A_b).
+            let channel_ok = c.problems.is_empty();
+            self.check_obstacle(&mut c, obstacle, channel_ok);
+        }
         c.problems
+    }
+
+    /// Checks of `[obstacle]`: each shape parameter by its key, then the outline itself (built at
+    /// its real size) and its fit in the channel.
+    fn check_obstacle(&self, c: &mut Checker, obstacle: &Obstacle, channel_ok: bool) {
+        let before = c.problems.len();
+        match &obstacle.shape {
+            ObstacleShape::Circle {} | ObstacleShape::HorizontalStadium {} | ObstacleShape::VerticalStadium {} => {}
+            ObstacleShape::RoundedSquare { corner_fraction } | ObstacleShape::Diamond { corner_fraction } => {
+                if !(*corner_fraction > 0.0 && *corner_fraction < 0.5) {
+                    c.fail("obstacle.shape.corner_fraction", corner_fraction, "must be strictly between 0 and 0.5");
+                }
+            }
+            ObstacleShape::SymmetricAerofoil { r1, r2, l } => {
+                c.positive("obstacle.shape.r1", *r1);
+                c.positive("obstacle.shape.r2", *r2);
+                c.positive("obstacle.shape.l", *l);
+                if *l > 0.0 && *l <= (r1 - r2).abs() {
+                    c.fail(
+                        "obstacle.shape.l",
+                        l,
+                        &format!("must exceed |r1 - r2| = {} (else one circle contains the other)", (r1 - r2).abs()),
+                    );
+                }
+            }
+            ObstacleShape::AsymmetricAerofoil { r1, r2, theta1_degrees } => {
+                c.positive("obstacle.shape.r1", *r1);
+                c.positive("obstacle.shape.r2", *r2);
+                if !(*theta1_degrees > 0.0 && *theta1_degrees < 180.0) {
+                    c.fail("obstacle.shape.theta1_degrees", theta1_degrees, "must be strictly between 0 and 180");
+                }
+            }
+            ObstacleShape::FlatBottomedAerofoil { leading, trailing, upper, height } => {
+                c.positive("obstacle.shape.leading", *leading);
+                c.positive("obstacle.shape.trailing", *trailing);
+                c.positive("obstacle.shape.upper", *upper);
+                c.positive("obstacle.shape.height", *height);
+            }
+            ObstacleShape::RoundedPolygon { corners, radius } => {
+                if corners.len() < 3 {
+                    c.fail("obstacle.shape.corners", format!("{corners:?}"), "need at least 3 corners");
+                }
+                if let Some(bad) = corners.iter().find(|p| !(p[0].is_finite() && p[1].is_finite())) {
+                    c.fail("obstacle.shape.corners", format!("{bad:?}"), "every coordinate must be finite");
+                }
+                c.positive("obstacle.shape.radius", *radius);
+            }
+            ObstacleShape::Ellipse { aspect, tolerance } => {
+                c.at_least("obstacle.shape.aspect", *aspect, 1.0);
+                c.positive("obstacle.shape.tolerance", *tolerance);
+            }
+        }
+        c.positive("obstacle.area_ratio", obstacle.area_ratio);
+        if let Some(centre) = obstacle.centre
+            && !(centre[0].is_finite() && centre[1].is_finite())
+        {
+            c.fail("obstacle.centre", format!("{centre:?}"), "both coordinates must be finite");
+        }
+        if !obstacle.incidence_degrees.is_finite() {
+            c.fail("obstacle.incidence_degrees", obstacle.incidence_degrees, "must be finite");
+        }
+        if obstacle.growth_steps < 1 {
+            c.fail("obstacle.growth_steps", obstacle.growth_steps, "need at least 1 growth step");
+        }
+        if !channel_ok || c.problems.len() > before {
+            return;
+        }
+
+        let spec = self.obstacle_spec(obstacle);
+        let area = obstacle.area_ratio * self.mean_bubble_area();
+        let outline = match outline::build(&spec.shape, area, spec.centre, spec.incidence) {
+            Ok(o) => o,
+            Err(e) => {
+                c.fail("obstacle.shape", shape_value(&obstacle.shape), &format!("cannot build the outline: {e}"));
+                return;
+            }
+        };
+        // Films need room between the obstacle and a wall, and the outline must lie inside one
+        // period in x (and in y on a torus): at least one T1 length on every side.
+        let margin = self.solver_options().t1_length;
+        let (lo, hi) = outline.bounds();
+        let (length, width) = (self.channel.length, self.channel.width);
+        let inside = lo.x > margin && hi.x < length - margin && lo.y > margin && hi.y < width - margin;
+        if !inside {
+            c.fail(
+                "obstacle.area_ratio",
+                obstacle.area_ratio,
+                &format!(
+                    "the obstacle (x from {:.6} to {:.6}, y from {:.6} to {:.6}, centre [{}, {}]) does not fit inside \
+                     the channel (0, {length}) x (0, {width}) with a margin of topology.t1_length = {margin}: lower \
+                     obstacle.area_ratio or move obstacle.centre",
+                    lo.x, hi.x, lo.y, hi.y, spec.centre.x, spec.centre.y
+                ),
+            );
+        }
     }
 
     /// The simulation domain of the channel.
@@ -404,6 +764,55 @@ impl Scene {
             t1_length: topology.t1_length,
             push: None,
         }
+    }
+
+    /// Mean bubble area `A_b`: the channel's area over the number of bubbles (the unit of
+    /// `obstacle.area_ratio`).
+    pub fn mean_bubble_area(&self) -> f64 {
+        self.channel.length * self.channel.width / self.foam.bubbles as f64
+    }
+
+    /// The `[run]` keys, defaults for what is absent.
+    pub fn run_settings(&self) -> Run {
+        self.run.clone().unwrap_or_default()
+    }
+
+    /// The obstacle of `[obstacle]` with its defaults filled in and angles in radians.
+    fn obstacle_spec(&self, obstacle: &Obstacle) -> ObstacleSpec {
+        let [x, y] = obstacle.centre.unwrap_or([0.5 * self.channel.length, 0.5 * self.channel.width]);
+        ObstacleSpec {
+            shape: obstacle.shape.to_shape(),
+            area_ratio: obstacle.area_ratio,
+            centre: Vec2::new(x, y),
+            incidence: obstacle.incidence_degrees.to_radians(),
+            growth_steps: obstacle.growth_steps,
+        }
+    }
+
+    /// Everything `foamflow run` needs: the foam, the solver options, the obstacle (if any) and
+    /// the run's length and push.
+    pub fn flow_spec(&self) -> FlowSpec {
+        let run = self.run_settings();
+        FlowSpec {
+            foam: self.foam_spec(),
+            solver: self.solver_options(),
+            obstacle: self.obstacle.as_ref().map(|o| self.obstacle_spec(o)),
+            area_step: run.area_step,
+            iterations: run.iterations,
+            transient: run.transient,
+        }
+    }
+}
+
+/// A shape as written in a scene (an inline TOML table), for messages.
+fn shape_value(shape: &ObstacleShape) -> String {
+    match toml::Value::try_from(shape) {
+        Ok(toml::Value::Table(t)) => {
+            let mut items = vec![format!("kind = \"{}\"", shape.kind())];
+            items.extend(t.iter().filter(|(k, _)| *k != "kind").map(|(k, v)| format!("{k} = {v}")));
+            format!("{{ {} }}", items.join(", "))
+        }
+        _ => format!("{{ kind = \"{}\" }}", shape.kind()),
     }
 }
 
@@ -576,6 +985,272 @@ mod tests {
             }
         }
         assert!(n >= 1, "no scene in {}", dir.display());
+        // The paper's obstacles, each in its own ready scene.
+        for name in [
+            "circle",
+            "horizontal-stadium",
+            "vertical-stadium",
+            "rounded-square",
+            "diamond",
+            "symmetric-aerofoil",
+            "asymmetric-aerofoil",
+            "flat-bottomed-aerofoil",
+            "ellipse-45",
+            "small-flow",
+        ] {
+            let s = Scene::load(dir.join(format!("{name}.toml"))).unwrap_or_else(|e| panic!("{e}"));
+            assert!(s.obstacle.is_some() && s.run.is_some(), "{name}.toml has [obstacle] and [run]");
+        }
+    }
+
+    #[test]
+    fn default_flow_scene_is_the_papers_set_up() {
+        let s = Scene::default_flow_scene();
+        assert_eq!(s, Scene::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/circle.toml")).unwrap());
+        let f = s.flow_spec();
+        assert_eq!(f.foam.bubbles, 725);
+        assert_eq!(f.foam.domain, Domain { lx: 1.0, y: YBoundary::Walls { width: 0.8 } });
+        assert_eq!((f.iterations, f.transient, f.area_step), (1500, 600, 5e-4));
+        assert_eq!(f.solver.t1_length, 1e-3);
+        assert!(f.solver.push.is_none());
+        let o = f.obstacle.unwrap();
+        assert_eq!(o.shape, Shape::Circle);
+        assert_eq!((o.area_ratio, o.centre, o.incidence, o.growth_steps), (10.0, Vec2::new(0.5, 0.4), 0.0, 10));
+    }
+
+    #[test]
+    fn obstacle_and_run_defaults() {
+        let s = parse(MINIMAL).unwrap();
+        let f = s.flow_spec();
+        assert!(f.obstacle.is_none());
+        assert_eq!((f.iterations, f.transient, f.area_step), (1500, 600, 5e-4));
+        let s =
+            parse(&format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"circle\" }}\narea_ratio = 2\n[run]\n")).unwrap();
+        let o = s.flow_spec().obstacle.unwrap();
+        // The centre of the channel, no incidence, 10 growth steps.
+        assert_eq!((o.area_ratio, o.centre, o.incidence, o.growth_steps), (2.0, Vec2::new(0.5, 0.4), 0.0, 10));
+        assert_eq!(s.run_settings(), Run::default());
+        for (shape, expected) in [
+            ("{ kind = \"rounded_square\" }", Shape::square()),
+            ("{ kind = \"diamond\" }", Shape::diamond()),
+            ("{ kind = \"ellipse\", aspect = 2 }", Shape::Ellipse { aspect: 2.0, tolerance: 1e-4 }),
+        ] {
+            let s = parse(&format!("{MINIMAL}[obstacle]\nshape = {shape}\narea_ratio = 2\n")).unwrap();
+            assert_eq!(s.flow_spec().obstacle.unwrap().shape, expected, "{shape}");
+        }
+    }
+
+    #[test]
+    fn every_obstacle_and_run_key_reaches_the_flow_spec() {
+        let s = parse(&format!(
+            "{MINIMAL}[obstacle]\nshape = {{ kind = \"asymmetric_aerofoil\", r1 = 3, r2 = 0.75, theta1_degrees = 30 }}\n\
+             area_ratio = 2\ncentre = [0.45, 0.3]\nincidence_degrees = -90\ngrowth_steps = 3\n\
+             [run]\niterations = 40\ntransient = 39\narea_step = 1e-3\n"
+        ))
+        .unwrap();
+        let f = s.flow_spec();
+        assert_eq!((f.iterations, f.transient, f.area_step), (40, 39, 1e-3));
+        let o = f.obstacle.unwrap();
+        assert_eq!(o.shape, Shape::AsymmetricAerofoil { r1: 3.0, r2: 0.75, theta1: 30f64.to_radians() });
+        assert_eq!((o.area_ratio, o.centre, o.growth_steps), (2.0, Vec2::new(0.45, 0.3), 3));
+        assert!((o.incidence + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        // The foam and solver keys reach the flow spec as they reach foam_spec and solver_options.
+        assert_eq!(f.foam.bubbles, 30);
+        assert_eq!(f.solver.max_newton_steps, s.solver_options().max_newton_steps);
+
+        for (shape, expected) in [
+            ("{ kind = \"circle\" }", Shape::Circle),
+            ("{ kind = \"horizontal_stadium\" }", Shape::HorizontalStadium),
+            ("{ kind = \"vertical_stadium\" }", Shape::VerticalStadium),
+            ("{ kind = \"rounded_square\", corner_fraction = 0.25 }", Shape::RoundedSquare { corner_fraction: 0.25 }),
+            ("{ kind = \"diamond\", corner_fraction = 0.2 }", Shape::Diamond { corner_fraction: 0.2 }),
+            (
+                "{ kind = \"symmetric_aerofoil\", r1 = 1, r2 = 0.5, l = 3.4 }",
+                Shape::SymmetricAerofoil { r1: 1.0, r2: 0.5, l: 3.4 },
+            ),
+            (
+                "{ kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = 0.17, upper = 3.46, height = 1.59 }",
+                Shape::flat_bottomed_figure_7b(),
+            ),
+            (
+                "{ kind = \"rounded_polygon\", corners = [[0, 0], [2, 0], [1, 1.5]], radius = 0.1 }",
+                Shape::RoundedPolygon {
+                    corners: vec![Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(1.0, 1.5)],
+                    radius: 0.1,
+                },
+            ),
+            ("{ kind = \"ellipse\", aspect = 3, tolerance = 1e-3 }", Shape::Ellipse { aspect: 3.0, tolerance: 1e-3 }),
+        ] {
+            let s = parse(&format!("{MINIMAL}[obstacle]\nshape = {shape}\narea_ratio = 2\n")).unwrap();
+            assert_eq!(s.flow_spec().obstacle.unwrap().shape, expected, "{shape}");
+            assert_eq!(s.obstacle.as_ref().unwrap().shape.to_shape(), expected);
+        }
+    }
+
+    #[test]
+    fn bad_obstacle_and_run_values_are_named_with_their_key_path() {
+        let obstacle = |body: &str| format!("{MINIMAL}[obstacle]\n{body}\n");
+        let circle = "shape = { kind = \"circle\" }";
+        let cases: Vec<(String, &str)> = vec![
+            (obstacle(&format!("{circle}\narea_ratio = 0")), "obstacle.area_ratio = 0:"),
+            (obstacle(&format!("{circle}\narea_ratio = nan")), "obstacle.area_ratio = NaN:"),
+            // 200 bubble areas: a circle of diameter 0.71 in a channel 0.8 wide, 1 long but 30
+            // bubbles, so A_b = 0.0267 and the circle is far too big.
+            (obstacle(&format!("{circle}\narea_ratio = 20")), "obstacle.area_ratio = 20: the obstacle (x from"),
+            (obstacle(&format!("{circle}\narea_ratio = 1\ncentre = [0.5, 0.05]")), "move obstacle.centre"),
+            (obstacle(&format!("{circle}\narea_ratio = 1\ncentre = [0.01, 0.4]")), "obstacle.area_ratio = 1:"),
+            (obstacle(&format!("{circle}\narea_ratio = 1\ncentre = [inf, 0.4]")), "obstacle.centre = [inf, 0.4]:"),
+            (
+                obstacle(&format!("{circle}\narea_ratio = 1\nincidence_degrees = nan")),
+                "obstacle.incidence_degrees = NaN:",
+            ),
+            (obstacle(&format!("{circle}\narea_ratio = 1\ngrowth_steps = 0")), "obstacle.growth_steps = 0:"),
+            (
+                obstacle("shape = { kind = \"rounded_square\", corner_fraction = 0.5 }\narea_ratio = 1"),
+                "obstacle.shape.corner_fraction = 0.5:",
+            ),
+            (
+                obstacle("shape = { kind = \"diamond\", corner_fraction = 0 }\narea_ratio = 1"),
+                "obstacle.shape.corner_fraction = 0:",
+            ),
+            (
+                obstacle("shape = { kind = \"symmetric_aerofoil\", r1 = -1, r2 = 1, l = 3 }\narea_ratio = 1"),
+                "obstacle.shape.r1 = -1:",
+            ),
+            (
+                obstacle("shape = { kind = \"symmetric_aerofoil\", r1 = 2, r2 = 0.5, l = 1 }\narea_ratio = 1"),
+                "obstacle.shape.l = 1: must exceed |r1 - r2| = 1.5",
+            ),
+            (
+                obstacle(
+                    "shape = { kind = \"asymmetric_aerofoil\", r1 = 3, r2 = 0.75, theta1_degrees = 180 }\narea_ratio = 1",
+                ),
+                "obstacle.shape.theta1_degrees = 180:",
+            ),
+            (
+                obstacle(
+                    "shape = { kind = \"asymmetric_aerofoil\", r1 = 3, r2 = 0, theta1_degrees = 30 }\narea_ratio = 1",
+                ),
+                "obstacle.shape.r2 = 0:",
+            ),
+            (
+                obstacle(
+                    "shape = { kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = 0.17, upper = 0.3, height = 1.59 }\n\
+                     area_ratio = 1",
+                ),
+                // The shape as written (keys after `kind` in the TOML library's order), then why.
+                "obstacle.shape = { kind = \"flat_bottomed_aerofoil\", ",
+            ),
+            (
+                obstacle(
+                    "shape = { kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = -0.17, upper = 3, height = 1 }\n\
+                     area_ratio = 1",
+                ),
+                "obstacle.shape.trailing = -0.17:",
+            ),
+            (
+                obstacle(
+                    "shape = { kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = 0.17, upper = 0.3, height = 1.59 }\n\
+                     area_ratio = 1",
+                ),
+                "}: cannot build the outline: impossible shape: the upper radius must exceed both edge radii",
+            ),
+            (
+                obstacle(
+                    "shape = { kind = \"rounded_polygon\", corners = [[0, 0], [1, 0]], radius = 0.1 }\narea_ratio = 1",
+                ),
+                "obstacle.shape.corners = [[0.0, 0.0], [1.0, 0.0]]: need at least 3 corners",
+            ),
+            (
+                obstacle(
+                    "shape = { kind = \"rounded_polygon\", corners = [[0, 0], [1, 0], [0, 1]], radius = 0 }\narea_ratio = 1",
+                ),
+                "obstacle.shape.radius = 0:",
+            ),
+            (
+                // Clockwise corners.
+                obstacle(
+                    "shape = { kind = \"rounded_polygon\", corners = [[0, 0], [0, 1], [1, 0]], radius = 0.1 }\narea_ratio = 1",
+                ),
+                "cannot build the outline: impossible shape: corner 0 is not convex",
+            ),
+            (obstacle("shape = { kind = \"ellipse\", aspect = 0.5 }\narea_ratio = 1"), "obstacle.shape.aspect = 0.5:"),
+            (
+                obstacle("shape = { kind = \"ellipse\", aspect = 2, tolerance = 0 }\narea_ratio = 1"),
+                "obstacle.shape.tolerance = 0:",
+            ),
+            (format!("{MINIMAL}[run]\niterations = 0\n"), "run.iterations = 0:"),
+            (
+                format!("{MINIMAL}[run]\niterations = 10\ntransient = 10\n"),
+                "run.transient = 10: must be below run.iterations = 10",
+            ),
+            (format!("{MINIMAL}[run]\niterations = 100\n"), "run.transient = 600:"),
+            (format!("{MINIMAL}[run]\narea_step = 0\n"), "run.area_step = 0:"),
+            (format!("{MINIMAL}[run]\narea_step = -5e-4\n"), "run.area_step = -0.0005:"),
+        ];
+        for (text, expected) in cases {
+            let e = err(&text);
+            assert!(e.contains(expected), "expected `{expected}` in: {e}");
+            assert!(e.contains("test.toml"), "{e}");
+        }
+        // A bad channel is reported, and the obstacle is not built on it.
+        let e = err(
+            "[channel]\nlength = -1.0\nwidth = 0.8\n[foam]\nbubbles = 30\n[obstacle]\nshape = { kind = \"circle\" }\narea_ratio = 1\n",
+        );
+        assert!(e.contains("channel.length = -1:") && !e.contains("obstacle"), "{e}");
+        // The margin is one T1 length: a circle touching the wall zone fails with the default
+        // t1_length and fits with t1_length = 0.
+        let near = "[obstacle]\nshape = { kind = \"circle\" }\narea_ratio = 1\ncentre = [0.5, 0.0927]\n";
+        // Radius sqrt(0.8 / 30 / pi) = 0.09213: the bottom is at 0.00057, inside 1e-3 of the wall.
+        assert!(err(&format!("{MINIMAL}{near}")).contains("topology.t1_length = 0.001"));
+        assert!(parse(&format!("{MINIMAL}{near}[topology]\nt1_length = 0\n")).is_ok());
+    }
+
+    #[test]
+    fn unknown_obstacle_and_run_keys_are_named() {
+        for (text, key) in [
+            (format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"circle\" }}\narea_ratio = 2\nradius = 1\n"), "radius"),
+            (format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"circle\", radius = 1 }}\narea_ratio = 2\n"), "radius"),
+            (
+                format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"ellipse\", aspect = 2, tol = 1 }}\narea_ratio = 2\n"),
+                "tol",
+            ),
+            (
+                format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"circle\" }}\narea_ratio = 2\nincidence = 45\n"),
+                "incidence",
+            ),
+            (format!("{MINIMAL}[run]\niteration = 5\n"), "iteration"),
+            (format!("{MINIMAL}[run]\ndA = 5e-4\n"), "dA"),
+        ] {
+            let e = err(&text);
+            assert!(e.contains(&format!("`{key}`")), "{e}");
+            assert!(e.contains("test.toml") && e.contains("line "), "{e}");
+        }
+        let e = err(&format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"triangle\" }}\narea_ratio = 2\n"));
+        assert!(e.contains("triangle"), "{e}");
+        let e = err(&format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"circle\" }}\n"));
+        assert!(e.contains("area_ratio"), "{e}");
+        let e = err(&format!("{MINIMAL}[obstacle]\narea_ratio = 2\n"));
+        assert!(e.contains("shape"), "{e}");
+        let e = err(&format!(
+            "{MINIMAL}[obstacle]\nshape = {{ kind = \"symmetric_aerofoil\", r1 = 1, r2 = 1 }}\narea_ratio = 2\n"
+        ));
+        assert!(e.contains("`l`"), "{e}");
+    }
+
+    #[test]
+    fn a_flow_scene_round_trips_through_toml() {
+        for name in ["circle.toml", "ellipse-45.toml", "asymmetric-aerofoil.toml"] {
+            let s = Scene::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap();
+            let text = toml::to_string(&s).unwrap();
+            assert_eq!(parse(&text).unwrap(), s, "{name}:\n{text}");
+        }
+        let s = parse(&format!(
+            "{MINIMAL}[obstacle]\nshape = {{ kind = \"rounded_polygon\", corners = [[0, 0], [2, 0], [1, 1.5]], radius = 0.1 }}\n\
+             area_ratio = 2\n"
+        ))
+        .unwrap();
+        assert_eq!(parse(&toml::to_string(&s).unwrap()).unwrap(), s);
     }
 
     #[test]
