@@ -14,4 +14,5 @@ pub mod geometry;
 pub mod network;
 pub mod scene;
 pub mod solver;
+pub mod statistics;
 pub mod topology;
