@@ -372,7 +372,7 @@ mod tests {
                 torque: 0.1,
             }),
             push_pressure_jump: drag / 0.8,
-            momentum_residual: Some(if iteration % 2 == 0 { 1e-12 } else { -3e-12 }),
+            momentum_residual: Some(if iteration.is_multiple_of(2) { 1e-12 } else { -3e-12 }),
             topology: PassCounts { t1: iteration % 3, foot_on: 1, foot_off: 0 },
             newton_steps: 4,
             energy: 45.0,
