@@ -3,8 +3,11 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use foamflow::diagnostics::{self, Residuals};
 use foamflow::evolver::{self, ExportOptions};
+use foamflow::flow::{Flow, IterationRecord};
 use foamflow::scene::{self, Scene};
+use foamflow::statistics::{self, Summary};
 use foamflow::{generate, solver};
+use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -47,6 +50,22 @@ enum Command {
         /// Overwrite the datafile if it exists.
         #[arg(long)]
         force: bool,
+    },
+    /// Flow around an obstacle: generate and relax the scene's foam, grow its obstacle, then push
+    /// the foam past it iteration by iteration and report the averaged forces with error bars.
+    Run {
+        /// Scene file (TOML); the embedded `scenes/circle.toml` (the paper's set-up: 725 bubbles,
+        /// a circle of 10 bubble areas, 1500 iterations) when absent.
+        scene: Option<PathBuf>,
+        /// Print the report as one JSON object on stdout (and nothing else there).
+        #[arg(long)]
+        json: bool,
+        /// Run N iterations instead of the scene's `run.iterations`.
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+        iterations: Option<u64>,
+        /// No progress bar on stderr.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Print the JSON schema of scene files (the content of schemas/scene.schema.json).
     Schema,
@@ -141,10 +160,7 @@ impl RelaxSummary {
 }
 
 fn relax(scene_path: Option<PathBuf>, json: bool) -> Result<()> {
-    let (scene, name) = match &scene_path {
-        Some(path) => (Scene::load(path)?, path.display().to_string()),
-        None => (Scene::default_scene(), scene::DEFAULT_SCENE_NAME.to_string()),
-    };
+    let (scene, name) = load_scene(scene_path.as_deref(), Scene::default_scene, scene::DEFAULT_SCENE_NAME)?;
 
     let start = Instant::now();
     let mut net = generate::voronoi_foam(&scene.foam_spec())
@@ -294,10 +310,7 @@ fn export_evolver(scene_path: Option<PathBuf>, output: Option<PathBuf>, segments
     if !force && out.exists() {
         bail!("`{}` exists; use --force to overwrite it", out.display());
     }
-    let (scene, name) = match &scene_path {
-        Some(path) => (Scene::load(path)?, path.display().to_string()),
-        None => (Scene::default_scene(), scene::DEFAULT_SCENE_NAME.to_string()),
-    };
+    let (scene, name) = load_scene(scene_path.as_deref(), Scene::default_scene, scene::DEFAULT_SCENE_NAME)?;
     let mut net = generate::voronoi_foam(&scene.foam_spec())
         .with_context(|| format!("cannot generate the foam of scene `{name}`"))?;
     let start = Instant::now();
@@ -372,9 +385,268 @@ fn write_new_file(path: &Path, bytes: &[u8], force: bool) -> Result<()> {
     result.with_context(|| format!("cannot write the Evolver datafile `{}`", path.display()))
 }
 
+/// A scene file, or the embedded default, with its name for messages.
+fn load_scene(path: Option<&Path>, default: fn() -> Scene, default_name: &str) -> Result<(Scene, String)> {
+    Ok(match path {
+        Some(path) => (Scene::load(path)?, path.display().to_string()),
+        None => (default(), default_name.to_string()),
+    })
+}
+
+/// What `foamflow run` reports (also when the run stopped early: then `error` says why and the
+/// summary covers the iterations completed).
+#[derive(Serialize, Debug)]
+struct RunReport {
+    /// Where the scene came from: its path or the embedded default.
+    scene: String,
+    /// The obstacle's `kind`, absent without obstacle.
+    obstacle: Option<&'static str>,
+    iterations_requested: usize,
+    iterations_done: usize,
+    /// `run.transient` of the scene; the one used is `summary.transient`.
+    transient_requested: usize,
+    /// Generating and relaxing the foam and growing the obstacle.
+    prepare_seconds: f64,
+    /// Everything, preparation included.
+    wall_seconds: f64,
+    /// Why the run stopped early, if it did.
+    error: Option<String>,
+    summary: Option<Summary>,
+    /// Why there is no summary, if there is none.
+    summary_error: Option<String>,
+}
+
+/// The transient to leave out of the averages: the scene's, or half the iterations done when too
+/// few were done to average anything after it (a short `--iterations`, or a run stopped early).
+fn effective_transient(transient: usize, done: usize) -> usize {
+    if done >= transient.saturating_add(2) { transient } else { done / 2 }
+}
+
+/// A number for the table: fixed with 6 significant digits where that reads well, else
+/// scientific.
+fn fmt_num(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 {
+        "0".to_string()
+    } else if (1e-3..1e6).contains(&a) {
+        let decimals = (5 - a.log10().floor() as i32).clamp(0, 8) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+impl RunReport {
+    fn write_text(&self, out: &mut impl Write) -> std::io::Result<()> {
+        writeln!(out, "scene:       {} ({})", self.scene, self.obstacle.unwrap_or("no obstacle"))?;
+        writeln!(out, "iterations:  {} of {}", self.iterations_done, self.iterations_requested)?;
+        let per_iteration = if self.iterations_done > 0 {
+            format!(", {:.3} s per iteration", (self.wall_seconds - self.prepare_seconds) / self.iterations_done as f64)
+        } else {
+            String::new()
+        };
+        writeln!(
+            out,
+            "wall time:   {:.2} s (prepare {:.2} s{per_iteration})",
+            self.wall_seconds, self.prepare_seconds
+        )?;
+        let Some(s) = &self.summary else {
+            if let Some(e) = &self.summary_error {
+                writeln!(out, "no summary:  {e}")?;
+            }
+            return Ok(());
+        };
+        writeln!(
+            out,
+            "averaged:    iterations {} to {} ({}; transient {})",
+            s.transient + 1,
+            s.iterations,
+            s.averaged,
+            s.transient
+        )?;
+        let t = &s.topology;
+        writeln!(
+            out,
+            "topology:    {} T1s ({} per iteration after the transient), {} contacts made, {} broken",
+            t.t1,
+            fmt_num(t.t1_per_iteration.mean),
+            t.foot_on,
+            t.foot_off
+        )?;
+        if let Some(m) = &s.momentum {
+            writeln!(out, "momentum:    max |W * push pressure jump - drag| = {:.3e}", m.max_abs)?;
+        }
+        writeln!(out)?;
+        writeln!(
+            out,
+            "{:<24} {:>28} {:>12} {:>14} {:>6}",
+            "quantity", "mean ± std", "stderr", "naive stderr", "block"
+        )?;
+        for (name, st) in s.stats() {
+            let mean_std = format!("{} ± {}", fmt_num(st.mean), fmt_num(st.std));
+            let mark = if st.plateau { " " } else { "*" };
+            writeln!(
+                out,
+                "{name:<24} {mean_std:>28} {:>12} {:>14} {:>5}{mark}",
+                fmt_num(st.stderr),
+                fmt_num(st.stderr_naive),
+                st.block_size
+            )?;
+        }
+        writeln!(out)?;
+        writeln!(
+            out,
+            "std: the size of the fluctuations (the paper's error bars). stderr: standard error of the mean by blocking\n\
+             (Flyvbjerg-Petersen), read at `block` iterations per block; naive stderr = std / sqrt(n) ignores the\n\
+             correlation between iterations. * no plateau: the run is short for its correlation time."
+        )?;
+        if s.forces.is_none() {
+            writeln!(out, "no obstacle: no forces.")?;
+        }
+        Ok(())
+    }
+}
+
+/// The progress bar of `foamflow run` on stderr (indicatif hides it when stderr is no terminal).
+struct Progress {
+    bar: ProgressBar,
+    t1: usize,
+}
+
+impl Progress {
+    fn new(quiet: bool, total: usize) -> Progress {
+        let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total as u64) };
+        let style = ProgressStyle::with_template("{spinner} preparing: foam, relaxation, obstacle growth ({elapsed})")
+            .expect("a valid progress template");
+        bar.set_style(style);
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
+        Progress { bar, t1: 0 }
+    }
+
+    fn start_iterations(&self) {
+        self.bar.disable_steady_tick();
+        let style = ProgressStyle::with_template("[{bar:30}] {pos}/{len} {rate} ETA {eta} {msg}")
+            .expect("a valid progress template")
+            .with_key("rate", |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{:.2} it/s", state.per_sec());
+            })
+            .progress_chars("=> ");
+        self.bar.set_style(style);
+        self.bar.reset();
+    }
+
+    fn record(&mut self, r: &IterationRecord) {
+        self.t1 += r.topology.t1;
+        let forces = match &r.forces {
+            Some(f) => format!(", drag {:.4}, lift {:.4}", f.drag, f.lift),
+            None => String::new(),
+        };
+        self.bar.set_message(format!("T1s {}{forces}", self.t1));
+        self.bar.inc(1);
+    }
+}
+
+/// Run `f`, turning a panic into an error: a bug deep in a long run must not lose the
+/// iterations already done.
+fn no_panic<T>(what: &str, f: impl FnOnce() -> T) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|payload| {
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".to_string());
+        anyhow::anyhow!("internal error (a bug) in {what}: {message}")
+    })
+}
+
+fn run_flow(scene_path: Option<PathBuf>, json: bool, iterations: Option<u64>, quiet: bool) -> Result<()> {
+    let (scene, name) = load_scene(scene_path.as_deref(), Scene::default_flow_scene, scene::DEFAULT_FLOW_SCENE_NAME)?;
+    let mut spec = scene.flow_spec();
+    if let Some(n) = iterations {
+        spec.iterations = usize::try_from(n).context("--iterations is too large")?;
+    }
+    let start = Instant::now();
+    let mut progress = Progress::new(quiet, spec.iterations);
+    let prepared = no_panic("preparing the flow", || Flow::prepare(&spec)).and_then(|r| Ok(r?));
+    let mut flow = match prepared {
+        Ok(flow) => flow,
+        Err(e) => {
+            progress.bar.finish_and_clear();
+            return Err(e.context(format!("cannot prepare the flow of scene `{name}`")));
+        }
+    };
+    let prepare_seconds = start.elapsed().as_secs_f64();
+    progress.start_iterations();
+
+    let mut records = Vec::with_capacity(spec.iterations);
+    let mut failure = None;
+    for i in 1..=spec.iterations {
+        let step = no_panic(&format!("iteration {i}"), || flow.step()).and_then(|r| {
+            let r = r?;
+            statistics::check_record(&r)?;
+            Ok(r)
+        });
+        match step {
+            Ok(r) => {
+                progress.record(&r);
+                records.push(r);
+            }
+            Err(e) => {
+                failure = Some(e.context(format!(
+                    "the run of scene `{name}` stopped at iteration {i} of {} ({} completed)",
+                    spec.iterations,
+                    i - 1
+                )));
+                break;
+            }
+        }
+    }
+    progress.bar.finish_and_clear();
+
+    let done = records.len();
+    let transient = effective_transient(spec.transient, done);
+    if transient != spec.transient && done >= 2 {
+        eprintln!(
+            "note: only {done} iterations done, too few to average after run.transient = {}: averaging after the first \
+             {transient} instead",
+            spec.transient
+        );
+    }
+    let (summary, summary_error) = match Summary::of(&records, transient) {
+        Ok(s) => (Some(s), None),
+        Err(e) => (None, Some(e)),
+    };
+    let report = RunReport {
+        scene: name,
+        obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()),
+        iterations_requested: spec.iterations,
+        iterations_done: done,
+        transient_requested: spec.transient,
+        prepare_seconds,
+        wall_seconds: start.elapsed().as_secs_f64(),
+        error: failure.as_ref().map(|e| messages(e).join(": ")),
+        summary,
+        summary_error: summary_error.as_ref().map(|e| e.to_string()),
+    };
+    let mut out = std::io::stdout().lock();
+    if json {
+        serde_json::to_writer(&mut out, &report).context("cannot write the report")?;
+        writeln!(out).context("cannot write the report")?;
+    } else {
+        report.write_text(&mut out).context("cannot write the report")?;
+    }
+    out.flush().context("cannot write the report")?;
+    match (failure, summary_error) {
+        (Some(e), _) => Err(e),
+        (None, Some(e)) => Err(anyhow::Error::new(e).context("no summary of the run")),
+        (None, None) => Ok(()),
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Relax { scene, json } => relax(scene, json),
+        Command::Run { scene, json, iterations, quiet } => run_flow(scene, json, iterations, quiet),
         Command::ExportEvolver { scene, output, segments, force } => export_evolver(scene, output, segments, force),
         Command::Bench { sizes, repeats, json } => bench(&sizes, repeats, json),
         Command::Schema => {
@@ -384,16 +656,161 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// The messages of an error and its causes, leaving out a cause that its predecessor's message
+/// already quotes (errors such as `iteration 3 failed: {source}` that also expose the source).
+fn messages(err: &anyhow::Error) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for cause in err.chain() {
+        let message = cause.to_string();
+        if !out.last().is_some_and(|previous| previous.ends_with(&message)) {
+            out.push(message);
+        }
+    }
+    out
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err}");
-            for cause in err.chain().skip(1) {
+            let messages = messages(&err);
+            eprintln!("error: {}", messages[0]);
+            for cause in &messages[1..] {
                 eprintln!("  caused by: {cause}");
             }
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foamflow::forces::ObstacleForces;
+    use foamflow::topology::PassCounts;
+
+    fn record(iteration: usize, with_obstacle: bool) -> IterationRecord {
+        let drag = 2.0 + (iteration as f64 * 0.7).sin();
+        IterationRecord {
+            iteration,
+            forces: with_obstacle.then(|| ObstacleForces {
+                network: [0.7 * drag, 0.01],
+                pressure_paper: [0.3 * drag, -0.02],
+                pressure_exact: [0.3 * drag, -0.02],
+                drag,
+                lift: -0.01,
+                drag_paper: drag,
+                lift_paper: -0.01,
+                torque_network: 0.0,
+                torque_pressure: 1e-3,
+                torque: 1e-3,
+            }),
+            push_pressure_jump: drag / 0.8,
+            momentum_residual: with_obstacle.then_some(2e-12),
+            topology: PassCounts { t1: iteration % 2, foot_on: 0, foot_off: 1 },
+            newton_steps: 5,
+            energy: 45.1,
+            force_residual: 1e-11,
+            area_residual: 1e-14,
+            seconds: 0.04,
+        }
+    }
+
+    fn report(with_obstacle: bool) -> RunReport {
+        let records: Vec<IterationRecord> = (1..=40).map(|i| record(i, with_obstacle)).collect();
+        RunReport {
+            scene: "scenes/x.toml".into(),
+            obstacle: with_obstacle.then_some("circle"),
+            iterations_requested: 40,
+            iterations_done: 40,
+            transient_requested: 10,
+            prepare_seconds: 0.5,
+            wall_seconds: 2.1,
+            error: None,
+            summary: Some(Summary::of(&records, 10).unwrap()),
+            summary_error: None,
+        }
+    }
+
+    #[test]
+    fn the_text_report_lists_every_quantity() {
+        let mut out = Vec::new();
+        report(true).write_text(&mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        for needle in [
+            "scene:       scenes/x.toml (circle)",
+            "iterations:  40 of 40",
+            "averaged:    iterations 11 to 40 (30; transient 10)",
+            "momentum:    max |W * push pressure jump - drag| = 2.000e-12",
+            "drag (paper)",
+            "pressure lift (paper)",
+            "torque",
+            "T1s per iteration",
+            " ± ",
+        ] {
+            assert!(text.contains(needle), "`{needle}` missing in:\n{text}");
+        }
+        assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+
+        let mut out = Vec::new();
+        report(false).write_text(&mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(text.contains("(no obstacle)") && text.contains("no obstacle: no forces."), "{text}");
+        assert!(!text.contains("drag (paper)") && !text.contains("momentum:"), "{text}");
+    }
+
+    #[test]
+    fn the_json_report_has_the_fields() {
+        let v = serde_json::to_value(report(true)).unwrap();
+        assert_eq!(v["scene"], "scenes/x.toml");
+        assert_eq!(v["iterations_done"], 40);
+        assert!(v["wall_seconds"].is_f64() && v["error"].is_null());
+        let drag = &v["summary"]["forces"]["drag"];
+        for key in ["mean", "std", "stderr", "stderr_naive"] {
+            assert!(drag[key].as_f64().is_some_and(f64::is_finite), "{key}: {drag}");
+        }
+        assert_eq!(drag["count"], 30);
+    }
+
+    #[test]
+    fn short_runs_average_their_second_half() {
+        assert_eq!(effective_transient(600, 1500), 600);
+        assert_eq!(effective_transient(600, 602), 600);
+        assert_eq!(effective_transient(600, 601), 300);
+        assert_eq!(effective_transient(20, 5), 2);
+        assert_eq!(effective_transient(0, 1), 0);
+        assert_eq!(effective_transient(usize::MAX, 3), 1);
+    }
+
+    #[test]
+    fn numbers_read_well() {
+        assert_eq!(fmt_num(0.0), "0");
+        assert_eq!(fmt_num(2.0345678), "2.03457");
+        assert_eq!(fmt_num(-45.123456), "-45.1235");
+        assert_eq!(fmt_num(0.0123456), "0.0123456");
+        assert_eq!(fmt_num(3.2e-12), "3.2000e-12");
+        assert_eq!(fmt_num(1.5e7), "1.5000e7");
+    }
+
+    #[test]
+    fn quoted_causes_are_not_repeated() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("iteration 3 failed: {source}")]
+        struct Outer {
+            source: std::io::Error,
+        }
+        let inner = std::io::Error::other("no convergence");
+        let e = anyhow::Error::new(Outer { source: inner }).context("the run stopped");
+        assert_eq!(messages(&e), ["the run stopped", "iteration 3 failed: no convergence"]);
+        let e = anyhow::anyhow!("cause").context("context");
+        assert_eq!(messages(&e), ["context", "cause"]);
+    }
+
+    #[test]
+    fn a_panic_becomes_an_error() {
+        let e = no_panic("iteration 7", || -> usize { panic!("boom") }).unwrap_err();
+        assert_eq!(e.to_string(), "internal error (a bug) in iteration 7: boom");
+        assert_eq!(no_panic("x", || 3).unwrap(), 3);
     }
 }

@@ -193,3 +193,151 @@ fn export_evolver_default_name_from_scene() {
     let out = foamflow(&["export-evolver", "--segments", "0", "-o", "x.fe"]);
     assert!(!out.status.success());
 }
+
+// ---- `foamflow run` -------------------------------------------------------------------------
+
+/// Run `foamflow run ARGS`, expect failure and return stderr; stdout must stay empty (the scene is
+/// refused before anything runs).
+fn run_fails(args: &[&str]) -> String {
+    let mut all = vec!["run"];
+    all.extend_from_slice(args);
+    let out = foamflow(&all);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "expected failure, stderr: {stderr}");
+    assert!(out.stdout.is_empty(), "stdout not empty: {}", String::from_utf8_lossy(&out.stdout));
+    assert!(stderr.starts_with("error: "), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+const FLOW: &str = "[channel]\nlength = 0.4\nwidth = 0.3\n[foam]\nbubbles = 100\n\
+                    [obstacle]\nshape = { kind = \"circle\" }\narea_ratio = 4\n[run]\niterations = 10\ntransient = 2\n";
+
+#[test]
+fn run_names_bad_scene_keys() {
+    for (name, text, needle) in [
+        ("run-unknown-obstacle-key.toml", FLOW.replace("area_ratio", "area_ration"), "`area_ration`"),
+        ("run-unknown-run-key.toml", format!("{FLOW}dA = 1e-3\n"), "`dA`"),
+        ("run-unknown-shape-key.toml", FLOW.replace("\"circle\"", "\"circle\", radius = 2"), "`radius`"),
+        ("run-unknown-kind.toml", FLOW.replace("\"circle\"", "\"triangle\""), "triangle"),
+        ("run-bad-area-ratio.toml", FLOW.replace("area_ratio = 4", "area_ratio = -4"), "obstacle.area_ratio = -4:"),
+        (
+            "run-too-big.toml",
+            FLOW.replace("area_ratio = 4", "area_ratio = 80"),
+            "obstacle.area_ratio = 80: the obstacle",
+        ),
+        (
+            "run-bad-shape.toml",
+            FLOW.replace("{ kind = \"circle\" }", "{ kind = \"rounded_square\", corner_fraction = 0.7 }"),
+            "obstacle.shape.corner_fraction = 0.7:",
+        ),
+        ("run-bad-transient.toml", FLOW.replace("transient = 2", "transient = 10"), "run.transient = 10:"),
+        ("run-bad-area-step.toml", format!("{FLOW}area_step = 0\n"), "run.area_step = 0:"),
+    ] {
+        let path = scene_file(name, &text);
+        for json in [false, true] {
+            let p = path.to_str().unwrap();
+            let e = if json { run_fails(&[p, "--json"]) } else { run_fails(&[p, "--quiet"]) };
+            assert!(e.contains(needle), "{name}: expected `{needle}` in {e}");
+            assert!(e.contains(name), "{e}");
+        }
+    }
+}
+
+#[test]
+fn run_names_a_missing_scene_and_refuses_bad_usage() {
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("no-such-flow.toml");
+    let e = run_fails(&[path.to_str().unwrap()]);
+    assert!(e.contains("no-such-flow.toml"), "{e}");
+    for args in [&["run", "--iterations", "0"][..], &["run", "--iterations", "many"], &["run", "--jsno"]] {
+        let out = foamflow(args);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(out.stdout.is_empty(), "{args:?}");
+        assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"), "{args:?}");
+    }
+}
+
+fn small_flow() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small-flow.toml").to_str().unwrap().to_string()
+}
+
+// The tests below run a real flow: they are ignored until Flow::prepare and Flow::step have
+// bodies; then remove the `#[ignore]`s (meanwhile `cargo test --release --test cli -- --ignored`).
+
+#[test]
+#[ignore = "waits for the bodies of Flow::prepare and Flow::step (issue 3)"]
+fn run_small_flow_json_has_the_fields() {
+    let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--json"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    assert!(v["scene"].as_str().is_some_and(|s| s.ends_with("small-flow.toml")), "{v}");
+    assert_eq!(v["obstacle"], "circle");
+    assert_eq!((v["iterations_requested"].as_u64(), v["iterations_done"].as_u64()), (Some(5), Some(5)));
+    assert_eq!(v["transient_requested"].as_u64(), Some(20));
+    assert!(v["error"].is_null() && v["summary_error"].is_null(), "{v}");
+    for key in ["prepare_seconds", "wall_seconds"] {
+        assert!(v[key].as_f64().is_some_and(|t| t.is_finite() && t > 0.0), "{key}: {}", v[key]);
+    }
+    // 5 iterations are not more than the scene's transient of 20: the second half is averaged,
+    // and stderr says so.
+    let s = &v["summary"];
+    assert_eq!(
+        (s["iterations"].as_u64(), s["transient"].as_u64(), s["averaged"].as_u64()),
+        (Some(5), Some(2), Some(3))
+    );
+    assert!(stderr.contains("averaging after the first 2"), "{stderr}");
+    for q in [
+        "drag",
+        "lift",
+        "network_drag",
+        "network_lift",
+        "pressure_drag",
+        "pressure_lift",
+        "pressure_drag_paper",
+        "pressure_lift_paper",
+        "drag_paper",
+        "lift_paper",
+        "torque",
+    ] {
+        for key in ["mean", "std", "stderr_naive", "stderr"] {
+            let x = &s["forces"][q][key];
+            assert!(x.as_f64().is_some_and(f64::is_finite), "forces.{q}.{key}: {x}");
+        }
+        assert_eq!(s["forces"][q]["count"].as_u64(), Some(3));
+    }
+    assert!(s["forces"]["drag"]["mean"].as_f64().unwrap() > 0.0, "the foam pushes the obstacle downstream");
+    assert!(s["momentum"]["max_abs"].as_f64().is_some_and(f64::is_finite), "{}", s["momentum"]);
+    for key in ["t1", "foot_on", "foot_off"] {
+        assert!(s["topology"][key].as_u64().is_some(), "topology.{key}");
+    }
+    assert!(s["topology"]["t1_per_iteration"]["mean"].as_f64().is_some());
+}
+
+#[test]
+#[ignore = "waits for the bodies of Flow::prepare and Flow::step (issue 3)"]
+fn run_small_flow_prints_a_table() {
+    let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--quiet"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    for needle in ["scene:", "iterations:  5 of 5", "mean ± std", "drag", "lift", "torque", "momentum:"] {
+        assert!(text.contains(needle), "`{needle}` missing in:\n{text}");
+    }
+    assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+    // stderr is no terminal here: no progress bar, only the note about the short run.
+    assert!(!stderr.contains("it/s"), "{stderr}");
+}
+
+#[test]
+#[ignore = "waits for the bodies of Flow::prepare and Flow::step (issue 3)"]
+fn run_without_obstacle_has_no_forces() {
+    let text = FLOW.split("[obstacle]").next().unwrap().to_string() + "[run]\niterations = 4\ntransient = 1\n";
+    let path = scene_file("run-no-obstacle.toml", &text);
+    let out = foamflow(&["run", path.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["obstacle"].is_null() && v["summary"]["forces"].is_null() && v["summary"]["momentum"].is_null(), "{v}");
+    assert_eq!(v["summary"]["averaged"].as_u64(), Some(3));
+    assert!(v["summary"]["push_pressure_jump"]["mean"].as_f64().is_some_and(f64::is_finite));
+}
