@@ -562,8 +562,11 @@ fn no_panic<T>(what: &str, f: impl FnOnce() -> T) -> Result<T> {
 fn run_flow(scene_path: Option<PathBuf>, json: bool, iterations: Option<u64>, quiet: bool) -> Result<()> {
     let (scene, name) = load_scene(scene_path.as_deref(), Scene::default_flow_scene, scene::DEFAULT_FLOW_SCENE_NAME)?;
     let mut spec = scene.flow_spec();
+    let transient_requested = spec.transient;
     if let Some(n) = iterations {
         spec.iterations = usize::try_from(n).context("--iterations is too large")?;
+        // Keep the spec consistent (transient below iterations) for the flow too.
+        spec.transient = effective_transient(spec.transient, spec.iterations);
     }
     let start = Instant::now();
     let mut progress = Progress::new(quiet, spec.iterations);
@@ -605,11 +608,10 @@ fn run_flow(scene_path: Option<PathBuf>, json: bool, iterations: Option<u64>, qu
 
     let done = records.len();
     let transient = effective_transient(spec.transient, done);
-    if transient != spec.transient && done >= 2 {
+    if transient != transient_requested && done >= 2 {
         eprintln!(
-            "note: only {done} iterations done, too few to average after run.transient = {}: averaging after the first \
-             {transient} instead",
-            spec.transient
+            "note: only {done} iterations done, too few to average after run.transient = {transient_requested}: \
+             averaging after the first {transient} instead"
         );
     }
     let (summary, summary_error) = match Summary::of(&records, transient) {
@@ -621,7 +623,7 @@ fn run_flow(scene_path: Option<PathBuf>, json: bool, iterations: Option<u64>, qu
         obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()),
         iterations_requested: spec.iterations,
         iterations_done: done,
-        transient_requested: spec.transient,
+        transient_requested,
         prepare_seconds,
         wall_seconds: start.elapsed().as_secs_f64(),
         error: failure.as_ref().map(|e| messages(e).join(": ")),

@@ -267,7 +267,8 @@ pub struct Obstacle {
     #[schemars(with = "[f64; 2]")]
     pub centre: Option<[f64; 2]>,
     /// Angle of incidence: the shape is turned counter-clockwise by this about its centroid, in
-    /// degrees (the flow runs along +x). Default: 0.
+    /// degrees (the flow runs along +x). Default: 0 (the paper's; Dollet et al.'s ellipse has its
+    /// largest lift near 45).
     #[serde(default)]
     pub incidence_degrees: f64,
     /// Number of steps in which the captured bubble grows to the obstacle's area, each relaxed
