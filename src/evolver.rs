@@ -595,7 +595,12 @@ pub mod fixtures {
                         film_bubbles[film][reversed as usize] = b;
                         sides.push(Side::Film { film, reversed });
                     }
-                    Kind::Wall(wall) => sides.push(Side::Contact { boundary: Boundary::Wall(wall), from: hh.from, to: hh.to, shift: hh.shift }),
+                    Kind::Wall(wall) => sides.push(Side::Contact {
+                        boundary: Boundary::Wall(wall),
+                        from: hh.from,
+                        to: hh.to,
+                        shift: hh.shift,
+                    }),
                 }
             }
             bubbles.push(Bubble { id: b as u64, target_area: 0.0, sides });

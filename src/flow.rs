@@ -11,10 +11,14 @@ use crate::geometry::arc;
 use crate::geometry::domain::{Domain, YBoundary};
 use crate::geometry::outline::{self, Outline, Shape};
 use crate::network::{Anchor, Boundary, BubbleId, FilmId, Network, Side, Vertex};
-use crate::solver::{PushConstraint, SolverError, SolverOptions, moment, relax, relax_from};
+use crate::solver::dofs::State;
+use crate::solver::{PushConstraint, RelaxReport, SolverError, SolverOptions, moment, relax, relax_from};
 use crate::topology::{self, PassCounts};
 use serde::Serialize;
 use std::time::Instant;
+
+/// Most pieces a push is split into when its relaxation fails (see [`Flow::step`]).
+pub const MAX_SPLIT: usize = 8;
 
 /// The obstacle: its shape, size, place and orientation, and how it is grown.
 #[derive(Clone, Debug, PartialEq)]
@@ -106,7 +110,13 @@ impl Flow {
         if !(spec.area_step.is_finite() && spec.area_step > 0.0) {
             return Err(FlowError::Foam(format!("the push area step must be positive, not {}", spec.area_step)));
         }
-        let mut net = voronoi_foam(&spec.foam).map_err(|e| FlowError::Foam(e.to_string()))?;
+        let net = voronoi_foam(&spec.foam).map_err(|e| FlowError::Foam(e.to_string()))?;
+        Self::from_foam(net, spec)
+    }
+
+    /// [`Flow::prepare`] from a given foam (`spec.foam` is not used): relax it, insert and grow
+    /// the obstacle.
+    pub fn from_foam(mut net: Network, spec: &FlowSpec) -> Result<Flow, FlowError> {
         let opts = SolverOptions { push: None, ..spec.solver.clone() };
         let mut multipliers = relax(&mut net, &opts).map_err(FlowError::InitialRelaxation)?.pressures;
         let x_cut = match &spec.obstacle {
@@ -130,42 +140,31 @@ impl Flow {
         })
     }
 
-    /// One iteration: push by `area_step`, relax with T1s, compute the forces. On error the foam
-    /// is left at the previous iteration's equilibrium.
+    /// One iteration: push by `area_step`, relax with T1s, compute the forces. A push whose
+    /// relaxation fails (a stiff avalanche of T1s) is retried as two half pushes, then four, up
+    /// to [`MAX_SPLIT`] pieces; if that fails too the foam is left at the previous iteration's
+    /// equilibrium and the error names the iteration.
     pub fn step(&mut self) -> Result<IterationRecord, FlowError> {
         let start = Instant::now();
         let iteration = self.iteration + 1;
-        let lx = self.net.domain.lx;
-        let saved = self.net.clone();
-        if let Some(previous) = &self.previous {
-            predict(&mut self.net, previous);
-        }
-        let mut push = self.push.clone();
-        push.target += lx * self.spec.area_step;
-        let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
-        let report = match relax_from(&mut self.net, &opts, Some(&self.multipliers)) {
-            Ok(r) => r,
-            Err(source) => {
-                self.net = saved;
-                return Err(FlowError::Iteration { iteration, source });
+        let saved = (self.net.clone(), self.push.clone(), self.multipliers.clone(), self.previous.take());
+        let mut pieces = 1;
+        let (report, newton_steps, topology) = loop {
+            self.previous = if pieces == 1 { saved.3.clone() } else { None };
+            match self.push_in_pieces(pieces) {
+                Ok(done) => break done,
+                Err(source) => {
+                    (self.net, self.push, self.multipliers) = (saved.0.clone(), saved.1.clone(), saved.2.clone());
+                    if pieces >= MAX_SPLIT {
+                        self.previous = saved.3;
+                        return Err(FlowError::Iteration { iteration, source });
+                    }
+                    pieces *= 2;
+                }
             }
         };
-        push.offsets = report.push_offsets.clone().expect("a pushed relaxation reports its offsets");
-        // Keep the seam opposite the obstacle: a bubble carried across it moves to the other end
-        // of the domain, which changes M by exactly lx times its area (nothing moves).
-        let centroids = moment::unwrapped_centroids_x(&self.net, &push.offsets);
-        for (b, c) in centroids.iter().enumerate() {
-            let periods = ((c - self.x_cut) / lx).floor() as i32;
-            if periods != 0 {
-                push.offsets[b] -= periods;
-                push.target -= periods as f64 * lx * self.net.area(b);
-            }
-        }
-        self.push = push;
-        self.previous = Some(saved);
-        self.multipliers.clear();
-        self.multipliers.extend_from_slice(&report.pressures);
-        self.multipliers.push(report.push_multiplier.unwrap_or(0.0));
+        // The predictor extrapolates whole iterations only.
+        self.previous = if pieces == 1 { Some(saved.0) } else { None };
         self.iteration = iteration;
         let forces = network_obstacle_forces(&self.net, &report.pressures);
         let jump = report.push_pressure_jump.unwrap_or(0.0);
@@ -178,13 +177,48 @@ impl Flow {
             forces,
             push_pressure_jump: jump,
             momentum_residual,
-            topology: report.topology,
-            newton_steps: report.newton_steps,
+            topology,
+            newton_steps,
             energy: report.energy,
             force_residual: report.force_residual,
             area_residual: report.area_residual,
             seconds: start.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Push by `area_step` in `pieces` equal parts, relaxing after each; the last report, and the
+    /// Newton steps and topological changes of all of them.
+    fn push_in_pieces(&mut self, pieces: usize) -> Result<(RelaxReport, usize, PassCounts), SolverError> {
+        let lx = self.net.domain.lx;
+        let (mut steps, mut counts, mut last) = (0, PassCounts::default(), None);
+        for _ in 0..pieces {
+            if let Some(previous) = &self.previous {
+                predict(&mut self.net, previous);
+            }
+            let mut push = self.push.clone();
+            push.target += lx * self.spec.area_step / pieces as f64;
+            let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
+            let report = relax_from(&mut self.net, &opts, Some(&self.multipliers))?;
+            push.offsets = report.push_offsets.clone().expect("a pushed relaxation reports its offsets");
+            // Keep the seam opposite the obstacle: a bubble carried across it moves to the other
+            // end of the domain, which changes M by exactly lx times its area (nothing moves).
+            let centroids = moment::unwrapped_centroids_x(&self.net, &push.offsets);
+            for (b, c) in centroids.iter().enumerate() {
+                let periods = ((c - self.x_cut) / lx).floor() as i32;
+                if periods != 0 {
+                    push.offsets[b] -= periods;
+                    push.target -= periods as f64 * lx * self.net.area(b);
+                }
+            }
+            self.push = push;
+            self.multipliers.clear();
+            self.multipliers.extend_from_slice(&report.pressures);
+            self.multipliers.push(report.push_multiplier.unwrap_or(0.0));
+            steps += report.newton_steps;
+            counts.add(report.topology);
+            last = Some(report);
+        }
+        Ok((last.expect("at least one piece"), steps, counts))
     }
 
     /// Iterations done so far.
@@ -205,9 +239,11 @@ fn predict(net: &mut Network, previous: &Network) {
     let same = net.vertices.len() == previous.vertices.len()
         && net.films.len() == previous.films.len()
         && net.films.iter().zip(&previous.films).all(|(a, b)| a.ends == b.ends && a.bubbles == b.bubbles)
-        && net.vertices.iter().zip(&previous.vertices).all(|(a, b)| {
-            std::mem::discriminant(&a.anchor) == std::mem::discriminant(&b.anchor)
-        });
+        && net
+            .vertices
+            .iter()
+            .zip(&previous.vertices)
+            .all(|(a, b)| std::mem::discriminant(&a.anchor) == std::mem::discriminant(&b.anchor));
     if !same {
         return;
     }
@@ -234,7 +270,7 @@ fn predict(net: &mut Network, previous: &Network) {
     for (f, old) in next.films.iter_mut().zip(&previous.films) {
         f.phi += f.phi - old.phi;
     }
-    if next.validate().is_ok() {
+    if next.validate().is_ok() && crate::solver::move_is_safe(&next, &State::save(net)) {
         *net = next;
     }
 }
@@ -305,36 +341,42 @@ pub fn network_obstacle_forces(net: &Network, pressures: &[f64]) -> Option<Obsta
 }
 
 /// Replace the network's obstacle by `outline`, a scaled copy of it about the same centre: every
-/// obstacle vertex keeps its fraction of the perimeter. Returns false (network unchanged) when a
-/// free vertex or film would end up inside the new outline.
-fn set_obstacle(net: &mut Network, outline: Outline) -> bool {
+/// obstacle vertex keeps its fraction of the perimeter. When a free vertex or film would end up
+/// inside the new outline the network is unchanged and the error lists the films joining such a
+/// vertex to the obstacle (their feet should slide on first; empty if none does).
+fn set_obstacle(net: &mut Network, outline: Outline) -> Result<(), Vec<FilmId>> {
     let old = net.obstacle.as_ref().expect("growing an inserted obstacle");
     let ratio = outline.perimeter() / old.perimeter();
     let (lo, hi) = outline.bounds();
     let near = |p: Vec2| p.x > lo.x && p.x < hi.x && p.y > lo.y && p.y < hi.y;
     let mut moved = net.clone();
     for v in moved.vertices.iter_mut() {
-        match v.anchor {
-            Anchor::Obstacle { s } => {
-                let s = outline.wrap(s * ratio);
-                *v = Vertex { pos: outline.point(s), anchor: Anchor::Obstacle { s } };
-            }
-            _ if near(v.pos) && outline.contains(v.pos) => return false,
-            _ => {}
+        if let Anchor::Obstacle { s } = v.anchor {
+            let s = outline.wrap(s * ratio);
+            *v = Vertex { pos: outline.point(s), anchor: Anchor::Obstacle { s } };
         }
     }
+    let swallowed: Vec<bool> =
+        moved.vertices.iter().map(|v| v.anchor == Anchor::Free && near(v.pos) && outline.contains(v.pos)).collect();
+    let mut bad = false;
+    let mut feet = Vec::new();
     for (fi, f) in moved.films.iter().enumerate() {
         let mid = moved.vertices[f.ends[0]].pos + arc::point_at(moved.chord(fi), f.phi, 0.5);
-        if near(mid) && outline.contains(mid) {
-            return false;
+        let inside = swallowed[f.ends[0]] || swallowed[f.ends[1]] || (near(mid) && outline.contains(mid));
+        if inside {
+            bad = true;
+            let on_obstacle = f.ends.iter().any(|&v| moved.vertices[v].anchor.obstacle_s().is_some());
+            if on_obstacle {
+                feet.push(fi);
+            }
         }
     }
     moved.obstacle = Some(outline);
-    if moved.validate().is_err() {
-        return false;
+    if bad || moved.validate().is_err() {
+        return Err(feet);
     }
     *net = moved;
-    true
+    Ok(())
 }
 
 /// Scale the target areas so that they fill the channel around an obstacle of area `obstacle`.
@@ -473,13 +515,32 @@ fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions)
         relax(net, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
     };
     pressures = relax_at(net, area)?.pressures;
+    let mut forced_changes = 0;
     while done < 1.0 {
         let next = (done + step).min(1.0);
         let next_area = if next >= 1.0 { final_area } else { start_area * (final_area / start_area).powf(next) };
         let saved = net.clone();
-        let outline =
-            if next >= 1.0 { final_outline.clone() } else { final_outline.scaled((next_area / final_area).sqrt(), centre) };
-        let grown = set_obstacle(net, outline);
+        let outline = if next >= 1.0 {
+            final_outline.clone()
+        } else {
+            final_outline.scaled((next_area / final_area).sqrt(), centre)
+        };
+        let grown = match set_obstacle(net, outline) {
+            Ok(()) => true,
+            Err(feet) if !feet.is_empty() => {
+                // Films about to be swallowed at their foot: slide them on to the obstacle (the
+                // contact change they would get on shrinking below l_c) and retry this step.
+                let changed = topology::change_films(net, &feet, opts.t1_length.max(1e-9));
+                forced_changes += changed.total();
+                if changed.total() > 0 && forced_changes <= 4 * nb && net.validate().is_ok() {
+                    relax_at(net, area)?;
+                    continue;
+                }
+                *net = saved.clone();
+                false
+            }
+            Err(_) => false,
+        };
         let relaxed = if grown { Some(relax_at(net, next_area)) } else { None };
         match relaxed {
             Some(Ok(report)) => {

@@ -521,7 +521,12 @@ fn build_with_band(dom: &Domain, points: &[Vec2], gamma: f64, band: f64) -> Resu
                         b += 1;
                     }
                     let to = corner[b].expect("run ends before a real neighbour");
-                    sides.push(Side::Contact { boundary: Boundary::Wall(w), from: from.0, to: to.0, shift: sub(to.1, from.1) });
+                    sides.push(Side::Contact {
+                        boundary: Boundary::Wall(w),
+                        from: from.0,
+                        to: to.0,
+                        shift: sub(to.1, from.1),
+                    });
                     a = b + 1;
                 }
             }
@@ -584,7 +589,7 @@ mod tests {
         for (v, vert) in net.vertices.iter().enumerate() {
             let expected = match vert.anchor {
                 Anchor::Free => 3,
-                Anchor::Wall(_) => 1,
+                Anchor::Wall(_) | Anchor::Obstacle { .. } => 1,
             };
             assert_eq!(degrees[v], expected, "vertex {v}");
             assert!(!vf[v].is_empty());

@@ -221,7 +221,9 @@ impl Network {
                     let seg = arc::segment_area(self.chord(film), self.films[film].phi);
                     a += if reversed { -seg } else { seg };
                 }
-                Side::Contact { boundary: Boundary::Obstacle, from, to, .. } => a -= self.obstacle_contact_area(from, to),
+                Side::Contact { boundary: Boundary::Obstacle, from, to, .. } => {
+                    a -= self.obstacle_contact_area(from, to)
+                }
                 Side::Contact { .. } => {}
             }
         }
@@ -267,7 +269,10 @@ impl Network {
                 return Err(InvalidNetwork::OffWall { vertex: vi, anchor: v.anchor, y: v.pos.y });
             }
             if let Anchor::Obstacle { s } = v.anchor {
-                let on = self.obstacle.as_ref().is_some_and(|o| s.is_finite() && s >= 0.0 && s < o.perimeter() && o.point(s) == v.pos);
+                let on = self
+                    .obstacle
+                    .as_ref()
+                    .is_some_and(|o| s.is_finite() && s >= 0.0 && s < o.perimeter() && o.point(s) == v.pos);
                 if !on {
                     return Err(InvalidNetwork::OffObstacle { vertex: vi });
                 }

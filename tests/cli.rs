@@ -265,7 +265,6 @@ fn small_flow() -> String {
 // bodies; then remove the `#[ignore]`s (meanwhile `cargo test --release --test cli -- --ignored`).
 
 #[test]
-#[ignore = "waits for the bodies of Flow::prepare and Flow::step (issue 3)"]
 fn run_small_flow_json_has_the_fields() {
     let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--json"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -315,7 +314,6 @@ fn run_small_flow_json_has_the_fields() {
 }
 
 #[test]
-#[ignore = "waits for the bodies of Flow::prepare and Flow::step (issue 3)"]
 fn run_small_flow_prints_a_table() {
     let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--quiet"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -330,7 +328,6 @@ fn run_small_flow_prints_a_table() {
 }
 
 #[test]
-#[ignore = "waits for the bodies of Flow::prepare and Flow::step (issue 3)"]
 fn run_without_obstacle_has_no_forces() {
     let text = FLOW.split("[obstacle]").next().unwrap().to_string() + "[run]\niterations = 4\ntransient = 1\n";
     let path = scene_file("run-no-obstacle.toml", &text);

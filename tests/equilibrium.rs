@@ -129,6 +129,7 @@ fn my_plateau(net: &Network) -> (f64, f64, f64) {
                 assert!(inward > 0.0, "film leaves the wall outwards: tangent {t:?}");
                 wall = wall.max(t.x.abs().atan2(inward));
             }
+            Anchor::Obstacle { .. } => panic!("these foams have no obstacle"),
         }
     }
     (angle, force, wall)

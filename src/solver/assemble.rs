@@ -226,7 +226,15 @@ impl Evaluation {
     /// A constraint term in the arc lengths of obstacle vertices `ends`: its gradient `grad` in
     /// constraint `row` (Jacobian) and KKT row `kkt_row`, and `hess`, its contribution to the
     /// Lagrangian's Hessian (already times minus the multiplier).
-    fn emit_obstacle_terms(&mut self, dofs: &DofMap, row: usize, kkt_row: usize, ends: [usize; 2], grad: [f64; 2], hess: [[f64; 2]; 2]) {
+    fn emit_obstacle_terms(
+        &mut self,
+        dofs: &DofMap,
+        row: usize,
+        kkt_row: usize,
+        ends: [usize; 2],
+        grad: [f64; 2],
+        hess: [[f64; 2]; 2],
+    ) {
         let k = ends.map(|v| dofs.vertex[v].start);
         for i in 0..2 {
             self.jacobian.push((row, k[i], grad[i]));

@@ -375,16 +375,16 @@ fn newton(
                 });
             }
             if trace {
-                let worst = ev
-                    .area_error
-                    .iter()
-                    .zip(&net.bubbles)
-                    .map(|(e, b)| e.abs() / b.target_area)
-                    .enumerate()
-                    .fold((usize::MAX, (ev.push_error / moment_scale).abs()), |m, (i, x)| if x > m.1 { (i, x) } else { m });
+                let worst =
+                    ev.area_error.iter().zip(&net.bubbles).map(|(e, b)| e.abs() / b.target_area).enumerate().fold(
+                        (usize::MAX, (ev.push_error / moment_scale).abs()),
+                        |m, (i, x)| if x > m.1 { (i, x) } else { m },
+                    );
                 eprintln!(
                     "step {steps}: E {:.15} force {force_residual:.3e} area {area_residual:.3e} (bubble {}, push {:.1e}) alpha {alpha:.3e} shift {shift:.3e}",
-                    ev.energy, worst.0 as isize, (ev.push_error / moment_scale).abs()
+                    ev.energy,
+                    worst.0 as isize,
+                    (ev.push_error / moment_scale).abs()
                 );
             }
             for (pb, pn) in p.iter_mut().zip(&p_new) {
@@ -449,6 +449,13 @@ fn trial_violation(net: &Network, dofs: &DofMap, push: Option<&PushConstraint>) 
     areas + push.map_or(0.0, |c| (moment::x_moment(net, &c.offsets) - c.target).abs())
 }
 
+/// Whether moving from the saved state `base` to the network's current state is a step the
+/// solver would take: no film inverts, collapses or closes up, no contact passes through zero,
+/// nothing enters the obstacle, every area stays positive. For predictors outside the solver.
+pub fn move_is_safe(net: &Network, base: &State) -> bool {
+    step_is_safe(net, base, 0.0, &mut Vec::new()) && contacts_are_safe(net, base)
+}
+
 /// No boundary contact passes through zero length or shrinks below [`CHORD_SHRINK_LIMIT`] of its
 /// length in one step, and no free vertex or film midpoint enters the obstacle.
 fn contacts_are_safe(net: &Network, base: &State) -> bool {
@@ -461,7 +468,10 @@ fn contacts_are_safe(net: &Network, base: &State) -> bool {
                     let per = outline.perimeter();
                     // The contact is the ccw stretch from `to` to `from`.
                     let len = |s_from: f64, s_to: f64| (s_from - s_to).rem_euclid(per);
-                    let new = len(net.vertices[from].anchor.obstacle_s().unwrap_or(0.0), net.vertices[to].anchor.obstacle_s().unwrap_or(0.0));
+                    let new = len(
+                        net.vertices[from].anchor.obstacle_s().unwrap_or(0.0),
+                        net.vertices[to].anchor.obstacle_s().unwrap_or(0.0),
+                    );
                     let old = len(base.s[from], base.s[to]);
                     if !(new > CHORD_SHRINK_LIMIT * old && new < old + 0.5 * per) {
                         return false;
