@@ -12,7 +12,7 @@ use crate::geometry::domain::{Domain, YBoundary};
 use crate::geometry::outline::{self, Outline, Shape};
 use crate::network::{Anchor, Boundary, BubbleId, FilmId, Network, Side, Vertex};
 use crate::solver::dofs::State;
-use crate::solver::{PushConstraint, RelaxReport, SolverError, SolverOptions, moment, relax, relax_from};
+use crate::solver::{PushConstraint, RelaxReport, SolverError, SolverOptions, Workspace, moment, relax, relax_in};
 use crate::topology::{self, PassCounts};
 use serde::Serialize;
 use std::time::Instant;
@@ -100,8 +100,11 @@ pub struct Flow {
     /// The seam is kept at bubbles whose centroids are near `x_cut` (modulo lx), opposite the
     /// obstacle.
     x_cut: f64,
-    /// The equilibrium before the current one, for the secant predictor.
-    previous: Option<Network>,
+    /// The equilibria before the current one (oldest first, at most [`PREDICTOR_ORDER`]), for
+    /// the predictor.
+    history: Vec<Network>,
+    /// Solver state shared by the iterations (the KKT analysis survives while the topology does).
+    workspace: Workspace,
 }
 
 impl Flow {
@@ -136,7 +139,8 @@ impl Flow {
             push: PushConstraint { offsets, target },
             multipliers,
             x_cut,
-            previous: None,
+            history: Vec::new(),
+            workspace: Workspace::default(),
         })
     }
 
@@ -147,16 +151,16 @@ impl Flow {
     pub fn step(&mut self) -> Result<IterationRecord, FlowError> {
         let start = Instant::now();
         let iteration = self.iteration + 1;
-        let saved = (self.net.clone(), self.push.clone(), self.multipliers.clone(), self.previous.take());
+        let saved = (self.net.clone(), self.push.clone(), self.multipliers.clone(), std::mem::take(&mut self.history));
         let mut pieces = 1;
         let (report, newton_steps, topology) = loop {
-            self.previous = if pieces == 1 { saved.3.clone() } else { None };
+            self.history = if pieces == 1 { saved.3.clone() } else { Vec::new() };
             match self.push_in_pieces(pieces) {
                 Ok(done) => break done,
                 Err(source) => {
                     (self.net, self.push, self.multipliers) = (saved.0.clone(), saved.1.clone(), saved.2.clone());
                     if pieces >= MAX_SPLIT {
-                        self.previous = saved.3;
+                        self.history = saved.3;
                         return Err(FlowError::Iteration { iteration, source });
                     }
                     pieces *= 2;
@@ -164,7 +168,13 @@ impl Flow {
             }
         };
         // The predictor extrapolates whole iterations only.
-        self.previous = if pieces == 1 { Some(saved.0) } else { None };
+        self.history = if pieces == 1 { saved.3 } else { Vec::new() };
+        if pieces == 1 {
+            self.history.push(saved.0);
+            if self.history.len() > PREDICTOR_ORDER {
+                self.history.remove(0);
+            }
+        }
         self.iteration = iteration;
         let forces = network_obstacle_forces(&self.net, &report.pressures);
         let jump = report.push_pressure_jump.unwrap_or(0.0);
@@ -192,13 +202,11 @@ impl Flow {
         let lx = self.net.domain.lx;
         let (mut steps, mut counts, mut last) = (0, PassCounts::default(), None);
         for _ in 0..pieces {
-            if let Some(previous) = &self.previous {
-                predict(&mut self.net, previous);
-            }
+            predict(&mut self.net, &self.history);
             let mut push = self.push.clone();
             push.target += lx * self.spec.area_step / pieces as f64;
             let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
-            let report = relax_from(&mut self.net, &opts, Some(&self.multipliers))?;
+            let report = relax_in(&mut self.net, &opts, Some(&self.multipliers), &mut self.workspace)?;
             push.offsets = report.push_offsets.clone().expect("a pushed relaxation reports its offsets");
             // Keep the seam opposite the obstacle: a bubble carried across it moves to the other
             // end of the domain, which changes M by exactly lx times its area (nothing moves).
@@ -231,44 +239,76 @@ impl Flow {
     }
 }
 
-/// Secant predictor of a quasistatic sequence: when `previous` has the same topology as `net`,
-/// move `net` on by the change from `previous` to `net` (each push moves the foam by about the same
-/// amount), so that Newton starts with an error of second order in the push. Unwrapped by
-/// periods (the equilibria are wrapped into the cell); left unchanged if the result is invalid.
-fn predict(net: &mut Network, previous: &Network) {
-    let same = net.vertices.len() == previous.vertices.len()
-        && net.films.len() == previous.films.len()
-        && net.films.iter().zip(&previous.films).all(|(a, b)| a.ends == b.ends && a.bubbles == b.bubbles)
-        && net
-            .vertices
+/// Most equilibria the predictor extrapolates from (2: quadratic).
+pub const PREDICTOR_ORDER: usize = 2;
+
+/// Whether two networks have the same topology (same films between the same vertices and
+/// bubbles, same kinds of vertices), so that their states can be compared entry by entry.
+fn same_topology(a: &Network, b: &Network) -> bool {
+    a.vertices.len() == b.vertices.len()
+        && a.films.len() == b.films.len()
+        && a.films.iter().zip(&b.films).all(|(f, g)| f.ends == g.ends && f.bubbles == g.bubbles)
+        && a.vertices
             .iter()
-            .zip(&previous.vertices)
-            .all(|(a, b)| std::mem::discriminant(&a.anchor) == std::mem::discriminant(&b.anchor));
-    if !same {
+            .zip(&b.vertices)
+            .all(|(u, v)| std::mem::discriminant(&u.anchor) == std::mem::discriminant(&v.anchor))
+}
+
+/// Predictor of a quasistatic sequence: extrapolate the state of `net` from the equilibria before
+/// it (`history`, oldest first, those with `net`'s topology), linearly from one (each push moves
+/// the foam by about the same amount) or quadratically from two, so that Newton starts with an
+/// error of second or third order in the push. Displacements are unwrapped by periods (the
+/// equilibria are wrapped into the cell), obstacle vertices extrapolated in arc length. Left
+/// unchanged when the prediction is not a move the solver would accept.
+fn predict(net: &mut Network, history: &[Network]) {
+    let usable = history.iter().rev().take_while(|h| same_topology(net, h)).count();
+    if usable == 0 {
         return;
     }
     let dom = net.domain;
     let unwrap = |d: f64, period: f64| d - period * (d / period).round();
-    let mut next = net.clone();
-    for (v, old) in next.vertices.iter_mut().zip(&previous.vertices) {
-        let mut d = v.pos - old.pos;
+    let shift = |a: &Network, b: &Network, v: usize| -> (Vec2, f64) {
+        let mut d = a.vertices[v].pos - b.vertices[v].pos;
         d.x = unwrap(d.x, dom.lx);
         if dom.is_periodic_y() {
             d.y = unwrap(d.y, dom.height());
         }
-        match (v.anchor, old.anchor) {
-            (Anchor::Free, _) => v.pos += d,
-            (Anchor::Wall(_), _) => v.pos.x += d.x,
-            (Anchor::Obstacle { s }, Anchor::Obstacle { s: s_old }) => {
-                let outline = net.obstacle.as_ref().expect("obstacle vertices need the obstacle");
-                let s = outline.wrap(s + unwrap(s - s_old, outline.perimeter()));
-                *v = Vertex { pos: outline.point(s), anchor: Anchor::Obstacle { s } };
+        let ds = match (a.vertices[v].anchor, b.vertices[v].anchor, &a.obstacle) {
+            (Anchor::Obstacle { s }, Anchor::Obstacle { s: t }, Some(o)) => unwrap(s - t, o.perimeter()),
+            _ => 0.0,
+        };
+        (d, ds)
+    };
+    let last = &history[history.len() - 1];
+    let before = (usable >= 2).then(|| &history[history.len() - 2]);
+    let mut next = net.clone();
+    for v in 0..next.vertices.len() {
+        // Step = d1 (linear) or 2 d1 - d2 (quadratic), d1 the last change, d2 the one before.
+        let (d1, s1) = shift(net, last, v);
+        let (d, ds) = match before {
+            Some(b) => {
+                let (d2, s2) = shift(last, b, v);
+                (d1 * 2.0 - d2, 2.0 * s1 - s2)
             }
-            _ => unreachable!("same anchors checked above"),
+            None => (d1, s1),
+        };
+        let vertex = &mut next.vertices[v];
+        match vertex.anchor {
+            Anchor::Free => vertex.pos += d,
+            Anchor::Wall(_) => vertex.pos.x += d.x,
+            Anchor::Obstacle { s } => {
+                let outline = net.obstacle.as_ref().expect("obstacle vertices need the obstacle");
+                let s = outline.wrap(s + ds);
+                *vertex = Vertex { pos: outline.point(s), anchor: Anchor::Obstacle { s } };
+            }
         }
     }
-    for (f, old) in next.films.iter_mut().zip(&previous.films) {
-        f.phi += f.phi - old.phi;
+    for (f, film) in next.films.iter_mut().enumerate() {
+        let d1 = net.films[f].phi - last.films[f].phi;
+        film.phi += match before {
+            Some(b) => 2.0 * d1 - (last.films[f].phi - b.films[f].phi),
+            None => d1,
+        };
     }
     if next.validate().is_ok() && crate::solver::move_is_safe(&next, &State::save(net)) {
         *net = next;

@@ -259,8 +259,13 @@ impl KktPattern {
         original.extend_from_slice(b);
         r.resize(self.n, 0.0);
         self.solve(b);
+        let scale = original.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         for _ in 0..sweeps {
             self.residual(&original, b, &mut r);
+            // A residual at round-off level of the right-hand side cannot be refined further.
+            if r.iter().fold(0.0f64, |m, x| m.max(x.abs())) <= 4.0 * f64::EPSILON * scale {
+                break;
+            }
             self.solve(&mut r);
             for (x, d) in b.iter_mut().zip(&r) {
                 *x += d;

@@ -129,6 +129,9 @@ const STALE_STEPS: usize = 3;
 const ROUNDOFF_MARGIN: f64 = 10.0;
 /// How many topologies in a row may reuse one fill-reducing order.
 const ORDERING_REUSES: usize = 8;
+/// Below these residuals (force, relative area) a Newton step reuses the last factorisation.
+const CHORD_FORCE: f64 = 1e-6;
+const CHORD_AREA: f64 = 1e-8;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 
@@ -162,6 +165,35 @@ pub fn relax_from(
     opts: &SolverOptions,
     multipliers: Option<&[f64]>,
 ) -> Result<RelaxReport, SolverError> {
+    relax_in(net, opts, multipliers, &mut Workspace::default())
+}
+
+/// What a sequence of relaxations can share to skip work: the buffers of a Newton step and the
+/// KKT analysis, kept while the matrix pattern (the topology) stays the same.
+#[derive(Default)]
+pub struct Workspace {
+    ev: Evaluation,
+    grad: Vec<f64>,
+    rhs: Vec<f64>,
+    p_new: Vec<f64>,
+    base: State,
+    pattern: Option<KktPattern>,
+    /// The KKT entries and number of primal unknowns `pattern` was analysed for.
+    entries: Vec<(usize, usize)>,
+    analysed_primal: usize,
+    /// The last fill-reducing order: it survives T1s (same unknowns) and is recomputed when the
+    /// unknowns change (contact changes) and every few reuses, as fill grows with each swap.
+    ordering: Option<Vec<usize>>,
+    ordering_reuses: usize,
+}
+
+/// [`relax_from`] reusing `ws` from earlier relaxations (of this or any network).
+pub fn relax_in(
+    net: &mut Network,
+    opts: &SolverOptions,
+    multipliers: Option<&[f64]>,
+    ws: &mut Workspace,
+) -> Result<RelaxReport, SolverError> {
     net.validate()?;
     let targets: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
     let mut push = opts.push.clone();
@@ -192,7 +224,7 @@ pub fn relax_from(
             let a = net.area(b);
             net.bubbles[b].target_area = a + s * (target - a);
         }
-        let stage = newton(net, &stage_opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps));
+        let stage = newton(net, &stage_opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps), ws);
         for (b, t) in net.bubbles.iter_mut().zip(&targets) {
             b.target_area = *t;
         }
@@ -201,7 +233,7 @@ pub fn relax_from(
         counts.add(stage.topology);
     }
     let mut report =
-        newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps)).map_err(|e| match e {
+        newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps), ws).map_err(|e| match e {
             SolverError::NoConvergence { steps: s, force_residual, area_residual } => {
                 SolverError::NoConvergence { steps: s + steps, force_residual, area_residual }
             }
@@ -221,6 +253,7 @@ fn newton(
     p: &mut [f64],
     push: &mut Option<PushConstraint>,
     max_steps: usize,
+    ws: &mut Workspace,
 ) -> Result<RelaxReport, SolverError> {
     let trace = std::env::var_os("FOAMFLOW_TRACE").is_some();
     let nb = net.bubbles.len();
@@ -235,25 +268,19 @@ fn newton(
     // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
     // can swap back and forth for ever.
     let mut forced_budget = 16 + net.films.len() / 4;
-    let mut ev = Evaluation::new();
-    let mut grad = Vec::new();
-    let mut rhs = Vec::new();
-    let mut p_new = Vec::new();
-    let mut base = State::default();
-    // The elimination order survives T1s (same unknowns); it is recomputed when the unknowns
-    // change (contact changes) and every few reuses, as fill grows slowly with each swap.
-    let mut ordering: Option<Vec<usize>> = None;
-    let mut ordering_reuses = 0usize;
+    let Workspace { ev, grad, rhs, p_new, base, pattern, entries, analysed_primal, ordering, ordering_reuses } = ws;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let mut dofs = DofMap::with_push(net, pin, push.is_some());
-        let mut pattern: Option<KktPattern> = None;
+        let mut analysed = false;
+        // Whether the factorisation in `pattern` is this topology's, from the last step.
+        let mut fresh_factor = false;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
         loop {
             dofs.refresh(net);
             ev.evaluate_with_push(net, &dofs, p, push.as_ref().map(|c| (&c.offsets[..], c.target)));
-            ev.lagrangian_gradient(p, &mut grad);
+            ev.lagrangian_gradient(p, grad);
             let force_residual = force_residual(net, &dofs, &grad);
             // The dropped bubble's area is implied by all the others, so its error collects the
             // round-off of every area sum: it is held to the tolerance times sqrt(number of
@@ -297,49 +324,67 @@ fn newton(
             }
             steps += 1;
             let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
-            let pat = match &mut pattern {
-                Some(p) => p,
-                None => {
-                    let reuse = ordering.as_deref().filter(|o| o.len() == dofs.n && ordering_reuses < ORDERING_REUSES);
-                    ordering_reuses = if reuse.is_some() { ordering_reuses + 1 } else { 0 };
-                    let pat = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, reuse)
-                        .map_err(|e| factorisation(e.to_string()))?;
-                    ordering = Some(pat.ordering().to_vec());
-                    pattern.insert(pat)
-                }
-            };
-            // Inertia control: shift the primal block until the factorisation shows a minimum;
-            // start each step from a tenth of the last shift that worked.
-            pat.scatter(&ev.values);
-            let scale = pat.primal_diagonal_scale();
-            shift = if shift * 0.1 < 1e-10 * scale { 0.0 } else { shift * 0.1 };
-            loop {
-                let wrong = pat.factorise(shift).map_err(|e| factorisation(e.to_string()))?;
-                if trace && wrong > 0 {
-                    eprintln!("step {steps}: shift {shift:.3e} leaves {wrong} wrong pivots");
-                }
-                if wrong == 0 {
-                    break;
-                }
-                shift = if shift == 0.0 { 1e-8 * scale } else { shift * 10.0 };
-                if shift > 1e8 * scale {
-                    return Err(factorisation(format!(
-                        "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
-                    )));
-                }
+            // The analysis of the last pattern is kept, also from one relaxation to the next (a
+            // quasistatic sequence repeats the same pattern until its topology changes).
+            let same = pattern.is_some() && *analysed_primal == dofs.n_primal && *entries == ev.entries;
+            if !analysed && !same {
+                let reuse = ordering.as_deref().filter(|o| o.len() == dofs.n && *ordering_reuses < ORDERING_REUSES);
+                *ordering_reuses = if reuse.is_some() { *ordering_reuses + 1 } else { 0 };
+                let pat = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, reuse)
+                    .map_err(|e| factorisation(e.to_string()))?;
+                *ordering = Some(pat.ordering().to_vec());
+                *pattern = Some(pat);
+                entries.clone_from(&ev.entries);
+                *analysed_primal = dofs.n_primal;
             }
-            rhs.clear();
-            rhs.extend(ev.grad_energy.iter().map(|g| -g));
+            analysed = true;
+            let pat = pattern.as_mut().expect("analysed above");
+            // Near convergence the last factorisation still describes the KKT matrix to the size
+            // of the last step: one chord step with it (right-hand side: the Lagrangian's
+            // gradient, dual part an increment of the multipliers) converges as fast as a Newton
+            // step would at that point, without factorising again.
+            let chord = fresh_factor && shift == 0.0 && force_residual < CHORD_FORCE && area_residual < CHORD_AREA;
+            if chord {
+                fresh_factor = false;
+                rhs.clear();
+                rhs.extend(grad.iter().map(|g| -g));
+            } else {
+                // Inertia control: shift the primal block until the factorisation shows a
+                // minimum; start each step from a tenth of the last shift that worked.
+                pat.scatter(&ev.values);
+                let scale = pat.primal_diagonal_scale();
+                shift = if shift * 0.1 < 1e-10 * scale { 0.0 } else { shift * 0.1 };
+                loop {
+                    let wrong = pat.factorise(shift).map_err(|e| factorisation(e.to_string()))?;
+                    if trace && wrong > 0 {
+                        eprintln!("step {steps}: shift {shift:.3e} leaves {wrong} wrong pivots");
+                    }
+                    if wrong == 0 {
+                        break;
+                    }
+                    shift = if shift == 0.0 { 1e-8 * scale } else { shift * 10.0 };
+                    if shift > 1e8 * scale {
+                        return Err(factorisation(format!(
+                            "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
+                        )));
+                    }
+                }
+                fresh_factor = true;
+                rhs.clear();
+                rhs.extend(ev.grad_energy.iter().map(|g| -g));
+            }
             rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
             if dofs.push.is_some() {
                 rhs.push(-ev.push_error);
             }
-            pat.solve_refined(&mut rhs, REFINEMENT_SWEEPS);
+            pat.solve_refined(rhs, REFINEMENT_SWEEPS);
             let dz = &rhs[..dofs.n_primal];
+            // The dual part is minus the new multipliers, or minus their change after a chord step.
+            let base_p = |i: usize| if chord { p[i] } else { 0.0 };
             p_new.clear();
-            p_new.extend(dofs.dual.iter().map(|d| d.map_or(0.0, |d| -rhs[d])));
+            p_new.extend(dofs.dual.iter().enumerate().map(|(b, d)| d.map_or(0.0, |d| base_p(b) - rhs[d])));
             if let Some(row) = dofs.push {
-                p_new.push(-rhs[row]);
+                p_new.push(base_p(nb) - rhs[row]);
             }
             base.save_from(net);
             // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
@@ -387,7 +432,7 @@ fn newton(
                     (ev.push_error / moment_scale).abs()
                 );
             }
-            for (pb, pn) in p.iter_mut().zip(&p_new) {
+            for (pb, pn) in p.iter_mut().zip(p_new.iter()) {
                 *pb += alpha * (pn - *pb);
             }
             // A step cut to a sliver by short films that it would turn inside out: the Newton
