@@ -1,32 +1,15 @@
 //! The quasistatic flow past an obstacle: the push, the momentum balance, topological changes
 //! along the way, and the physics the paper reports (symmetry, lift sign, drag ordering).
+mod common;
+
 use foamflow::flow::{Flow, FlowSpec, IterationRecord, ObstacleSpec};
-use foamflow::generate::{AreaDistribution, FoamSpec, voronoi_foam};
+use foamflow::generate::voronoi_foam;
 use foamflow::geometry::Vec2;
-use foamflow::geometry::domain::Domain;
 use foamflow::geometry::domain::Wall;
 use foamflow::geometry::outline::Shape;
 use foamflow::network::{Anchor, Boundary, Network, Side};
 use foamflow::solver::SolverOptions;
 use foamflow::statistics::Summary;
-
-fn flow_spec(bubbles: usize, seed: u64, shape: Shape, a_r: f64, iterations: usize) -> FlowSpec {
-    let domain = Domain::walls(1.0, 0.5);
-    FlowSpec {
-        foam: FoamSpec { domain, bubbles, seed, lloyd_steps: 2, areas: AreaDistribution::Monodisperse, gamma: 1.0 },
-        solver: SolverOptions::default(),
-        obstacle: Some(ObstacleSpec {
-            shape,
-            area_ratio: a_r,
-            centre: Vec2::new(0.5, 0.25),
-            incidence: 0.0,
-            growth_steps: 6,
-        }),
-        area_step: 5e-4,
-        iterations,
-        transient: 0,
-    }
-}
 
 /// Run every iteration, checking after each that the network is valid, every area is held and
 /// nothing is NaN.
@@ -47,14 +30,14 @@ fn run(spec: &FlowSpec) -> (Flow, Vec<IterationRecord>) {
 /// A flow at the paper's push per iteration, over 200 iterations (the foam travels 0.2 of the
 /// channel, three obstacle diameters), averaged after the first 40.
 fn summary(shape: Shape, a_r: f64, seed: u64) -> Summary {
-    let spec = FlowSpec { transient: 40, ..flow_spec(150, seed, shape, a_r, 200) };
+    let spec = FlowSpec { transient: 40, ..common::channel_flow(150, seed, shape, a_r, 200) };
     let (_, records) = run(&spec);
     Summary::of(&records, spec.transient).unwrap()
 }
 
 #[test]
 fn momentum_balance_holds_at_every_iteration() {
-    let spec = FlowSpec { area_step: 5e-3, ..flow_spec(150, 3, Shape::Circle, 4.0, 80) };
+    let spec = FlowSpec { area_step: 5e-3, ..common::channel_flow(150, 3, Shape::Circle, 4.0, 80) };
     let (_, records) = run(&spec);
     let changes: usize = records.iter().map(|r| r.topology.total()).sum();
     // The foam travels 0.8 of the channel: many T1s happen, and the balance holds through them.
@@ -115,7 +98,7 @@ fn mirrored(net: &Network) -> Network {
 #[test]
 fn symmetric_obstacles_feel_opposite_lifts_in_mirror_foams() {
     for shape in [Shape::Circle, Shape::square(), Shape::HorizontalStadium] {
-        let spec = flow_spec(150, 5, shape.clone(), 4.0, 60);
+        let spec = common::channel_flow(150, 5, shape.clone(), 4.0, 60);
         let foam = voronoi_foam(&spec.foam).unwrap();
         let mut a = Flow::from_foam(foam.clone(), &spec).unwrap();
         let mut b = Flow::from_foam(mirrored(&foam), &spec).unwrap();
@@ -185,7 +168,7 @@ fn blunt_and_large_obstacles_drag_more() {
 /// failed iteration is rolled back).
 #[test]
 fn stiff_scenes_complete_or_stop_cleanly() {
-    let base = || flow_spec(150, 7, Shape::Circle, 4.0, 25);
+    let base = || common::channel_flow(150, 7, Shape::Circle, 4.0, 25);
     let with_obstacle = |spec: FlowSpec, f: &dyn Fn(&mut ObstacleSpec)| {
         let mut spec = spec;
         f(spec.obstacle.as_mut().unwrap());

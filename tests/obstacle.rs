@@ -1,36 +1,16 @@
 //! The obstacle in the network: insertion and growth, obstacle vertices (one coordinate each,
 //! the arc length) and contacts in the exact derivatives, equilibrium at the obstacle (films meet
 //! it at 90 degrees), and contact changes there.
+mod common;
+
 use foamflow::diagnostics::residuals;
-use foamflow::flow::{Flow, FlowSpec, ObstacleSpec};
-use foamflow::generate::{AreaDistribution, FoamSpec};
-use foamflow::geometry::Vec2;
-use foamflow::geometry::domain::Domain;
+use foamflow::flow::Flow;
 use foamflow::geometry::outline::Shape;
 use foamflow::network::{Anchor, Boundary, Network, Side};
 use foamflow::solver::assemble::Evaluation;
 use foamflow::solver::dofs::{DofMap, Pin, State};
 use foamflow::solver::moment::{offsets_with_cut, x_moment};
 use foamflow::solver::{SolverOptions, relax};
-
-/// A small channel (walls) with an obstacle of `shape` and area ratio `a_r` at its centre.
-fn flow_spec(bubbles: usize, seed: u64, shape: Shape, a_r: f64) -> FlowSpec {
-    let domain = Domain::walls(1.0, 0.5);
-    FlowSpec {
-        foam: FoamSpec { domain, bubbles, seed, lloyd_steps: 2, areas: AreaDistribution::Monodisperse, gamma: 1.0 },
-        solver: SolverOptions::default(),
-        obstacle: Some(ObstacleSpec {
-            shape,
-            area_ratio: a_r,
-            centre: Vec2::new(0.5, 0.25),
-            incidence: 0.0,
-            growth_steps: 6,
-        }),
-        area_step: 5e-4,
-        iterations: 10,
-        transient: 2,
-    }
-}
 
 fn obstacle_vertices(net: &Network) -> usize {
     net.vertices.iter().filter(|v| matches!(v.anchor, Anchor::Obstacle { .. })).count()
@@ -47,7 +27,7 @@ fn obstacle_contacts(net: &Network) -> usize {
 #[test]
 fn inserted_obstacle_is_an_equilibrium_with_right_angles() {
     for (shape, a_r) in [(Shape::Circle, 4.0), (Shape::square(), 6.0), (Shape::VerticalStadium, 5.0)] {
-        let spec = flow_spec(120, 2, shape.clone(), a_r);
+        let spec = common::channel_flow(120, 2, shape.clone(), a_r, 10);
         let flow = Flow::prepare(&spec).unwrap_or_else(|e| panic!("{shape:?}: {e}"));
         let net = &flow.net;
         net.validate().unwrap();
@@ -82,7 +62,7 @@ fn inserted_obstacle_is_an_equilibrium_with_right_angles() {
 #[test]
 fn obstacle_derivatives_match_finite_differences() {
     use rand::{RngExt, SeedableRng};
-    let spec = flow_spec(40, 5, Shape::square(), 3.0);
+    let spec = common::channel_flow(40, 5, Shape::square(), 3.0, 10);
     let mut net = Flow::prepare(&spec).unwrap().net;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     for f in net.films.iter_mut() {

@@ -281,7 +281,7 @@ fn newton(
             dofs.refresh(net);
             ev.evaluate_with_push(net, &dofs, p, push.as_ref().map(|c| (&c.offsets[..], c.target)));
             ev.lagrangian_gradient(p, grad);
-            let force_residual = force_residual(net, &dofs, &grad);
+            let force_residual = force_residual(net, &dofs, grad);
             // The dropped bubble's area is implied by all the others, so its error collects the
             // round-off of every area sum: it is held to the tolerance times sqrt(number of
             // bubbles) (independent roundings add in quadrature).
@@ -400,8 +400,8 @@ fn newton(
             let mut blockers = Vec::new();
             let short_film = INVERSION_T1_FACTOR * opts.t1_length;
             let accepted = loop {
-                dofs.apply(net, &base, dz, alpha);
-                if step_is_safe(net, &base, short_film, &mut blockers) && contacts_are_safe(net, &base) {
+                dofs.apply(net, base, dz, alpha);
+                if step_is_safe(net, base, short_film, &mut blockers) && contacts_are_safe(net, base) {
                     let merit = net.energy() + merit_weight * trial_violation(net, &dofs, push.as_ref());
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
