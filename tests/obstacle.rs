@@ -150,3 +150,63 @@ fn obstacle_derivatives_match_finite_differences() {
     assert!(worst_j < 1e-6, "constraint Jacobian vs finite differences: {worst_j:e}");
     assert!(worst_g < 1e-6, "energy gradient vs finite differences: {worst_g:e}");
 }
+
+/// Foot on and foot off at the obstacle, both ways: the change keeps the network valid, moves
+/// one bubble on to (off) the obstacle, and the relaxation after it restores every area (to the
+/// solver's tolerance 1e-13 relative, with margin) with right angles at the obstacle.
+#[test]
+fn foot_on_and_foot_off_at_the_obstacle() {
+    use foamflow::topology::{apply_foot_off, apply_foot_on, plan_foot_off, plan_foot_on};
+    const NEW_LENGTH: f64 = 0.004;
+    let mut net = Flow::prepare(&common::channel_flow(120, 3, Shape::Circle, 5.0, 10)).unwrap().net;
+    let relax_back = |net: &mut Network| {
+        net.validate().unwrap();
+        let r = relax(net, &SolverOptions::default()).unwrap();
+        net.validate().unwrap();
+        for (b, bubble) in net.bubbles.iter().enumerate() {
+            let rel = (net.area(b) - bubble.target_area).abs() / bubble.target_area;
+            assert!(rel < 1e-12, "bubble {b}: relative area error {rel:e}");
+        }
+        let res = residuals(net, &r.pressures);
+        assert!(res.obstacle_angle < 1e-7 && res.vertex_angle < 1e-7, "{res:?}");
+    };
+    let on_obstacle = |net: &Network, f: usize| {
+        net.films[f].ends.iter().any(|&v| matches!(net.vertices[v].anchor, Anchor::Obstacle { .. }))
+    };
+    let (films, contacts) = (net.films.len(), obstacle_contacts(&net));
+    // Foot on: the shortest film from the obstacle that can slide its foot on to it.
+    let g = (0..net.films.len())
+        .filter(|&g| on_obstacle(&net, g) && plan_foot_on(&net, g).is_some())
+        .min_by(|&a, &b| net.film_length(a).total_cmp(&net.film_length(b)))
+        .expect("a film from the obstacle");
+    let plan = plan_foot_on(&net, g).unwrap();
+    apply_foot_on(&mut net, &plan, NEW_LENGTH);
+    net.validate().unwrap();
+    assert_eq!(net.films.len(), films - 1, "the film to the obstacle is gone");
+    assert_eq!(obstacle_contacts(&net), contacts + 1, "one more bubble touches the obstacle");
+    relax_back(&mut net);
+    // Foot off: the shortest obstacle contact that can leave.
+    let length = |net: &Network, (b, k): (usize, usize)| {
+        let d = net.side(net.bubbles[b].sides[k]);
+        (net.vertices[d.to].pos - net.vertices[d.from].pos).norm()
+    };
+    let (b, k) = net
+        .bubbles
+        .iter()
+        .enumerate()
+        .flat_map(|(b, bubble)| (0..bubble.sides.len()).map(move |k| (b, k)))
+        .filter(|&(b, k)| {
+            matches!(net.bubbles[b].sides[k], Side::Contact { boundary: Boundary::Obstacle, .. })
+                && plan_foot_off(&net, b, k).is_some()
+        })
+        .min_by(|x, y| length(&net, *x).total_cmp(&length(&net, *y)))
+        .expect("a contact that can leave the obstacle");
+    let sides = net.bubbles[b].sides.len();
+    let plan = plan_foot_off(&net, b, k).unwrap();
+    apply_foot_off(&mut net, &plan, NEW_LENGTH);
+    net.validate().unwrap();
+    assert_eq!(net.films.len(), films, "a film joins the new vertex to the obstacle");
+    assert_eq!(obstacle_contacts(&net), contacts, "the bubble has left the obstacle");
+    assert_eq!(net.bubbles[b].sides.len(), sides - 1);
+    relax_back(&mut net);
+}
