@@ -81,6 +81,18 @@ pub fn change_films(net: &mut Network, films: &[FilmId], t1_length: f64) -> Pass
     apply_pass(net, items, t1_length)
 }
 
+/// Change the given boundary contacts (bubble, side index: foot off), shortest first, at most one
+/// change per bubble: used when a Newton step would push these contacts through zero length.
+pub fn change_contacts(net: &mut Network, contacts: &[(BubbleId, usize)], t1_length: f64) -> PassCounts {
+    let items = contacts
+        .iter()
+        .map(|&(bubble, side)| {
+            (side_chord(net, net.bubbles[bubble].sides[side]).norm(), Short::Contact { bubble, side })
+        })
+        .collect();
+    apply_pass(net, items, t1_length)
+}
+
 fn apply_pass(net: &mut Network, mut short: Vec<(f64, Short)>, t1_length: f64) -> PassCounts {
     let mut counts = PassCounts::default();
     if short.is_empty() {

@@ -397,11 +397,12 @@ fn newton(
             // noise is accepted.
             let noise = 1e-14 * (ev.energy.abs() + merit_weight * violation.max(net.domain.area() / p.len() as f64));
             let mut alpha = 1.0;
-            let mut blockers = Vec::new();
+            let mut blockers = Blockers::default();
             let short_film = INVERSION_T1_FACTOR * opts.t1_length;
             let accepted = loop {
                 dofs.apply(net, base, dz, alpha);
-                if step_is_safe(net, base, short_film, &mut blockers) && contacts_are_safe(net, base) {
+                let films_safe = step_is_safe(net, base, short_film, &mut blockers.films);
+                if films_safe && contacts_are_safe(net, base, short_film, &mut blockers) {
                     let merit = net.energy() + merit_weight * trial_violation(net, &dofs, push.as_ref());
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
@@ -414,6 +415,29 @@ fn newton(
             };
             if !accepted {
                 base.restore(net);
+                if trace {
+                    eprintln!(
+                        "step {steps}: line search failed; blockers: films {:?}, contacts {:?}",
+                        blockers.films, blockers.contacts
+                    );
+                }
+                // Blocked by short films or contacts the step would push through zero or into
+                // the obstacle: change their topology instead and carry on.
+                if !blockers.is_empty() && forced_budget > 0 {
+                    let done = force_changes(net, push, &mut blockers, opts.t1_length);
+                    if done.total() > 0 {
+                        forced_budget = forced_budget.saturating_sub(done.total());
+                        counts.add(done);
+                        net.validate()?;
+                        if trace {
+                            eprintln!(
+                                "step {steps}: line search blocked; {} topological changes instead",
+                                done.total()
+                            );
+                        }
+                        break;
+                    }
+                }
                 return Err(SolverError::LineSearch {
                     step: steps,
                     reason: format!("no decrease of the merit function along the Newton direction (slope {slope:.3e})"),
@@ -438,9 +462,7 @@ fn newton(
             // A step cut to a sliver by short films that it would turn inside out: the Newton
             // step asks for their T1s, so do them now rather than crawl towards zero length.
             if alpha < INVERSION_STALL && !blockers.is_empty() && forced_budget > 0 {
-                blockers.sort_unstable();
-                blockers.dedup();
-                let done = follow(net, push, |net| topology::change_films(net, &blockers, opts.t1_length));
+                let done = force_changes(net, push, &mut blockers, opts.t1_length);
                 if done.total() > 0 {
                     forced_budget = forced_budget.saturating_sub(done.total());
                     counts.add(done);
@@ -498,16 +520,36 @@ fn trial_violation(net: &Network, dofs: &DofMap, push: Option<&PushConstraint>) 
 /// solver would take: no film inverts, collapses or closes up, no contact passes through zero,
 /// nothing enters the obstacle, every area stays positive. For predictors outside the solver.
 pub fn move_is_safe(net: &Network, base: &State) -> bool {
-    step_is_safe(net, base, 0.0, &mut Vec::new()) && contacts_are_safe(net, base)
+    step_is_safe(net, base, 0.0, &mut Vec::new()) && contacts_are_safe(net, base, 0.0, &mut Blockers::default())
+}
+
+/// What blocks a line search and can be removed by a topological change: a short film (T1 or
+/// foot on), or a short boundary contact (foot off), given as (bubble, side).
+#[derive(Default)]
+struct Blockers {
+    films: Vec<FilmId>,
+    contacts: Vec<(usize, usize)>,
+}
+
+impl Blockers {
+    fn is_empty(&self) -> bool {
+        self.films.is_empty() && self.contacts.is_empty()
+    }
 }
 
 /// No boundary contact passes through zero length or shrinks below [`CHORD_SHRINK_LIMIT`] of its
-/// length in one step, and no free vertex or film midpoint enters the obstacle.
-fn contacts_are_safe(net: &Network, base: &State) -> bool {
-    for b in &net.bubbles {
-        for &side in &b.sides {
+/// length in one step, and no free vertex or film midpoint enters the obstacle. What blocks the
+/// step and could change topology instead is noted: contacts shorter than `short` that would
+/// pass through zero, and films shorter than `short` at a vertex (or of a film) entering the
+/// obstacle.
+fn contacts_are_safe(net: &Network, base: &State, short: f64, blockers: &mut Blockers) -> bool {
+    let mut safe = true;
+    for (bi, b) in net.bubbles.iter().enumerate() {
+        for (k, &side) in b.sides.iter().enumerate() {
             let Side::Contact { boundary, from, to, shift } = side else { continue };
-            match boundary {
+            let off = net.domain.offset(shift);
+            let old_chord = (base.pos[to] + off - base.pos[from]).norm();
+            let ok = match boundary {
                 Boundary::Obstacle => {
                     let outline = net.obstacle.as_ref().expect("obstacle contacts need the obstacle");
                     let per = outline.perimeter();
@@ -518,36 +560,63 @@ fn contacts_are_safe(net: &Network, base: &State) -> bool {
                         net.vertices[to].anchor.obstacle_s().unwrap_or(0.0),
                     );
                     let old = len(base.s[from], base.s[to]);
-                    if !(new > CHORD_SHRINK_LIMIT * old && new < old + 0.5 * per) {
-                        return false;
-                    }
+                    new > CHORD_SHRINK_LIMIT * old && new < old + 0.5 * per
                 }
                 Boundary::Wall(_) => {
-                    let off = net.domain.offset(shift);
                     let new = net.vertices[to].pos + off - net.vertices[from].pos;
                     let old = base.pos[to] + off - base.pos[from];
-                    if !(new.dot(&old) > 0.0 && new.norm() > CHORD_SHRINK_LIMIT * old.norm()) {
-                        return false;
-                    }
+                    new.dot(&old) > 0.0 && new.norm() > CHORD_SHRINK_LIMIT * old.norm()
+                }
+            };
+            if !ok {
+                safe = false;
+                if old_chord < short {
+                    blockers.contacts.push((bi, k));
                 }
             }
         }
     }
-    let Some(outline) = &net.obstacle else { return true };
+    let Some(outline) = &net.obstacle else { return safe };
     let (lo, hi) = outline.bounds();
     let near = |p: crate::geometry::Vec2| p.x > lo.x && p.x < hi.x && p.y > lo.y && p.y < hi.y;
-    for v in &net.vertices {
-        if v.anchor == Anchor::Free && near(v.pos) && outline.contains(v.pos) {
-            return false;
-        }
-    }
+    let inside: Vec<usize> = (0..net.vertices.len())
+        .filter(|&v| net.vertices[v].anchor == Anchor::Free && near(net.vertices[v].pos))
+        .filter(|&v| outline.contains(net.vertices[v].pos))
+        .collect();
+    let film_is_short = |fi: usize| {
+        let f = &net.films[fi];
+        (base.pos[f.ends[1]] + net.domain.offset(f.shift) - base.pos[f.ends[0]]).norm() < short
+    };
     for (fi, f) in net.films.iter().enumerate() {
         let mid = net.vertices[f.ends[0]].pos + crate::geometry::arc::point_at(net.chord(fi), f.phi, 0.5);
-        if near(mid) && outline.contains(mid) {
-            return false;
+        let at_inside = f.ends.iter().any(|v| inside.contains(v));
+        if at_inside || (near(mid) && outline.contains(mid)) {
+            safe = false;
+            if film_is_short(fi) {
+                blockers.films.push(fi);
+            }
         }
     }
-    true
+    safe
+}
+
+/// The topological changes of the blocking films and contacts (deduplicated), at most one per
+/// bubble, films first.
+fn force_changes(
+    net: &mut Network,
+    push: &mut Option<PushConstraint>,
+    blockers: &mut Blockers,
+    t1_length: f64,
+) -> PassCounts {
+    blockers.films.sort_unstable();
+    blockers.films.dedup();
+    blockers.contacts.sort_unstable();
+    blockers.contacts.dedup();
+    let mut done = follow(net, push, |net| topology::change_films(net, &blockers.films, t1_length));
+    if done.total() == 0 {
+        done = follow(net, push, |net| topology::change_contacts(net, &blockers.contacts, t1_length));
+    }
+    done
 }
 
 /// Run `change` on the network and carry the push offsets across it (a wrap or a topological
