@@ -104,13 +104,40 @@ fn recip(a: &[f64]) -> [f64; TERMS] {
     out
 }
 
+/// `SERIES_CUTOFF[n - 3]`: the largest `t = phi^2` at which `n` terms of the series suffice. The
+/// coefficients fall like `pi^(-2k)` (the functions are singular at `phi = pi`), so the omitted
+/// part of a second derivative is about `n^2 (t / pi^2)^(n - 2)` of its leading term; the cut-offs
+/// keep that below 1e-21 (`pi^2 (1e-21 / n^2)^(1 / (n - 2))`), far under the rounding.
+const SERIES_CUTOFF: [f64; TERMS - 2] = [
+    1.096623e-21,
+    7.802607e-11,
+    3.375357e-07,
+    2.265813e-05,
+    2.859305e-04,
+    1.560521e-03,
+    5.268161e-03,
+    1.316133e-02,
+    2.688721e-02,
+    4.769397e-02,
+    7.632621e-02,
+    1.130520e-01,
+    1.577531e-01,
+    2.100306e-01,
+];
+
+/// Number of series terms needed at `t = phi^2` (nearly straight films, the common case, need
+/// about half of them).
+fn terms_for(t: f64) -> usize {
+    SERIES_CUTOFF.iter().position(|&c| t <= c).map_or(TERMS, |i| i + 3)
+}
+
 /// Evaluate `sum c[k] t^k` and its first two derivatives in phi, where t = phi^2 and the series
 /// is multiplied by phi^odd (0 or 1).
 fn eval_even_series(c: &[f64; TERMS], phi: f64, odd: bool) -> (f64, f64, f64) {
     // f(phi) = phi^odd * S(t); S' = dS/dt.
     let t = phi * phi;
     let (mut s, mut ds, mut dds) = (0.0, 0.0, 0.0);
-    for k in (0..TERMS).rev() {
+    for k in (0..terms_for(t)).rev() {
         dds = dds * t + ds * 2.0;
         ds = ds * t + s;
         s = s * t + c[k];
@@ -368,6 +395,36 @@ pub fn cross(a: Vec2, b: Vec2) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The shortened series agree with all 16 terms to round-off (4 ulps), values and both
+    /// derivatives, across the series range.
+    #[test]
+    fn shortened_series_match_the_full_ones() {
+        let full = |c: &[f64; TERMS], phi: f64, odd: bool| {
+            let t = phi * phi;
+            let (mut s, mut ds, mut dds) = (0.0, 0.0, 0.0);
+            for k in (0..TERMS).rev() {
+                dds = dds * t + ds * 2.0;
+                ds = ds * t + s;
+                s = s * t + c[k];
+            }
+            let (d1, d2) = (2.0 * phi * ds, 2.0 * ds + 4.0 * t * dds);
+            if odd { (phi * s, s + phi * d1, 2.0 * d1 + phi * d2) } else { (s, d1, d2) }
+        };
+        let c = series();
+        let mut worst = 0.0f64;
+        for i in 1..=5000 {
+            let phi = SERIES_LIMIT * (i as f64 / 5000.0).powi(3);
+            for (coeffs, odd) in [(&c.g, false), (&c.h, true), (moment_series(), false)] {
+                let a = eval_even_series(coeffs, phi, odd);
+                let b = full(coeffs, phi, odd);
+                for (x, y) in [(a.0, b.0), (a.1, b.1), (a.2, b.2)] {
+                    worst = worst.max((x - y).abs() / y.abs().max(f64::MIN_POSITIVE));
+                }
+            }
+        }
+        assert!(worst <= 4.0 * f64::EPSILON, "shortened series differ by {worst:e}");
+    }
 
     #[test]
     fn series_matches_closed_form_where_both_hold() {
