@@ -38,6 +38,10 @@ pub struct Evaluation {
     pos_grad: Vec<crate::geometry::Vec2>,
     /// Storage of the push constraint's derivatives, reused between evaluations.
     moment: super::moment::MomentDerivatives,
+    /// Per film `(D, E)` of [`super::moment::film_seam_weights`], and the push row's gradient.
+    seam: Vec<(f64, f64)>,
+    push_vertex_grad: Vec<Vec2>,
+    push_film_grad: Vec<f64>,
 }
 
 impl Evaluation {
@@ -129,6 +133,19 @@ impl Evaluation {
         for i in 0..dofs.n {
             self.emit(i, i, 0.0);
         }
+        // The push's derivatives come from the seam films alone (see `film_seam_weights`),
+        // folded into the films' own blocks, unless the seam reaches the obstacle.
+        let seam_push = match (dofs.push, push) {
+            (Some(_), Some((offsets, _))) => super::moment::film_seam_weights(net, offsets, &mut self.seam),
+            _ => false,
+        };
+        let mu = if seam_push { p[net.bubbles.len()] } else { 0.0 };
+        if seam_push {
+            self.push_vertex_grad.clear();
+            self.push_vertex_grad.resize(net.vertices.len(), Vec2::zeros());
+            self.push_film_grad.clear();
+            self.push_film_grad.resize(net.films.len(), 0.0);
+        }
         for (fi, f) in net.films.iter().enumerate() {
             let chord = net.chord(fi);
             let len = length_derivatives(chord, f.phi);
@@ -153,12 +170,31 @@ impl Evaluation {
             }
             // Local Hessian of gamma*L - (p_left - p_right)*A_seg in (c, phi).
             let dp = p[left] - p[right];
-            let h = len.hess * gamma - seg.hess * dp;
+            let mut h = len.hess * gamma - seg.hess * dp;
+            // A seam film's part of the push, J = D ((a_x + c_x / 2) c_y + A_seg) + E c_y, in
+            // (a, c, phi): its gradient, and -mu times its Hessian (D A_seg'' and D/2 at
+            // (c_x, c_y) in (c, phi); D at (a_x, c_y), which lands in the P0 and P0-P1 blocks).
+            let (mut extra_a, mut extra_ab) = (Matrix2::zeros(), Matrix2::zeros());
+            if seam_push && self.seam[fi] != (0.0, 0.0) {
+                let (d, e) = self.seam[fi];
+                let pa = net.vertices[a].pos;
+                let g_a = Vec2::new(d * chord.y, 0.0);
+                let g_c = Vec2::new(d * (0.5 * chord.y + seg.grad[0]), d * (pa.x + 0.5 * chord.x + seg.grad[1]) + e);
+                self.push_vertex_grad[a] += g_a - g_c;
+                self.push_vertex_grad[b] += g_c;
+                self.push_film_grad[fi] += d * seg.grad[2];
+                h -= seg.hess * (mu * d);
+                h[(0, 1)] -= 0.5 * mu * d;
+                h[(1, 0)] -= 0.5 * mu * d;
+                // f_aa - f_ac - f_ca and f_ac of the (a, c) -> (P0, P1) map, times -mu.
+                extra_a = Matrix2::new(0.0, mu * d, mu * d, 0.0);
+                extra_ab = Matrix2::new(0.0, -mu * d, 0.0, 0.0);
+            }
             let hcc = Matrix2::new(h[(0, 0)], h[(0, 1)], h[(1, 0)], h[(1, 1)]);
             let hcp = Vec2::new(h[(0, 2)], h[(1, 2)]);
-            self.emit_vertex_block(dofs, a, &hcc);
+            self.emit_vertex_block(dofs, a, &(hcc + extra_a));
             self.emit_vertex_block(dofs, b, &hcc);
-            self.emit_pair_block(dofs, a, b, &(-hcc));
+            self.emit_pair_block(dofs, a, b, &(extra_ab - hcc));
             self.emit_vertex_scalar(dofs, a, k, -hcp);
             self.emit_vertex_scalar(dofs, b, k, hcp);
             self.emit(k, k, h[(2, 2)]);
@@ -201,7 +237,11 @@ impl Evaluation {
         }
         self.emit_obstacle_contacts(net, dofs, p);
         if let (Some(row), Some((offsets, target))) = (dofs.push, push) {
-            self.emit_push(net, dofs, p, row, offsets, target);
+            if seam_push {
+                self.emit_seam_push_row(net, dofs, p, row, offsets, target);
+            } else {
+                self.emit_push(net, dofs, p, row, offsets, target);
+            }
         }
         self.emit_curvature_terms(net, dofs);
     }
@@ -253,6 +293,32 @@ impl Evaluation {
                 let k = dofs.vertex[vi].start;
                 self.emit(k, k, self.pos_grad[vi].dot(&outline.point_dd(s)));
             }
+        }
+    }
+
+    /// The push row from the seam films' gradients gathered in the film loop (every vertex and
+    /// film gets an entry, so that the pattern does not depend on where the seam runs); the value
+    /// is the whole moment.
+    fn emit_seam_push_row(
+        &mut self,
+        net: &Network,
+        dofs: &DofMap,
+        p: &[f64],
+        row: usize,
+        offsets: &[i32],
+        target: f64,
+    ) {
+        let nb = net.bubbles.len();
+        self.push_error = super::moment::x_moment(net, offsets) - target;
+        for v in 0..net.vertices.len() {
+            let g = self.push_vertex_grad[v];
+            self.add_jac(dofs, p, nb, v, g);
+            self.emit_vertex_scalar(dofs, v, row, g);
+        }
+        for f in 0..net.films.len() {
+            let (k, g) = (dofs.film[f], self.push_film_grad[f]);
+            self.jacobian.push((nb, k, g));
+            self.emit(row, k, g);
         }
     }
 

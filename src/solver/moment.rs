@@ -280,6 +280,50 @@ pub fn follow_offsets(net: &Network, previous: &[f64]) -> Vec<i32> {
     (0..net.bubbles.len()).map(|b| ((previous[b] - net.centroid(b).x) / lx).round() as i32).collect()
 }
 
+/// Where M changes: per film, `(D, E)` with `D = X_L - X_R` and `E = (X_L^2 - X_R^2) / 2`, where
+/// `X_L`, `X_R` are the x-offsets (image offset plus `k lx`) of the film's start `ends[0]` in its
+/// left and right bubbles' unwrapped regions. By Green's theorem (`integral x dA = loop integral
+/// of x^2 / 2 dy`) the two traversals of a film contribute together
+/// `J_f = D * integral_C x dy + E * c_y`, with `integral_C x dy = (a_x + b_x) c_y / 2 + A_seg` over
+/// the arc `C` (`a` = position of `ends[0]`, `c` its chord); wall contacts add nothing (`dy = 0`)
+/// and the obstacle contacts add a constant when all bubbles touching it share one offset. So
+/// `M = const + sum_f J_f`: only films on the seam (`D != 0`) carry M's derivatives. `None` when
+/// the bubbles touching the obstacle have different offsets (the seam reaches the obstacle):
+/// then use [`x_moment_derivatives`].
+pub fn film_seam_weights(net: &Network, offsets: &[i32], out: &mut Vec<(f64, f64)>) -> bool {
+    let lx = net.domain.lx;
+    out.clear();
+    out.resize(net.films.len(), (0.0, 0.0));
+    let mut start = vec![[0.0f64; 2]; net.films.len()];
+    let mut obstacle_x: Option<f64> = None;
+    for (bubble, &k) in net.bubbles.iter().zip(offsets) {
+        let mut offset = [0, 0];
+        for &s in &bubble.sides {
+            let d = net.side(s);
+            match s {
+                Side::Film { film, reversed } => {
+                    // Image of ends[0]: this side's start (forward) or end (reversed).
+                    let o = if reversed { domain::add(offset, d.shift) } else { offset };
+                    start[film][reversed as usize] = (o[0] + k) as f64 * lx;
+                }
+                Side::Contact { boundary: Boundary::Obstacle, .. } => {
+                    let x = (offset[0] + k) as f64 * lx;
+                    if obstacle_x.is_some_and(|o| o != x) {
+                        return false;
+                    }
+                    obstacle_x = Some(x);
+                }
+                Side::Contact { .. } => {}
+            }
+            offset = domain::add(offset, d.shift);
+        }
+    }
+    for (w, [xl, xr]) in out.iter_mut().zip(start) {
+        *w = (xl - xr, 0.5 * (xl * xl - xr * xr));
+    }
+    true
+}
+
 /// Per film, the x-shift in periods between its images in its left and right bubbles' unwrapped
 /// regions: 0 inside the domain, +-1 on the seam.
 pub fn film_period_jumps(net: &Network, offsets: &[i32]) -> Vec<i32> {
