@@ -257,23 +257,44 @@ fn bench(sizes: &[usize], repeats: usize, json: bool) -> Result<()> {
         )?;
         writeln!(
             stdout,
-            "{:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
-            "bubbles", "unknowns", "symbolic", "sym.reuse", "evaluate", "factorise", "solve", "trial", "step ms"
+            "{:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "bubbles",
+            "unknowns",
+            "symbolic",
+            "sym.reuse",
+            "T1 covered",
+            "T1 extend",
+            "T1 remap",
+            "T1 fresh",
+            "evaluate",
+            "factorise",
+            "solve",
+            "step ms"
         )?;
+        let opt = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.2}"));
         for (n, t) in &out.steps {
             writeln!(
                 stdout,
-                "{n:>9} {:>10} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
+                "{n:>9} {:>10} {:>10.2} {:>10.2} {:>10} {:>10} {:>10} {:>10} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
                 t.unknowns,
                 t.symbolic_ms,
                 t.symbolic_reused_order_ms,
+                format!("{}/{}", t.t1_covered, t.t1_sampled),
+                opt(t.t1_extend_ms),
+                opt(t.t1_remap_ms),
+                opt(t.t1_fresh_ms),
                 t.evaluate_ms,
                 t.factorise_ms,
                 t.solve_ms,
-                t.trial_ms,
                 t.step_ms
             )?;
         }
+        writeln!(
+            stdout,
+            "(ms, medians of {}; step = evaluate + factorise + solve + one line-search trial; T1: the \
+             shortest swappable films, covered = the symbolic factorisation is kept)",
+            times.len()
+        )?;
     }
     Ok(())
 }

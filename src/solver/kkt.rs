@@ -1,9 +1,35 @@
 //! The sparse symmetric KKT matrix and its LDL^T factorisation (faer, supernodal).
 //!
-//! The pattern is fixed for a given topology: [`KktPattern::new`] takes the (row, col) list of the
-//! lower triangle in assembly order, computes a fill-reducing ordering (AMD) and the symbolic
-//! factorisation once, and a map from each assembled entry to its slot. Each Newton step only
-//! scatters values and refactorises numerically.
+//! [`KktPattern::new`] takes the (row, col) list of the lower triangle in assembly order,
+//! computes a fill-reducing ordering (AMD), the symbolic factorisation, and a map from each
+//! assembled entry to its slot. Each Newton step only scatters values and refactorises
+//! numerically.
+//!
+//! A topological change keeps the pattern nearly unchanged (a T1 keeps every unknown and moves a
+//! few entries), and [`KktPattern::update`] exploits it: the symbolic factorisation depends on the
+//! pattern S only through its filled graph F(S) (the structure of L + L^T), and F(S') = F(S) for
+//! every S' with S ⊆ S' ⊆ F(S) (filling a filled graph adds nothing). So when every new entry lies
+//! in F of the analysed pattern, the stored pattern is widened to the union of old and new entries
+//! (the old ones that disappeared stay as explicit zeros) and the symbolic factorisation is kept:
+//! it is exactly what a fresh analysis of the union would compute (same elimination tree, column
+//! counts and supernodes), so faer's requirement that the numeric factorisation be given the
+//! pattern that was analysed holds. Only when an entry falls outside F is the analysis redone.
+//!
+//! How often that pays: a T1 of the film (u, v) couples u with v's former neighbours and v with
+//! u's. F holds the first kind when v is eliminated before u and those neighbours, the second
+//! when u is, so a T1 is almost never covered (`foamflow bench` samples the shortest films: none
+//! of 16 at 725, 10,000 and 100,000 bubbles). Padding the analysed pattern with the entries that
+//! T1s of the shortest films would add covers most of them, but in the default relaxation the
+//! extra fill cost the factorisations at least as much time as it saved in analyses, so there is
+//! none.
+//! The kept factor serves a pattern seen again (`Mapped`: a quarter to a half of an analysis).
+//!
+//! So most topological changes are analysed afresh in the previous elimination order, and two
+//! things make that cheap. Grouping the entries by column ([`Columns`]), the costliest part
+//! (the entry list is over twice the pattern, each placement a cache miss), is done once
+//! and serves both the attempt to keep the factor and the analysis. And an order whose fill has
+//! grown by more than [`FILL_GROWTH`] is replaced by a fresh AMD order: the relaxation of a
+//! Voronoi foam makes hundreds of T1s, and a stale order soon doubled L at 20,000 bubbles.
 //!
 //! Inertia: the matrix `[[H, J^T], [J, 0]]` has the inertia of a constrained minimum (n positive,
 //! m negative pivots) exactly when H is positive definite on the null space of J. faer's LDL^T
@@ -17,20 +43,28 @@ use faer::sparse::linalg::cholesky::supernodal::{self, SupernodalLdltRef, Symbol
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par};
 
-/// Symbolic structure of one topology's KKT matrix.
+/// A reused elimination order is given up for a fresh AMD one when L would have more than this
+/// many times the nonzeros it had in the analysis that computed the order: a stale order's fill
+/// grows with every swap, and the factorisations (their cost grows faster than the fill) soon
+/// cost more than the fresh order, whatever the count of reuses.
+const FILL_GROWTH: f64 = 1.2;
+
+/// Symbolic structure of the KKT matrix of one topology (or of several that share a factor).
 pub struct KktPattern {
     n: usize,
     n_primal: usize,
     /// `perm[i]` = position of unknown `i` in elimination order.
     perm: Vec<usize>,
-    /// Lower-triangular CSC (in permuted indices) for the numeric factorisation.
+    /// Lower-triangular CSC (in permuted indices) for the numeric factorisation: the pattern the
+    /// symbolic factorisation was computed for, widened by [`KktPattern::update`] within its fill.
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
-    /// Slot in `values` of each assembled entry.
-    slot: Vec<usize>,
+    /// Slot in `values` of each assembled entry (32 bits: this is streamed at every scatter).
+    slot: Vec<u32>,
     /// Whether each permuted unknown is primal (a position or shape) rather than a pressure.
     is_primal: Vec<bool>,
     symbolic: SymbolicSupernodalCholesky<usize>,
+    fill: Fill,
     l_values: Vec<f64>,
     values: Vec<f64>,
     buffer: MemBuffer,
@@ -38,6 +72,81 @@ pub struct KktPattern {
     /// Primal shift currently added to `values`.
     applied_shift: f64,
     refine: Refinement,
+    /// Nonzeros of L in the analysis that computed the elimination order (fresh AMD, or the
+    /// order given to [`KktPattern::new`]): the reference for the order's staleness.
+    order_fill: usize,
+}
+
+/// Enough of the analysed pattern to tell in O(row length) whether an entry lies in its filled
+/// graph F (the structure of L): by Liu's row-subtree theorem, L[r][c] (r > c) is structurally
+/// nonzero exactly when c lies on the elimination-tree path from some j with A[r][j] != 0, j < r,
+/// up to r; that is, when c is an ancestor of (or is) such a j with j <= c. Ancestry is an
+/// interval test on postorder numbers. The faer symbolic factor cannot answer this itself: its
+/// supernodes are relaxed (merged with explicit zeros), so its structure is a superset of F, and
+/// an entry in that superset but outside F would change the elimination tree.
+struct Fill {
+    /// Rows of the analysed lower pattern, in permuted indices: columns `j <= r` of row `r` at
+    /// `row_col[row_ptr[r]..row_ptr[r + 1]]`, sorted (the CSC of the upper triangle).
+    row_ptr: Vec<usize>,
+    row_col: Vec<usize>,
+    /// Postorder number of each node of the elimination tree...
+    post: Vec<usize>,
+    /// ...and the smallest postorder number in its subtree: `d` is a descendant of (or is) `a`
+    /// exactly when `first[a] <= post[d] <= post[a]`.
+    first: Vec<usize>,
+}
+
+impl Fill {
+    /// `parent[j]`: the elimination tree (negative for a root), `parent[j] > j`.
+    fn new(row_ptr: Vec<usize>, row_col: Vec<usize>, parent: &[isize]) -> Self {
+        let n = parent.len();
+        let parent_of = |j: usize| usize::try_from(parent[j]).ok();
+        // Children as linked lists, then an iterative depth-first walk numbering nodes on exit.
+        let (mut head, mut next) = (vec![usize::MAX; n], vec![usize::MAX; n]);
+        for j in (0..n).rev() {
+            if let Some(p) = parent_of(j) {
+                next[j] = head[p];
+                head[p] = j;
+            }
+        }
+        let mut post = vec![0usize; n];
+        let mut stack = Vec::new();
+        let mut count = 0;
+        for root in (0..n).filter(|&j| parent_of(j).is_none()) {
+            stack.push(root);
+            while let Some(&top) = stack.last() {
+                let child = head[top];
+                if child == usize::MAX {
+                    stack.pop();
+                    post[top] = count;
+                    count += 1;
+                } else {
+                    head[top] = next[child];
+                    stack.push(child);
+                }
+            }
+        }
+        // Children have smaller indices than their parent: one ascending sweep is bottom-up.
+        let mut first = post.clone();
+        for j in 0..n {
+            if let Some(p) = parent_of(j) {
+                first[p] = first[p].min(first[j]);
+            }
+        }
+        Fill { row_ptr, row_col, post, first }
+    }
+
+    /// Whether the lower entry (`r`, `c`), `r >= c`, in permuted indices, lies in L's structure.
+    fn contains(&self, r: usize, c: usize) -> bool {
+        if r == c {
+            return true;
+        }
+        let (lo, hi) = (self.first[c], self.post[c]);
+        self.row_col[self.row_ptr[r]..self.row_ptr[r + 1]]
+            .iter()
+            .take_while(|&&j| j <= c)
+            .any(|&j| (lo..=hi).contains(&self.post[j]))
+    }
 }
 
 /// Scratch vectors of the refined solve, kept so that a Newton step allocates nothing.
@@ -55,6 +164,20 @@ pub enum KktError {
     Symbolic(faer::sparse::FaerError),
 }
 
+/// What [`KktPattern::update`] had to do for a new entry list.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reanalysis {
+    /// Every entry already had a slot: only the entry-to-slot map was rebuilt.
+    Mapped,
+    /// Some entries were new but inside the factor's structure: the stored pattern was widened
+    /// and the symbolic factorisation kept.
+    Extended,
+    /// A fresh symbolic analysis in the previous elimination order.
+    ReusedOrder,
+    /// A fresh symbolic analysis with a new AMD order.
+    Fresh,
+}
+
 impl KktPattern {
     /// `entries`: (row, col) with row >= col of every assembled value, in assembly order
     /// (duplicates allowed, they add up). Unknowns `0..n_primal` are positions and shapes,
@@ -62,58 +185,158 @@ impl KktPattern {
     ///
     /// `ordering`: an elimination order to reuse (`perm[i]` = position of unknown `i`), e.g. the
     /// previous topology's after a T1, which keeps the unknowns and nearly keeps the pattern; any
-    /// order is valid, a stale one only costs some fill. `None` computes AMD.
+    /// order is valid, a stale one only costs some fill. It is replaced by AMD's if it would put a
+    /// pressure before all its neighbours (an exact zero pivot). `None` computes AMD.
     pub fn new(
         n: usize,
         n_primal: usize,
         entries: &[(usize, usize)],
         ordering: Option<&[usize]>,
     ) -> Result<Self, KktError> {
-        let perm = match ordering {
-            Some(p) if p.len() == n => p.to_vec(),
-            _ => amd_ordering(n, n_primal, entries)?,
-        };
-        // Lower pattern in permuted indices, and its transpose (the upper pattern) for the
-        // symbolic analysis.
-        let permuted = |&(r, c): &(usize, usize)| {
-            let (pr, pc) = (perm[r], perm[c]);
-            if pr >= pc { (pr, pc) } else { (pc, pr) }
-        };
-        let (col_ptr, row_idx) = csc_pattern(n, entries.iter().map(permuted));
-        let (up_ptr, up_idx) = csc_pattern(n, entries.iter().map(permuted).map(|(hi, lo)| (lo, hi)));
-        let slot = entries
-            .iter()
-            .map(|&(r, c)| {
-                let (pr, pc) = (perm[r], perm[c]);
-                let (hi, lo) = if pr >= pc { (pr, pc) } else { (pc, pr) };
-                let col = &row_idx[col_ptr[lo]..col_ptr[lo + 1]];
-                col_ptr[lo] + col.binary_search(&hi).expect("entry in pattern")
+        if let Some(perm) = ordering.filter(|p| p.len() == n) {
+            let columns = Columns::new(n, perm, entries);
+            if columns.order_is_valid(perm, n_primal) {
+                return Ok(Self::analyse(n_primal, perm.to_vec(), &columns, None)?.expect("no fill limit"));
+            }
+        }
+        let perm = amd_ordering(n, n_primal, entries)?;
+        let columns = Columns::new(n, &perm, entries);
+        Ok(Self::analyse(n_primal, perm, &columns, None)?.expect("no fill limit"))
+    }
+
+    /// Take the entry list of a new topology (same conventions as [`KktPattern::new`]) and keep
+    /// as much of the analysis as is still valid: the symbolic factorisation when the unknowns
+    /// are the same and every entry lies in the factor's structure (see the module
+    /// documentation), else a fresh analysis: in the current elimination order when
+    /// `reuse_order`, the order is valid for the new entries and its fill has grown by at most
+    /// [`FILL_GROWTH`], else in a new AMD order. Values must be scattered again afterwards.
+    pub fn update(
+        &mut self,
+        n: usize,
+        n_primal: usize,
+        entries: &[(usize, usize)],
+        reuse_order: bool,
+    ) -> Result<Reanalysis, KktError> {
+        if n != self.n {
+            *self = Self::new(n, n_primal, entries, None)?;
+            return Ok(Reanalysis::Fresh);
+        }
+        // The grouping of the entries by column serves both the attempt to keep the factor and,
+        // in the same order, the fresh analysis.
+        let columns = Columns::new(n, &self.perm, entries);
+        if !columns.order_is_valid(&self.perm, n_primal) {
+            *self = Self::new(n, n_primal, entries, None)?;
+            return Ok(Reanalysis::Fresh);
+        }
+        if n_primal == self.n_primal
+            && let Some(done) = self.remap(&columns)
+        {
+            return Ok(done);
+        }
+        if reuse_order
+            && let Some(pattern) = Self::analyse(n_primal, self.perm.clone(), &columns, Some(self.order_fill))?
+        {
+            *self = pattern;
+            return Ok(Reanalysis::ReusedOrder);
+        }
+        *self = Self::new(n, n_primal, entries, None)?;
+        Ok(Reanalysis::Fresh)
+    }
+
+    /// Whether [`KktPattern::update`] would keep the symbolic factorisation for these entries.
+    pub fn covers(&self, n: usize, n_primal: usize, entries: &[(usize, usize)]) -> bool {
+        if n != self.n || n_primal != self.n_primal {
+            return false;
+        }
+        let columns = Columns::new(n, &self.perm, entries);
+        columns.order_is_valid(&self.perm, n_primal)
+            && columns.match_pattern(&self.col_ptr, &self.row_idx, &mut vec![0; entries.len()], |r, c| {
+                self.fill.contains(r, c)
             })
-            .collect();
+    }
+
+    /// Map the entries (grouped in the current order) on to the stored pattern, widening it by
+    /// the entries it lacks when they all lie in the factor's structure; `None` (nothing
+    /// changed) when one does not.
+    fn remap(&mut self, columns: &Columns) -> Option<Reanalysis> {
+        let mut slot = vec![u32::MAX; columns.len()];
+        let mut extra = Vec::new();
+        let covered = columns.match_pattern(&self.col_ptr, &self.row_idx, &mut slot, |r, c| {
+            extra.push((r, c));
+            self.fill.contains(r, c)
+        });
+        if !covered {
+            return None;
+        }
+        if extra.is_empty() {
+            self.slot = slot;
+            return Some(Reanalysis::Mapped);
+        }
+        // `extra` comes column by column: merge it into the stored columns.
+        extra.sort_unstable_by_key(|&(r, c)| (c, r));
+        extra.dedup();
+        let mut col_ptr = Vec::with_capacity(self.n + 1);
+        let mut row_idx = Vec::with_capacity(self.row_idx.len() + extra.len());
+        col_ptr.push(0);
+        let mut next = extra.iter().peekable();
+        for j in 0..self.n {
+            let start = row_idx.len();
+            row_idx.extend_from_slice(&self.row_idx[self.col_ptr[j]..self.col_ptr[j + 1]]);
+            while let Some(&(r, _)) = next.next_if(|&&(_, c)| c == j) {
+                row_idx.push(r);
+            }
+            row_idx[start..].sort_unstable();
+            col_ptr.push(row_idx.len());
+        }
+        let all_found = columns.match_pattern(&col_ptr, &row_idx, &mut slot, |_, _| false);
+        assert!(all_found, "the widened pattern has every entry");
+        self.col_ptr = col_ptr;
+        self.row_idx = row_idx;
+        self.slot = slot;
+        self.values.clear();
+        self.values.resize(self.row_idx.len(), 0.0);
+        self.applied_shift = 0.0;
+        Some(Reanalysis::Extended)
+    }
+
+    /// The symbolic analysis of the entries grouped in the order `perm`. With `reference` (the
+    /// number of nonzeros of L in the analysis that computed this order), `None` when the order
+    /// has gone stale: L would have more than [`FILL_GROWTH`] times as many.
+    fn analyse(
+        n_primal: usize,
+        perm: Vec<usize>,
+        columns: &Columns,
+        reference: Option<usize>,
+    ) -> Result<Option<Self>, KktError> {
+        let n = perm.len();
+        // Lower pattern in permuted indices, and its transpose (the upper pattern, sorted rows)
+        // for the symbolic analysis.
+        let (col_ptr, row_idx, slot) = columns.compress();
+        let (up_ptr, up_idx) = transpose(n, &col_ptr, &row_idx);
         let upper_sym = SymbolicSparseColMatRef::new_checked(n, n, &up_ptr, None, &up_idx);
-        let symbolic = {
-            let req = StackReq::any_of(&[
-                simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, up_idx.len()),
-                supernodal::factorize_supernodal_symbolic_cholesky_scratch::<usize>(n),
-            ]);
-            let mut buf = MemBuffer::new(req);
-            let mut etree = vec![0isize; n];
-            let mut col_counts = vec![0usize; n];
-            let etree = simplicial::prefactorize_symbolic_cholesky(
-                &mut etree,
-                &mut col_counts,
-                upper_sym,
-                MemStack::new(&mut buf),
-            );
-            supernodal::factorize_supernodal_symbolic_cholesky(
-                upper_sym,
-                etree,
-                &col_counts,
-                MemStack::new(&mut buf),
-                Default::default(),
-            )
-            .map_err(KktError::Symbolic)?
-        };
+        let mut etree = vec![0isize; n];
+        let mut col_counts = vec![0usize; n];
+        let req = StackReq::any_of(&[
+            simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, up_idx.len()),
+            supernodal::factorize_supernodal_symbolic_cholesky_scratch::<usize>(n),
+        ]);
+        let mut buf = MemBuffer::new(req);
+        let tree =
+            simplicial::prefactorize_symbolic_cholesky(&mut etree, &mut col_counts, upper_sym, MemStack::new(&mut buf));
+        // The column counts are the exact size of L: cheap to know before the supernodes.
+        let factor_nnz: usize = col_counts.iter().sum();
+        if reference.is_some_and(|r| factor_nnz as f64 > FILL_GROWTH * r as f64) {
+            return Ok(None);
+        }
+        let symbolic = supernodal::factorize_supernodal_symbolic_cholesky(
+            upper_sym,
+            tree,
+            &col_counts,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .map_err(KktError::Symbolic)?;
+        let fill = Fill::new(up_ptr, up_idx, &etree);
         let mut is_primal = vec![false; n];
         for (i, &p) in perm.iter().enumerate() {
             is_primal[p] = i < n_primal;
@@ -128,7 +351,7 @@ impl KktPattern {
         ]);
         let l_values = vec![0.0; symbolic.len_val()];
         let values = vec![0.0; row_idx.len()];
-        Ok(KktPattern {
+        Ok(Some(KktPattern {
             n,
             n_primal,
             perm,
@@ -137,13 +360,20 @@ impl KktPattern {
             slot,
             is_primal,
             symbolic,
+            fill,
             l_values,
             values,
             buffer: MemBuffer::new(req),
             rhs: vec![0.0; n],
             applied_shift: 0.0,
             refine: Refinement::default(),
-        })
+            order_fill: reference.unwrap_or(factor_nnz),
+        }))
+    }
+
+    /// Number of values in the factor L (its size, with the supernodes' explicit zeros).
+    pub fn factor_len(&self) -> usize {
+        self.l_values.len()
     }
 
     /// The elimination order (`perm[i]` = position of unknown `i`), for reuse.
@@ -157,7 +387,7 @@ impl KktPattern {
         debug_assert_eq!(vals.len(), self.slot.len());
         self.values.iter_mut().for_each(|v| *v = 0.0);
         for (&s, &v) in self.slot.iter().zip(vals) {
-            self.values[s] += v;
+            self.values[s as usize] += v;
         }
         self.applied_shift = 0.0;
     }
@@ -300,10 +530,7 @@ impl KktPattern {
 /// (which would be an exact zero pivot): such rows are postponed until one is (this leaves
 /// AMD's order unchanged when it already satisfies this).
 fn amd_ordering(n: usize, n_primal: usize, entries: &[(usize, usize)]) -> Result<Vec<usize>, KktError> {
-    let (full_ptr, full_idx) = csc_pattern(
-        n,
-        entries.iter().flat_map(|&(r, c)| [(r, c), (c, r)].into_iter().take(if r == c { 1 } else { 2 })),
-    );
+    let (full_ptr, full_idx) = symmetric_pattern(n, entries);
     let mut fwd = vec![0usize; n];
     let mut inv = vec![0usize; n];
     let a = SymbolicSparseColMatRef::new_checked(n, n, &full_ptr, None, &full_idx);
@@ -341,38 +568,615 @@ fn amd_ordering(n: usize, n_primal: usize, entries: &[(usize, usize)]) -> Result
     Ok(inv)
 }
 
-/// CSC pattern (column pointers, sorted unique row indices) of the (row, col) pairs, by a
-/// counting sort: no per-column allocation, linear in the number of pairs.
-fn csc_pattern(n: usize, pairs: impl Iterator<Item = (usize, usize)> + Clone) -> (Vec<usize>, Vec<usize>) {
+/// Full symmetric pattern of `entries`: column j is its upper part (rows < j, the transpose's
+/// column) followed by its lower part (rows >= j), so it comes out sorted.
+fn symmetric_pattern(n: usize, entries: &[(usize, usize)]) -> (Vec<usize>, Vec<usize>) {
+    let identity: Vec<usize> = (0..n).collect();
+    let (lo_ptr, lo_idx, _) = Columns::new(n, &identity, entries).compress();
+    let (up_ptr, up_idx) = transpose(n, &lo_ptr, &lo_idx);
+    let mut full_ptr = Vec::with_capacity(n + 1);
+    let mut full_idx = Vec::with_capacity(2 * lo_idx.len());
+    full_ptr.push(0);
+    for j in 0..n {
+        full_idx.extend(up_idx[up_ptr[j]..up_ptr[j + 1]].iter().filter(|&&i| i < j));
+        full_idx.extend_from_slice(&lo_idx[lo_ptr[j]..lo_ptr[j + 1]]);
+        full_ptr.push(full_idx.len());
+    }
+    (full_ptr, full_idx)
+}
+
+/// Assembled entries grouped by column of the lower triangle in some elimination order, by a
+/// counting sort: linear in the number of entries, with no per-column allocation. The entry list
+/// has duplicates (they add up) and is several times longer than the pattern, and placing its
+/// entries in their columns is a scattered write each (cache misses), so this is the costly part
+/// of an analysis: one pass to count, one to place, with each entry's row and number packed in
+/// one 8-byte item.
+struct Columns {
+    /// Entries of column `j` at `items[ptr[j]..ptr[j + 1]]`: (row, index in the entry list).
+    ptr: Vec<usize>,
+    items: Vec<(u32, u32)>,
+    /// Whether each (permuted) unknown has a neighbour before it in the order.
+    preceded: Vec<bool>,
+}
+
+impl Columns {
+    fn new(n: usize, perm: &[usize], entries: &[(usize, usize)]) -> Self {
+        assert!(n < u32::MAX as usize && entries.len() < u32::MAX as usize, "KKT system too large");
+        let mut ptr = vec![0usize; n + 1];
+        for &(r, c) in entries {
+            ptr[perm[r].min(perm[c]) + 1] += 1;
+        }
+        for j in 0..n {
+            ptr[j + 1] += ptr[j];
+        }
+        let mut next = ptr.clone();
+        let mut items = vec![(0u32, 0u32); entries.len()];
+        let mut preceded = vec![false; n];
+        for (e, &(r, c)) in entries.iter().enumerate() {
+            let (pr, pc) = (perm[r], perm[c]);
+            let (hi, lo) = if pr >= pc { (pr, pc) } else { (pc, pr) };
+            items[next[lo]] = (hi as u32, e as u32);
+            next[lo] += 1;
+            preceded[hi] |= hi != lo;
+        }
+        Columns { ptr, items, preceded }
+    }
+
+    fn n(&self) -> usize {
+        self.ptr.len() - 1
+    }
+
+    /// Number of entries.
+    fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// Whether the order puts every pressure (unknowns `n_primal..`, permuted by `perm`) after at
+    /// least one of its neighbours. A pressure row has a zero diagonal, so eliminated before all
+    /// its neighbours it would be an exact zero pivot; a reused order must be checked against
+    /// each new pattern, since a topological change moves entries.
+    fn order_is_valid(&self, perm: &[usize], n_primal: usize) -> bool {
+        perm[n_primal.min(perm.len())..].iter().all(|&p| self.preceded[p])
+    }
+
+    /// The CSC pattern (column pointers, sorted unique rows) and the slot of each entry in it.
+    fn compress(&self) -> (Vec<usize>, Vec<usize>, Vec<u32>) {
+        let n = self.n();
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(self.items.len() / 2);
+        let mut slot = vec![0u32; self.items.len()];
+        // `seen[i] == j`: row i already in column j; `at[i]`: its position there.
+        let (mut seen, mut at) = (vec![usize::MAX; n], vec![0u32; n]);
+        col_ptr.push(0);
+        for j in 0..n {
+            let (start, group) = (row_idx.len(), &self.items[self.ptr[j]..self.ptr[j + 1]]);
+            for &(i, _) in group {
+                let i = i as usize;
+                if seen[i] != j {
+                    seen[i] = j;
+                    row_idx.push(i);
+                }
+            }
+            row_idx[start..].sort_unstable();
+            for (k, &i) in row_idx[start..].iter().enumerate() {
+                at[i] = (start + k) as u32;
+            }
+            for &(i, e) in group {
+                slot[e as usize] = at[i as usize];
+            }
+            col_ptr.push(row_idx.len());
+        }
+        (col_ptr, row_idx, slot)
+    }
+
+    /// Find each entry's slot in the CSC pattern (`col_ptr`, `row_idx`), same order. An entry
+    /// not in it is passed to `missing(row, col)`; false if that returns false for one (the
+    /// slots are then incomplete).
+    fn match_pattern(
+        &self,
+        col_ptr: &[usize],
+        row_idx: &[usize],
+        slot: &mut [u32],
+        mut missing: impl FnMut(usize, usize) -> bool,
+    ) -> bool {
+        let n = self.n();
+        let (mut seen, mut at) = (vec![usize::MAX; n], vec![0u32; n]);
+        for j in 0..n {
+            for k in col_ptr[j]..col_ptr[j + 1] {
+                seen[row_idx[k]] = j;
+                at[row_idx[k]] = k as u32;
+            }
+            for &(i, e) in &self.items[self.ptr[j]..self.ptr[j + 1]] {
+                let i = i as usize;
+                if seen[i] == j {
+                    slot[e as usize] = at[i];
+                } else if !missing(i, j) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// The transpose of a CSC pattern; its columns come out sorted.
+fn transpose(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> (Vec<usize>, Vec<usize>) {
     let mut ptr = vec![0usize; n + 1];
-    for (_, c) in pairs.clone() {
-        ptr[c + 1] += 1;
+    for &i in row_idx {
+        ptr[i + 1] += 1;
     }
     for j in 0..n {
         ptr[j + 1] += ptr[j];
     }
-    let mut fill = ptr.clone();
-    let mut idx = vec![0usize; ptr[n]];
-    for (r, c) in pairs {
-        idx[fill[c]] = r;
-        fill[c] += 1;
-    }
-    // Sort and deduplicate each column in place, compacting as we go.
-    let mut out = 0;
-    let mut start = 0;
+    let mut next = ptr.clone();
+    let mut idx = vec![0usize; row_idx.len()];
     for j in 0..n {
-        let end = ptr[j + 1];
-        idx[start..end].sort_unstable();
-        let col_start = out;
-        for k in start..end {
-            if out == col_start || idx[out - 1] != idx[k] {
-                idx[out] = idx[k];
-                out += 1;
+        for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+            idx[next[i]] = j;
+            next[i] += 1;
+        }
+    }
+    (ptr, idx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::{AreaDistribution, FoamSpec, voronoi_foam};
+    use crate::geometry::domain::{Domain, YBoundary};
+    use crate::network::Network;
+    use crate::solver::assemble::Evaluation;
+    use crate::solver::dofs::{DofMap, Pin};
+    use crate::solver::{REFINEMENT_SWEEPS, SolverOptions, relax};
+    use crate::topology;
+    use nalgebra::{DMatrix, DVector};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A symmetric system as the assembler gives it: lower entries (duplicates add up), values.
+    #[derive(Clone)]
+    struct System {
+        n: usize,
+        n_primal: usize,
+        entries: Vec<(usize, usize)>,
+        values: Vec<f64>,
+    }
+
+    impl System {
+        /// `[[H, J^T], [J, -C]]` with the off-diagonal couplings `pairs` (random values, some
+        /// split in two entries), H diagonally dominant (positive definite) and C diagonally
+        /// dominant positive, or C = 0 when `saddle` (then `pairs` has no constraint pair).
+        /// Quasi-definite matrices factorise in any order, with n_primal positive and n - n_primal
+        /// negative pivots.
+        fn new(n: usize, n_primal: usize, pairs: &[(usize, usize)], saddle: bool, rng: &mut ChaCha8Rng) -> Self {
+            let mut sys = System { n, n_primal, entries: Vec::new(), values: Vec::new() };
+            let mut diagonal = vec![0.0; n];
+            let mut off = Vec::new();
+            for &(r, c) in pairs {
+                assert_ne!(r, c);
+                let v = rng.random::<f64>() - 0.5;
+                if (r < n_primal) == (c < n_primal) {
+                    diagonal[r] += v.abs();
+                    diagonal[c] += v.abs();
+                }
+                if rng.random::<f64>() < 0.3 {
+                    off.push((r, c, 0.25 * v));
+                    off.push((r, c, 0.75 * v));
+                } else {
+                    off.push((r, c, v));
+                }
+            }
+            for (i, d) in diagonal.iter().enumerate() {
+                let v = if i < n_primal {
+                    1.0 + d
+                } else if saddle {
+                    assert_eq!(*d, 0.0, "no constraint pair in a saddle system");
+                    0.0
+                } else {
+                    -(0.5 + d)
+                };
+                sys.push(i, i, v);
+            }
+            for (r, c, v) in off {
+                sys.push(r, c, v);
+            }
+            sys
+        }
+
+        fn push(&mut self, r: usize, c: usize, v: f64) {
+            self.entries.push(if r >= c { (r, c) } else { (c, r) });
+            self.values.push(v);
+        }
+
+        fn dense(&self) -> DMatrix<f64> {
+            let mut a = DMatrix::zeros(self.n, self.n);
+            for (&(r, c), &v) in self.entries.iter().zip(&self.values) {
+                a[(r, c)] += v;
+                if r != c {
+                    a[(c, r)] += v;
+                }
+            }
+            a
+        }
+
+        fn dense_solve(&self, b: &[f64]) -> Vec<f64> {
+            let x = self.dense().lu().solve(&DVector::from_column_slice(b)).expect("nonsingular");
+            x.iter().copied().collect()
+        }
+    }
+
+    /// Off-diagonal couplings of a random mesh-like graph on the primal unknowns (a ring with
+    /// chords), each constraint coupled to a few primal unknowns, and some constraint pairs
+    /// unless `saddle`. In a saddle system every constraint has primal unknowns of its own
+    /// (disjoint sets, as with the bubbles' films): an elimination order that puts each
+    /// constraint after one of its neighbours then never meets a singular leading block, which
+    /// it could when two constraints hang on one primal unknown.
+    fn random_pairs(n_primal: usize, m: usize, saddle: bool, rng: &mut ChaCha8Rng) -> Vec<(usize, usize)> {
+        let mut pairs = Vec::new();
+        for i in 0..n_primal {
+            pairs.push(((i + 1) % n_primal, i));
+            for _ in 0..2 {
+                let j = rng.random_range(0..n_primal);
+                if j != i {
+                    pairs.push((i.max(j), i.min(j)));
+                }
             }
         }
-        start = end;
-        ptr[j + 1] = out;
+        let mut shuffled: Vec<usize> = (0..n_primal).collect();
+        for i in (1..n_primal).rev() {
+            shuffled.swap(i, rng.random_range(0..=i));
+        }
+        let chunk = n_primal / m;
+        assert!(chunk >= 2, "two primal unknowns per constraint");
+        for k in 0..m {
+            for _ in 0..rng.random_range(2..6) {
+                let i = if saddle {
+                    shuffled[k * chunk + rng.random_range(0..chunk)]
+                } else {
+                    rng.random_range(0..n_primal)
+                };
+                pairs.push((n_primal + k, i));
+            }
+            if !saddle && k > 0 && rng.random::<f64>() < 0.3 {
+                pairs.push((n_primal + k, n_primal + rng.random_range(0..k)));
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        pairs
     }
-    idx.truncate(out);
-    (ptr, idx)
+
+    fn solve(p: &mut KktPattern, sys: &System, b: &[f64]) -> (usize, Vec<f64>) {
+        p.scatter(&sys.values);
+        let wrong = p.factorise(0.0).unwrap();
+        let mut x = b.to_vec();
+        p.solve_refined(&mut x, REFINEMENT_SWEEPS);
+        (wrong, x)
+    }
+
+    fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+    }
+
+    fn rhs(n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
+        (0..n).map(|_| rng.random::<f64>() - 0.5).collect()
+    }
+
+    /// Whether the stored pattern holds the lower entry (`hi`, `lo`), permuted indices.
+    fn stored(p: &KktPattern, hi: usize, lo: usize) -> bool {
+        p.row_idx[p.col_ptr[lo]..p.col_ptr[lo + 1]].binary_search(&hi).is_ok()
+    }
+
+    /// Unknown at each elimination position.
+    fn inverse(perm: &[usize]) -> Vec<usize> {
+        let mut inv = vec![0; perm.len()];
+        for (i, &p) in perm.iter().enumerate() {
+            inv[p] = i;
+        }
+        inv
+    }
+
+    /// Off-diagonal couplings (unpermuted) inside the factor's structure but not stored.
+    fn fill_only(p: &KktPattern) -> Vec<(usize, usize)> {
+        let inv = inverse(&p.perm);
+        let mut out = Vec::new();
+        for hi in 0..p.n {
+            for lo in 0..hi {
+                if p.fill.contains(hi, lo) && !stored(p, hi, lo) {
+                    let (a, b) = (inv[hi], inv[lo]);
+                    out.push((a.max(b), a.min(b)));
+                }
+            }
+        }
+        out
+    }
+
+    /// The stored pattern as unpermuted lower entries.
+    fn stored_entries(p: &KktPattern) -> Vec<(usize, usize)> {
+        let inv = inverse(&p.perm);
+        let mut out = Vec::new();
+        for lo in 0..p.n {
+            for &hi in &p.row_idx[p.col_ptr[lo]..p.col_ptr[lo + 1]] {
+                let (a, b) = (inv[hi], inv[lo]);
+                out.push((a.max(b), a.min(b)));
+            }
+        }
+        out
+    }
+
+    fn same_symbolic(a: &KktPattern, b: &KktPattern) -> bool {
+        let (a, b) = (&a.symbolic, &b.symbolic);
+        a.supernode_begin() == b.supernode_begin()
+            && a.supernode_end() == b.supernode_end()
+            && a.col_ptr_for_row_idx() == b.col_ptr_for_row_idx()
+            && a.col_ptr_for_val() == b.col_ptr_for_val()
+            && a.row_idx() == b.row_idx()
+    }
+
+    #[test]
+    fn random_quasi_definite_systems_solve_with_the_right_inertia() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for (n_primal, m) in [(5, 2), (40, 10), (120, 30), (300, 60)] {
+            for saddle in [false, true] {
+                let pairs = random_pairs(n_primal, m, saddle, &mut rng);
+                let sys = System::new(n_primal + m, n_primal, &pairs, saddle, &mut rng);
+                let mut p = KktPattern::new(sys.n, n_primal, &sys.entries, None).unwrap();
+                let b = rhs(sys.n, &mut rng);
+                let (wrong, x) = solve(&mut p, &sys, &b);
+                assert_eq!(wrong, 0, "{n_primal} + {m}, saddle {saddle}: inertia off");
+                let e = rel_diff(&x, &sys.dense_solve(&b));
+                assert!(e < 1e-12, "{n_primal} + {m}, saddle {saddle}: {e:e}");
+            }
+        }
+    }
+
+    /// `Fill::contains` against a plain symbolic elimination of the permuted pattern.
+    #[test]
+    fn fill_test_matches_symbolic_elimination() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        for (n_primal, m) in [(30, 8), (80, 20)] {
+            let pairs = random_pairs(n_primal, m, false, &mut rng);
+            let sys = System::new(n_primal + m, n_primal, &pairs, false, &mut rng);
+            let n = sys.n;
+            for ordering in [None, Some((0..n).rev().collect::<Vec<_>>())] {
+                let p = KktPattern::new(n, n_primal, &sys.entries, ordering.as_deref()).unwrap();
+                let mut g = vec![vec![false; n]; n];
+                for &(r, c) in &sys.entries {
+                    let (a, b) = (p.perm[r], p.perm[c]);
+                    g[a.max(b)][a.min(b)] = true;
+                }
+                for k in 0..n {
+                    let below: Vec<usize> = (k + 1..n).filter(|&i| g[i][k]).collect();
+                    for (x, &i) in below.iter().enumerate() {
+                        for &j in &below[..x] {
+                            g[i][j] = true;
+                        }
+                    }
+                }
+                for (hi, row) in g.iter().enumerate() {
+                    for (lo, &filled) in row.iter().enumerate().take(hi) {
+                        assert_eq!(p.fill.contains(hi, lo), filled, "({hi}, {lo})");
+                    }
+                }
+            }
+        }
+    }
+
+    /// New entries inside L's structure: the factor is kept, the solution is that of a fresh
+    /// analysis, and the kept symbolic factorisation is exactly a fresh one of the union pattern.
+    #[test]
+    fn covered_pattern_change_keeps_the_factor_and_the_solution() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for (n_primal, m) in [(40, 10), (150, 40)] {
+            let pairs = random_pairs(n_primal, m, false, &mut rng);
+            let sys0 = System::new(n_primal + m, n_primal, &pairs, false, &mut rng);
+            let n = sys0.n;
+            let mut p = KktPattern::new(n, n_primal, &sys0.entries, None).unwrap();
+            let candidates = fill_only(&p);
+            assert!(candidates.len() >= 4, "some fill to play with");
+            // Drop a few couplings, add a few fill positions.
+            // (Only primal couplings go: each constraint keeps its neighbours, so the order stays
+            // valid.)
+            let mut pairs1: Vec<(usize, usize)> = pairs
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|&(k, (r, _))| r >= n_primal || k % 7 != 3)
+                .map(|(_, e)| e)
+                .collect();
+            for k in 0..4 {
+                pairs1.push(candidates[k * candidates.len() / 4]);
+            }
+            let sys1 = System::new(n, n_primal, &pairs1, false, &mut rng);
+            assert_eq!(p.update(n, n_primal, &sys1.entries, true).unwrap(), Reanalysis::Extended);
+            let b = rhs(n, &mut rng);
+            let (wrong, x) = solve(&mut p, &sys1, &b);
+            assert_eq!(wrong, 0);
+            let order = p.ordering().to_vec();
+            for ordering in [Some(&order[..]), None] {
+                let mut fresh = KktPattern::new(n, n_primal, &sys1.entries, ordering).unwrap();
+                let e = rel_diff(&x, &solve(&mut fresh, &sys1, &b).1);
+                assert!(e < 1e-12, "against a fresh analysis (same order: {}): {e:e}", ordering.is_some());
+            }
+            assert!(rel_diff(&x, &sys1.dense_solve(&b)) < 1e-12);
+            // What faer requires: the symbolic factorisation is that of the stored pattern.
+            let union = KktPattern::new(n, n_primal, &stored_entries(&p), Some(&order)).unwrap();
+            assert_eq!(union.perm, order);
+            assert!(same_symbolic(&union, &p));
+            // Back to the first system: every entry has its slot now.
+            assert_eq!(p.update(n, n_primal, &sys0.entries, true).unwrap(), Reanalysis::Mapped);
+            let (wrong, x0) = solve(&mut p, &sys0, &b);
+            assert_eq!(wrong, 0);
+            assert!(rel_diff(&x0, &sys0.dense_solve(&b)) < 1e-12);
+        }
+    }
+
+    #[test]
+    fn uncovered_pattern_change_is_analysed_afresh() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let (n_primal, m) = (60, 15);
+        let pairs = random_pairs(n_primal, m, false, &mut rng);
+        let sys0 = System::new(n_primal + m, n_primal, &pairs, false, &mut rng);
+        let n = sys0.n;
+        for reuse in [true, false] {
+            let mut p = KktPattern::new(n, n_primal, &sys0.entries, None).unwrap();
+            let order = p.ordering().to_vec();
+            // A coupling of the first two unknowns eliminated that L does not have.
+            let inv = inverse(&order);
+            let (hi, lo) = (1..n)
+                .flat_map(|hi| (0..hi).map(move |lo| (hi, lo)))
+                .find(|&(hi, lo)| !p.fill.contains(hi, lo))
+                .expect("L is not full");
+            let mut pairs1 = pairs.clone();
+            pairs1.push((inv[hi].max(inv[lo]), inv[hi].min(inv[lo])));
+            let sys1 = System::new(n, n_primal, &pairs1, false, &mut rng);
+            assert!(!p.covers(n, n_primal, &sys1.entries));
+            let done = p.update(n, n_primal, &sys1.entries, reuse).unwrap();
+            assert_eq!(done, if reuse { Reanalysis::ReusedOrder } else { Reanalysis::Fresh });
+            if reuse {
+                assert_eq!(p.ordering(), &order[..]);
+            }
+            let b = rhs(n, &mut rng);
+            let (wrong, x) = solve(&mut p, &sys1, &b);
+            assert_eq!(wrong, 0);
+            assert!(rel_diff(&x, &sys1.dense_solve(&b)) < 1e-12);
+        }
+    }
+
+    /// A change that makes the reused order fill L far beyond its fresh fill gets a new order.
+    #[test]
+    fn a_stale_order_is_replaced() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (n_primal, m) = (120, 10);
+        let n = n_primal + m;
+        // A chain (no fill in a good order), constraints on a few links each.
+        let mut pairs: Vec<(usize, usize)> = (1..n_primal).map(|i| (i, i - 1)).collect();
+        for k in 0..m {
+            pairs.push((n_primal + k, 12 * k));
+            pairs.push((n_primal + k, 12 * k + 5));
+        }
+        let sys0 = System::new(n, n_primal, &pairs, false, &mut rng);
+        let mut p = KktPattern::new(n, n_primal, &sys0.entries, None).unwrap();
+        // A star on the primal unknown eliminated first: in that order its neighbours fill in.
+        let centre = (0..n_primal).min_by_key(|&i| p.perm[i]).unwrap();
+        let mut pairs1 = pairs.clone();
+        pairs1.extend((0..n_primal).filter(|&i| i != centre).map(|i| (i.max(centre), i.min(centre))));
+        pairs1.sort_unstable();
+        pairs1.dedup();
+        let sys1 = System::new(n, n_primal, &pairs1, false, &mut rng);
+        let stale = KktPattern::new(n, n_primal, &sys1.entries, Some(&p.perm)).unwrap();
+        assert!(stale.order_fill as f64 > FILL_GROWTH * p.order_fill as f64, "the old order fills in");
+        assert_eq!(p.update(n, n_primal, &sys1.entries, true).unwrap(), Reanalysis::Fresh);
+        assert!(p.order_fill < stale.order_fill);
+        let b = rhs(n, &mut rng);
+        let (wrong, x) = solve(&mut p, &sys1, &b);
+        assert_eq!(wrong, 0);
+        assert!(rel_diff(&x, &sys1.dense_solve(&b)) < 1e-12);
+    }
+
+    #[test]
+    fn new_unknowns_are_analysed_afresh() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let pairs = random_pairs(50, 12, true, &mut rng);
+        let sys0 = System::new(62, 50, &pairs, true, &mut rng);
+        let mut p = KktPattern::new(62, 50, &sys0.entries, None).unwrap();
+        let pairs1 = random_pairs(48, 12, true, &mut rng);
+        let sys1 = System::new(60, 48, &pairs1, true, &mut rng);
+        assert_eq!(p.update(60, 48, &sys1.entries, true).unwrap(), Reanalysis::Fresh);
+        let b = rhs(60, &mut rng);
+        let (wrong, x) = solve(&mut p, &sys1, &b);
+        assert_eq!(wrong, 0);
+        assert!(rel_diff(&x, &sys1.dense_solve(&b)) < 1e-12);
+    }
+
+    /// A reused order must keep every pressure after one of its neighbours: when the new
+    /// pattern moves a pressure's couplings after it, neither the factor nor the order is kept.
+    #[test]
+    fn an_order_that_would_give_a_zero_pivot_is_replaced() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let (n_primal, m) = (60, 15);
+        let pairs = random_pairs(n_primal, m, true, &mut rng);
+        let sys0 = System::new(n_primal + m, n_primal, &pairs, true, &mut rng);
+        let n = sys0.n;
+        let mut p = KktPattern::new(n, n_primal, &sys0.entries, None).unwrap();
+        let perm = p.ordering().to_vec();
+        let q = (n_primal..n).min_by_key(|&q| perm[q]).unwrap();
+        let later: Vec<usize> = (0..n_primal).filter(|&i| perm[i] > perm[q]).take(2).collect();
+        assert_eq!(later.len(), 2, "primal unknowns after the first pressure");
+        let mut pairs1: Vec<(usize, usize)> = pairs.iter().copied().filter(|&(r, _)| r != q).collect();
+        pairs1.extend(later.iter().map(|&i| (q, i)));
+        let sys1 = System::new(n, n_primal, &pairs1, true, &mut rng);
+        assert!(!Columns::new(n, &perm, &sys1.entries).order_is_valid(&perm, n_primal));
+        assert_eq!(p.update(n, n_primal, &sys1.entries, true).unwrap(), Reanalysis::Fresh);
+        assert!(Columns::new(n, &p.perm, &sys1.entries).order_is_valid(&p.perm, n_primal));
+        let b = rhs(n, &mut rng);
+        let (wrong, x) = solve(&mut p, &sys1, &b);
+        assert_eq!(wrong, 0);
+        assert!(rel_diff(&x, &sys1.dense_solve(&b)) < 1e-12);
+        // Given directly, such an order is replaced as well.
+        let direct = KktPattern::new(n, n_primal, &sys1.entries, Some(&perm)).unwrap();
+        assert_ne!(direct.perm, perm);
+    }
+
+    fn relaxed_foam() -> (Network, Vec<f64>) {
+        let spec = FoamSpec {
+            domain: Domain { lx: 1.0, y: YBoundary::Walls { width: 0.6 } },
+            bubbles: 40,
+            seed: 3,
+            lloyd_steps: 2,
+            areas: AreaDistribution::Polydisperse { spread: 0.2 },
+            gamma: 1.0,
+        };
+        let mut net = voronoi_foam(&spec).unwrap();
+        let report = relax(&mut net, &SolverOptions::default()).unwrap();
+        (net, report.pressures)
+    }
+
+    fn foam_system(net: &Network, p: &[f64]) -> (System, Vec<f64>) {
+        let dofs = DofMap::new(net, Pin { x: true, y: false });
+        let mut ev = Evaluation::new();
+        ev.evaluate(net, &dofs, p);
+        let mut b = ev.grad_energy.clone();
+        b.extend(ev.area_error.iter().take(dofs.n - dofs.n_primal));
+        (System { n: dofs.n, n_primal: dofs.n_primal, entries: ev.entries, values: ev.values }, b)
+    }
+
+    /// T1s on a relaxed foam: whatever `update` does, the solution is that of a fresh analysis;
+    /// with the pattern analysed on the union of both topologies, the T1 keeps the factor.
+    #[test]
+    fn t1s_on_a_foam_solve_like_fresh_analyses() {
+        let (net, pressures) = relaxed_foam();
+        let (sys0, _) = foam_system(&net, &pressures);
+        let (n, n_primal) = (sys0.n, sys0.n_primal);
+        let new_length = topology::NEW_FILM_FACTOR * SolverOptions::default().t1_length;
+        let mut swaps = 0;
+        for f in 0..net.films.len() {
+            let Some(plan) = topology::plan_t1(&net, f) else { continue };
+            let mut swapped = net.clone();
+            topology::apply_t1(&mut swapped, &plan, new_length);
+            let (sys1, b) = foam_system(&swapped, &pressures);
+            assert_eq!((sys1.n, sys1.n_primal), (n, n_primal), "a T1 keeps the unknowns");
+            let mut fresh = KktPattern::new(n, n_primal, &sys1.entries, None).unwrap();
+            let (_, expected) = solve(&mut fresh, &sys1, &b);
+            let mut p = KktPattern::new(n, n_primal, &sys0.entries, None).unwrap();
+            p.update(n, n_primal, &sys1.entries, true).unwrap();
+            let e = rel_diff(&solve(&mut p, &sys1, &b).1, &expected);
+            assert!(e < 1e-12, "film {f}: {e:e}");
+            // Analysed on both patterns (the second one's entries as explicit zeros).
+            let mut both = sys0.clone();
+            both.entries.extend_from_slice(&sys1.entries);
+            both.values.extend(sys1.values.iter().map(|_| 0.0));
+            let mut p = KktPattern::new(n, n_primal, &both.entries, None).unwrap();
+            assert_eq!(p.update(n, n_primal, &sys1.entries, true).unwrap(), Reanalysis::Mapped);
+            let e = rel_diff(&solve(&mut p, &sys1, &b).1, &expected);
+            assert!(e < 1e-12, "film {f}, union pattern: {e:e}");
+            assert_eq!(p.update(n, n_primal, &sys0.entries, true).unwrap(), Reanalysis::Mapped);
+            swaps += 1;
+            if swaps == 12 {
+                break;
+            }
+        }
+        assert!(swaps >= 6, "only {swaps} T1s possible");
+    }
 }

@@ -15,7 +15,7 @@ use crate::network::{FilmId, Network};
 use crate::topology::{self, PassCounts};
 use assemble::Evaluation;
 use dofs::{DofMap, Pin, State};
-use kkt::KktPattern;
+use kkt::{KktPattern, Reanalysis};
 use serde::Serialize;
 
 /// Tolerances and limits of a relaxation.
@@ -218,14 +218,17 @@ fn newton(
     let mut rhs = Vec::new();
     let mut p_new = Vec::new();
     let mut base = State::default();
-    // The elimination order survives T1s (same unknowns); it is recomputed when the unknowns
-    // change (contact changes) and every few reuses, as fill grows slowly with each swap.
-    let mut ordering: Option<Vec<usize>> = None;
+    // The KKT analysis survives topological changes (`KktPattern::update`): after a T1 (same
+    // unknowns, a few entries moved) the symbolic factorisation is kept when the new entries lie
+    // in its structure; otherwise it is redone in the same elimination order, at most
+    // ORDERING_REUSES times in a row and while the fill stays close to the fresh order's (it
+    // grows with each swap), and in a new order when the unknowns change (contact changes).
+    let mut kkt: Option<KktPattern> = None;
     let mut ordering_reuses = 0usize;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let dofs = DofMap::with_push(net, pin, push.is_some());
-        let mut pattern: Option<KktPattern> = None;
+        let mut analysed = false;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
         loop {
@@ -272,17 +275,30 @@ fn newton(
             }
             steps += 1;
             let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
-            let pat = match &mut pattern {
-                Some(p) => p,
-                None => {
-                    let reuse = ordering.as_deref().filter(|o| o.len() == dofs.n && ordering_reuses < ORDERING_REUSES);
-                    ordering_reuses = if reuse.is_some() { ordering_reuses + 1 } else { 0 };
-                    let pat = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, reuse)
-                        .map_err(|e| factorisation(e.to_string()))?;
-                    ordering = Some(pat.ordering().to_vec());
-                    pattern.insert(pat)
+            if !analysed {
+                analysed = true;
+                let done = match &mut kkt {
+                    Some(k) => k
+                        .update(dofs.n, dofs.n_primal, &ev.entries, ordering_reuses < ORDERING_REUSES)
+                        .map_err(|e| factorisation(e.to_string()))?,
+                    None => {
+                        let k = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None)
+                            .map_err(|e| factorisation(e.to_string()))?;
+                        kkt = Some(k);
+                        Reanalysis::Fresh
+                    }
+                };
+                ordering_reuses = match done {
+                    Reanalysis::Mapped | Reanalysis::Extended => ordering_reuses,
+                    Reanalysis::ReusedOrder => ordering_reuses + 1,
+                    Reanalysis::Fresh => 0,
+                };
+                if trace {
+                    let size = kkt.as_ref().map_or(0, KktPattern::factor_len);
+                    eprintln!("step {steps}: KKT analysis {done:?}, factor of {size} values");
                 }
-            };
+            }
+            let pat = kkt.as_mut().expect("analysed above");
             // Inertia control: shift the primal block until the factorisation shows a minimum;
             // start each step from a tenth of the last shift that worked.
             pat.scatter(&ev.values);
