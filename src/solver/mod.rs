@@ -15,7 +15,7 @@ use crate::network::{Anchor, Boundary, FilmId, Network, Side};
 use crate::topology::{self, PassCounts};
 use assemble::Evaluation;
 use dofs::{DofMap, Pin, State};
-use kkt::KktPattern;
+use kkt::{KktPattern, Reanalysis};
 use serde::Serialize;
 
 /// Tolerances and limits of a relaxation.
@@ -177,13 +177,11 @@ pub struct Workspace {
     rhs: Vec<f64>,
     p_new: Vec<f64>,
     base: State,
-    pattern: Option<KktPattern>,
-    /// The KKT entries and number of primal unknowns `pattern` was analysed for.
+    kkt: Option<KktPattern>,
+    /// The KKT entries and number of primal unknowns `kkt` was last analysed or updated for.
     entries: Vec<(usize, usize)>,
     analysed_primal: usize,
-    /// The last fill-reducing order: it survives T1s (same unknowns) and is recomputed when the
-    /// unknowns change (contact changes) and every few reuses, as fill grows with each swap.
-    ordering: Option<Vec<usize>>,
+    /// Re-analyses in a row in the same elimination order.
     ordering_reuses: usize,
 }
 
@@ -268,12 +266,12 @@ fn newton(
     // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
     // can swap back and forth for ever.
     let mut forced_budget = 16 + net.films.len() / 4;
-    let Workspace { ev, grad, rhs, p_new, base, pattern, entries, analysed_primal, ordering, ordering_reuses } = ws;
+    let Workspace { ev, grad, rhs, p_new, base, kkt, entries, analysed_primal, ordering_reuses } = ws;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let mut dofs = DofMap::with_push(net, pin, push.is_some());
         let mut analysed = false;
-        // Whether the factorisation in `pattern` is this topology's, from the last step.
+        // Whether the factorisation in `kkt` is this topology's, from the last step.
         let mut fresh_factor = false;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
@@ -324,21 +322,40 @@ fn newton(
             }
             steps += 1;
             let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
-            // The analysis of the last pattern is kept, also from one relaxation to the next (a
-            // quasistatic sequence repeats the same pattern until its topology changes).
-            let same = pattern.is_some() && *analysed_primal == dofs.n_primal && *entries == ev.entries;
+            // The KKT analysis survives topological changes and relaxations (`KktPattern::update`):
+            // an unchanged pattern (a quasistatic sequence repeats it until its topology changes)
+            // needs nothing; after a T1 (same unknowns, a few entries moved) the symbolic
+            // factorisation is kept when the new entries lie in its structure; otherwise it is
+            // redone in the same elimination order, at most ORDERING_REUSES times in a row and
+            // while the fill stays close to the fresh order's (it grows with each swap), and in a
+            // new order when the unknowns change (contact changes).
+            let same = kkt.is_some() && *analysed_primal == dofs.n_primal && *entries == ev.entries;
             if !analysed && !same {
-                let reuse = ordering.as_deref().filter(|o| o.len() == dofs.n && *ordering_reuses < ORDERING_REUSES);
-                *ordering_reuses = if reuse.is_some() { *ordering_reuses + 1 } else { 0 };
-                let pat = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, reuse)
-                    .map_err(|e| factorisation(e.to_string()))?;
-                *ordering = Some(pat.ordering().to_vec());
-                *pattern = Some(pat);
+                let done = match kkt.as_mut() {
+                    Some(k) => k
+                        .update(dofs.n, dofs.n_primal, &ev.entries, *ordering_reuses < ORDERING_REUSES)
+                        .map_err(|e| factorisation(e.to_string()))?,
+                    None => {
+                        let k = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None)
+                            .map_err(|e| factorisation(e.to_string()))?;
+                        *kkt = Some(k);
+                        Reanalysis::Fresh
+                    }
+                };
+                *ordering_reuses = match done {
+                    Reanalysis::Mapped | Reanalysis::Extended => *ordering_reuses,
+                    Reanalysis::ReusedOrder => *ordering_reuses + 1,
+                    Reanalysis::Fresh => 0,
+                };
                 entries.clone_from(&ev.entries);
                 *analysed_primal = dofs.n_primal;
+                if trace {
+                    let size = kkt.as_ref().map_or(0, KktPattern::factor_len);
+                    eprintln!("step {steps}: KKT analysis {done:?}, factor of {size} values");
+                }
             }
             analysed = true;
-            let pat = pattern.as_mut().expect("analysed above");
+            let pat = kkt.as_mut().expect("analysed above");
             // Near convergence the last factorisation still describes the KKT matrix to the size
             // of the last step: one chord step with it (right-hand side: the Lagrangian's
             // gradient, dual part an increment of the multipliers) converges as fast as a Newton
