@@ -16,7 +16,7 @@ use crate::flow::{FlowSpec, ObstacleSpec};
 use crate::generate::{AreaDistribution, FoamSpec};
 use crate::geometry::Vec2;
 use crate::geometry::domain::{Domain, YBoundary};
-use crate::geometry::outline::{self, Shape};
+use crate::geometry::outline::{self, Piece, Shape};
 use crate::solver::SolverOptions;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -378,6 +378,45 @@ pub enum ObstacleShape {
         #[schemars(extend("exclusiveMinimum" = 0))]
         tolerance: f64,
     },
+    /// Any outline made of straight segments and circular arcs, in any length unit (it is
+    /// rescaled to `area_ratio`, turned by the incidence and centred on `centre`). It must be
+    /// closed, tangent-continuous at every joint, counter-clockwise and not self-intersecting;
+    /// what is wrong is named with the piece's index.
+    Custom {
+        /// The pieces in counter-clockwise order, each `{ segment = { from = [x, y], to = [x, y]
+        /// } }` or `{ arc = { centre = [x, y], radius = r, start_degrees = a, sweep_degrees = s }
+        /// }` (the arc runs from angle `a` to `a + s`; `s > 0` counter-clockwise, convex; `s < 0`
+        /// concave). Required; at least one piece.
+        #[schemars(length(min = 1))]
+        pieces: Vec<OutlinePiece>,
+    },
+}
+
+/// One piece of a custom outline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
+pub enum OutlinePiece {
+    /// A straight segment from `from` to `to`.
+    Segment { from: [f64; 2], to: [f64; 2] },
+    /// A circular arc of `radius` about `centre`, from angle `start_degrees` through
+    /// `sweep_degrees` (counter-clockwise positive; `0 < |sweep_degrees| < 360`).
+    Arc { centre: [f64; 2], radius: f64, start_degrees: f64, sweep_degrees: f64 },
+}
+
+impl OutlinePiece {
+    fn to_piece(&self) -> Piece {
+        match *self {
+            OutlinePiece::Segment { from, to } => {
+                Piece::Segment { from: Vec2::new(from[0], from[1]), to: Vec2::new(to[0], to[1]) }
+            }
+            OutlinePiece::Arc { centre, radius, start_degrees, sweep_degrees } => Piece::Arc {
+                centre: Vec2::new(centre[0], centre[1]),
+                radius,
+                start_angle: start_degrees.to_radians(),
+                sweep: sweep_degrees.to_radians(),
+            },
+        }
+    }
 }
 
 impl ObstacleShape {
@@ -394,6 +433,7 @@ impl ObstacleShape {
             ObstacleShape::FlatBottomedAerofoil { .. } => "flat_bottomed_aerofoil",
             ObstacleShape::RoundedPolygon { .. } => "rounded_polygon",
             ObstacleShape::Ellipse { .. } => "ellipse",
+            ObstacleShape::Custom { .. } => "custom",
         }
     }
 
@@ -416,6 +456,9 @@ impl ObstacleShape {
                 Shape::RoundedPolygon { corners: corners.iter().map(|&[x, y]| Vec2::new(x, y)).collect(), radius }
             }
             ObstacleShape::Ellipse { aspect, tolerance } => Shape::Ellipse { aspect, tolerance },
+            ObstacleShape::Custom { ref pieces } => {
+                Shape::Custom { pieces: pieces.iter().map(OutlinePiece::to_piece).collect() }
+            }
         }
     }
 }
@@ -682,6 +725,11 @@ impl Scene {
                 c.at_least("obstacle.shape.aspect", *aspect, 1.0);
                 c.positive("obstacle.shape.tolerance", *tolerance);
             }
+            ObstacleShape::Custom { pieces } => {
+                if pieces.is_empty() {
+                    c.fail("obstacle.shape.pieces", "[]", "need at least one piece");
+                }
+            }
         }
         c.positive("obstacle.area_ratio", obstacle.area_ratio);
         if let Some(centre) = obstacle.centre
@@ -933,6 +981,56 @@ mod tests {
         assert!(e.contains("width"), "{e}");
         let e = err("this is = not toml =");
         assert!(e.contains("test.toml"), "{e}");
+    }
+
+    /// A custom outline builds when it is valid; its defects are errors naming the key and the
+    /// piece.
+    #[test]
+    fn custom_outlines_are_validated() {
+        let scene = |pieces: &str| {
+            format!(
+                "[channel]\nlength = 1.0\nwidth = 0.8\n[foam]\nbubbles = 300\n[obstacle]\narea_ratio = 4.0\n\
+                 shape = {{ kind = \"custom\", pieces = [{pieces}] }}\n"
+            )
+        };
+        let seg = |a: [f64; 2], b: [f64; 2]| format!("{{ segment = {{ from = {a:?}, to = {b:?} }} }}");
+        let arc = |c: [f64; 2], start: f64, sweep: f64| {
+            format!(
+                "{{ arc = {{ centre = {c:?}, radius = 1.0, start_degrees = {start:?}, sweep_degrees = {sweep:?} }} }}"
+            )
+        };
+        // A capsule (a horizontal stadium of side 2): bottom, right cap, top, left cap.
+        let capsule = [
+            seg([-1.0, -1.0], [1.0, -1.0]),
+            arc([1.0, 0.0], -90.0, 180.0),
+            seg([1.0, 1.0], [-1.0, 1.0]),
+            arc([-1.0, 0.0], 90.0, 180.0),
+        ];
+        let spec = parse(&scene(&capsule.join(", "))).unwrap().flow_spec();
+        let o = spec.obstacle.unwrap();
+        let built = outline::build(&o.shape, 0.01, o.centre, o.incidence).unwrap();
+        let stadium = outline::build(&Shape::HorizontalStadium, 0.01, o.centre, o.incidence).unwrap();
+        // The same shape as the named stadium (perimeter to rounding).
+        assert!((built.perimeter() - stadium.perimeter()).abs() < 1e-12 * stadium.perimeter());
+        // A "D" (flat side and half circle) has corners: not tangent-continuous.
+        let d = [seg([0.0, 1.0], [0.0, -1.0]), arc([0.0, 0.0], -90.0, 180.0)].join(", ");
+        let e = err(&scene(&d));
+        assert!(e.contains("obstacle.shape") && e.contains("piece"), "{e}");
+        // Not closed: the capsule without its left cap.
+        let e = err(&scene(&capsule[..3].join(", ")));
+        assert!(e.contains("obstacle.shape") && e.contains("piece"), "{e}");
+        // Clockwise: the capsule run backwards is an error too.
+        let backwards = [
+            arc([-1.0, 0.0], 270.0, -180.0),
+            seg([-1.0, 1.0], [1.0, 1.0]),
+            arc([1.0, 0.0], 90.0, -180.0),
+            seg([1.0, -1.0], [-1.0, -1.0]),
+        ];
+        let e = err(&scene(&backwards.join(", ")));
+        assert!(e.contains("obstacle.shape"), "{e}");
+        // Too long for the channel (a_r = 250 of 300 bubbles in a 1 x 0.8 channel: 1.2 long).
+        let e = err(&scene(&capsule.join(", ")).replace("area_ratio = 4.0", "area_ratio = 250.0"));
+        assert!(e.contains("obstacle"), "{e}");
     }
 
     #[test]

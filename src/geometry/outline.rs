@@ -842,6 +842,10 @@ pub enum Shape {
     /// within `tolerance * semi-major axis` of the ellipse with the same aspect, centre,
     /// orientation and area as the chain.
     Ellipse { aspect: f64, tolerance: f64 },
+    /// Any outline: a closed, tangent-continuous, counter-clockwise, non-self-intersecting chain
+    /// of pieces (validated by [`Outline::new`]; errors name the piece), then rescaled, turned and
+    /// placed like the named shapes.
+    Custom { pieces: Vec<Piece> },
 }
 
 impl Shape {
@@ -1136,6 +1140,7 @@ pub fn build(shape: &Shape, area: f64, centre: Vec2, incidence: f64) -> Result<O
             place(flat_bottomed(*leading, *trailing, *upper, *height)?)
         }
         Shape::RoundedPolygon { corners, radius } => place(rounded_polygon(corners, *radius)?),
+        Shape::Custom { pieces } => place(pieces.clone()),
         Shape::Ellipse { aspect, tolerance } => {
             if !(*aspect >= 1.0 && aspect.is_finite()) {
                 return shape_err(format!("aspect must be >= 1, got {aspect}"));
