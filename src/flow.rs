@@ -19,6 +19,8 @@ use std::time::Instant;
 
 /// Most pieces a push is split into when its relaxation fails (see [`Flow::step`]).
 pub const MAX_SPLIT: usize = 8;
+/// Most pinch-offs in one relaxation.
+const MAX_PINCHES: usize = 4;
 
 /// The obstacle: its shape, size, place and orientation, and how it is grown.
 #[derive(Clone, Debug, PartialEq)]
@@ -196,6 +198,25 @@ impl Flow {
         })
     }
 
+    /// Cut the bubble that a film presses against the obstacle ([`topology::pinch`]), at the
+    /// closest such film within the T1 length; the push offsets follow the bubbles (the new one
+    /// where its parent was) and the new bubble starts from its parent's pressure.
+    fn pinch(&mut self, push: &mut PushConstraint) -> bool {
+        let l_c = self.spec.solver.t1_length.max(1e-9);
+        for c in topology::pinch::pinch_candidates(&self.net, l_c) {
+            let mut before = moment::unwrapped_centroids_x(&self.net, &push.offsets);
+            if let Some((parent, _)) = topology::pinch::pinch_off(&mut self.net, &c, topology::NEW_FILM_FACTOR * l_c) {
+                before.push(before[parent]);
+                push.offsets = moment::follow_offsets(&self.net, &before);
+                let mu = self.multipliers.pop().unwrap_or(0.0);
+                self.multipliers.push(self.multipliers[parent]);
+                self.multipliers.push(mu);
+                return true;
+            }
+        }
+        false
+    }
+
     /// Push by `area_step` in `pieces` equal parts, relaxing after each; the last report, and the
     /// Newton steps and topological changes of all of them.
     fn push_in_pieces(&mut self, pieces: usize) -> Result<(RelaxReport, usize, PassCounts), SolverError> {
@@ -205,8 +226,22 @@ impl Flow {
             predict(&mut self.net, &self.history);
             let mut push = self.push.clone();
             push.target += lx * self.spec.area_step / pieces as f64;
-            let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
-            let report = relax_in(&mut self.net, &opts, Some(&self.multipliers), &mut self.workspace)?;
+            let mut pinches = 0;
+            let report = loop {
+                let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
+                match relax_in(&mut self.net, &opts, Some(&self.multipliers), &mut self.workspace) {
+                    Ok(report) => break report,
+                    // Stuck against the obstacle: a thin bubble is being pinched in two.
+                    Err(e @ SolverError::LineSearch { .. }) => {
+                        if pinches >= MAX_PINCHES || !self.pinch(&mut push) {
+                            return Err(e);
+                        }
+                        pinches += 1;
+                        counts.pinch_off += 1;
+                    }
+                    Err(e) => return Err(e),
+                }
+            };
             push.offsets = report.push_offsets.clone().expect("a pushed relaxation reports its offsets");
             // Keep the seam opposite the obstacle: a bubble carried across it moves to the other
             // end of the domain, which changes M by exactly lx times its area (nothing moves).

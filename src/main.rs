@@ -488,11 +488,12 @@ impl RunReport {
         let t = &s.topology;
         writeln!(
             out,
-            "topology:    {} T1s ({} per iteration after the transient), {} contacts made, {} broken",
+            "topology:    {} T1s ({} per iteration after the transient), {} contacts made, {} broken, {} pinch-offs",
             t.t1,
             fmt_num(t.t1_per_iteration.mean),
             t.foot_on,
-            t.foot_off
+            t.foot_off,
+            t.pinch_off
         )?;
         if let Some(m) = &s.momentum {
             writeln!(out, "momentum:    max |W * push pressure jump - drag| = {:.3e}", m.max_abs)?;
@@ -731,7 +732,7 @@ mod tests {
             }),
             push_pressure_jump: drag / 0.8,
             momentum_residual: with_obstacle.then_some(2e-12),
-            topology: PassCounts { t1: iteration % 2, foot_on: 0, foot_off: 1 },
+            topology: PassCounts { t1: iteration % 2, foot_on: 0, foot_off: 1, pinch_off: 0 },
             newton_steps: 5,
             energy: 45.1,
             force_residual: 1e-11,

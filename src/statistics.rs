@@ -147,6 +147,8 @@ pub struct TopologySummary {
     pub foot_on: usize,
     /// Contacts that came off a wall or the obstacle, whole run.
     pub foot_off: usize,
+    /// Thin bubbles cut in two between a film and the obstacle, whole run (each adds a bubble).
+    pub pinch_off: usize,
     /// T1s per iteration over the averaged iterations (its mean is the T1 rate).
     pub t1_per_iteration: Stat,
 }
@@ -278,6 +280,7 @@ impl Summary {
                 t1: totals.t1,
                 foot_on: totals.foot_on,
                 foot_off: totals.foot_off,
+                pinch_off: totals.pinch_off,
                 t1_per_iteration: stat(&|r| r.topology.t1 as f64),
             },
             newton_steps: stat(&|r| r.newton_steps as f64),
@@ -373,7 +376,7 @@ mod tests {
             }),
             push_pressure_jump: drag / 0.8,
             momentum_residual: Some(if iteration.is_multiple_of(2) { 1e-12 } else { -3e-12 }),
-            topology: PassCounts { t1: iteration % 3, foot_on: 1, foot_off: 0 },
+            topology: PassCounts { t1: iteration % 3, foot_on: 1, foot_off: 0, pinch_off: 0 },
             newton_steps: 4,
             energy: 45.0,
             force_residual: 1e-11,

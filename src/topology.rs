@@ -5,6 +5,8 @@
 //! Every change is local: it edits the side cycles of the four bubbles around the film and the
 //! ends of the four films next to it, nothing else. Areas are not conserved by the swap itself
 //! (the new film is straight and short); the relaxation that follows restores them.
+pub mod pinch;
+
 use crate::geometry::Vec2;
 use crate::geometry::arc::{cross, rotate};
 use crate::network::{Anchor, BubbleId, FilmId, Network, Side, Vertex, VertexId};
@@ -35,17 +37,20 @@ pub struct PassCounts {
     pub t1: usize,
     pub foot_on: usize,
     pub foot_off: usize,
+    /// Thin bubbles cut in two between a film and the obstacle ([`pinch`]).
+    pub pinch_off: usize,
 }
 
 impl PassCounts {
     pub fn total(&self) -> usize {
-        self.t1 + self.foot_on + self.foot_off
+        self.t1 + self.foot_on + self.foot_off + self.pinch_off
     }
 
     pub fn add(&mut self, other: PassCounts) {
         self.t1 += other.t1;
         self.foot_on += other.foot_on;
         self.foot_off += other.foot_off;
+        self.pinch_off += other.pinch_off;
     }
 }
 

@@ -260,3 +260,26 @@ fn films_cross(net: &Network) -> Option<(usize, usize)> {
     }
     None
 }
+
+/// A thin bubble pressed between a film and the obstacle is cut in two (pinch-off) rather than
+/// stopping the run: this foam meets it near iteration 280 (before pinch-offs existed, the run
+/// stopped there). Through it the network stays valid, every area is held (in `run`), the total
+/// target area is unchanged and the momentum balance holds.
+#[test]
+fn pinched_bubbles_are_cut_in_two() {
+    let spec = common::channel_flow(150, 5, Shape::Circle, 2.0, 320);
+    let (flow, records) = run(&spec);
+    let pinches: usize = records.iter().map(|r| r.topology.pinch_off).sum();
+    assert!(pinches >= 1, "no pinch-off happened");
+    let net = &flow.net;
+    assert_eq!(net.bubbles.len(), 149 + pinches, "each pinch-off adds one bubble");
+    let total: f64 = net.bubbles.iter().map(|b| b.target_area).sum();
+    let free = net.domain.area() - net.obstacle.as_ref().unwrap().area();
+    assert!((total - free).abs() < 1e-12 * free, "targets {total} vs free area {free}");
+    let ids: std::collections::BTreeSet<u64> = net.bubbles.iter().map(|b| b.id).collect();
+    assert_eq!(ids.len(), net.bubbles.len(), "bubble ids stay unique");
+    for r in &records {
+        assert!(r.momentum_residual.unwrap().abs() < 1e-8, "iteration {}", r.iteration);
+    }
+    assert_eq!(films_cross(net), None, "crossed films");
+}
