@@ -130,8 +130,8 @@ const ROUNDOFF_MARGIN: f64 = 10.0;
 /// How many topologies in a row may reuse one fill-reducing order.
 const ORDERING_REUSES: usize = 8;
 /// Below these residuals (force, relative area) a Newton step reuses the last factorisation.
-const CHORD_FORCE: f64 = 1e-6;
-const CHORD_AREA: f64 = 1e-8;
+const CHORD_FORCE: f64 = 1e-3;
+const CHORD_AREA: f64 = 1e-6;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 
@@ -271,8 +271,10 @@ fn newton(
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let mut dofs = DofMap::with_push(net, pin, push.is_some());
         let mut analysed = false;
-        // Whether the factorisation in `kkt` is this topology's, from the last step.
+        // Whether the factorisation in `kkt` is this topology's and still worth reusing, and the
+        // force residual when it was last used.
         let mut fresh_factor = false;
+        let mut last_force = f64::INFINITY;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
         loop {
@@ -360,9 +362,15 @@ fn newton(
             // of the last step: one chord step with it (right-hand side: the Lagrangian's
             // gradient, dual part an increment of the multipliers) converges as fast as a Newton
             // step would at that point, without factorising again.
-            let chord = fresh_factor && shift == 0.0 && force_residual < CHORD_FORCE && area_residual < CHORD_AREA;
+            // Chord steps go on while each cuts the force residual tenfold (the old matrix is
+            // still close); otherwise factorise again.
+            let chord = fresh_factor
+                && shift == 0.0
+                && force_residual < CHORD_FORCE
+                && area_residual < CHORD_AREA
+                && force_residual < 0.1 * last_force;
+            last_force = force_residual;
             if chord {
-                fresh_factor = false;
                 rhs.clear();
                 rhs.extend(grad.iter().map(|g| -g));
             } else {
