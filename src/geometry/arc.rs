@@ -194,7 +194,17 @@ pub struct Local3 {
 
 /// Arc length `d g(phi)` with exact first and second derivatives in `(c, phi)`.
 pub fn length_derivatives(chord: Vec2, phi: f64) -> Local3 {
+    length_derivatives_with(chord, &ShapeFunctions::at(phi))
+}
+
+/// [`length_derivatives`] and [`segment_area_derivatives`] of one film, sharing its shape
+/// functions (the assembler needs both for every film).
+pub fn length_and_segment_derivatives(chord: Vec2, phi: f64) -> (Local3, Local3) {
     let f = ShapeFunctions::at(phi);
+    (length_derivatives_with(chord, &f), segment_area_derivatives_with(chord, &f))
+}
+
+fn length_derivatives_with(chord: Vec2, f: &ShapeFunctions) -> Local3 {
     let d = chord.norm();
     let u = chord / d;
     let p = (Matrix3::identity() - Vector3::new(u.x, u.y, 0.0) * Vector3::new(u.x, u.y, 0.0).transpose()) * (f.g / d);
@@ -210,7 +220,10 @@ pub fn length_derivatives(chord: Vec2, phi: f64) -> Local3 {
 /// Segment area `|c|^2 h(phi)` (positive on the right of the chord direction) with exact first
 /// and second derivatives in `(c, phi)`.
 pub fn segment_area_derivatives(chord: Vec2, phi: f64) -> Local3 {
-    let f = ShapeFunctions::at(phi);
+    segment_area_derivatives_with(chord, &ShapeFunctions::at(phi))
+}
+
+fn segment_area_derivatives_with(chord: Vec2, f: &ShapeFunctions) -> Local3 {
     let d2 = chord.norm_squared();
     let mut hess = Matrix3::zeros();
     hess[(0, 0)] = 2.0 * f.h;
@@ -340,12 +353,29 @@ pub fn segment_moment_x_derivatives(a: Vec2, chord: Vec2, phi: f64) -> Local5 {
 
 /// Arc length.
 pub fn length(chord: Vec2, phi: f64) -> f64 {
-    chord.norm() * ShapeFunctions::at(phi).g
+    chord.norm() * shape_values(phi).0
 }
 
 /// Signed area between the chord and the arc, positive when the arc bulges to the right of `a -> b`.
 pub fn segment_area(chord: Vec2, phi: f64) -> f64 {
-    chord.norm_squared() * ShapeFunctions::at(phi).h
+    chord.norm_squared() * shape_values(phi).1
+}
+
+/// `(g, h)` of [`ShapeFunctions`] without their derivatives (for values only: energies, areas).
+fn shape_values(phi: f64) -> (f64, f64) {
+    if phi.abs() < SERIES_LIMIT {
+        let c = series();
+        let t = phi * phi;
+        let (mut g, mut h) = (0.0, 0.0);
+        for k in (0..terms_for(t)).rev() {
+            g = g * t + c.g[k];
+            h = h * t + c.h[k];
+        }
+        (g, phi * h)
+    } else {
+        let (s, co) = phi.sin_cos();
+        (phi / s, (phi - s * co) / (4.0 * s * s))
+    }
 }
 
 /// Signed curvature `2 sin(phi) / d`: positive when the arc bulges to the right of `a -> b`, i.e.
@@ -395,6 +425,18 @@ pub fn cross(a: Vec2, b: Vec2) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The value-only shape functions equal the full ones (same series and closed forms).
+    #[test]
+    fn shape_values_match_shape_functions() {
+        for i in -300..=300 {
+            let phi = i as f64 * 0.01;
+            let (g, h) = shape_values(phi);
+            let f = ShapeFunctions::at(phi);
+            assert!((g - f.g).abs() <= 2.0 * f64::EPSILON * f.g.abs(), "g at {phi}");
+            assert!((h - f.h).abs() <= 2.0 * f64::EPSILON * f.h.abs().max(f64::MIN_POSITIVE), "h at {phi}");
+        }
+    }
 
     /// The shortened series agree with all 16 terms to round-off (4 ulps), values and both
     /// derivatives, across the series range.

@@ -12,7 +12,7 @@
 //! outline ([`crate::geometry::outline::Outline::contact_area`]), a function of the two `s` alone.
 use super::dofs::DofMap;
 use crate::geometry::Vec2;
-use crate::geometry::arc::{length_derivatives, segment_area_derivatives};
+use crate::geometry::arc::length_and_segment_derivatives;
 use crate::network::{Anchor, Boundary, Network, Side};
 use nalgebra::Matrix2;
 
@@ -148,8 +148,7 @@ impl Evaluation {
         }
         for (fi, f) in net.films.iter().enumerate() {
             let chord = net.chord(fi);
-            let len = length_derivatives(chord, f.phi);
-            let seg = segment_area_derivatives(chord, f.phi);
+            let (len, seg) = length_and_segment_derivatives(chord, f.phi);
             let [left, right] = f.bubbles;
             let [a, b] = f.ends;
             let k = dofs.film[fi];
