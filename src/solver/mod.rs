@@ -448,20 +448,11 @@ fn newton(
                 }
                 // Blocked by short films or contacts the step would push through zero or into
                 // the obstacle: change their topology instead and carry on.
-                if !blockers.is_empty() && forced_budget > 0 {
-                    let done = force_changes(net, push, &mut blockers, opts.t1_length);
-                    if done.total() > 0 {
-                        forced_budget = forced_budget.saturating_sub(done.total());
-                        counts.add(done);
-                        net.validate()?;
-                        if trace {
-                            eprintln!(
-                                "step {steps}: line search blocked; {} topological changes instead",
-                                done.total()
-                            );
-                        }
-                        break;
+                if forced(net, push, &mut blockers, opts.t1_length, &mut forced_budget, &mut counts)? {
+                    if trace {
+                        eprintln!("step {steps}: line search blocked; topological changes instead");
                     }
+                    break;
                 }
                 return Err(SolverError::LineSearch {
                     step: steps,
@@ -486,17 +477,13 @@ fn newton(
             }
             // A step cut to a sliver by short films that it would turn inside out: the Newton
             // step asks for their T1s, so do them now rather than crawl towards zero length.
-            if alpha < INVERSION_STALL && !blockers.is_empty() && forced_budget > 0 {
-                let done = force_changes(net, push, &mut blockers, opts.t1_length);
-                if done.total() > 0 {
-                    forced_budget = forced_budget.saturating_sub(done.total());
-                    counts.add(done);
-                    net.validate()?;
-                    if trace {
-                        eprintln!("step {steps}: {} changes of films the step would invert", done.total());
-                    }
-                    break;
+            if alpha < INVERSION_STALL
+                && forced(net, push, &mut blockers, opts.t1_length, &mut forced_budget, &mut counts)?
+            {
+                if trace {
+                    eprintln!("step {steps}: changes of films the step would invert");
                 }
+                break;
             }
             if opts.t1_length > 0.0 {
                 let done = follow(net, push, |net| topology::t1_pass(net, opts.t1_length));
@@ -623,6 +610,30 @@ fn contacts_are_safe(net: &Network, base: &State, short: f64, blockers: &mut Blo
         }
     }
     safe
+}
+
+/// The forced changes of a blocked step ([`force_changes`]) while the budget lasts (forced
+/// changes are bounded so that no pair of films can swap back and forth for ever): whether any
+/// was made.
+fn forced(
+    net: &mut Network,
+    push: &mut Option<PushConstraint>,
+    blockers: &mut Blockers,
+    t1_length: f64,
+    budget: &mut usize,
+    counts: &mut PassCounts,
+) -> Result<bool, SolverError> {
+    if blockers.is_empty() || *budget == 0 {
+        return Ok(false);
+    }
+    let done = force_changes(net, push, blockers, t1_length);
+    if done.total() == 0 {
+        return Ok(false);
+    }
+    *budget = budget.saturating_sub(done.total());
+    counts.add(done);
+    net.validate()?;
+    Ok(true)
 }
 
 /// The topological changes of the blocking films and contacts (deduplicated), at most one per
