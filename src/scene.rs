@@ -1239,6 +1239,34 @@ mod tests {
         assert!(e.contains("`l`"), "{e}");
     }
 
+    /// The cross-sections quoted in the scenes' comments, in units of the bubble diameter
+    /// `d_b = sqrt(4 A_b / pi)`.
+    #[test]
+    fn the_scenes_cross_sections_are_as_their_comments_say() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        let height = |name: &str| {
+            let s = Scene::load(dir.join(name)).unwrap();
+            let o = s.flow_spec().obstacle.unwrap();
+            let outline = outline::build(&o.shape, o.area_ratio * s.mean_bubble_area(), o.centre, o.incidence).unwrap();
+            let (lo, hi) = outline.bounds();
+            (hi.y - lo.y) / (4.0 * s.mean_bubble_area() / std::f64::consts::PI).sqrt()
+        };
+        for (name, expected) in [
+            ("circle.toml", 10f64.sqrt()),
+            ("horizontal-stadium.toml", 2.10),
+            ("vertical-stadium.toml", 4.19),
+            ("rounded-square.toml", 2.82),
+            ("diamond.toml", 3.70),
+            ("ellipse-45.toml", 4.61),
+            ("symmetric-aerofoil.toml", 2.10),
+            ("asymmetric-aerofoil.toml", 2.00),
+            ("flat-bottomed-aerofoil.toml", 1.68),
+        ] {
+            let h = height(name);
+            assert!((h - expected).abs() < 0.006, "{name}: H/d_b = {h}, the comment says {expected}");
+        }
+    }
+
     #[test]
     fn a_flow_scene_round_trips_through_toml() {
         for name in ["circle.toml", "ellipse-45.toml", "asymmetric-aerofoil.toml"] {
