@@ -204,6 +204,12 @@ impl Network {
     /// Bubble area: polygon of its corners (relative to the first corner, to keep digits) plus
     /// the signed segment areas of its films.
     pub fn area(&self, bubble: BubbleId) -> f64 {
+        self.area_parts(bubble, true)
+    }
+
+    /// The polygon of a bubble's corners minus its obstacle contact areas, plus (if
+    /// `with_films`) the signed segment areas of its films.
+    fn area_parts(&self, bubble: BubbleId, with_films: bool) -> f64 {
         let sides = &self.bubbles[bubble].sides;
         let mut a = 0.0;
         let mut offset = [0, 0];
@@ -217,17 +223,32 @@ impl Network {
             prev = corner - p0;
             offset = domain::add(offset, d.shift);
             match s {
-                Side::Film { film, reversed } => {
+                Side::Film { film, reversed } if with_films => {
                     let seg = arc::segment_area(self.chord(film), self.films[film].phi);
                     a += if reversed { -seg } else { seg };
                 }
                 Side::Contact { boundary: Boundary::Obstacle, from, to, .. } => {
                     a -= self.obstacle_contact_area(from, to)
                 }
-                Side::Contact { .. } => {}
+                _ => {}
             }
         }
         a
+    }
+
+    /// The energy (as [`Network::energy`]) and every bubble's area (as [`Network::area`]) in one
+    /// pass, each film's shape evaluated once: what the solver's line search needs per trial.
+    pub fn energy_and_areas(&self, areas: &mut Vec<f64>) -> f64 {
+        areas.clear();
+        areas.extend((0..self.bubbles.len()).map(|b| self.area_parts(b, false)));
+        let mut length = 0.0;
+        for (fi, f) in self.films.iter().enumerate() {
+            let (l, seg) = arc::length_and_segment_area(self.chord(fi), f.phi);
+            length += l;
+            areas[f.bubbles[0]] += seg;
+            areas[f.bubbles[1]] -= seg;
+        }
+        self.gamma * length
     }
 
     /// Area between an obstacle contact's chord (`from -> to`) and the outline, which bulges into

@@ -210,3 +210,22 @@ fn foot_on_and_foot_off_at_the_obstacle() {
     assert_eq!(net.bubbles[b].sides.len(), sides - 1);
     relax_back(&mut net);
 }
+
+/// The one-pass energy and areas of the line search equal `energy()` and `area()` (obstacle
+/// contacts included) to round-off.
+#[test]
+fn one_pass_energy_and_areas_agree() {
+    let mut net = Flow::prepare(&common::channel_flow(80, 4, Shape::square(), 3.0, 10)).unwrap().net;
+    for (k, f) in net.films.iter_mut().enumerate() {
+        f.phi += 0.05 * ((k % 7) as f64 - 3.0);
+    }
+    let mut areas = Vec::new();
+    let energy = net.energy_and_areas(&mut areas);
+    assert!((energy - net.energy()).abs() <= 1e-14 * energy);
+    for (b, a) in areas.iter().enumerate() {
+        let direct = net.area(b);
+        // Summed in another order: a few ulps of the coordinates' products, far below the
+        // solver's area tolerance (1e-13 of the target).
+        assert!((a - direct).abs() <= 1e-14 * net.bubbles[b].target_area, "bubble {b}: {a} vs {direct}");
+    }
+}

@@ -361,6 +361,12 @@ pub fn segment_area(chord: Vec2, phi: f64) -> f64 {
     chord.norm_squared() * shape_values(phi).1
 }
 
+/// Length and signed segment area together (one shape evaluation).
+pub fn length_and_segment_area(chord: Vec2, phi: f64) -> (f64, f64) {
+    let (g, h) = shape_values(phi);
+    (chord.norm() * g, chord.norm_squared() * h)
+}
+
 /// `(g, h)` of [`ShapeFunctions`] without their derivatives (for values only: energies, areas).
 fn shape_values(phi: f64) -> (f64, f64) {
     if phi.abs() < SERIES_LIMIT {

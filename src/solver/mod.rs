@@ -177,6 +177,8 @@ pub struct Workspace {
     rhs: Vec<f64>,
     p_new: Vec<f64>,
     base: State,
+    /// Bubble areas at a line-search trial.
+    areas: Vec<f64>,
     kkt: Option<KktPattern>,
     /// The KKT entries and number of primal unknowns `kkt` was last analysed or updated for.
     entries: Vec<(usize, usize)>,
@@ -266,7 +268,7 @@ fn newton(
     // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
     // can swap back and forth for ever.
     let mut forced_budget = 16 + net.films.len() / 4;
-    let Workspace { ev, grad, rhs, p_new, base, kkt, entries, analysed_primal, ordering_reuses } = ws;
+    let Workspace { ev, grad, rhs, p_new, base, areas, kkt, entries, analysed_primal, ordering_reuses } = ws;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let mut dofs = DofMap::with_push(net, pin, push.is_some());
@@ -426,9 +428,10 @@ fn newton(
             let short_film = INVERSION_T1_FACTOR * opts.t1_length;
             let accepted = loop {
                 dofs.apply(net, base, dz, alpha);
-                let films_safe = step_is_safe(net, base, short_film, &mut blockers.films);
+                let energy = net.energy_and_areas(areas);
+                let films_safe = step_is_safe(net, base, short_film, &mut blockers.films, areas);
                 if films_safe && contacts_are_safe(net, base, short_film, &mut blockers) {
-                    let merit = net.energy() + merit_weight * trial_violation(net, &dofs, push.as_ref());
+                    let merit = energy + merit_weight * trial_violation(net, &dofs, areas, push.as_ref());
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
                     }
@@ -517,22 +520,24 @@ fn constraint_violation(dofs: &DofMap, area_error: &[f64]) -> f64 {
     dofs.dual.iter().zip(area_error).filter(|(d, _)| d.is_some()).map(|(_, e)| e.abs()).sum()
 }
 
-fn trial_violation(net: &Network, dofs: &DofMap, push: Option<&PushConstraint>) -> f64 {
-    let areas: f64 = dofs
+/// The l1 constraint violation at a trial state whose bubble areas are `areas`.
+fn trial_violation(net: &Network, dofs: &DofMap, areas: &[f64], push: Option<&PushConstraint>) -> f64 {
+    let area_violation: f64 = dofs
         .dual
         .iter()
         .enumerate()
         .filter(|(_, d)| d.is_some())
-        .map(|(b, _)| (net.area(b) - net.bubbles[b].target_area).abs())
+        .map(|(b, _)| (areas[b] - net.bubbles[b].target_area).abs())
         .sum();
-    areas + push.map_or(0.0, |c| (moment::x_moment(net, &c.offsets) - c.target).abs())
+    area_violation + push.map_or(0.0, |c| (moment::x_moment(net, &c.offsets) - c.target).abs())
 }
 
 /// Whether moving from the saved state `base` to the network's current state is a step the
 /// solver would take: no film inverts, collapses or closes up, no contact passes through zero,
 /// nothing enters the obstacle, every area stays positive. For predictors outside the solver.
 pub fn move_is_safe(net: &Network, base: &State) -> bool {
-    step_is_safe(net, base, 0.0, &mut Vec::new()) && contacts_are_safe(net, base, 0.0, &mut Blockers::default())
+    let areas: Vec<f64> = (0..net.bubbles.len()).map(|b| net.area(b)).collect();
+    step_is_safe(net, base, 0.0, &mut Vec::new(), &areas) && contacts_are_safe(net, base, 0.0, &mut Blockers::default())
 }
 
 /// What blocks a line search and can be removed by a topological change: a short film (T1 or
@@ -669,7 +674,7 @@ fn follow<T>(net: &mut Network, push: &mut Option<PushConstraint>, change: impl 
 /// No film inverts, collapses or closes into a circle, and every bubble keeps a positive area.
 /// Films shorter than `short_film` that the trial state turns by more than 90 degrees (through
 /// zero length) are noted in `blockers`.
-fn step_is_safe(net: &Network, base: &State, short_film: f64, blockers: &mut Vec<FilmId>) -> bool {
+fn step_is_safe(net: &Network, base: &State, short_film: f64, blockers: &mut Vec<FilmId>, areas: &[f64]) -> bool {
     let mut safe = true;
     for (fi, f) in net.films.iter().enumerate() {
         if !(f.phi.abs() < PHI_LIMIT) {
@@ -687,5 +692,5 @@ fn step_is_safe(net: &Network, base: &State, short_film: f64, blockers: &mut Vec
             safe = false;
         }
     }
-    safe && (0..net.bubbles.len()).all(|b| net.area(b) > 0.0)
+    safe && areas.iter().all(|&a| a > 0.0)
 }
