@@ -26,14 +26,16 @@ const MAX_PINCHES: usize = 4;
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObstacleSpec {
     pub shape: Shape,
-    /// Obstacle area over the mean bubble area, `a_r = A_obs / A_b`.
+    /// Obstacle area over the mean area of the bubbles around it once it is grown,
+    /// `a_r = A_obs / A_b` (so `A_obs = a_r A / (N - 1 + a_r)` for a channel of area `A` and `N`
+    /// bubbles before insertion).
     pub area_ratio: f64,
     /// Centroid of the obstacle.
     pub centre: Vec2,
     /// Angle of incidence: rotation of the shape, counter-clockwise, radians.
     pub incidence: f64,
-    /// Number of growth steps from the captured bubble's area to `area_ratio * A_b` (each relaxed
-    /// with T1s).
+    /// Number of growth steps (geometric in area) from a small copy inside the captured bubble to
+    /// the final size, each relaxed with T1s (a step is halved when it would swallow films).
     pub growth_steps: usize,
 }
 
