@@ -18,8 +18,13 @@ fn scene_file(name: &str, text: &str) -> PathBuf {
 /// Run `foamflow relax FILE [--json]`, expect failure and return stderr; stdout must stay empty.
 fn relax_fails(path: &Path, json: bool) -> String {
     let p = path.to_str().unwrap();
-    let args: Vec<&str> = if json { vec!["relax", p, "--json"] } else { vec!["relax", p] };
-    let out = foamflow(&args);
+    fails(&if json { vec!["relax", p, "--json"] } else { vec!["relax", p] })
+}
+
+/// Run `foamflow ARGS`, expect a clean failure (non-zero exit, `error: ...` on stderr, no panic,
+/// nothing on stdout) and return stderr.
+fn fails(args: &[&str]) -> String {
+    let out = foamflow(args);
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(!out.status.success(), "expected failure, stderr: {stderr}");
     assert!(out.stdout.is_empty(), "stdout not empty: {}", String::from_utf8_lossy(&out.stdout));
@@ -201,13 +206,7 @@ fn export_evolver_default_name_from_scene() {
 fn run_fails(args: &[&str]) -> String {
     let mut all = vec!["run"];
     all.extend_from_slice(args);
-    let out = foamflow(&all);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!out.status.success(), "expected failure, stderr: {stderr}");
-    assert!(out.stdout.is_empty(), "stdout not empty: {}", String::from_utf8_lossy(&out.stdout));
-    assert!(stderr.starts_with("error: "), "{stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    stderr
+    fails(&all)
 }
 
 const FLOW: &str = "[channel]\nlength = 0.4\nwidth = 0.3\n[foam]\nbubbles = 100\n\

@@ -6,6 +6,8 @@
 //! independent computation here (arc tangents from the tangent-chord angle, curvature from the
 //! circle through the chord, the turning-angle sum of every bubble), so that the diagnostics code
 //! is not the only judge.
+mod common;
+
 use std::f64::consts::PI;
 use std::time::Instant;
 
@@ -14,8 +16,7 @@ use foamflow::generate::{AreaDistribution, FoamSpec, honeycomb, voronoi_foam};
 use foamflow::geometry::Vec2;
 use foamflow::geometry::domain::{Domain, Wall, YBoundary};
 use foamflow::network::{Anchor, Network, Side};
-use foamflow::solver::assemble::Evaluation;
-use foamflow::solver::dofs::{DofMap, Pin, State};
+use foamflow::solver::dofs::{DofMap, Pin};
 use foamflow::solver::{RelaxReport, SolverOptions, relax};
 
 // ---------------------------------------------------------------------------------------------
@@ -607,76 +608,17 @@ fn hessian_and_jacobian_match_finite_differences() {
     for dom in [Domain::torus(1.0, 0.8), Domain::walls(1.0, 0.8)] {
         let (mut net, p) = curved_foam(dom, 3);
         let dofs = DofMap::new(&net, Pin { x: true, y: dom.is_periodic_y() });
-        let (n, np, nb) = (dofs.n, dofs.n_primal, net.bubbles.len());
-        let mut ev = Evaluation::new();
-        ev.evaluate(&net, &dofs, &p);
-        // Dense H (primal block), J from the KKT rows and J from `jacobian`.
-        let mut h = vec![vec![0.0; np]; np];
-        let mut jk = vec![vec![0.0; np]; nb];
-        for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
-            assert!(r >= c && r < n, "entry ({r}, {c}) not in the lower triangle of {n}");
-            if r < np {
-                h[r][c] += v;
-                if r != c {
-                    h[c][r] += v;
-                }
-            } else if c < np {
-                let b = dofs.dual.iter().position(|d| *d == Some(r)).unwrap();
-                jk[b][c] += v;
-            } else {
-                assert!(v == 0.0, "nonzero dual-dual entry ({r}, {c}) = {v}");
-            }
-        }
-        let mut jac = vec![vec![0.0; np]; nb];
-        for &(b, i, v) in &ev.jacobian {
-            jac[b][i] += v;
-        }
-        let grad0 = ev.grad_energy.clone();
-        // Step: 1e-5 of the shortest chord for positions (and 1e-5 rad for phi). Central
-        // differences err by (step/length)^2 ~ 1e-10 relative (truncation) plus
-        // eps |g| / step ~ 1e-16 / 1e-7 ~ 1e-9 (rounding).
-        let dmin = (0..net.films.len()).map(|f| net.chord(f).norm()).fold(f64::INFINITY, f64::min);
-        let base = State::save(&net);
-        let mut e = vec![0.0; np];
-        let (mut worst_h, mut worst_j, mut worst_g) = (0.0f64, 0.0f64, 0.0f64);
-        let hmax = h.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        let jmax = jac.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        let gmax = max_abs(&grad0).max(net.gamma);
-        let mut lg = Vec::new();
-        for j in 0..np {
-            let step = if j < dofs.film[0] { 1e-5 * dmin } else { 1e-5 };
-            e.iter_mut().for_each(|x| *x = 0.0);
-            e[j] = 1.0;
-            let mut sample = |alpha: f64| {
-                dofs.apply(&mut net, &base, &e, alpha);
-                ev.evaluate(&net, &dofs, &p);
-                ev.lagrangian_gradient(&p, &mut lg);
-                (lg.clone(), ev.area_error.clone(), ev.energy)
-            };
-            let (gp, ap, ep) = sample(step);
-            let (gm, am, em) = sample(-step);
-            base.restore(&mut net);
-            for i in 0..np {
-                let fd = (gp[i] - gm[i]) / (2.0 * step);
-                worst_h = worst_h.max((fd - h[i][j]).abs() / hmax);
-            }
-            for b in (0..nb).filter(|&b| dofs.dual[b].is_some()) {
-                let fd = (ap[b] - am[b]) / (2.0 * step);
-                worst_j = worst_j.max((fd - jac[b][j]).abs() / jmax);
-                assert!(jk[b][j] == jac[b][j], "KKT row of bubble {b} differs from the jacobian at {j}");
-            }
-            let fd = (ep - em) / (2.0 * step);
-            worst_g = worst_g.max((fd - grad0[j]).abs() / gmax);
-        }
+        let w = common::derivatives_vs_finite_differences(&mut net, &dofs, &p, None);
         eprintln!(
-            "derivatives ({}): n_primal {np}, |H| <= {hmax:.2e}; relative errors: H {worst_h:.1e}, J {worst_j:.1e}, grad E {worst_g:.1e}",
-            if dom.is_periodic_y() { "torus" } else { "walls" }
+            "derivatives ({}): n_primal {}; relative errors: {w:?}",
+            if dom.is_periodic_y() { "torus" } else { "walls" },
+            dofs.n_primal
         );
-        // Expected errors ~1e-9 relative (see above); 1e-6 leaves three orders of margin yet a
+        // Expected errors ~1e-9 relative (see the helper); 1e-6 leaves three orders of margin yet a
         // wrong term (a missing factor, sign or coupling) gives an error of order 1.
-        assert!(worst_h < 1e-6, "Hessian vs finite differences: {worst_h:e}");
-        assert!(worst_j < 1e-6, "area Jacobian vs finite differences: {worst_j:e}");
-        assert!(worst_g < 1e-6, "energy gradient vs finite differences: {worst_g:e}");
+        assert!(w.hessian < 1e-6, "Hessian vs finite differences: {:e}", w.hessian);
+        assert!(w.jacobian < 1e-6, "area Jacobian vs finite differences: {:e}", w.jacobian);
+        assert!(w.gradient < 1e-6, "energy gradient vs finite differences: {:e}", w.gradient);
     }
 }
 

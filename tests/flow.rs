@@ -199,7 +199,7 @@ fn stiff_scenes_complete_or_stop_cleanly() {
             Err(e) => {
                 let msg = e.to_string();
                 eprintln!("{name}: stopped while preparing: {msg}");
-                assert!(msg.len() > 10, "{name}: unhelpful error {msg:?}");
+                assert!(msg.contains("obstacle") || msg.contains("relax"), "{name}: unhelpful error {msg:?}");
                 continue;
             }
         };

@@ -7,8 +7,7 @@ use foamflow::diagnostics::residuals;
 use foamflow::flow::Flow;
 use foamflow::geometry::outline::Shape;
 use foamflow::network::{Anchor, Boundary, Network, Side};
-use foamflow::solver::assemble::Evaluation;
-use foamflow::solver::dofs::{DofMap, Pin, State};
+use foamflow::solver::dofs::{DofMap, Pin};
 use foamflow::solver::moment::{offsets_with_cut, x_moment};
 use foamflow::solver::{SolverOptions, relax};
 
@@ -50,7 +49,9 @@ fn inserted_obstacle_is_an_equilibrium_with_right_angles() {
         assert!(res.obstacle_angle < 1e-7, "{shape:?}: {res:?}");
         assert!(res.wall_angle < 1e-7, "{shape:?}: {res:?}");
         assert!(res.laplace < 1e-7, "{shape:?}: {res:?}");
-        assert!(res.area < 1e-11, "{shape:?}: {res:?}");
+        // Areas: the solver's tolerance 1e-13, or up to ten times it once the residual sits in the
+        // round-off of the solve (measured 1.1e-13).
+        assert!(res.area < 1e-12, "{shape:?}: {res:?}");
         // No free vertex inside the obstacle.
         assert!(net.vertices.iter().all(|v| v.anchor != Anchor::Free || !outline.contains(v.pos)));
     }
@@ -76,79 +77,16 @@ fn obstacle_derivatives_match_finite_differences() {
     p[nb - 1] = 0.0;
     let offsets = offsets_with_cut(&net, 0.0);
     let target = x_moment(&net, &offsets) + 1e-4;
-    let mut dofs = DofMap::with_push(&net, Pin::default(), true);
-    dofs.refresh(&net);
-    let (np, n) = (dofs.n_primal, dofs.n);
-    let push_row = dofs.push.unwrap();
-    let mut ev = Evaluation::new();
-    ev.evaluate_with_push(&net, &dofs, &p, Some((&offsets, target)));
-    let mut h = vec![vec![0.0; np]; np];
-    for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
-        assert!(r >= c && r < n);
-        if r < np {
-            h[r][c] += v;
-            if r != c {
-                h[c][r] += v;
-            }
-        }
-    }
-    // Constraint rows: bubbles 0..nb-1 (the last is dropped) and the push (index nb).
-    let mut jac = vec![vec![0.0; np]; nb + 1];
-    for &(b, i, v) in &ev.jacobian {
-        jac[b][i] += v;
-    }
-    let grad0 = ev.grad_energy.clone();
-    let dmin = (0..net.films.len()).map(|f| net.chord(f).norm()).fold(f64::INFINITY, f64::min);
-    let base = State::save(&net);
-    let mut e = vec![0.0; np];
-    let hmax = h.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-    let jmax = jac.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-    let gmax = grad0.iter().fold(net.gamma, |m, v| m.max(v.abs()));
-    let (mut worst_h, mut worst_j, mut worst_g) = (0.0f64, 0.0f64, 0.0f64);
-    let mut lg = Vec::new();
-    let obstacle_dofs: Vec<usize> = net
-        .vertices
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| matches!(v.anchor, Anchor::Obstacle { .. }))
-        .map(|(i, _)| dofs.vertex[i].start)
-        .collect();
-    assert!(!obstacle_dofs.is_empty());
-    for j in 0..np {
-        let step = if j < dofs.film[0] { 1e-5 * dmin } else { 1e-5 };
-        e.iter_mut().for_each(|x| *x = 0.0);
-        e[j] = 1.0;
-        let mut sample = |alpha: f64| {
-            dofs.apply(&mut net, &base, &e, alpha);
-            let mut d = dofs.clone();
-            d.refresh(&net);
-            ev.evaluate_with_push(&net, &d, &p, Some((&offsets, target)));
-            ev.lagrangian_gradient(&p, &mut lg);
-            let mut c = ev.area_error.clone();
-            c.push(ev.push_error);
-            (lg.clone(), c, ev.energy)
-        };
-        let (gp, cp, ep) = sample(step);
-        let (gm, cm, em) = sample(-step);
-        base.restore(&mut net);
-        for i in 0..np {
-            let fd = (gp[i] - gm[i]) / (2.0 * step);
-            worst_h = worst_h.max((fd - h[i][j]).abs() / hmax);
-        }
-        for b in (0..=nb).filter(|&b| b == nb || dofs.dual[b].is_some()) {
-            let fd = (cp[b] - cm[b]) / (2.0 * step);
-            worst_j = worst_j.max((fd - jac[b][j]).abs() / jmax);
-        }
-        let fd = (ep - em) / (2.0 * step);
-        worst_g = worst_g.max((fd - grad0[j]).abs() / gmax);
-    }
-    let _ = push_row;
-    eprintln!("obstacle derivatives: n_primal {np}, H {worst_h:.1e}, J {worst_j:.1e}, grad {worst_g:.1e}");
+    let dofs = DofMap::with_push(&net, Pin::default(), true);
+    assert!(net.vertices.iter().any(|v| matches!(v.anchor, Anchor::Obstacle { .. })));
+    let w = common::derivatives_vs_finite_differences(&mut net, &dofs, &p, Some((&offsets, target)));
+    eprintln!("obstacle derivatives: n_primal {}, {w:?}", dofs.n_primal);
     // Central differences err by ~1e-9 relative here (truncation (step/length)^2 plus rounding
     // eps/step); a wrong term is an error of order 1. 1e-6 separates the two.
-    assert!(worst_h < 1e-6, "Hessian vs finite differences: {worst_h:e}");
-    assert!(worst_j < 1e-6, "constraint Jacobian vs finite differences: {worst_j:e}");
-    assert!(worst_g < 1e-6, "energy gradient vs finite differences: {worst_g:e}");
+    assert!(w.hessian < 1e-6, "Hessian vs finite differences: {:e}", w.hessian);
+    assert!(w.jacobian < 1e-6, "area Jacobian vs finite differences: {:e}", w.jacobian);
+    assert!(w.push < 1e-6, "push row vs finite differences: {:e}", w.push);
+    assert!(w.gradient < 1e-6, "energy gradient vs finite differences: {:e}", w.gradient);
 }
 
 /// Foot on and foot off at the obstacle, both ways: the change keeps the network valid, moves
@@ -160,13 +98,7 @@ fn foot_on_and_foot_off_at_the_obstacle() {
     const NEW_LENGTH: f64 = 0.004;
     let mut net = Flow::prepare(&common::channel_flow(120, 3, Shape::Circle, 5.0, 10)).unwrap().net;
     let relax_back = |net: &mut Network| {
-        net.validate().unwrap();
-        let r = relax(net, &SolverOptions::default()).unwrap();
-        net.validate().unwrap();
-        for (b, bubble) in net.bubbles.iter().enumerate() {
-            let rel = (net.area(b) - bubble.target_area).abs() / bubble.target_area;
-            assert!(rel < 1e-12, "bubble {b}: relative area error {rel:e}");
-        }
+        let r = common::relax_back(net);
         let res = residuals(net, &r.pressures);
         assert!(res.obstacle_angle < 1e-7 && res.vertex_angle < 1e-7, "{res:?}");
     };
@@ -186,10 +118,6 @@ fn foot_on_and_foot_off_at_the_obstacle() {
     assert_eq!(obstacle_contacts(&net), contacts + 1, "one more bubble touches the obstacle");
     relax_back(&mut net);
     // Foot off: the shortest obstacle contact that can leave.
-    let length = |net: &Network, (b, k): (usize, usize)| {
-        let d = net.side(net.bubbles[b].sides[k]);
-        (net.vertices[d.to].pos - net.vertices[d.from].pos).norm()
-    };
     let (b, k) = net
         .bubbles
         .iter()
@@ -199,7 +127,7 @@ fn foot_on_and_foot_off_at_the_obstacle() {
             matches!(net.bubbles[b].sides[k], Side::Contact { boundary: Boundary::Obstacle, .. })
                 && plan_foot_off(&net, b, k).is_some()
         })
-        .min_by(|x, y| length(&net, *x).total_cmp(&length(&net, *y)))
+        .min_by(|x, y| common::side_length(&net, *x).total_cmp(&common::side_length(&net, *y)))
         .expect("a contact that can leave the obstacle");
     let sides = net.bubbles[b].sides.len();
     let plan = plan_foot_off(&net, b, k).unwrap();

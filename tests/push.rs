@@ -1,12 +1,14 @@
 //! The push constraint in the solver (REFERENCE section 6, "the push without an explicit line"):
 //! a constraint on the x-moment of a fundamental domain, with its multiplier.
+mod common;
+
 use foamflow::generate::{AreaDistribution, FoamSpec, voronoi_foam};
 use foamflow::geometry::Vec2;
 use foamflow::geometry::arc::{length_derivatives, segment_area_derivatives};
 use foamflow::geometry::domain::{Domain, YBoundary};
 use foamflow::network::Network;
 use foamflow::solver::assemble::Evaluation;
-use foamflow::solver::dofs::{DofMap, Pin, State};
+use foamflow::solver::dofs::{DofMap, Pin};
 use foamflow::solver::moment::{
     default_offsets, film_period_jumps, follow_offsets, fundamental_domain_is_consistent, unwrapped_centroids_x,
     x_moment,
@@ -193,58 +195,12 @@ fn push_row_and_hessian_match_finite_differences() {
     let mut ev = Evaluation::new();
     ev.evaluate_with_push(&net, &dofs, &p, Some((&off, target)));
     assert!((ev.push_error - (x_moment(&net, &off) - target)).abs() < 1e-14 * net.domain.lx * total_area(&net));
-    let mut h = vec![vec![0.0; np]; np];
-    let mut jrow = vec![0.0; np];
-    for (&(r, c), &v) in ev.entries.iter().zip(&ev.values) {
-        assert!(r >= c && r < n);
-        if r < np {
-            h[r][c] += v;
-            if r != c {
-                h[c][r] += v;
-            }
-        } else if r == row && c < np {
-            jrow[c] += v;
-        } else if c >= np {
-            assert!(v == 0.0, "nonzero dual-dual entry ({r}, {c}) = {v}");
-        }
-    }
-    let mut jac = vec![0.0; np];
-    for &(b, i, v) in &ev.jacobian {
-        if b == nb {
-            jac[i] += v;
-        }
-    }
-    assert_eq!(jrow, jac, "KKT push row differs from the jacobian");
-    let dmin = (0..net.films.len()).map(|f| net.chord(f).norm()).fold(f64::INFINITY, f64::min);
-    let base = State::save(&net);
-    let mut e = vec![0.0; np];
-    let (mut worst_h, mut worst_j) = (0.0f64, 0.0f64);
-    let hmax = h.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-    let jmax = jac.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let mut lg = Vec::new();
-    for j in 0..np {
-        let step = if j < dofs.film[0] { 1e-5 * dmin } else { 1e-5 };
-        e.iter_mut().for_each(|x| *x = 0.0);
-        e[j] = 1.0;
-        let mut sample = |alpha: f64| {
-            dofs.apply(&mut net, &base, &e, alpha);
-            ev.evaluate_with_push(&net, &dofs, &p, Some((&off, target)));
-            ev.lagrangian_gradient(&p, &mut lg);
-            (lg.clone(), ev.push_error)
-        };
-        let (gp, mp) = sample(step);
-        let (gm, mm) = sample(-step);
-        base.restore(&mut net);
-        for i in 0..np {
-            let fd = (gp[i] - gm[i]) / (2.0 * step);
-            worst_h = worst_h.max((fd - h[i][j]).abs() / hmax);
-        }
-        let fd = (mp - mm) / (2.0 * step);
-        worst_j = worst_j.max((fd - jac[j]).abs() / jmax);
-    }
-    eprintln!("push derivatives: n_primal {np}; relative errors: H {worst_h:.1e}, J {worst_j:.1e}");
-    assert!(worst_h < 1e-6, "Hessian (with -mu d2M) vs finite differences: {worst_h:e}");
-    assert!(worst_j < 1e-6, "push row vs finite differences: {worst_j:e}");
+    let hmax = ev.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let w = common::derivatives_vs_finite_differences(&mut net, &dofs, &p, Some((&off, target)));
+    eprintln!("push derivatives: n_primal {np}; relative errors: {w:?}");
+    assert!(w.hessian < 1e-6, "Hessian (with -mu d2M) vs finite differences: {:e}", w.hessian);
+    assert!(w.push < 1e-6, "push row vs finite differences: {:e}", w.push);
+    assert!(w.jacobian < 1e-6, "area Jacobian vs finite differences: {:e}", w.jacobian);
     // The push Hessian really is in there: without mu the Hessian differs.
     let mut p0 = p.clone();
     p0[nb] = 0.0;

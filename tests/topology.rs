@@ -1,5 +1,8 @@
 //! Topological changes on relaxed foams: each keeps the network valid, changes exactly the side
 //! counts it should, and the relaxation after it restores every area.
+mod common;
+
+use common::side_length;
 use foamflow::generate::{AreaDistribution, FoamSpec, voronoi_foam};
 use foamflow::geometry::domain::{Domain, YBoundary};
 use foamflow::network::{Network, Side};
@@ -28,20 +31,6 @@ fn side_counts(net: &Network) -> Vec<usize> {
     net.bubbles.iter().map(|b| b.sides.len()).collect()
 }
 
-/// Relax after a change (with the default T1s: a swapped film may want to shrink back, and at
-/// fixed topology it then has no minimum); every area must come back to its target (to the
-/// solver's area tolerance, 1e-13 relative, with margin) and the network stay valid.
-fn relax_back(net: &mut Network) {
-    net.validate().unwrap();
-    let r = relax(net, &SolverOptions::default()).unwrap();
-    net.validate().unwrap();
-    for (b, bubble) in net.bubbles.iter().enumerate() {
-        let rel = (net.area(b) - bubble.target_area).abs() / bubble.target_area;
-        assert!(rel < 1e-12, "bubble {b}: relative area error {rel:e}");
-    }
-    assert!(r.force_residual < 1e-10);
-}
-
 #[test]
 fn interior_t1_swaps_neighbours_and_conserves_areas() {
     let mut net = relaxed_channel(3);
@@ -63,7 +52,7 @@ fn interior_t1_swaps_neighbours_and_conserves_areas() {
     let changed: usize = before.iter().zip(&after).filter(|(a, b)| a != b).count();
     assert_eq!(changed, 4, "only the four bubbles around the film change");
     assert!((net.film_length(f) - NEW_LENGTH).abs() < 1e-15);
-    relax_back(&mut net);
+    common::relax_back(&mut net);
 }
 
 #[test]
@@ -84,7 +73,7 @@ fn foot_on_and_foot_off_at_a_wall() {
     net.validate().unwrap();
     assert_eq!(net.films.len(), films_before - 1, "the film to the wall is gone");
     assert_eq!(contacts(&net), contacts_before + 1, "one more bubble touches the wall");
-    relax_back(&mut net);
+    common::relax_back(&mut net);
 
     // Foot off: the shortest contact that can leave the wall.
     let (b, k) = net
@@ -93,7 +82,7 @@ fn foot_on_and_foot_off_at_a_wall() {
         .enumerate()
         .flat_map(|(b, bubble)| (0..bubble.sides.len()).map(move |k| (b, k)))
         .filter(|&(b, k)| plan_foot_off(&net, b, k).is_some())
-        .min_by(|x, y| contact_length(&net, *x).total_cmp(&contact_length(&net, *y)))
+        .min_by(|x, y| side_length(&net, *x).total_cmp(&side_length(&net, *y)))
         .expect("a contact that can leave the wall");
     let sides_before = net.bubbles[b].sides.len();
     let plan = plan_foot_off(&net, b, k).unwrap();
@@ -102,10 +91,5 @@ fn foot_on_and_foot_off_at_a_wall() {
     assert_eq!(net.films.len(), films_before, "a film joins the new vertex to the wall");
     assert_eq!(contacts(&net), contacts_before, "the bubble has left the wall");
     assert_eq!(net.bubbles[b].sides.len(), sides_before - 1);
-    relax_back(&mut net);
-}
-
-fn contact_length(net: &Network, (b, k): (usize, usize)) -> f64 {
-    let d = net.side(net.bubbles[b].sides[k]);
-    (net.vertices[d.to].pos + net.domain.offset(d.shift) - net.vertices[d.from].pos).norm()
+    common::relax_back(&mut net);
 }

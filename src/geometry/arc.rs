@@ -132,12 +132,17 @@ fn terms_for(t: f64) -> usize {
 }
 
 /// Evaluate `sum c[k] t^k` and its first two derivatives in phi, where t = phi^2 and the series
-/// is multiplied by phi^odd (0 or 1).
+/// is multiplied by phi^odd (0 or 1), with as many terms as `phi` needs ([`terms_for`]).
 fn eval_even_series(c: &[f64; TERMS], phi: f64, odd: bool) -> (f64, f64, f64) {
+    eval_even_series_terms(c, phi, odd, terms_for(phi * phi))
+}
+
+/// [`eval_even_series`] with the first `terms` terms.
+fn eval_even_series_terms(c: &[f64; TERMS], phi: f64, odd: bool, terms: usize) -> (f64, f64, f64) {
     // f(phi) = phi^odd * S(t); S' = dS/dt.
     let t = phi * phi;
     let (mut s, mut ds, mut dds) = (0.0, 0.0, 0.0);
-    for k in (0..terms_for(t)).rev() {
+    for k in (0..terms).rev() {
         dds = dds * t + ds * 2.0;
         ds = ds * t + s;
         s = s * t + c[k];
@@ -448,17 +453,7 @@ mod tests {
     /// derivatives, across the series range.
     #[test]
     fn shortened_series_match_the_full_ones() {
-        let full = |c: &[f64; TERMS], phi: f64, odd: bool| {
-            let t = phi * phi;
-            let (mut s, mut ds, mut dds) = (0.0, 0.0, 0.0);
-            for k in (0..TERMS).rev() {
-                dds = dds * t + ds * 2.0;
-                ds = ds * t + s;
-                s = s * t + c[k];
-            }
-            let (d1, d2) = (2.0 * phi * ds, 2.0 * ds + 4.0 * t * dds);
-            if odd { (phi * s, s + phi * d1, 2.0 * d1 + phi * d2) } else { (s, d1, d2) }
-        };
+        let full = |c: &[f64; TERMS], phi: f64, odd: bool| eval_even_series_terms(c, phi, odd, TERMS);
         let c = series();
         let mut worst = 0.0f64;
         for i in 1..=5000 {

@@ -1339,13 +1339,18 @@ mod tests {
         }
     }
 
-    #[test]
+    /// Central differences of a contact function `f(outline, s_a, s_b) -> (value, grad, hess)` on
+    /// `count` random contacts of every shape, step e = 1e-6 P: truncation ~ e^2 |f'''| and rounding
+    /// ~ eps f / e, both below 1e-9 of the scales used (`scale` ~ the value: A, or x A with x ~ 1
+    /// for moments); contacts ending within 10 e of a joint are skipped, since the curvature
+    /// (second derivative) jumps there. The Hessian must also be exactly symmetric.
     #[allow(clippy::needless_range_loop)]
-    fn contact_area_derivatives_match_central_differences() {
-        // Central differences with step e = 1e-6 P: truncation ~ e^2 |A'''| and rounding ~ eps A / e,
-        // both below 1e-9 of the scales used; contacts ending within 10 e of a joint are skipped,
-        // since the curvature (second derivative) jumps there.
-        let mut rng = Rng(5);
+    fn check_contact_derivatives(
+        seed: u64,
+        count: usize,
+        f: impl Fn(&Outline, f64, f64) -> (f64, [f64; 2], [[f64; 2]; 2]),
+    ) {
+        let mut rng = Rng(seed);
         for (name, shape) in all_shapes() {
             let o = built(&shape);
             let per = o.perimeter();
@@ -1356,12 +1361,12 @@ mod tests {
             };
             let scale_g = AREA / per;
             let scale_h = AREA / (per * per);
-            for (sa, sb) in random_contacts(&o, &mut rng, 24) {
+            for (sa, sb) in random_contacts(&o, &mut rng, count) {
                 if near_joint(sa) || near_joint(sb) {
                     continue;
                 }
-                let (_, g, h) = o.contact_area(sa, sb);
-                let f = |a: f64, b: f64| o.contact_area(a, b);
+                let (_, g, h) = f(&o, sa, sb);
+                let f = |a: f64, b: f64| f(&o, a, b);
                 let d = [
                     ((f(sa + e, sb).0 - f(sa - e, sb).0) / (2.0 * e), (f(sa + e, sb).1, f(sa - e, sb).1)),
                     ((f(sa, sb + e).0 - f(sa, sb - e).0) / (2.0 * e), (f(sa, sb + e).1, f(sa, sb - e).1)),
@@ -1377,8 +1382,14 @@ mod tests {
                         );
                     }
                 }
+                assert_eq!(h[0][1], h[1][0], "{name}: Hessian not symmetric");
             }
         }
+    }
+
+    #[test]
+    fn contact_area_derivatives_match_central_differences() {
+        check_contact_derivatives(5, 24, |o, a, b| o.contact_area(a, b));
     }
 
     /// Gauss-Legendre nodes and weights on [-1, 1] (Newton on P_n from the Chebyshev-like guesses).
@@ -1637,45 +1648,8 @@ mod tests {
     }
 
     #[test]
-    #[allow(clippy::needless_range_loop)]
     fn contact_moment_derivatives_match_central_differences() {
-        // As for contact_area: step 1e-6 P, contacts ending within 10 steps of a joint skipped
-        // (the curvature, hence the Hessian, jumps there). Scales: moment ~ x A with x ~ 1.
-        let mut rng = Rng(37);
-        for (name, shape) in all_shapes() {
-            let o = built(&shape);
-            let per = o.perimeter();
-            let e = 1e-6 * per;
-            let near_joint = |s: f64| {
-                let s = s.rem_euclid(per);
-                (0..=o.pieces().len()).any(|i| (s - o.piece_start(i)).abs() < 10.0 * e)
-            };
-            let scale_g = AREA / per;
-            let scale_h = AREA / (per * per);
-            for (sa, sb) in random_contacts(&o, &mut rng, 32) {
-                if near_joint(sa) || near_joint(sb) {
-                    continue;
-                }
-                let (_, g, h) = o.contact_moment_x(sa, sb);
-                let f = |a: f64, b: f64| o.contact_moment_x(a, b);
-                let d = [
-                    ((f(sa + e, sb).0 - f(sa - e, sb).0) / (2.0 * e), (f(sa + e, sb).1, f(sa - e, sb).1)),
-                    ((f(sa, sb + e).0 - f(sa, sb - e).0) / (2.0 * e), (f(sa, sb + e).1, f(sa, sb - e).1)),
-                ];
-                for i in 0..2 {
-                    assert!((d[i].0 - g[i]).abs() < 1e-7 * scale_g, "{name}: grad {i} {} vs {}", d[i].0, g[i]);
-                    for j in 0..2 {
-                        let fd = ((d[i].1).0[j] - (d[i].1).1[j]) / (2.0 * e);
-                        assert!(
-                            (fd - h[i][j]).abs() < 1e-5 * scale_h.max(h[i][j].abs()),
-                            "{name}: hess {i}{j} {fd} vs {}",
-                            h[i][j]
-                        );
-                    }
-                }
-                assert_eq!(h[0][1], h[1][0]);
-            }
-        }
+        check_contact_derivatives(37, 32, |o, a, b| o.contact_moment_x(a, b));
     }
 
     /// Crossing-number test against a fine polygon through the outline's points (independent of

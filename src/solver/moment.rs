@@ -34,15 +34,21 @@ fn corners(net: &Network, b: BubbleId) -> Vec<(VertexId, Vec2)> {
         .collect()
 }
 
-/// `integral x dA` over bubble `b` unwrapped from its first corner and shifted by `k lx`.
+/// `integral x dA` over bubble `b` unwrapped from its first corner and shifted by `k lx`
+/// (walked side by side, without allocating: it is evaluated at every line-search trial).
 pub fn bubble_x_moment(net: &Network, b: BubbleId, k: i32) -> f64 {
-    let cs = corners(net, b);
-    let n = cs.len();
-    let pt = |i: usize| net.vertices[cs[i % n].0].pos + cs[i % n].1;
-    let p0 = pt(0);
-    let (mut area, mut mom) = (0.0, 0.0);
-    for (i, &side) in net.bubbles[b].sides.iter().enumerate() {
-        let (u, v) = (pt(i) - p0, pt(i + 1) - p0);
+    let shift_x = k as f64 * net.domain.lx;
+    let sides = &net.bubbles[b].sides;
+    let Some(&first) = sides.first() else { return 0.0 };
+    let p0 = net.vertices[net.side(first).from].pos;
+    let (mut area, mut mom, mut contacts) = (0.0, 0.0, 0.0);
+    let mut offset = [0, 0];
+    for &side in sides {
+        let d = net.side(side);
+        let here = net.domain.offset(offset);
+        let next = domain::add(offset, d.shift);
+        let u = net.vertices[d.from].pos + here - p0;
+        let v = net.vertices[d.to].pos + net.domain.offset(next) - p0;
         let w = cross(u, v);
         area += 0.5 * w;
         mom += (u.x + v.x) * w / 6.0;
@@ -53,14 +59,12 @@ pub fn bubble_x_moment(net: &Network, b: BubbleId, k: i32) -> f64 {
             area += sign * segment_area(chord, phi);
             mom += sign * segment_moment_x(a, chord, phi);
         }
-    }
-    let mut total = (p0.x + k as f64 * net.domain.lx) * area + mom;
-    for (i, &side) in net.bubbles[b].sides.iter().enumerate() {
-        if let Some(term) = obstacle_contact_term(net, side, cs[i].1.x + k as f64 * net.domain.lx) {
-            total += term.value;
+        if let Some(term) = obstacle_contact_term(net, side, here.x + shift_x) {
+            contacts += term.value;
         }
+        offset = next;
     }
-    total
+    (p0.x + shift_x) * area + mom + contacts
 }
 
 /// The part of `M_b` from an obstacle contact: minus the x-moment of the region between the
@@ -292,54 +296,51 @@ pub fn follow_offsets(net: &Network, previous: &[f64]) -> Vec<i32> {
 /// then use [`x_moment_derivatives`].
 pub fn film_seam_weights(net: &Network, offsets: &[i32], out: &mut Vec<(f64, f64)>) -> bool {
     let lx = net.domain.lx;
+    // First X_L, X_R of every film (in periods), then (D, E) in place.
     out.clear();
     out.resize(net.films.len(), (0.0, 0.0));
-    let mut start = vec![[0.0f64; 2]; net.films.len()];
-    let mut obstacle_x: Option<f64> = None;
+    let mut obstacle_x: Option<i32> = None;
+    let mut consistent = true;
+    for_each_side_image(net, offsets, |side, x| match side {
+        Side::Film { film, reversed: false } => out[film].0 = x as f64 * lx,
+        Side::Film { film, reversed: true } => out[film].1 = x as f64 * lx,
+        Side::Contact { boundary: Boundary::Obstacle, .. } => {
+            consistent &= obstacle_x.is_none_or(|o| o == x);
+            obstacle_x = Some(x);
+        }
+        Side::Contact { .. } => {}
+    });
+    for w in out.iter_mut() {
+        let (xl, xr) = *w;
+        *w = (xl - xr, 0.5 * (xl * xl - xr * xr));
+    }
+    consistent
+}
+
+/// Walk every bubble's sides with the x-offset, in periods (image offset plus the bubble's `k`),
+/// of the image of: a film's `ends[0]` for film sides (this side's start when forward, its end
+/// when reversed), the side's start for contacts.
+fn for_each_side_image(net: &Network, offsets: &[i32], mut visit: impl FnMut(Side, i32)) {
     for (bubble, &k) in net.bubbles.iter().zip(offsets) {
         let mut offset = [0, 0];
         for &s in &bubble.sides {
             let d = net.side(s);
-            match s {
-                Side::Film { film, reversed } => {
-                    // Image of ends[0]: this side's start (forward) or end (reversed).
-                    let o = if reversed { domain::add(offset, d.shift) } else { offset };
-                    start[film][reversed as usize] = (o[0] + k) as f64 * lx;
-                }
-                Side::Contact { boundary: Boundary::Obstacle, .. } => {
-                    let x = (offset[0] + k) as f64 * lx;
-                    if obstacle_x.is_some_and(|o| o != x) {
-                        return false;
-                    }
-                    obstacle_x = Some(x);
-                }
-                Side::Contact { .. } => {}
-            }
+            let o = if matches!(s, Side::Film { reversed: true, .. }) { domain::add(offset, d.shift) } else { offset };
+            visit(s, o[0] + k);
             offset = domain::add(offset, d.shift);
         }
     }
-    for (w, [xl, xr]) in out.iter_mut().zip(start) {
-        *w = (xl - xr, 0.5 * (xl * xl - xr * xr));
-    }
-    true
 }
 
 /// Per film, the x-shift in periods between its images in its left and right bubbles' unwrapped
 /// regions: 0 inside the domain, +-1 on the seam.
 pub fn film_period_jumps(net: &Network, offsets: &[i32]) -> Vec<i32> {
     let mut start = vec![[None::<i32>; 2]; net.films.len()];
-    for (bubble, &k) in net.bubbles.iter().zip(offsets) {
-        let mut offset = [0, 0];
-        for &s in &bubble.sides {
-            let d = net.side(s);
-            if let Side::Film { film, reversed } = s {
-                // Image of ends[0]: this side's start (forward) or end (reversed).
-                let o = if reversed { domain::add(offset, d.shift) } else { offset };
-                start[film][reversed as usize] = Some(o[0] + k);
-            }
-            offset = domain::add(offset, d.shift);
+    for_each_side_image(net, offsets, |side, x| {
+        if let Side::Film { film, reversed } = side {
+            start[film][reversed as usize] = Some(x);
         }
-    }
+    });
     start.iter().map(|s| s[0].unwrap_or(0) - s[1].unwrap_or(0)).collect()
 }
 
