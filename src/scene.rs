@@ -307,6 +307,17 @@ pub enum ObstacleShape {
         #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 0.5))]
         corner_fraction: f64,
     },
+    /// The paper's interpolation between the diamond and a circle (its figure 8a): a diamond of
+    /// side L whose upstream half is replaced by its inscribed circle (radius L/2), the corner
+    /// of the downstream half rounded to `corner_fraction * L` and pointing downstream: H = L.
+    /// `incidence_degrees = 180` turns the sharp tip upstream.
+    DiamondCircle {
+        /// Corner radius of the tip over the diamond's side (dimensionless). Default: 0.125 (the
+        /// paper's R = L/8); strictly between 0 and 0.5.
+        #[serde(default = "default_corner_fraction")]
+        #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 0.5))]
+        corner_fraction: f64,
+    },
     /// Up-down symmetric aerofoil: a leading circle of radius `r1` (upstream) and a trailing
     /// circle of radius `r2`, centres `l` apart on the axis, joined by tangent lines:
     /// H = 2 max(r1, r2).
@@ -428,6 +439,7 @@ impl ObstacleShape {
             ObstacleShape::VerticalStadium {} => "vertical_stadium",
             ObstacleShape::RoundedSquare { .. } => "rounded_square",
             ObstacleShape::Diamond { .. } => "diamond",
+            ObstacleShape::DiamondCircle { .. } => "diamond_circle",
             ObstacleShape::SymmetricAerofoil { .. } => "symmetric_aerofoil",
             ObstacleShape::AsymmetricAerofoil { .. } => "asymmetric_aerofoil",
             ObstacleShape::FlatBottomedAerofoil { .. } => "flat_bottomed_aerofoil",
@@ -445,6 +457,7 @@ impl ObstacleShape {
             ObstacleShape::VerticalStadium {} => Shape::VerticalStadium,
             ObstacleShape::RoundedSquare { corner_fraction } => Shape::RoundedSquare { corner_fraction },
             ObstacleShape::Diamond { corner_fraction } => Shape::Diamond { corner_fraction },
+            ObstacleShape::DiamondCircle { corner_fraction } => Shape::DiamondCircle { corner_fraction },
             ObstacleShape::SymmetricAerofoil { r1, r2, l } => Shape::SymmetricAerofoil { r1, r2, l },
             ObstacleShape::AsymmetricAerofoil { r1, r2, theta1_degrees } => {
                 Shape::AsymmetricAerofoil { r1, r2, theta1: theta1_degrees.to_radians() }
@@ -682,7 +695,9 @@ impl Scene {
         let before = c.problems.len();
         match &obstacle.shape {
             ObstacleShape::Circle {} | ObstacleShape::HorizontalStadium {} | ObstacleShape::VerticalStadium {} => {}
-            ObstacleShape::RoundedSquare { corner_fraction } | ObstacleShape::Diamond { corner_fraction } => {
+            ObstacleShape::RoundedSquare { corner_fraction }
+            | ObstacleShape::Diamond { corner_fraction }
+            | ObstacleShape::DiamondCircle { corner_fraction } => {
                 if !(*corner_fraction > 0.0 && *corner_fraction < 0.5) {
                     c.fail("obstacle.shape.corner_fraction", corner_fraction, "must be strictly between 0 and 0.5");
                 }
@@ -1163,6 +1178,7 @@ mod tests {
             ("{ kind = \"vertical_stadium\" }", Shape::VerticalStadium),
             ("{ kind = \"rounded_square\", corner_fraction = 0.25 }", Shape::RoundedSquare { corner_fraction: 0.25 }),
             ("{ kind = \"diamond\", corner_fraction = 0.2 }", Shape::Diamond { corner_fraction: 0.2 }),
+            ("{ kind = \"diamond_circle\" }", Shape::DiamondCircle { corner_fraction: 0.125 }),
             (
                 "{ kind = \"symmetric_aerofoil\", r1 = 1, r2 = 0.5, l = 3.4 }",
                 Shape::SymmetricAerofoil { r1: 1.0, r2: 0.5, l: 3.4 },
@@ -1355,6 +1371,8 @@ mod tests {
             ("vertical-stadium.toml", 4.19),
             ("rounded-square.toml", 2.82),
             ("diamond.toml", 3.70),
+            ("diamond-circle-tip-downstream.toml", 3.07),
+            ("diamond-circle-tip-upstream.toml", 3.07),
             ("ellipse-45.toml", 4.61),
             ("symmetric-aerofoil.toml", 2.10),
             ("asymmetric-aerofoil.toml", 2.00),

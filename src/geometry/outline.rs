@@ -822,6 +822,12 @@ pub enum Shape {
     RoundedSquare { corner_fraction: f64 },
     /// The rounded square rotated by pi/4 (corners pointing up/down/left/right).
     Diamond { corner_fraction: f64 },
+    /// The paper's interpolation between a diamond and a circle (its figure 8a): a diamond of side
+    /// L whose upstream (left) half is replaced by its inscribed circle, radius L/2; the two
+    /// downstream sides stay tangent to that circle at +-45 degrees and meet in the diamond's
+    /// corner, rounded to the radius `corner_fraction * L` (paper: 1/8), pointing downstream.
+    /// Incidence pi turns the tip upstream.
+    DiamondCircle { corner_fraction: f64 },
     /// Leading circle of radius r1 (left), trailing circle r2 (right), centres l apart on the
     /// axis, joined by tangent lines; needs `l > |r1 - r2|`.
     SymmetricAerofoil { r1: f64, r2: f64, l: f64 },
@@ -965,6 +971,17 @@ fn rounded_polygon(corners: &[Vec2], radius: f64) -> Result<Vec<Piece>, OutlineE
         }
     }
     belt(&circles.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>())
+}
+
+/// [`Shape::DiamondCircle`] for a diamond of side 2 (circle radius 1): the belt around the unit
+/// circle and the tip circle of radius `r = 2 f`, whose centre lies `sqrt(2) (1 - r)` downstream so
+/// that the common tangents make 45 degrees with the axis.
+fn diamond_circle(corner_fraction: f64) -> Result<Vec<Piece>, OutlineError> {
+    if !(corner_fraction > 0.0 && corner_fraction < 0.5) {
+        return shape_err(format!("corner_fraction must be strictly between 0 and 0.5, got {corner_fraction}"));
+    }
+    let r = 2.0 * corner_fraction;
+    belt(&[(Vec2::zeros(), 1.0), (Vec2::new(std::f64::consts::SQRT_2 * (1.0 - r), 0.0), r)])
 }
 
 fn asymmetric_aerofoil(r1: f64, r2: f64, theta1: f64) -> Result<Vec<Piece>, OutlineError> {
@@ -1126,6 +1143,7 @@ pub fn build(shape: &Shape, area: f64, centre: Vec2, incidence: f64) -> Result<O
                 .map(|p| p.transformed(Vec2::zeros(), PI / 4.0, 1.0, Vec2::zeros()))
                 .collect(),
         ),
+        Shape::DiamondCircle { corner_fraction } => place(diamond_circle(*corner_fraction)?),
         Shape::SymmetricAerofoil { r1, r2, l } => {
             positive("r1", *r1)?;
             positive("r2", *r2)?;
@@ -1193,6 +1211,7 @@ mod tests {
             ("vstadium", Shape::VerticalStadium),
             ("square", Shape::square()),
             ("diamond", Shape::diamond()),
+            ("diamond-circle", Shape::DiamondCircle { corner_fraction: 0.125 }),
             ("symaero", Shape::SymmetricAerofoil { r1: 1.0, r2: 0.5, l: 3.0 }),
             ("symaero-eq", Shape::SymmetricAerofoil { r1: 1.0, r2: 1.0, l: 2.0 }),
             ("asymaero", Shape::AsymmetricAerofoil { r1: 3.0, r2: 0.75, theta1: PI / 6.0 }),
@@ -1592,6 +1611,45 @@ mod tests {
             }
         }
         eprintln!("1e-6 P inside single arcs of every shape: worst relative error {worst:e}");
+    }
+
+    #[test]
+    fn diamond_circle_is_half_circle_half_diamond() {
+        // Built at incidence 0: the circle's radius R is half the height; the straight sides run at
+        // +-45 degrees and are tangent to the circle; the tip arc has radius f * L = 2 f R; the tip
+        // lies R + sqrt(2) (R - r) + r from the circle's leftmost point. Round-off: 1e-12 of size.
+        for f in [0.05, 0.125, 0.3] {
+            let o = build(&Shape::DiamondCircle { corner_fraction: f }, AREA, centre(), 0.0).unwrap();
+            let (lo, hi) = o.bounds();
+            let r_big = 0.5 * (hi.y - lo.y);
+            let r_tip = 2.0 * f * r_big;
+            let tol = 1e-12 * r_big;
+            let want_len = r_big + std::f64::consts::SQRT_2 * (r_big - r_tip) + r_tip;
+            assert!(((hi.x - lo.x) - want_len).abs() < tol, "f {f}: length {} vs {want_len}", hi.x - lo.x);
+            let (mut segments, mut radii) = (Vec::new(), Vec::new());
+            for p in o.pieces() {
+                match *p {
+                    Piece::Segment { from, to } => segments.push(to - from),
+                    Piece::Arc { radius, .. } => radii.push(radius),
+                }
+            }
+            assert_eq!(segments.len(), 2, "f {f}");
+            for d in &segments {
+                assert!((d.x.abs() - d.y.abs()).abs() < tol, "f {f}: side {d:?} not at 45 degrees");
+            }
+            assert!(radii.iter().all(|&r| (r - r_big).abs() < tol || (r - r_tip).abs() < tol), "f {f}: {radii:?}");
+            // The circle's centre lies R right of the leftmost point and on the axis; the tip
+            // points downstream (right).
+            let tip = o.point(o.project(Vec2::new(hi.x + 1.0, 0.5 * (lo.y + hi.y))));
+            assert!((tip.y - 0.5 * (lo.y + hi.y)).abs() < tol && (tip.x - hi.x).abs() < tol);
+            // Turned by pi, the same outline mirrored: the tip upstream.
+            let flipped = build(&Shape::DiamondCircle { corner_fraction: f }, AREA, centre(), PI).unwrap();
+            let (flo, fhi) = flipped.bounds();
+            assert!(((fhi.x - flo.x) - want_len).abs() < tol);
+            assert!((flipped.point(flipped.project(Vec2::new(flo.x - 1.0, centre().y))).x - flo.x).abs() < tol);
+            assert!(((centre().x - flo.x) - (hi.x - centre().x)).abs() < tol, "f {f}: not mirrored");
+        }
+        assert!(build(&Shape::DiamondCircle { corner_fraction: 0.5 }, AREA, centre(), 0.0).is_err());
     }
 
     #[test]
