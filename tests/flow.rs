@@ -97,7 +97,9 @@ fn mirrored(net: &Network) -> Network {
 /// stiffness of the foam, and a broken symmetry gives differences of order 0.1.
 #[test]
 fn symmetric_obstacles_feel_opposite_lifts_in_mirror_foams() {
-    for shape in [Shape::Circle, Shape::square(), Shape::HorizontalStadium] {
+    for shape in
+        [Shape::Circle, Shape::square(), Shape::HorizontalStadium, Shape::DiamondCircle { corner_fraction: 0.125 }]
+    {
         let spec = common::channel_flow(150, 5, shape.clone(), 4.0, 60);
         let foam = voronoi_foam(&spec.foam).unwrap();
         let mut a = Flow::from_foam(foam.clone(), &spec).unwrap();
