@@ -106,7 +106,9 @@ pub struct Flow {
     x_cut: f64,
     /// The equilibria before the current one (oldest first, at most [`PREDICTOR_ORDER`]), for
     /// the predictor.
-    history: Vec<Network>,
+    history: Vec<Equilibrium>,
+    /// Bubbles moved across the seam in this iteration, with the x shift of their images.
+    seam_moves: Vec<(BubbleId, f64)>,
     /// Solver state shared by the iterations (the KKT analysis survives while the topology does).
     workspace: Workspace,
 }
@@ -144,6 +146,7 @@ impl Flow {
             multipliers,
             x_cut,
             history: Vec::new(),
+            seam_moves: Vec::new(),
             workspace: Workspace::default(),
         })
     }
@@ -157,6 +160,7 @@ impl Flow {
         let iteration = self.iteration + 1;
         let saved = (self.net.clone(), self.push.clone(), self.multipliers.clone(), std::mem::take(&mut self.history));
         let mut pieces = 1;
+        self.seam_moves.clear();
         let (report, newton_steps, topology) = loop {
             self.history = if pieces == 1 { saved.3.clone() } else { Vec::new() };
             match self.push_in_pieces(pieces) {
@@ -171,10 +175,14 @@ impl Flow {
                 }
             }
         };
-        // The predictor extrapolates whole iterations only.
-        self.history = if pieces == 1 { saved.3 } else { Vec::new() };
+        // The predictor extrapolates whole iterations only (the history is empty after pieces,
+        // and was carried across the seam moves of this iteration).
         if pieces == 1 {
-            self.history.push(saved.0);
+            let mut multipliers = saved.2;
+            for &(b, dx) in &self.seam_moves {
+                carry_seam_move(&mut multipliers, b, dx);
+            }
+            self.history.push(Equilibrium { net: saved.0, multipliers });
             if self.history.len() > PREDICTOR_ORDER {
                 self.history.remove(0);
             }
@@ -225,7 +233,7 @@ impl Flow {
         let lx = self.net.domain.lx;
         let (mut steps, mut counts, mut last) = (0, PassCounts::default(), None);
         for _ in 0..pieces {
-            predict(&mut self.net, &self.history);
+            predict(&mut self.net, &mut self.multipliers, &self.history);
             let mut push = self.push.clone();
             push.target += lx * self.spec.area_step / pieces as f64;
             let mut pinches = 0;
@@ -248,17 +256,21 @@ impl Flow {
             // Keep the seam opposite the obstacle: a bubble carried across it moves to the other
             // end of the domain, which changes M by exactly lx times its area (nothing moves).
             let centroids = moment::unwrapped_centroids_x(&self.net, &push.offsets);
+            self.multipliers.clear();
+            self.multipliers.extend_from_slice(&report.pressures);
+            self.multipliers.push(report.push_multiplier.unwrap_or(0.0));
             for (b, c) in centroids.iter().enumerate() {
                 let periods = ((c - self.x_cut) / lx).floor() as i32;
                 if periods != 0 {
                     push.offsets[b] -= periods;
                     push.target -= periods as f64 * lx * self.net.area(b);
+                    self.seam_moves.push((b, periods as f64 * lx));
+                    for m in self.history.iter_mut().map(|h| &mut h.multipliers).chain([&mut self.multipliers]) {
+                        carry_seam_move(m, b, periods as f64 * lx);
+                    }
                 }
             }
             self.push = push;
-            self.multipliers.clear();
-            self.multipliers.extend_from_slice(&report.pressures);
-            self.multipliers.push(report.push_multiplier.unwrap_or(0.0));
             steps += report.newton_steps;
             counts.add(report.topology);
             last = Some(report);
@@ -276,8 +288,27 @@ impl Flow {
     }
 }
 
-/// Most equilibria the predictor extrapolates from (2: quadratic).
-pub const PREDICTOR_ORDER: usize = 2;
+/// Most equilibria the predictor extrapolates from (3: cubic).
+pub const PREDICTOR_ORDER: usize = 3;
+
+/// An equilibrium of the run, for the predictor: the network and its multipliers (pressures,
+/// then the push multiplier), kept consistent with the current push offsets.
+#[derive(Clone)]
+struct Equilibrium {
+    net: Network,
+    multipliers: Vec<f64>,
+}
+
+/// Carry multipliers (pressures, then the push multiplier mu) across the move of bubble `b`'s
+/// image by `dx` in x (a whole number of periods, the domain's end moving with it): the
+/// Lagrangian is unchanged when `p_b` takes up the change of `-mu (M - T)`, `-mu dx (A_b - t_b)`.
+fn carry_seam_move(multipliers: &mut [f64], b: BubbleId, dx: f64) {
+    if let Some(&mu) = multipliers.last()
+        && b + 1 < multipliers.len()
+    {
+        multipliers[b] += dx * mu;
+    }
+}
 
 /// Whether two networks have the same topology (same films between the same vertices and
 /// bubbles, same kinds of vertices), so that their states can be compared entry by entry.
@@ -291,14 +322,17 @@ fn same_topology(a: &Network, b: &Network) -> bool {
             .all(|(u, v)| std::mem::discriminant(&u.anchor) == std::mem::discriminant(&v.anchor))
 }
 
-/// Predictor of a quasistatic sequence: extrapolate the state of `net` from the equilibria before
-/// it (`history`, oldest first, those with `net`'s topology), linearly from one (each push moves
-/// the foam by about the same amount) or quadratically from two, so that Newton starts with an
-/// error of second or third order in the push. Displacements are unwrapped by periods (the
-/// equilibria are wrapped into the cell), obstacle vertices extrapolated in arc length. Left
-/// unchanged when the prediction is not a move the solver would accept.
-fn predict(net: &mut Network, history: &[Network]) {
-    let usable = history.iter().rev().take_while(|h| same_topology(net, h)).count();
+/// Predictor of a quasistatic sequence: extrapolate the state of `net` and its `multipliers`
+/// from the equilibria before it (`history`, oldest first, those with `net`'s topology) by the
+/// polynomial through them, so that Newton starts with an error of order k + 1 in the push from
+/// k earlier equilibria (each push moves the foam by about the same amount). Cubic rather than
+/// quadratic leaves residuals small enough for one Newton step to converge in most iterations;
+/// the multipliers are extrapolated too, since their change per push shows as a force residual.
+/// Displacements are unwrapped by periods (the equilibria are wrapped into the cell), obstacle
+/// vertices extrapolated in arc length. Left unchanged when the prediction is not a move the
+/// solver would accept.
+fn predict(net: &mut Network, multipliers: &mut [f64], history: &[Equilibrium]) {
+    let usable = history.iter().rev().take_while(|h| same_topology(net, &h.net)).count();
     if usable == 0 {
         return;
     }
@@ -316,19 +350,26 @@ fn predict(net: &mut Network, history: &[Network]) {
         };
         (d, ds)
     };
-    let last = &history[history.len() - 1];
-    let before = (usable >= 2).then(|| &history[history.len() - 2]);
+    // The next state minus the current one is sum_j coef[j] (x_{-j} - x_{-j-1}) (x_0 the current
+    // state, x_{-j} the j-th equilibrium before it): the k-th order extrapolation's binomial
+    // weights, (1), (2, -1), (3, -3, 1).
+    let k = usable.min(PREDICTOR_ORDER);
+    let past: Vec<&Equilibrium> = history.iter().rev().take(k).collect();
+    let states: Vec<&Network> = std::iter::once(&*net).chain(past.iter().map(|h| &h.net)).collect();
+    let mut coef = Vec::with_capacity(k);
+    let mut binomial = 1.0;
+    for j in 1..=k {
+        binomial *= (k + 1 - j) as f64 / j as f64;
+        coef.push(if j % 2 == 1 { binomial } else { -binomial });
+    }
     let mut next = net.clone();
     for v in 0..next.vertices.len() {
-        // Step = d1 (linear) or 2 d1 - d2 (quadratic), d1 the last change, d2 the one before.
-        let (d1, s1) = shift(net, last, v);
-        let (d, ds) = match before {
-            Some(b) => {
-                let (d2, s2) = shift(last, b, v);
-                (d1 * 2.0 - d2, 2.0 * s1 - s2)
-            }
-            None => (d1, s1),
-        };
+        let (mut d, mut ds) = (Vec2::zeros(), 0.0);
+        for (j, &c) in coef.iter().enumerate() {
+            let (dj, sj) = shift(states[j], states[j + 1], v);
+            d += dj * c;
+            ds += sj * c;
+        }
         let vertex = &mut next.vertices[v];
         match vertex.anchor {
             Anchor::Free => vertex.pos += d,
@@ -341,14 +382,25 @@ fn predict(net: &mut Network, history: &[Network]) {
         }
     }
     for (f, film) in next.films.iter_mut().enumerate() {
-        let d1 = net.films[f].phi - last.films[f].phi;
-        film.phi += match before {
-            Some(b) => 2.0 * d1 - (last.films[f].phi - b.films[f].phi),
-            None => d1,
-        };
+        film.phi += coef
+            .iter()
+            .enumerate()
+            .map(|(j, c)| c * (states[j].films[f].phi - states[j + 1].films[f].phi))
+            .sum::<f64>();
     }
     if next.validate().is_ok() && crate::solver::move_is_safe(&next, &State::save(net)) {
         *net = next;
+        // The multipliers of the same bubbles (a topology without pinch-offs in between).
+        if past.iter().all(|h| h.multipliers.len() == multipliers.len()) {
+            let current = multipliers.to_vec();
+            let values: Vec<&[f64]> =
+                std::iter::once(&current[..]).chain(past.iter().map(|h| &h.multipliers[..])).collect();
+            for (j, &c) in coef.iter().enumerate() {
+                for ((m, x), y) in multipliers.iter_mut().zip(values[j]).zip(values[j + 1]) {
+                    *m += c * (x - y);
+                }
+            }
+        }
     }
 }
 
