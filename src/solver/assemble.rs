@@ -42,11 +42,33 @@ pub struct Evaluation {
     seam: Vec<(f64, f64)>,
     push_vertex_grad: Vec<Vec2>,
     push_film_grad: Vec<f64>,
+    /// `M - sum_f J_f`, constant while the topology and the offsets are (see
+    /// [`super::moment::film_seam_weights`]): with it the moment's value costs the seam films'
+    /// terms only, not a walk of every bubble. Set by the first seam evaluation after
+    /// [`Evaluation::forget_push_constant`].
+    push_constant: Option<f64>,
 }
 
 impl Evaluation {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Drop the push's constant part: the topology or the push offsets may have changed.
+    pub fn forget_push_constant(&mut self) {
+        self.push_constant = None;
+    }
+
+    /// The push moment `M` of the network's current state from the seam films alone, for the
+    /// topology and offsets of the last evaluation (`None` unless that evaluation had the seam
+    /// form and its constant).
+    pub fn seam_moment(&self, net: &Network) -> Option<f64> {
+        let constant = self.push_constant?;
+        let films = self.seam.iter().enumerate().filter(|(_, w)| **w != (0.0, 0.0));
+        Some(films.fold(constant, |m, (fi, &w)| {
+            let (chord, a) = (net.chord(fi), net.vertices[net.films[fi].ends[0]].pos);
+            m + super::moment::seam_term(a, chord, crate::geometry::arc::segment_area(chord, net.films[fi].phi), w)
+        }))
     }
 
     fn emit(&mut self, r: usize, c: usize, v: f64) {
@@ -140,6 +162,10 @@ impl Evaluation {
             _ => false,
         };
         let mu = if seam_push { p[net.bubbles.len()] } else { 0.0 };
+        if !seam_push {
+            self.push_constant = None;
+        }
+        let mut seam_sum = 0.0;
         if seam_push {
             self.push_vertex_grad.clear();
             self.push_vertex_grad.resize(net.vertices.len(), Vec2::zeros());
@@ -177,6 +203,7 @@ impl Evaluation {
             if seam_push && self.seam[fi] != (0.0, 0.0) {
                 let (d, e) = self.seam[fi];
                 let pa = net.vertices[a].pos;
+                seam_sum += super::moment::seam_term(pa, chord, seg.value, (d, e));
                 let g_a = Vec2::new(d * chord.y, 0.0);
                 let g_c = Vec2::new(d * (0.5 * chord.y + seg.grad[0]), d * (pa.x + 0.5 * chord.x + seg.grad[1]) + e);
                 self.push_vertex_grad[a] += g_a - g_c;
@@ -237,7 +264,7 @@ impl Evaluation {
         self.emit_obstacle_contacts(net, dofs, p);
         if let (Some(row), Some((offsets, target))) = (dofs.push, push) {
             if seam_push {
-                self.emit_seam_push_row(net, dofs, p, row, offsets, target);
+                self.emit_seam_push_row(net, dofs, p, row, offsets, target, seam_sum);
             } else {
                 self.emit_push(net, dofs, p, row, offsets, target);
             }
@@ -297,7 +324,9 @@ impl Evaluation {
 
     /// The push row from the seam films' gradients gathered in the film loop (every vertex and
     /// film gets an entry, so that the pattern does not depend on where the seam runs); the value
-    /// is the whole moment.
+    /// is the constant part plus `seam_sum`, the seam films' terms (the whole moment is walked
+    /// once per topology, for the constant).
+    #[allow(clippy::too_many_arguments)]
     fn emit_seam_push_row(
         &mut self,
         net: &Network,
@@ -306,9 +335,11 @@ impl Evaluation {
         row: usize,
         offsets: &[i32],
         target: f64,
+        seam_sum: f64,
     ) {
         let nb = net.bubbles.len();
-        self.push_error = super::moment::x_moment(net, offsets) - target;
+        let constant = *self.push_constant.get_or_insert_with(|| super::moment::x_moment(net, offsets) - seam_sum);
+        self.push_error = constant + seam_sum - target;
         for v in 0..net.vertices.len() {
             let g = self.push_vertex_grad[v];
             self.add_jac(dofs, p, nb, v, g);

@@ -279,6 +279,7 @@ fn newton(
         let mut last_force = f64::INFINITY;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
+        ev.forget_push_constant();
         loop {
             dofs.refresh(net);
             ev.evaluate_with_push(net, &dofs, p, push.as_ref().map(|c| (&c.offsets[..], c.target)));
@@ -431,7 +432,9 @@ fn newton(
                 let energy = net.energy_and_areas(areas);
                 let films_safe = step_is_safe(net, base, short_film, &mut blockers.films, areas);
                 if films_safe && contacts_are_safe(net, base, short_film, &mut blockers) {
-                    let merit = energy + merit_weight * trial_violation(net, &dofs, areas, push.as_ref());
+                    let moment =
+                        push.as_ref().map(|c| ev.seam_moment(net).unwrap_or_else(|| moment::x_moment(net, &c.offsets)));
+                    let merit = energy + merit_weight * trial_violation(net, &dofs, areas, push.as_ref().zip(moment));
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
                     }
@@ -521,7 +524,8 @@ fn constraint_violation(dofs: &DofMap, area_error: &[f64]) -> f64 {
 }
 
 /// The l1 constraint violation at a trial state whose bubble areas are `areas`.
-fn trial_violation(net: &Network, dofs: &DofMap, areas: &[f64], push: Option<&PushConstraint>) -> f64 {
+/// With a push, `push` gives it and the trial state's moment.
+fn trial_violation(net: &Network, dofs: &DofMap, areas: &[f64], push: Option<(&PushConstraint, f64)>) -> f64 {
     let area_violation: f64 = dofs
         .dual
         .iter()
@@ -529,7 +533,7 @@ fn trial_violation(net: &Network, dofs: &DofMap, areas: &[f64], push: Option<&Pu
         .filter(|(_, d)| d.is_some())
         .map(|(b, _)| (areas[b] - net.bubbles[b].target_area).abs())
         .sum();
-    area_violation + push.map_or(0.0, |c| (moment::x_moment(net, &c.offsets) - c.target).abs())
+    area_violation + push.map_or(0.0, |(c, m)| (m - c.target).abs())
 }
 
 /// Whether moving from the saved state `base` to the network's current state is a step the

@@ -317,6 +317,12 @@ pub fn film_seam_weights(net: &Network, offsets: &[i32], out: &mut Vec<(f64, f64
     consistent
 }
 
+/// `J_f` of a film with seam weights `(D, E)` ([`film_seam_weights`]), start `a`, chord `c` and
+/// segment area `seg`: `D ((a_x + c_x / 2) c_y + seg) + E c_y`.
+pub fn seam_term(a: Vec2, chord: Vec2, seg: f64, (d, e): (f64, f64)) -> f64 {
+    d * ((a.x + 0.5 * chord.x) * chord.y + seg) + e * chord.y
+}
+
 /// Walk every bubble's sides with the x-offset, in periods (image offset plus the bubble's `k`),
 /// of the image of: a film's `ends[0]` for film sides (this side's start when forward, its end
 /// when reversed), the side's start for contacts.
