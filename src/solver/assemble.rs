@@ -47,6 +47,8 @@ pub struct Evaluation {
     /// terms only, not a walk of every bubble. Set by the first seam evaluation after
     /// [`Evaluation::forget_push_constant`].
     push_constant: Option<f64>,
+    /// Whether this evaluation assembles the KKT entries (else values and first derivatives only).
+    hessian: bool,
 }
 
 impl Evaluation {
@@ -72,12 +74,18 @@ impl Evaluation {
     }
 
     fn emit(&mut self, r: usize, c: usize, v: f64) {
+        if !self.hessian {
+            return;
+        }
         self.entries.push(if r >= c { (r, c) } else { (c, r) });
         self.values.push(v);
     }
 
     /// Symmetric block at (u, u) between the dofs of one vertex.
     fn emit_vertex_block(&mut self, dofs: &DofMap, u: usize, b: &Matrix2<f64>) {
+        if !self.hessian {
+            return;
+        }
         let du = dofs.vertex[u];
         for i in 0..du.count {
             for j in 0..=i {
@@ -89,6 +97,9 @@ impl Evaluation {
 
     /// Coupling `B` at (u, v) and `B^T` at (v, u).
     fn emit_pair_block(&mut self, dofs: &DofMap, u: usize, v: usize, b: &Matrix2<f64>) {
+        if !self.hessian {
+            return;
+        }
         if u == v {
             let s = b + b.transpose();
             self.emit_vertex_block(dofs, u, &s);
@@ -105,6 +116,9 @@ impl Evaluation {
 
     /// Coupling between a vertex's dofs and one scalar unknown, given the position vector.
     fn emit_vertex_scalar(&mut self, dofs: &DofMap, u: usize, k: usize, g: Vec2) {
+        if !self.hessian {
+            return;
+        }
         let du = dofs.vertex[u];
         for i in 0..du.count {
             self.emit(du.start + i, k, du.dirs[i].dot(&g));
@@ -139,6 +153,26 @@ impl Evaluation {
     /// ([`super::moment::x_moment`]): its row, and its Hessian times `-mu` with
     /// `mu = p[net.bubbles.len()]` its multiplier (like the area rows use `-p_b`).
     pub fn evaluate_with_push(&mut self, net: &Network, dofs: &DofMap, p: &[f64], push: Option<(&[i32], f64)>) {
+        self.hessian = true;
+        self.assemble(net, dofs, p, push);
+    }
+
+    /// [`Evaluation::evaluate_with_push`] without the KKT entries (`entries` and `values` come out
+    /// empty): energy, area and push errors, their gradients. Enough for a line-search trial,
+    /// for a chord step from it and for the convergence test, so that the accepted trial's
+    /// evaluation serves the next step unless that needs a new factorisation.
+    pub fn evaluate_gradient_with_push(
+        &mut self,
+        net: &Network,
+        dofs: &DofMap,
+        p: &[f64],
+        push: Option<(&[i32], f64)>,
+    ) {
+        self.hessian = false;
+        self.assemble(net, dofs, p, push);
+    }
+
+    fn assemble(&mut self, net: &Network, dofs: &DofMap, p: &[f64], push: Option<(&[i32], f64)>) {
         let gamma = net.gamma;
         self.push_error = 0.0;
         self.energy = 0.0;
@@ -313,7 +347,7 @@ impl Evaluation {
 
     /// `(dL/dP) . P''(s)` on the diagonal of every obstacle vertex (see the module docs).
     fn emit_curvature_terms(&mut self, net: &Network, dofs: &DofMap) {
-        let Some(outline) = &net.obstacle else { return };
+        let Some(outline) = &net.obstacle.as_ref().filter(|_| self.hessian) else { return };
         for (vi, v) in net.vertices.iter().enumerate() {
             if let Anchor::Obstacle { s } = v.anchor {
                 let k = dofs.vertex[vi].start;

@@ -483,17 +483,36 @@ impl KktPattern {
     /// (pressures and positions differ in scale by the bubble size), and one or two refinement
     /// sweeps restore them, so that Newton reaches areas to round-off.
     pub fn solve_refined(&mut self, b: &mut [f64], sweeps: usize) {
+        self.refined(b, sweeps, 0.0);
+    }
+
+    /// [`KktPattern::solve_refined`] for a Newton increment, whose right-hand side is the current
+    /// residual (the Lagrangian's gradient and the constraint errors): refinement stops as soon
+    /// as the residual is below `relative` times the right-hand side in each block (primal and
+    /// dual apart, their scales differ). A step solved to 1e-10 of the residual it removes
+    /// leaves a linear error far below the quadratic one, so the first solve nearly always
+    /// suffices; the sweeps remain for the ill-conditioned systems that need them.
+    pub fn solve_increment(&mut self, b: &mut [f64], sweeps: usize, relative: f64) {
+        self.refined(b, sweeps, relative);
+    }
+
+    fn refined(&mut self, b: &mut [f64], sweeps: usize, relative: f64) {
         let mut original = std::mem::take(&mut self.refine.original);
         let mut r = std::mem::take(&mut self.refine.correction);
         original.clear();
         original.extend_from_slice(b);
         r.resize(self.n, 0.0);
         self.solve(b);
-        let scale = original.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let max_abs = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let scale = max_abs(&original);
+        let np = self.n_primal;
+        let (primal_scale, dual_scale) = (max_abs(&original[..np]), max_abs(&original[np..]));
         for _ in 0..sweeps {
             self.residual(&original, b, &mut r);
             // A residual at round-off level of the right-hand side cannot be refined further.
-            if r.iter().fold(0.0f64, |m, x| m.max(x.abs())) <= 4.0 * f64::EPSILON * scale {
+            if max_abs(&r) <= 4.0 * f64::EPSILON * scale
+                || (max_abs(&r[..np]) <= relative * primal_scale && max_abs(&r[np..]) <= relative * dual_scale)
+            {
                 break;
             }
             self.solve(&mut r);

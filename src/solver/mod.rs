@@ -134,6 +134,9 @@ const CHORD_FORCE: f64 = 1e-3;
 const CHORD_AREA: f64 = 1e-6;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
+/// Accuracy of a Newton step's solve relative to the residual it removes (see
+/// [`KktPattern::solve_increment`]).
+const INCREMENT_ACCURACY: f64 = 1e-10;
 
 /// The relative area accuracy that the coordinates can carry: an area computed from corners at
 /// distance X from the origin has round-off about eps * X * perimeter, i.e. relative
@@ -177,8 +180,6 @@ pub struct Workspace {
     rhs: Vec<f64>,
     p_new: Vec<f64>,
     base: State,
-    /// Bubble areas at a line-search trial.
-    areas: Vec<f64>,
     kkt: Option<KktPattern>,
     /// The KKT entries and number of primal unknowns `kkt` was last analysed or updated for.
     entries: Vec<(usize, usize)>,
@@ -268,7 +269,7 @@ fn newton(
     // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
     // can swap back and forth for ever.
     let mut forced_budget = 16 + net.films.len() / 4;
-    let Workspace { ev, grad, rhs, p_new, base, areas, kkt, entries, analysed_primal, ordering_reuses } = ws;
+    let Workspace { ev, grad, rhs, p_new, base, kkt, entries, analysed_primal, ordering_reuses } = ws;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let mut dofs = DofMap::with_push(net, pin, push.is_some());
@@ -280,9 +281,16 @@ fn newton(
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
         ev.forget_push_constant();
+        // Whether `ev` holds the accepted line-search trial's evaluation of the current state
+        // (no KKT entries): the next step starts from it, and only a factorisation needs more.
+        let mut at_trial = false;
         loop {
-            dofs.refresh(net);
-            ev.evaluate_with_push(net, &dofs, p, push.as_ref().map(|c| (&c.offsets[..], c.target)));
+            let push_target = push.as_ref().map(|c| (&c.offsets[..], c.target));
+            if !at_trial {
+                dofs.refresh(net);
+                ev.evaluate_with_push(net, &dofs, p, push_target);
+            }
+            let assembled = !at_trial;
             ev.lagrangian_gradient(p, grad);
             let force_residual = force_residual(net, &dofs, grad);
             // The dropped bubble's area is implied by all the others, so its error collects the
@@ -327,40 +335,6 @@ fn newton(
             }
             steps += 1;
             let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
-            // The KKT analysis survives topological changes and relaxations (`KktPattern::update`):
-            // an unchanged pattern (a quasistatic sequence repeats it until its topology changes)
-            // needs nothing; after a T1 (same unknowns, a few entries moved) the symbolic
-            // factorisation is kept when the new entries lie in its structure; otherwise it is
-            // redone in the same elimination order, at most ORDERING_REUSES times in a row and
-            // while the fill stays close to the fresh order's (it grows with each swap), and in a
-            // new order when the unknowns change (contact changes).
-            let same = kkt.is_some() && *analysed_primal == dofs.n_primal && *entries == ev.entries;
-            if !analysed && !same {
-                let done = match kkt.as_mut() {
-                    Some(k) => k
-                        .update(dofs.n, dofs.n_primal, &ev.entries, *ordering_reuses < ORDERING_REUSES)
-                        .map_err(|e| factorisation(e.to_string()))?,
-                    None => {
-                        let k = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None)
-                            .map_err(|e| factorisation(e.to_string()))?;
-                        *kkt = Some(k);
-                        Reanalysis::Fresh
-                    }
-                };
-                *ordering_reuses = match done {
-                    Reanalysis::Mapped | Reanalysis::Extended => *ordering_reuses,
-                    Reanalysis::ReusedOrder => *ordering_reuses + 1,
-                    Reanalysis::Fresh => 0,
-                };
-                entries.clone_from(&ev.entries);
-                *analysed_primal = dofs.n_primal;
-                if trace {
-                    let size = kkt.as_ref().map_or(0, KktPattern::factor_len);
-                    eprintln!("step {steps}: KKT analysis {done:?}, factor of {size} values");
-                }
-            }
-            analysed = true;
-            let pat = kkt.as_mut().expect("analysed above");
             // Near convergence the last factorisation still describes the KKT matrix to the size
             // of the last step: one chord step with it (right-hand side: the Lagrangian's
             // gradient, dual part an increment of the multipliers) converges as fast as a Newton
@@ -373,10 +347,46 @@ fn newton(
                 && area_residual < CHORD_AREA
                 && force_residual < 0.1 * last_force;
             last_force = force_residual;
-            if chord {
-                rhs.clear();
-                rhs.extend(grad.iter().map(|g| -g));
-            } else {
+            if !chord {
+                if !assembled {
+                    ev.evaluate_with_push(net, &dofs, p, push_target);
+                }
+                // The KKT analysis survives topological changes and relaxations (`KktPattern::update`):
+                // an unchanged pattern (a quasistatic sequence repeats it until its topology changes)
+                // needs nothing; after a T1 (same unknowns, a few entries moved) the symbolic
+                // factorisation is kept when the new entries lie in its structure; otherwise it is
+                // redone in the same elimination order, at most ORDERING_REUSES times in a row and
+                // while the fill stays close to the fresh order's (it grows with each swap), and in a
+                // new order when the unknowns change (contact changes).
+                let same = || kkt.is_some() && *analysed_primal == dofs.n_primal && *entries == ev.entries;
+                if !analysed && !same() {
+                    let done = match kkt.as_mut() {
+                        Some(k) => k
+                            .update(dofs.n, dofs.n_primal, &ev.entries, *ordering_reuses < ORDERING_REUSES)
+                            .map_err(|e| factorisation(e.to_string()))?,
+                        None => {
+                            let k = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None)
+                                .map_err(|e| factorisation(e.to_string()))?;
+                            *kkt = Some(k);
+                            Reanalysis::Fresh
+                        }
+                    };
+                    *ordering_reuses = match done {
+                        Reanalysis::Mapped | Reanalysis::Extended => *ordering_reuses,
+                        Reanalysis::ReusedOrder => *ordering_reuses + 1,
+                        Reanalysis::Fresh => 0,
+                    };
+                    entries.clone_from(&ev.entries);
+                    *analysed_primal = dofs.n_primal;
+                    if trace {
+                        let size = kkt.as_ref().map_or(0, KktPattern::factor_len);
+                        eprintln!("step {steps}: KKT analysis {done:?}, factor of {size} values");
+                    }
+                }
+                analysed = true;
+            }
+            let pat = kkt.as_mut().expect("analysed above");
+            if !chord {
                 // Inertia control: shift the primal block until the factorisation shows a
                 // minimum; start each step from a tenth of the last shift that worked.
                 pat.scatter(&ev.values);
@@ -398,21 +408,23 @@ fn newton(
                     }
                 }
                 fresh_factor = true;
-                rhs.clear();
-                rhs.extend(ev.grad_energy.iter().map(|g| -g));
             }
+            // Increment form: the right-hand side is the current residual, the solution the step
+            // and minus the change of the multipliers, so that the solve's relative error is
+            // relative to the residual (which the step removes), not to the gradient and the
+            // pressures themselves.
+            rhs.clear();
+            rhs.extend(grad.iter().map(|g| -g));
             rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
             if dofs.push.is_some() {
                 rhs.push(-ev.push_error);
             }
-            pat.solve_refined(rhs, REFINEMENT_SWEEPS);
+            pat.solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
             let dz = &rhs[..dofs.n_primal];
-            // The dual part is minus the new multipliers, or minus their change after a chord step.
-            let base_p = |i: usize| if chord { p[i] } else { 0.0 };
             p_new.clear();
-            p_new.extend(dofs.dual.iter().enumerate().map(|(b, d)| d.map_or(0.0, |d| base_p(b) - rhs[d])));
+            p_new.extend(dofs.dual.iter().enumerate().map(|(b, d)| d.map_or(0.0, |d| p[b] - rhs[d])));
             if let Some(row) = dofs.push {
-                p_new.push(base_p(nb) - rhs[row]);
+                p_new.push(p[nb] - rhs[row]);
             }
             base.save_from(net);
             // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
@@ -427,14 +439,24 @@ fn newton(
             let mut alpha = 1.0;
             let mut blockers = Blockers::default();
             let short_film = INVERSION_T1_FACTOR * opts.t1_length;
+            let base_trace = trace.then(|| trace_line(net, ev, moment_scale));
             let accepted = loop {
                 dofs.apply(net, base, dz, alpha);
-                let energy = net.energy_and_areas(areas);
-                let films_safe = step_is_safe(net, base, short_film, &mut blockers.films, areas);
-                if films_safe && contacts_are_safe(net, base, short_film, &mut blockers) {
-                    let moment =
-                        push.as_ref().map(|c| ev.seam_moment(net).unwrap_or_else(|| moment::x_moment(net, &c.offsets)));
-                    let merit = energy + merit_weight * trial_violation(net, &dofs, areas, push.as_ref().zip(moment));
+                if !step_is_safe(net, base, short_film, &mut blockers.films) {
+                    alpha *= 0.5;
+                    if alpha < 1e-12 {
+                        break false;
+                    }
+                    continue;
+                }
+                // Each trial is evaluated with first derivatives, so that the accepted one is
+                // the next step's evaluation.
+                dofs.refresh(net);
+                ev.evaluate_gradient_with_push(net, &dofs, p, push_target);
+                let areas_positive = ev.area_error.iter().zip(&net.bubbles).all(|(e, b)| e + b.target_area > 0.0);
+                if areas_positive && contacts_are_safe(net, base, short_film, &mut blockers) {
+                    let violation = constraint_violation(&dofs, &ev.area_error) + ev.push_error.abs();
+                    let merit = ev.energy + merit_weight * violation;
                     if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                         break true;
                     }
@@ -465,17 +487,10 @@ fn newton(
                     reason: format!("no decrease of the merit function along the Newton direction (slope {slope:.3e})"),
                 });
             }
-            if trace {
-                let worst =
-                    ev.area_error.iter().zip(&net.bubbles).map(|(e, b)| e.abs() / b.target_area).enumerate().fold(
-                        (usize::MAX, (ev.push_error / moment_scale).abs()),
-                        |m, (i, x)| if x > m.1 { (i, x) } else { m },
-                    );
+            at_trial = true;
+            if let Some(line) = base_trace {
                 eprintln!(
-                    "step {steps}: E {:.15} force {force_residual:.3e} area {area_residual:.3e} (bubble {}, push {:.1e}) alpha {alpha:.3e} shift {shift:.3e}",
-                    ev.energy,
-                    worst.0 as isize,
-                    (ev.push_error / moment_scale).abs()
+                    "step {steps}: {line} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}"
                 );
             }
             for (pb, pn) in p.iter_mut().zip(p_new.iter()) {
@@ -503,6 +518,19 @@ fn newton(
     }
 }
 
+/// The trace's energy and worst area error of an evaluation.
+fn trace_line(net: &Network, ev: &Evaluation, moment_scale: f64) -> String {
+    let push = (ev.push_error / moment_scale).abs();
+    let worst = ev
+        .area_error
+        .iter()
+        .zip(&net.bubbles)
+        .map(|(e, b)| e.abs() / b.target_area)
+        .enumerate()
+        .fold((usize::MAX, push), |m, (i, x)| if x > m.1 { (i, x) } else { m });
+    format!("E {:.15} (worst area: bubble {}, push {push:.1e})", ev.energy, worst.0 as isize)
+}
+
 /// Largest Lagrangian gradient component, in force units (gamma): shape components are divided
 /// by their film's chord length.
 fn force_residual(net: &Network, dofs: &DofMap, grad: &[f64]) -> f64 {
@@ -523,25 +551,13 @@ fn constraint_violation(dofs: &DofMap, area_error: &[f64]) -> f64 {
     dofs.dual.iter().zip(area_error).filter(|(d, _)| d.is_some()).map(|(_, e)| e.abs()).sum()
 }
 
-/// The l1 constraint violation at a trial state whose bubble areas are `areas`.
-/// With a push, `push` gives it and the trial state's moment.
-fn trial_violation(net: &Network, dofs: &DofMap, areas: &[f64], push: Option<(&PushConstraint, f64)>) -> f64 {
-    let area_violation: f64 = dofs
-        .dual
-        .iter()
-        .enumerate()
-        .filter(|(_, d)| d.is_some())
-        .map(|(b, _)| (areas[b] - net.bubbles[b].target_area).abs())
-        .sum();
-    area_violation + push.map_or(0.0, |(c, m)| (m - c.target).abs())
-}
-
 /// Whether moving from the saved state `base` to the network's current state is a step the
 /// solver would take: no film inverts, collapses or closes up, no contact passes through zero,
 /// nothing enters the obstacle, every area stays positive. For predictors outside the solver.
 pub fn move_is_safe(net: &Network, base: &State) -> bool {
-    let areas: Vec<f64> = (0..net.bubbles.len()).map(|b| net.area(b)).collect();
-    step_is_safe(net, base, 0.0, &mut Vec::new(), &areas) && contacts_are_safe(net, base, 0.0, &mut Blockers::default())
+    step_is_safe(net, base, 0.0, &mut Vec::new())
+        && (0..net.bubbles.len()).all(|b| net.area(b) > 0.0)
+        && contacts_are_safe(net, base, 0.0, &mut Blockers::default())
 }
 
 /// What blocks a line search and can be removed by a topological change: a short film (T1 or
@@ -675,10 +691,10 @@ fn follow<T>(net: &mut Network, push: &mut Option<PushConstraint>, change: impl 
     out
 }
 
-/// No film inverts, collapses or closes into a circle, and every bubble keeps a positive area.
+/// No film inverts, collapses or closes into a circle (the bubbles' areas are checked apart).
 /// Films shorter than `short_film` that the trial state turns by more than 90 degrees (through
 /// zero length) are noted in `blockers`.
-fn step_is_safe(net: &Network, base: &State, short_film: f64, blockers: &mut Vec<FilmId>, areas: &[f64]) -> bool {
+fn step_is_safe(net: &Network, base: &State, short_film: f64, blockers: &mut Vec<FilmId>) -> bool {
     let mut safe = true;
     for (fi, f) in net.films.iter().enumerate() {
         if !(f.phi.abs() < PHI_LIMIT) {
@@ -696,5 +712,5 @@ fn step_is_safe(net: &Network, base: &State, short_film: f64, blockers: &mut Vec
             safe = false;
         }
     }
-    safe && areas.iter().all(|&a| a > 0.0)
+    safe
 }
