@@ -161,14 +161,20 @@ impl Flow {
         let saved = (self.net.clone(), self.push.clone(), self.multipliers.clone(), std::mem::take(&mut self.history));
         let mut pieces = 1;
         self.seam_moves.clear();
+        let mut history = saved.3;
         let (report, newton_steps, topology) = loop {
-            self.history = if pieces == 1 { saved.3.clone() } else { Vec::new() };
+            // Moved, not cloned: a failed relaxation has not touched it (the carrying across
+            // seam moves follows a relaxation that succeeded, and there is only one piece).
+            self.history = if pieces == 1 { std::mem::take(&mut history) } else { Vec::new() };
             match self.push_in_pieces(pieces) {
                 Ok(done) => break done,
                 Err(source) => {
                     (self.net, self.push, self.multipliers) = (saved.0.clone(), saved.1.clone(), saved.2.clone());
+                    if pieces == 1 {
+                        history = std::mem::take(&mut self.history);
+                    }
                     if pieces >= MAX_SPLIT {
-                        self.history = saved.3;
+                        self.history = history;
                         return Err(FlowError::Iteration { iteration, source });
                     }
                     pieces *= 2;

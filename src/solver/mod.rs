@@ -489,8 +489,9 @@ fn newton(
             }
             at_trial = true;
             if let Some(line) = base_trace {
+                let kind = if chord { " (chord)" } else { "" };
                 eprintln!(
-                    "step {steps}: {line} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}"
+                    "step {steps}: {line} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}{kind}"
                 );
             }
             for (pb, pn) in p.iter_mut().zip(p_new.iter()) {
@@ -506,7 +507,7 @@ fn newton(
                 }
                 break;
             }
-            if opts.t1_length > 0.0 {
+            if opts.t1_length > 0.0 && has_short_sides(net, opts.t1_length) {
                 let done = follow(net, push, |net| topology::t1_pass(net, opts.t1_length));
                 if done.total() > 0 {
                     counts.add(done);
@@ -516,6 +517,19 @@ fn newton(
             }
         }
     }
+}
+
+/// Whether some film or boundary contact has a chord shorter than `t1_length`: otherwise a T1
+/// pass has nothing to do (an arc is never shorter than its chord), and the carrying of the push
+/// offsets around it (two walks of every bubble) is skipped.
+fn has_short_sides(net: &Network, t1_length: f64) -> bool {
+    let short = |v: crate::geometry::Vec2| v.norm() < t1_length;
+    (0..net.films.len()).any(|f| short(net.chord(f)))
+        || net.bubbles.iter().flat_map(|b| &b.sides).any(|&side| {
+            let d = net.side(side);
+            matches!(side, Side::Contact { .. })
+                && short(net.vertices[d.to].pos + net.domain.offset(d.shift) - net.vertices[d.from].pos)
+        })
 }
 
 /// The trace's energy and worst area error of an evaluation.
