@@ -42,6 +42,13 @@ pub struct Evaluation {
     seam: Vec<(f64, f64)>,
     push_vertex_grad: Vec<Vec2>,
     push_film_grad: Vec<f64>,
+    /// `M - sum_f J_f`, constant while the topology and the offsets are (see
+    /// [`super::moment::film_seam_weights`]): with it the moment's value costs the seam films'
+    /// terms only, not a walk of every bubble. Set by the first seam evaluation after
+    /// [`Evaluation::forget_push_constant`].
+    push_constant: Option<f64>,
+    /// Whether this evaluation assembles the KKT entries (else values and first derivatives only).
+    hessian: bool,
 }
 
 impl Evaluation {
@@ -49,13 +56,36 @@ impl Evaluation {
         Self::default()
     }
 
+    /// Drop the push's constant part: the topology or the push offsets may have changed.
+    pub fn forget_push_constant(&mut self) {
+        self.push_constant = None;
+    }
+
+    /// The push moment `M` of the network's current state from the seam films alone, for the
+    /// topology and offsets of the last evaluation (`None` unless that evaluation had the seam
+    /// form and its constant).
+    pub fn seam_moment(&self, net: &Network) -> Option<f64> {
+        let constant = self.push_constant?;
+        let films = self.seam.iter().enumerate().filter(|(_, w)| **w != (0.0, 0.0));
+        Some(films.fold(constant, |m, (fi, &w)| {
+            let (chord, a) = (net.chord(fi), net.vertices[net.films[fi].ends[0]].pos);
+            m + super::moment::seam_term(a, chord, crate::geometry::arc::segment_area(chord, net.films[fi].phi), w)
+        }))
+    }
+
     fn emit(&mut self, r: usize, c: usize, v: f64) {
+        if !self.hessian {
+            return;
+        }
         self.entries.push(if r >= c { (r, c) } else { (c, r) });
         self.values.push(v);
     }
 
     /// Symmetric block at (u, u) between the dofs of one vertex.
     fn emit_vertex_block(&mut self, dofs: &DofMap, u: usize, b: &Matrix2<f64>) {
+        if !self.hessian {
+            return;
+        }
         let du = dofs.vertex[u];
         for i in 0..du.count {
             for j in 0..=i {
@@ -67,6 +97,9 @@ impl Evaluation {
 
     /// Coupling `B` at (u, v) and `B^T` at (v, u).
     fn emit_pair_block(&mut self, dofs: &DofMap, u: usize, v: usize, b: &Matrix2<f64>) {
+        if !self.hessian {
+            return;
+        }
         if u == v {
             let s = b + b.transpose();
             self.emit_vertex_block(dofs, u, &s);
@@ -83,6 +116,9 @@ impl Evaluation {
 
     /// Coupling between a vertex's dofs and one scalar unknown, given the position vector.
     fn emit_vertex_scalar(&mut self, dofs: &DofMap, u: usize, k: usize, g: Vec2) {
+        if !self.hessian {
+            return;
+        }
         let du = dofs.vertex[u];
         for i in 0..du.count {
             self.emit(du.start + i, k, du.dirs[i].dot(&g));
@@ -117,6 +153,26 @@ impl Evaluation {
     /// ([`super::moment::x_moment`]): its row, and its Hessian times `-mu` with
     /// `mu = p[net.bubbles.len()]` its multiplier (like the area rows use `-p_b`).
     pub fn evaluate_with_push(&mut self, net: &Network, dofs: &DofMap, p: &[f64], push: Option<(&[i32], f64)>) {
+        self.hessian = true;
+        self.assemble(net, dofs, p, push);
+    }
+
+    /// [`Evaluation::evaluate_with_push`] without the KKT entries (`entries` and `values` come out
+    /// empty): energy, area and push errors, their gradients. Enough for a line-search trial,
+    /// for a chord step from it and for the convergence test, so that the accepted trial's
+    /// evaluation serves the next step unless that needs a new factorisation.
+    pub fn evaluate_gradient_with_push(
+        &mut self,
+        net: &Network,
+        dofs: &DofMap,
+        p: &[f64],
+        push: Option<(&[i32], f64)>,
+    ) {
+        self.hessian = false;
+        self.assemble(net, dofs, p, push);
+    }
+
+    fn assemble(&mut self, net: &Network, dofs: &DofMap, p: &[f64], push: Option<(&[i32], f64)>) {
         let gamma = net.gamma;
         self.push_error = 0.0;
         self.energy = 0.0;
@@ -140,6 +196,10 @@ impl Evaluation {
             _ => false,
         };
         let mu = if seam_push { p[net.bubbles.len()] } else { 0.0 };
+        if !seam_push {
+            self.push_constant = None;
+        }
+        let mut seam_sum = 0.0;
         if seam_push {
             self.push_vertex_grad.clear();
             self.push_vertex_grad.resize(net.vertices.len(), Vec2::zeros());
@@ -177,6 +237,7 @@ impl Evaluation {
             if seam_push && self.seam[fi] != (0.0, 0.0) {
                 let (d, e) = self.seam[fi];
                 let pa = net.vertices[a].pos;
+                seam_sum += super::moment::seam_term(pa, chord, seg.value, (d, e));
                 let g_a = Vec2::new(d * chord.y, 0.0);
                 let g_c = Vec2::new(d * (0.5 * chord.y + seg.grad[0]), d * (pa.x + 0.5 * chord.x + seg.grad[1]) + e);
                 self.push_vertex_grad[a] += g_a - g_c;
@@ -237,7 +298,7 @@ impl Evaluation {
         self.emit_obstacle_contacts(net, dofs, p);
         if let (Some(row), Some((offsets, target))) = (dofs.push, push) {
             if seam_push {
-                self.emit_seam_push_row(net, dofs, p, row, offsets, target);
+                self.emit_seam_push_row(net, dofs, p, row, offsets, target, seam_sum);
             } else {
                 self.emit_push(net, dofs, p, row, offsets, target);
             }
@@ -286,7 +347,7 @@ impl Evaluation {
 
     /// `(dL/dP) . P''(s)` on the diagonal of every obstacle vertex (see the module docs).
     fn emit_curvature_terms(&mut self, net: &Network, dofs: &DofMap) {
-        let Some(outline) = &net.obstacle else { return };
+        let Some(outline) = &net.obstacle.as_ref().filter(|_| self.hessian) else { return };
         for (vi, v) in net.vertices.iter().enumerate() {
             if let Anchor::Obstacle { s } = v.anchor {
                 let k = dofs.vertex[vi].start;
@@ -297,7 +358,9 @@ impl Evaluation {
 
     /// The push row from the seam films' gradients gathered in the film loop (every vertex and
     /// film gets an entry, so that the pattern does not depend on where the seam runs); the value
-    /// is the whole moment.
+    /// is the constant part plus `seam_sum`, the seam films' terms (the whole moment is walked
+    /// once per topology, for the constant).
+    #[allow(clippy::too_many_arguments)]
     fn emit_seam_push_row(
         &mut self,
         net: &Network,
@@ -306,9 +369,11 @@ impl Evaluation {
         row: usize,
         offsets: &[i32],
         target: f64,
+        seam_sum: f64,
     ) {
         let nb = net.bubbles.len();
-        self.push_error = super::moment::x_moment(net, offsets) - target;
+        let constant = *self.push_constant.get_or_insert_with(|| super::moment::x_moment(net, offsets) - seam_sum);
+        self.push_error = constant + seam_sum - target;
         for v in 0..net.vertices.len() {
             let g = self.push_vertex_grad[v];
             self.add_jac(dofs, p, nb, v, g);
