@@ -53,7 +53,14 @@ pub struct FlowSpec {
     pub iterations: usize,
     /// Iterations discarded as transient before averaging (paper: 600).
     pub transient: usize,
+    /// At every multiple of this iteration the solver's kept KKT analysis is dropped, so that the
+    /// state after it is exactly a recorded checkpoint's (a reused fill order changes round-off);
+    /// 0: never. Part of the spec, not of the recording, so that results depend on the scene only.
+    pub checkpoint_every: usize,
 }
+
+/// Default of [`FlowSpec::checkpoint_every`] (the scene's `recording.checkpoint_every`).
+pub const DEFAULT_CHECKPOINT_EVERY: usize = 100;
 
 /// What one iteration produced.
 #[derive(Clone, Debug, Serialize)]
@@ -67,9 +74,11 @@ pub struct IterationRecord {
     /// Momentum check `W * push_pressure_jump - drag` (exact pressure force); absent without
     /// obstacle or with a y-periodic channel.
     pub momentum_residual: Option<f64>,
-    /// Topological changes during this iteration's relaxation.
+    /// Topological changes during this iteration's relaxation (each one in `topology.events`).
     pub topology: PassCounts,
     pub newton_steps: usize,
+    /// Pieces the push was split into (1 unless its relaxation failed and was retried).
+    pub pieces: usize,
     /// gamma * total film length at the end of the iteration.
     pub energy: f64,
     pub force_residual: f64,
@@ -90,6 +99,19 @@ pub enum FlowError {
     Growth { area: f64, target: f64, source: SolverError },
     #[error("iteration {iteration} failed: {source}")]
     Iteration { iteration: usize, source: SolverError },
+}
+
+/// The whole state of a run between iterations, as a checkpoint holds it (see
+/// [`FlowSpec::checkpoint_every`]); the domain, gamma and obstacle outline of `net` are the
+/// prepared flow's.
+#[derive(Clone, Debug)]
+pub struct FlowState {
+    pub iteration: usize,
+    pub net: Network,
+    pub push: PushConstraint,
+    pub multipliers: Vec<f64>,
+    pub seam_x: f64,
+    pub history: Vec<Network>,
 }
 
 /// A run in progress: the foam with its obstacle, and the push state.
@@ -180,6 +202,9 @@ impl Flow {
             }
         }
         self.iteration = iteration;
+        if self.spec.checkpoint_every > 0 && iteration % self.spec.checkpoint_every == 0 {
+            self.workspace = Workspace::default();
+        }
         let forces = network_obstacle_forces(&self.net, &report.pressures);
         let jump = report.push_pressure_jump.unwrap_or(0.0);
         let momentum_residual = match (forces, self.net.domain.y) {
@@ -193,6 +218,7 @@ impl Flow {
             momentum_residual,
             topology,
             newton_steps,
+            pieces,
             energy: report.energy,
             force_residual: report.force_residual,
             area_residual: report.area_residual,
@@ -203,20 +229,20 @@ impl Flow {
     /// Cut the bubble that a film presses against the obstacle ([`topology::pinch`]), at the
     /// closest such film within the T1 length; the push offsets follow the bubbles (the new one
     /// where its parent was) and the new bubble starts from its parent's pressure.
-    fn pinch(&mut self, push: &mut PushConstraint) -> bool {
+    fn pinch(&mut self, push: &mut PushConstraint) -> Option<topology::ChangeEvent> {
         let l_c = self.spec.solver.t1_length.max(1e-9);
         for c in topology::pinch::pinch_candidates(&self.net, l_c) {
             let mut before = moment::unwrapped_centroids_x(&self.net, &push.offsets);
-            if let Some((parent, _)) = topology::pinch::pinch_off(&mut self.net, &c, topology::NEW_FILM_FACTOR * l_c) {
-                before.push(before[parent]);
+            if let Some(done) = topology::pinch::pinch_off(&mut self.net, &c, topology::NEW_FILM_FACTOR * l_c) {
+                before.push(before[done.parent]);
                 push.offsets = moment::follow_offsets(&self.net, &before);
                 let mu = self.multipliers.pop().unwrap_or(0.0);
-                self.multipliers.push(self.multipliers[parent]);
+                self.multipliers.push(self.multipliers[done.parent]);
                 self.multipliers.push(mu);
-                return true;
+                return Some(done.event);
             }
         }
-        false
+        None
     }
 
     /// Push by `area_step` in `pieces` equal parts, relaxing after each; the last report, and the
@@ -229,17 +255,16 @@ impl Flow {
             let mut push = self.push.clone();
             push.target += lx * self.spec.area_step / pieces as f64;
             let mut pinches = 0;
-            let report = loop {
+            let mut report = loop {
                 let opts = SolverOptions { push: Some(push.clone()), ..self.spec.solver.clone() };
                 match relax_in(&mut self.net, &opts, Some(&self.multipliers), &mut self.workspace) {
                     Ok(report) => break report,
                     // Stuck against the obstacle: a thin bubble is being pinched in two.
                     Err(e @ SolverError::LineSearch { .. }) => {
-                        if pinches >= MAX_PINCHES || !self.pinch(&mut push) {
-                            return Err(e);
-                        }
+                        let event = if pinches < MAX_PINCHES { self.pinch(&mut push) } else { None };
+                        let Some(event) = event else { return Err(e) };
                         pinches += 1;
-                        counts.pinch_off += 1;
+                        counts.push(event);
                     }
                     Err(e) => return Err(e),
                 }
@@ -260,7 +285,7 @@ impl Flow {
             self.multipliers.extend_from_slice(&report.pressures);
             self.multipliers.push(report.push_multiplier.unwrap_or(0.0));
             steps += report.newton_steps;
-            counts.add(report.topology);
+            counts.add(std::mem::take(&mut report.topology));
             last = Some(report);
         }
         Ok((last.expect("at least one piece"), steps, counts))
@@ -273,6 +298,63 @@ impl Flow {
 
     pub fn spec(&self) -> &FlowSpec {
         &self.spec
+    }
+
+    /// The pressures of the current equilibrium (mean zero), one per bubble.
+    pub fn pressures(&self) -> &[f64] {
+        &self.multipliers[..self.net.bubbles.len()]
+    }
+
+    /// The state a checkpoint records (see [`FlowState`]).
+    pub fn state(&self) -> FlowState {
+        FlowState {
+            iteration: self.iteration,
+            net: self.net.clone(),
+            push: self.push.clone(),
+            multipliers: self.multipliers.clone(),
+            seam_x: self.x_cut,
+            history: self.history.clone(),
+        }
+    }
+
+    /// Continue from a checkpoint's state (taken at a multiple of `checkpoint_every`, or 0): the
+    /// same flow, prepared from the same scene, then behaves exactly as the run that wrote it.
+    /// The state must fit this flow (valid networks with its domain, gamma and obstacle; one
+    /// push offset per bubble; one multiplier per bubble plus the push's).
+    pub fn restore(&mut self, state: FlowState) -> Result<(), FlowError> {
+        let bad = |m: String| Err(FlowError::Foam(format!("the checkpoint of iteration {}: {m}", state.iteration)));
+        let nb = state.net.bubbles.len();
+        for (what, net) in std::iter::once(("network", &state.net)).chain(state.history.iter().map(|h| ("history", h)))
+        {
+            if net.domain != self.net.domain || net.gamma != self.net.gamma || net.obstacle != self.net.obstacle {
+                return bad(format!("its {what} is not of this scene's channel and obstacle"));
+            }
+            if let Err(e) = net.validate() {
+                return bad(format!("its {what} is invalid: {e}"));
+            }
+        }
+        if state.push.offsets.len() != nb || state.multipliers.len() != nb + 1 {
+            return bad(format!(
+                "{} push offsets and {} multipliers do not fit {nb} bubbles",
+                state.push.offsets.len(),
+                state.multipliers.len()
+            ));
+        }
+        if state.history.len() > PREDICTOR_ORDER {
+            return bad(format!("{} earlier equilibria, at most {PREDICTOR_ORDER} are kept", state.history.len()));
+        }
+        let finite = state.multipliers.iter().all(|x| x.is_finite()) && state.push.target.is_finite();
+        if !finite || !state.seam_x.is_finite() {
+            return bad("a multiplier, the push target or the seam is not finite".into());
+        }
+        self.iteration = state.iteration;
+        self.net = state.net;
+        self.push = state.push;
+        self.multipliers = state.multipliers;
+        self.x_cut = state.seam_x;
+        self.history = state.history;
+        self.workspace = Workspace::default();
+        Ok(())
     }
 }
 

@@ -12,6 +12,7 @@ pub mod forces;
 pub mod generate;
 pub mod geometry;
 pub mod network;
+pub mod recording;
 pub mod scene;
 pub mod solver;
 pub mod statistics;

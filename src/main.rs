@@ -4,6 +4,11 @@ use clap::{Parser, Subcommand};
 use foamflow::diagnostics::{self, Residuals};
 use foamflow::evolver::{self, ExportOptions};
 use foamflow::flow::{Flow, IterationRecord};
+use foamflow::recording::{
+    self,
+    reader::Recording,
+    session::{Ending, RunRecorder},
+};
 use foamflow::scene::{self, Scene};
 use foamflow::statistics::{self, Summary};
 use foamflow::{generate, solver};
@@ -33,6 +38,13 @@ enum Command {
         /// Print the report as one JSON object on stdout (and nothing else there).
         #[arg(long)]
         json: bool,
+        /// Also record the relaxed foam in this MCAP file (`/run`, and `/frame`, `/solver`,
+        /// `/events` at iteration 0, as the scene's `[recording]` chooses). Default: no recording.
+        #[arg(short, long, value_name = "FILE.mcap")]
+        output: Option<PathBuf>,
+        /// Overwrite the recording if it exists.
+        #[arg(long, requires = "output")]
+        force: bool,
     },
     /// Generate the scene's foam, relax it and write it as a Surface Evolver datafile (each film
     /// as straight segments through its arc; walls as constraints; periodicity as the torus
@@ -63,6 +75,34 @@ enum Command {
         /// Run N iterations instead of the scene's `run.iterations`.
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
         iterations: Option<u64>,
+        /// No progress bar on stderr.
+        #[arg(long)]
+        quiet: bool,
+        /// The recording (MCAP); default: the scene file's name with the extension `.mcap` in the
+        /// current directory (`circle.mcap` for the embedded scene). It is written as the run
+        /// goes, at this name: a killed run leaves it readable up to its last complete chunk.
+        #[arg(short, long, value_name = "FILE.mcap")]
+        output: Option<PathBuf>,
+        /// Overwrite the recording if it exists.
+        #[arg(long)]
+        force: bool,
+        /// Record nothing.
+        #[arg(long, conflicts_with_all = ["output", "force"])]
+        no_record: bool,
+    },
+    /// Continue a recorded run that stopped (interrupted, killed, failed) from its last
+    /// checkpoint: the file then holds the same messages as an uninterrupted run. The new file is
+    /// written beside it and renamed over it once it holds everything the old one did.
+    Resume {
+        /// The recording of `foamflow run`.
+        file: PathBuf,
+        /// Run to N iterations in all instead of the recorded run's number (N may extend a
+        /// complete run).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+        iterations: Option<u64>,
+        /// Print the report as one JSON object on stdout (and nothing else there).
+        #[arg(long)]
+        json: bool,
         /// No progress bar on stderr.
         #[arg(long)]
         quiet: bool,
@@ -159,8 +199,21 @@ impl RelaxSummary {
     }
 }
 
-fn relax(scene_path: Option<PathBuf>, json: bool) -> Result<()> {
-    let (scene, name) = load_scene(scene_path.as_deref(), Scene::default_scene, scene::DEFAULT_SCENE_NAME)?;
+fn relax(scene_path: Option<PathBuf>, json: bool, output: Option<PathBuf>, force: bool) -> Result<()> {
+    if let Some(path) = &output
+        && !force
+        && path.exists()
+    {
+        bail!("`{}` exists; use --force to overwrite it", path.display());
+    }
+    let (scene, name, text) = match scene_path.as_deref() {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read scene file `{}`", path.display()))?;
+            (Scene::from_toml_str(&text, &path.display().to_string())?, path.display().to_string(), text)
+        }
+        None => (Scene::default_scene(), scene::DEFAULT_SCENE_NAME.to_string(), scene::DEFAULT_SCENE_TOML.to_string()),
+    };
 
     let start = Instant::now();
     let mut net = generate::voronoi_foam(&scene.foam_spec())
@@ -198,6 +251,9 @@ fn relax(scene_path: Option<PathBuf>, json: bool) -> Result<()> {
         relaxation_seconds,
     };
     summary.check_finite()?;
+    if let Some(path) = &output {
+        record_relaxed(path, force, &scene, &summary.scene, &text, &net, &report, relaxation_seconds)?;
+    }
 
     let mut out = std::io::stdout().lock();
     if json {
@@ -207,6 +263,74 @@ fn relax(scene_path: Option<PathBuf>, json: bool) -> Result<()> {
         summary.write_text(&mut out).context("cannot write the report")?;
     }
     out.flush().context("cannot write the report")?;
+    Ok(())
+}
+
+/// The recording of `relax -o`: `/run`, then at iteration 0 the relaxed foam's `/frame`, the
+/// relaxation's `/solver` and its `/events`, as the scene's `[recording]` chooses.
+#[allow(clippy::too_many_arguments)]
+fn record_relaxed(
+    path: &Path,
+    force: bool,
+    scene: &Scene,
+    name: &str,
+    text: &str,
+    net: &foamflow::network::Network,
+    report: &solver::RelaxReport,
+    seconds: f64,
+) -> Result<()> {
+    use foamflow::scene::Topic;
+    let settings = scene.recording_settings();
+    let mut topics = vec![recording::RUN_TOPIC];
+    topics
+        .extend([Topic::Frame, Topic::Solver, Topic::Events].into_iter().filter(|t| settings.has(*t)).map(Topic::name));
+    let info = recording::session::run_info(&recording::session::RunInfoParts {
+        command: "relax",
+        scene,
+        scene_name: name,
+        scene_toml: text,
+        net,
+        iterations: 0,
+        transient: 0,
+        topics: &topics,
+    });
+    let header = recording::writer::Header {
+        metadata: recording::session::start_metadata(&info),
+        scene_toml: text,
+        topics: topics.clone(),
+    };
+    let mut rec = recording::writer::Recorder::create(path, force, &header)?;
+    rec.write(recording::RUN_TOPIC, 0, &info)?;
+    let record = IterationRecord {
+        iteration: 0,
+        forces: None,
+        push_pressure_jump: 0.0,
+        momentum_residual: None,
+        topology: report.topology.clone(),
+        newton_steps: report.newton_steps,
+        pieces: 1,
+        energy: report.energy,
+        force_residual: report.force_residual,
+        area_residual: report.area_residual,
+        seconds,
+    };
+    if rec.has(Topic::Solver.name()) {
+        rec.write(Topic::Solver.name(), 0, &recording::convert::solver_stats(&record))?;
+    }
+    if rec.has(Topic::Events.name())
+        && let Some(e) = recording::convert::events(0, &report.topology.events)
+    {
+        rec.write(Topic::Events.name(), 0, &e)?;
+    }
+    if rec.has(Topic::Frame.name()) {
+        rec.write(Topic::Frame.name(), 0, &recording::convert::frame(0, net, &report.pressures))?;
+    }
+    let end = std::collections::BTreeMap::from([
+        ("status".to_string(), "complete".to_string()),
+        ("iterations_done".to_string(), "0".to_string()),
+        ("iterations_requested".to_string(), "0".to_string()),
+    ]);
+    rec.finish(end)?;
     Ok(())
 }
 
@@ -581,8 +705,139 @@ fn no_panic<T>(what: &str, f: impl FnOnce() -> T) -> Result<T> {
     })
 }
 
-fn run_flow(scene_path: Option<PathBuf>, json: bool, iterations: Option<u64>, quiet: bool) -> Result<()> {
-    let (scene, name) = load_scene(scene_path.as_deref(), Scene::default_flow_scene, scene::DEFAULT_FLOW_SCENE_NAME)?;
+/// Where `run` records: the file (default: from the scene's name) and whether to overwrite it.
+struct Output {
+    path: Option<PathBuf>,
+    force: bool,
+}
+
+/// The default recording of `run`: the scene file's stem (or `circle` for the embedded scene)
+/// plus `.mcap`, in the current directory.
+fn default_recording_name(scene_path: Option<&Path>) -> PathBuf {
+    let stem = scene_path.and_then(|p| p.file_stem()).map(|s| s.to_os_string()).unwrap_or_else(|| "circle".into());
+    let mut name = stem;
+    name.push(".mcap");
+    PathBuf::from(name)
+}
+
+/// SIGINT and SIGTERM: the first one asks the run to stop after the current iteration (the
+/// number of the signal is kept); a second one ends the process at once (exit status 128 + the
+/// signal; the recording is then readable up to its last complete chunk).
+struct Stop {
+    signal: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl Stop {
+    fn install() -> Result<Stop> {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, AtomicUsize};
+        let asked = Arc::new(AtomicBool::new(false));
+        let signal = Arc::new(AtomicUsize::new(0));
+        for sig in [SIGINT, SIGTERM] {
+            // Registered first, so it sees the flag as the previous signal left it.
+            signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&asked))
+                .context("cannot install the signal handlers")?;
+            signal_hook::flag::register(sig, Arc::clone(&asked)).context("cannot install the signal handlers")?;
+            signal_hook::flag::register_usize(sig, Arc::clone(&signal), sig as usize)
+                .context("cannot install the signal handlers")?;
+        }
+        Ok(Stop { signal })
+    }
+
+    /// The signal asking to stop, if one came.
+    fn requested(&self) -> Option<i32> {
+        match self.signal.load(std::sync::atomic::Ordering::SeqCst) {
+            0 => None,
+            s => Some(s as i32),
+        }
+    }
+}
+
+fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        signal_hook::consts::SIGINT => "SIGINT",
+        signal_hook::consts::SIGTERM => "SIGTERM",
+        _ => "a signal",
+    }
+}
+
+/// What the iterations of a run (or the resumed part of one) came to.
+struct Iterated {
+    failure: Option<anyhow::Error>,
+    interrupted: Option<i32>,
+}
+
+/// Run the flow to `iterations`, recording each iteration; stop early on a failure (of the
+/// iteration or of the recording) or a signal.
+fn iterate(
+    flow: &mut Flow,
+    iterations: usize,
+    name: &str,
+    recorder: &mut Option<RunRecorder>,
+    records: &mut Vec<IterationRecord>,
+    progress: &mut Progress,
+    stop: &Stop,
+) -> Iterated {
+    for i in flow.iteration() + 1..=iterations {
+        if let Some(sig) = stop.requested() {
+            return Iterated { failure: None, interrupted: Some(sig) };
+        }
+        let step = no_panic(&format!("iteration {i}"), || flow.step()).and_then(|r| {
+            let r = r?;
+            statistics::check_record(&r)?;
+            Ok(r)
+        });
+        let step = step.and_then(|r| {
+            if let Some(rec) = recorder.as_mut() {
+                no_panic(&format!("recording iteration {i}"), || rec.iteration(flow, &r))??;
+            }
+            Ok(r)
+        });
+        match step {
+            Ok(r) => {
+                progress.record(&r);
+                records.push(r);
+            }
+            Err(e) => {
+                let e = e.context(format!(
+                    "the run of scene `{name}` stopped at iteration {i} of {iterations} ({} completed)",
+                    flow.iteration()
+                ));
+                return Iterated { failure: Some(e), interrupted: None };
+            }
+        }
+    }
+    Iterated { failure: None, interrupted: stop.requested() }
+}
+
+/// The scene of `run`: a file or the embedded circle, with its name and text.
+fn load_flow_scene(path: Option<&Path>) -> Result<(Scene, String, String)> {
+    Ok(match path {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read scene file `{}`", path.display()))?;
+            (Scene::from_toml_str(&text, &path.display().to_string())?, path.display().to_string(), text)
+        }
+        None => (Scene::default_flow_scene(), "circle.toml".to_string(), scene::DEFAULT_FLOW_SCENE_TOML.to_string()),
+    })
+}
+
+fn run_flow(
+    scene_path: Option<PathBuf>,
+    json: bool,
+    iterations: Option<u64>,
+    quiet: bool,
+    output: Option<Output>,
+) -> Result<ExitCode> {
+    let (scene, name, text) = load_flow_scene(scene_path.as_deref())?;
+    let out = output.map(|o| (o.path.unwrap_or_else(|| default_recording_name(scene_path.as_deref())), o.force));
+    // Refuse early, before the preparation; the file is created without clobbering later.
+    if let Some((path, false)) = &out
+        && path.exists()
+    {
+        bail!("`{}` exists; use --force to overwrite it", path.display());
+    }
     let mut spec = scene.flow_spec();
     let transient_requested = spec.transient;
     if let Some(n) = iterations {
@@ -590,6 +845,7 @@ fn run_flow(scene_path: Option<PathBuf>, json: bool, iterations: Option<u64>, qu
         // Keep the spec consistent (transient below iterations) for the flow too.
         spec.transient = effective_transient(spec.transient, spec.iterations);
     }
+    let stop = Stop::install()?;
     let start = Instant::now();
     let mut progress = Progress::new(quiet, spec.iterations);
     let prepared = no_panic("preparing the flow", || Flow::prepare(&spec)).and_then(|r| Ok(r?));
@@ -600,82 +856,307 @@ fn run_flow(scene_path: Option<PathBuf>, json: bool, iterations: Option<u64>, qu
             return Err(e.context(format!("cannot prepare the flow of scene `{name}`")));
         }
     };
+    let mut recorder = match &out {
+        Some((path, force)) => {
+            let settings = scene.recording_settings();
+            let topics = recording::session::topics(&settings, flow.net.obstacle.is_some());
+            let info = recording::session::run_info(&recording::session::RunInfoParts {
+                command: "run",
+                scene: &scene,
+                scene_name: &name,
+                scene_toml: &text,
+                net: &flow.net,
+                iterations: spec.iterations,
+                transient: spec.transient,
+                topics: &topics,
+            });
+            let mut rec = RunRecorder::create(path, *force, &info, recording::session::start_metadata(&info))
+                .inspect_err(|_| progress.bar.finish_and_clear())?;
+            rec.start(&flow).inspect_err(|_| progress.bar.finish_and_clear())?;
+            Some(rec)
+        }
+        None => None,
+    };
     let prepare_seconds = start.elapsed().as_secs_f64();
     progress.start_iterations();
-
     let mut records = Vec::with_capacity(spec.iterations);
-    let mut failure = None;
-    for i in 1..=spec.iterations {
-        let step = no_panic(&format!("iteration {i}"), || flow.step()).and_then(|r| {
-            let r = r?;
-            statistics::check_record(&r)?;
-            Ok(r)
-        });
-        match step {
-            Ok(r) => {
-                progress.record(&r);
-                records.push(r);
-            }
-            Err(e) => {
-                failure = Some(e.context(format!(
-                    "the run of scene `{name}` stopped at iteration {i} of {} ({} completed)",
-                    spec.iterations,
-                    i - 1
-                )));
-                break;
-            }
-        }
-    }
+    let done = iterate(&mut flow, spec.iterations, &name, &mut recorder, &mut records, &mut progress, &stop);
     progress.bar.finish_and_clear();
+    let report = RunSummary { name, obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()), transient_requested };
+    report.finish(json, &spec, start, prepare_seconds, &records, flow, recorder, done)
+}
 
-    let done = records.len();
-    let transient = effective_transient(spec.transient, done);
-    if transient != transient_requested && done >= 2 {
-        eprintln!(
-            "note: only {done} iterations done, too few to average after run.transient = {transient_requested}: \
-             averaging after the first {transient} instead"
-        );
-    }
-    let (summary, summary_error) = match Summary::of(&records, transient) {
-        Ok(s) => (Some(s), None),
-        Err(e) => (None, Some(e)),
-    };
-    let report = RunReport {
-        scene: name,
-        obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()),
-        iterations_requested: spec.iterations,
-        iterations_done: done,
-        transient_requested,
-        prepare_seconds,
-        wall_seconds: start.elapsed().as_secs_f64(),
-        error: failure.as_ref().map(|e| messages(e).join(": ")),
-        summary,
-        summary_error: summary_error.as_ref().map(|e| e.to_string()),
-    };
-    let mut out = std::io::stdout().lock();
-    if json {
-        serde_json::to_writer(&mut out, &report).context("cannot write the report")?;
-        writeln!(out).context("cannot write the report")?;
-    } else {
-        report.write_text(&mut out).context("cannot write the report")?;
-    }
-    out.flush().context("cannot write the report")?;
-    match (failure, summary_error) {
-        (Some(e), _) => Err(e),
-        (None, Some(e)) => Err(anyhow::Error::new(e).context("no summary of the run")),
-        (None, None) => Ok(()),
+/// The report of a run (or of a resumed one), printed when its iterations are over.
+struct RunSummary {
+    name: String,
+    obstacle: Option<&'static str>,
+    transient_requested: usize,
+}
+
+impl RunSummary {
+    /// Print the summary, close the recording, and tell how the run ended: the exit status is 0
+    /// for a complete run, 1 for a failure, 128 + the signal for an interrupted one.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        self,
+        json: bool,
+        spec: &foamflow::flow::FlowSpec,
+        start: Instant,
+        prepare_seconds: f64,
+        records: &[IterationRecord],
+        flow: Flow,
+        recorder: Option<RunRecorder>,
+        done: Iterated,
+    ) -> Result<ExitCode> {
+        let Iterated { failure, interrupted } = done;
+        let count = records.len();
+        let transient = effective_transient(spec.transient, count);
+        if transient != self.transient_requested && count >= 2 {
+            eprintln!(
+                "note: only {count} iterations done, too few to average after run.transient = {}: \
+                 averaging after the first {transient} instead",
+                self.transient_requested
+            );
+        }
+        let (summary, summary_error) = match Summary::of(records, transient) {
+            Ok(s) => (Some(s), None),
+            Err(e) => (None, Some(e)),
+        };
+        let interrupted_message = interrupted.map(|sig| {
+            format!("interrupted by {} after iteration {} of {}", signal_name(sig), flow.iteration(), spec.iterations)
+        });
+        let report = RunReport {
+            scene: self.name,
+            obstacle: self.obstacle,
+            iterations_requested: spec.iterations,
+            iterations_done: flow.iteration(),
+            transient_requested: self.transient_requested,
+            prepare_seconds,
+            wall_seconds: start.elapsed().as_secs_f64(),
+            error: failure.as_ref().map(|e| messages(e).join(": ")).or(interrupted_message.clone()),
+            summary,
+            summary_error: summary_error.as_ref().map(|e| e.to_string()),
+        };
+        let mut out = std::io::stdout().lock();
+        if json {
+            serde_json::to_writer(&mut out, &report).context("cannot write the report")?;
+            writeln!(out).context("cannot write the report")?;
+        } else {
+            report.write_text(&mut out).context("cannot write the report")?;
+        }
+        out.flush().context("cannot write the report")?;
+        let ending = match (&failure, &interrupted_message) {
+            (Some(e), _) => Ending::Failed(messages(e).join(": ")),
+            (None, Some(m)) => Ending::Interrupted(m.clone()),
+            (None, None) => Ending::Complete,
+        };
+        let closed = match recorder {
+            Some(rec) => Some(no_panic("closing the recording", || rec.finish(&flow, &ending, spec.iterations))??),
+            None => None,
+        };
+        if let Some(path) = &closed {
+            eprintln!("recorded to {}", path.display());
+        }
+        match (failure, interrupted, summary_error) {
+            (Some(e), _, _) => {
+                if let Some(path) = &closed {
+                    eprintln!(
+                        "the recording is closed; `foamflow resume {}` retries from its last checkpoint",
+                        path.display()
+                    );
+                }
+                Err(e)
+            }
+            (None, Some(sig), _) => {
+                eprintln!("foamflow: {}", interrupted_message.unwrap_or_default());
+                if let Some(path) = &closed {
+                    eprintln!(
+                        "foamflow: the recording {} is closed (summary and index written); continue with `foamflow resume {}`",
+                        path.display(),
+                        path.display()
+                    );
+                }
+                Ok(ExitCode::from((128 + sig) as u8))
+            }
+            (None, None, Some(e)) => Err(anyhow::Error::new(e).context("no summary of the run")),
+            (None, None, None) => Ok(ExitCode::SUCCESS),
+        }
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
+/// The records of the iterations up to `upto` as a recording's `/solver` and `/forces` hold
+/// them (for the summary of a resumed run); `None` if it has no `/solver`.
+fn records_from(rec: &Recording, upto: usize, with_obstacle: bool) -> Result<Option<Vec<IterationRecord>>> {
+    use recording::proto;
+    if !rec.topics().contains(&"/solver") || (with_obstacle && !rec.topics().contains(&"/forces")) {
+        return Ok(None);
+    }
+    let solver: Vec<proto::SolverStats> = rec.decode("/solver").map_err(anyhow::Error::msg)?;
+    let forces: Vec<proto::Forces> =
+        if with_obstacle { rec.decode("/forces").map_err(anyhow::Error::msg)? } else { vec![] };
+    let v = |v: Option<proto::Vec2>| v.map_or([0.0; 2], |v| [v.x, v.y]);
+    let mut out = Vec::new();
+    for s in solver.iter().filter(|s| s.iteration as usize <= upto) {
+        let f = forces.iter().find(|f| f.iteration == s.iteration);
+        out.push(IterationRecord {
+            iteration: s.iteration as usize,
+            forces: f.map(|f| foamflow::forces::ObstacleForces {
+                network: v(f.network),
+                pressure_paper: v(f.pressure_paper),
+                pressure_exact: v(f.pressure_exact),
+                drag: f.drag,
+                lift: f.lift,
+                drag_paper: f.drag_paper,
+                lift_paper: f.lift_paper,
+                torque_network: f.torque_network,
+                torque_pressure: f.torque_pressure,
+                torque: f.torque,
+            }),
+            push_pressure_jump: s.push_pressure_jump,
+            momentum_residual: f.and_then(|f| f.momentum_residual),
+            topology: foamflow::topology::PassCounts {
+                t1: s.t1 as usize,
+                foot_on: s.foot_on as usize,
+                foot_off: s.foot_off as usize,
+                pinch_off: s.pinch_off as usize,
+                events: Vec::new(),
+            },
+            newton_steps: s.newton_steps as usize,
+            pieces: s.pieces as usize,
+            energy: s.energy,
+            force_residual: s.force_residual,
+            area_residual: s.area_residual,
+            seconds: s.wall_seconds,
+        });
+    }
+    Ok((out.len() == upto).then_some(out))
+}
+
+fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Result<ExitCode> {
+    use prost::Message;
+    use recording::proto;
+    let old = Recording::read(file)?;
+    let format = |reason: String| anyhow::anyhow!("cannot resume `{}`: {reason}", file.display());
+    let run = old.topic(recording::RUN_TOPIC).next().ok_or_else(|| format("it has no `/run` message".into()))?;
+    let info = proto::RunInfo::decode(&run.data[..]).map_err(|e| format(format!("its `/run` message: {e}")))?;
+    if info.command != "run" {
+        return Err(format(format!("it records `foamflow {}`, not a run", info.command)));
+    }
+    let scene = Scene::from_toml_str(&info.scene_toml, &info.scene_name)
+        .with_context(|| format!("cannot resume `{}`: its scene", file.display()))?;
+    let reached = old.messages.iter().map(|m| m.iteration()).max().unwrap_or(0);
+    let checkpoints: Vec<proto::Checkpoint> = old.decode("/checkpoint").map_err(format)?;
+    let Some(checkpoint) = checkpoints.into_iter().rfind(|c| c.iteration as usize <= reached) else {
+        return Err(format("it has no checkpoint (record the `checkpoint` topic to be able to resume)".into()));
+    };
+    let requested = match iterations {
+        Some(n) => usize::try_from(n).context("--iterations is too large")?,
+        None => info.iterations as usize,
+    };
+    let complete =
+        old.complete && old.metadata("foamflow.end").is_some_and(|m| m.get("status").is_some_and(|s| s == "complete"));
+    if complete && reached >= requested {
+        bail!(
+            "`{}` is a complete run of {reached} iterations: nothing to resume (use --iterations N with N > {reached} to extend it)",
+            file.display()
+        );
+    }
+    if requested < reached {
+        bail!("--iterations {requested} is below the {reached} iterations `{}` already holds", file.display());
+    }
+    let mut spec = scene.flow_spec();
+    spec.iterations = requested;
+    spec.transient = if requested == info.iterations as usize {
+        info.transient as usize
+    } else {
+        effective_transient(scene.run_settings().transient, requested)
+    };
+    let stop = Stop::install()?;
+    let start = Instant::now();
+    let mut progress = Progress::new(quiet, requested);
+    let mut flow = no_panic("preparing the flow", || Flow::prepare(&spec))
+        .and_then(|r| Ok(r?))
+        .inspect_err(|_| progress.bar.finish_and_clear())
+        .with_context(|| format!("cannot prepare the flow of scene `{}`", info.scene_name))?;
+    let state = recording::convert::state_from(&checkpoint, &flow.net).map_err(|e| format(e.to_string()))?;
+    flow.restore(state).map_err(|e| format(e.to_string()))?;
+    let c = flow.iteration();
+    // The file beside the original, renamed over it once it holds at least as much.
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(file.file_name().context("the recording is not a file name")?);
+    tmp_name.push(format!(".resume-{}", std::process::id()));
+    let tmp = dir.join(tmp_name);
+    let info = proto::RunInfo { iterations: requested as u32, transient: spec.transient as u32, ..info };
+    let metadata = old.metadata("foamflow").cloned().unwrap_or_default();
+    let mut rec = RunRecorder::create(&tmp, false, &info, metadata)?;
+    let boundary = recording::writer::log_time(c);
+    let (earlier, later): (Vec<_>, Vec<_>) = old.messages.iter().cloned().partition(|m| m.log_time <= boundary);
+    rec.copy(&earlier, &later)?;
+    rec.resumed_from = Some(c);
+    let mut records = records_from(&old, c, flow.net.obstacle.is_some())?.unwrap_or_default();
+    progress.bar.set_position(c as u64);
+    let prepare_seconds = start.elapsed().as_secs_f64();
+    progress.start_iterations();
+    progress.bar.set_position(c as u64);
+    if !quiet {
+        eprintln!("resuming `{}` from its checkpoint at iteration {c} (it reached {reached})", file.display());
+    }
+    let mut recorder = Some(rec);
+    let done = iterate(&mut flow, requested, &info.scene_name, &mut recorder, &mut records, &mut progress, &stop);
+    progress.bar.finish_and_clear();
+    let mut rec = recorder.expect("still recording");
+    if !rec.mismatches.is_empty() {
+        eprintln!(
+            "warning: {} regenerated messages differ from the recorded ones (first: {})",
+            rec.mismatches.len(),
+            rec.mismatches[0]
+        );
+    }
+    let reached_again = flow.iteration() >= reached;
+    rec.mismatches.clear();
+    let report = RunSummary {
+        name: info.scene_name.clone(),
+        obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()),
+        transient_requested: spec.transient,
+    };
+    // The resumed file replaces the original only if it has everything the original had.
+    let tmp_path = tmp.clone();
+    let code = report.finish(json, &spec, start, prepare_seconds, &records, flow, Some(rec), done);
+    if reached_again && tmp_path.exists() {
+        std::fs::rename(&tmp_path, file)
+            .with_context(|| format!("cannot rename `{}` to `{}`", tmp_path.display(), file.display()))?;
+        eprintln!("`{}` now holds the resumed run", file.display());
+    } else if tmp_path.exists() {
+        let _ = std::fs::remove_file(&tmp_path);
+        eprintln!("`{}` is unchanged (the resumed run stopped before reaching iteration {reached})", file.display());
+    }
+    code
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    let done = |r: Result<()>| r.map(|()| ExitCode::SUCCESS);
     match cli.command {
-        Command::Relax { scene, json } => relax(scene, json),
-        Command::Run { scene, json, iterations, quiet } => run_flow(scene, json, iterations, quiet),
-        Command::ExportEvolver { scene, output, segments, force } => export_evolver(scene, output, segments, force),
-        Command::Bench { sizes, repeats, json } => bench(&sizes, repeats, json),
+        Command::Relax { scene, json, output, force } => done(relax(scene, json, output, force)),
+        Command::Run { scene, json, iterations, quiet, output, force, no_record } => {
+            let output = (!no_record).then(|| Output { path: output, force });
+            run_flow(scene, json, iterations, quiet, output)
+        }
+        Command::Resume { file, iterations, json, quiet } => resume(&file, iterations, json, quiet),
+        Command::ExportEvolver { scene, output, segments, force } => {
+            done(export_evolver(scene, output, segments, force))
+        }
+        Command::Bench { sizes, repeats, json } => done(bench(&sizes, repeats, json)),
         Command::Schema => {
             let mut out = std::io::stdout().lock();
-            out.write_all(scene::json_schema().as_bytes()).and_then(|()| out.flush()).context("cannot write the schema")
+            done(
+                out.write_all(scene::json_schema().as_bytes())
+                    .and_then(|()| out.flush())
+                    .context("cannot write the schema"),
+            )
         }
     }
 }
@@ -696,7 +1177,7 @@ fn messages(err: &anyhow::Error) -> Vec<String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(err) => {
             let messages = messages(&err);
             eprintln!("error: {}", messages[0]);
@@ -732,7 +1213,8 @@ mod tests {
             }),
             push_pressure_jump: drag / 0.8,
             momentum_residual: with_obstacle.then_some(2e-12),
-            topology: PassCounts { t1: iteration % 2, foot_on: 0, foot_off: 1, pinch_off: 0 },
+            topology: PassCounts { t1: iteration % 2, foot_on: 0, foot_off: 1, pinch_off: 0, events: Vec::new() },
+            pieces: 1,
             newton_steps: 5,
             energy: 45.1,
             force_residual: 1e-11,

@@ -71,6 +71,11 @@ pub struct Scene {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schemars(with = "Run")]
     pub run: Option<Run>,
+    /// What `foamflow run` (and `relax -o`) records in its MCAP file. Optional: when absent,
+    /// every topic is recorded, a frame every iteration, a checkpoint every 100.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "Recording")]
+    pub recording: Option<Recording>,
 }
 
 /// The channel: periodic in x, bounded in y by two free-slip walls (films meet them at 90
@@ -499,6 +504,87 @@ impl Default for Run {
     }
 }
 
+/// A topic of a recording besides `/run` (which is always written).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Topic {
+    /// `/frame`: the whole film network and the bubbles (area, pressure, centroid, sides).
+    Frame,
+    /// `/forces`: forces on the obstacle every iteration (scenes with an obstacle only; ignored
+    /// without).
+    Forces,
+    /// `/solver`: Newton steps, residuals, energy, topological counts, wall time per iteration.
+    Solver,
+    /// `/events`: every topological change (kind, position, bubbles), per iteration.
+    Events,
+    /// `/checkpoint`: the exact state every `checkpoint_every` iterations (needed by
+    /// `foamflow resume`).
+    Checkpoint,
+}
+
+impl Topic {
+    pub const ALL: [Topic; 5] = [Topic::Frame, Topic::Forces, Topic::Solver, Topic::Events, Topic::Checkpoint];
+
+    /// The MCAP topic name, e.g. `/frame`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Frame => "/frame",
+            Topic::Forces => "/forces",
+            Topic::Solver => "/solver",
+            Topic::Events => "/events",
+            Topic::Checkpoint => "/checkpoint",
+        }
+    }
+}
+
+fn default_topics() -> Vec<Topic> {
+    Topic::ALL.to_vec()
+}
+fn default_frame_every() -> usize {
+    1
+}
+fn default_checkpoint_every() -> usize {
+    crate::flow::DEFAULT_CHECKPOINT_EVERY
+}
+
+/// The recording (an MCAP file of protobuf messages, see `proto/`): which topics, how often.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Recording {
+    /// Topics to record, a list of `"frame"`, `"forces"`, `"solver"`, `"events"`,
+    /// `"checkpoint"`, each at most once (`/run` is always written). Default: all five.
+    #[serde(default = "default_topics")]
+    pub topics: Vec<Topic>,
+    /// A full frame (`/frame`) is written at iteration 0, every `frame_every` iterations, and at
+    /// the last iteration done. Default: 1 (every iteration); at least 1.
+    #[serde(default = "default_frame_every")]
+    #[schemars(range(min = 1))]
+    pub frame_every: usize,
+    /// A checkpoint (`/checkpoint`) is written at iteration 0 and every `checkpoint_every`
+    /// iterations; `foamflow resume` continues from the last one. At these iterations every run
+    /// drops the solver's kept analysis (recorded or not, so results depend on the scene only).
+    /// Default: 100; at least 1.
+    #[serde(default = "default_checkpoint_every")]
+    #[schemars(range(min = 1))]
+    pub checkpoint_every: usize,
+}
+
+impl Default for Recording {
+    fn default() -> Self {
+        Recording {
+            topics: default_topics(),
+            frame_every: default_frame_every(),
+            checkpoint_every: default_checkpoint_every(),
+        }
+    }
+}
+
+impl Recording {
+    pub fn has(&self, topic: Topic) -> bool {
+        self.topics.contains(&topic)
+    }
+}
+
 /// One impossible value in a scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Problem {
@@ -668,6 +754,21 @@ impl Scene {
             }
             c.positive("run.area_step", run.area_step);
         }
+        if let Some(r) = &self.recording {
+            let mut seen = Vec::new();
+            for t in &r.topics {
+                if seen.contains(t) {
+                    c.fail("recording.topics", format!("{:?}", t.name().trim_start_matches('/')), "is listed twice");
+                }
+                seen.push(*t);
+            }
+            if r.frame_every < 1 {
+                c.fail("recording.frame_every", r.frame_every, "must be at least 1");
+            }
+            if r.checkpoint_every < 1 {
+                c.fail("recording.checkpoint_every", r.checkpoint_every, "must be at least 1");
+            }
+        }
         if let Some(obstacle) = &self.obstacle {
             // The outline is only built when the channel and foam are sound (it needs A_b).
             let channel_ok = c.problems.is_empty();
@@ -821,6 +922,11 @@ impl Scene {
         self.channel.length * self.channel.width / self.foam.bubbles as f64
     }
 
+    /// The `[recording]` keys, defaults for what is absent.
+    pub fn recording_settings(&self) -> Recording {
+        self.recording.clone().unwrap_or_default()
+    }
+
     /// The `[run]` keys, defaults for what is absent.
     pub fn run_settings(&self) -> Run {
         self.run.clone().unwrap_or_default()
@@ -849,6 +955,7 @@ impl Scene {
             area_step: run.area_step,
             iterations: run.iterations,
             transient: run.transient,
+            checkpoint_every: self.recording_settings().checkpoint_every,
         }
     }
 }

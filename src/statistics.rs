@@ -264,8 +264,16 @@ impl Summary {
             max_abs: m.iter().fold(0.0, |a: f64, x| a.max(x.abs())),
             residual: Stat::of(&m),
         });
+        // Counts only: the events are not summarised.
         let totals = records.iter().fold(crate::topology::PassCounts::default(), |mut t, r| {
-            t.add(r.topology);
+            let c = &r.topology;
+            t.add(crate::topology::PassCounts {
+                t1: c.t1,
+                foot_on: c.foot_on,
+                foot_off: c.foot_off,
+                pinch_off: c.pinch_off,
+                events: Vec::new(),
+            });
             t
         });
         let summary = Summary {
@@ -376,7 +384,8 @@ mod tests {
             }),
             push_pressure_jump: drag / 0.8,
             momentum_residual: Some(if iteration.is_multiple_of(2) { 1e-12 } else { -3e-12 }),
-            topology: PassCounts { t1: iteration % 3, foot_on: 1, foot_off: 0, pinch_off: 0 },
+            topology: PassCounts { t1: iteration % 3, foot_on: 1, foot_off: 0, pinch_off: 0, events: Vec::new() },
+            pieces: 1,
             newton_steps: 4,
             energy: 45.0,
             force_residual: 1e-11,

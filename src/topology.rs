@@ -9,7 +9,7 @@ pub mod pinch;
 
 use crate::geometry::Vec2;
 use crate::geometry::arc::{cross, rotate};
-use crate::network::{Anchor, BubbleId, FilmId, Network, Side, Vertex, VertexId};
+use crate::network::{Anchor, Boundary, BubbleId, FilmId, Network, Side, Vertex, VertexId};
 
 /// The film created by a T1 is this many times the T1 threshold, so it cannot flip straight back.
 pub const NEW_FILM_FACTOR: f64 = 1.5;
@@ -29,16 +29,78 @@ impl Change {
             Change::FootOff(t) => vec![t.l, t.r, t.t],
         }
     }
+
+    /// The record of this change, made against the network before it is applied.
+    fn event(&self, net: &Network) -> ChangeEvent {
+        let ids = |bs: &[BubbleId]| bs.iter().map(|&b| net.bubbles[b].id).collect();
+        let film_mid = |f: FilmId| in_cell(net, net.vertices[net.films[f].ends[0]].pos + net.chord(f) * 0.5);
+        match self {
+            Change::T1(t) => ChangeEvent {
+                kind: ChangeKind::T1,
+                position: film_mid(t.f),
+                bubbles: ids(&[t.p, t.q, t.r, t.s]),
+                boundary: None,
+            },
+            Change::FootOn(t) => ChangeEvent {
+                kind: ChangeKind::FootOn,
+                position: film_mid(t.g),
+                bubbles: ids(&[t.t, t.l, t.r]),
+                boundary: net.vertices[t.w].anchor.boundary(),
+            },
+            Change::FootOff(t) => {
+                let side = net.bubbles[t.t].sides[t.side];
+                let Side::Contact { boundary, from, .. } = side else { unreachable!("planned on a contact") };
+                ChangeEvent {
+                    kind: ChangeKind::FootOff,
+                    position: in_cell(net, net.vertices[from].pos + side_chord(net, side) * 0.5),
+                    bubbles: ids(&[t.t, t.l, t.r]),
+                    boundary: Some(boundary),
+                }
+            }
+        }
+    }
 }
 
-/// What one pass did.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+/// The kind of a topological change.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChangeKind {
+    /// Neighbour swap of a short film between free vertices.
+    T1,
+    /// A short film's foot slides on to a wall or the obstacle: a bubble gains a contact.
+    FootOn,
+    /// A short contact comes off its boundary: a bubble loses it.
+    FootOff,
+    /// A thin bubble cut in two between a film and the obstacle ([`pinch`]).
+    PinchOff,
+}
+
+/// One topological change, as recorded (`/events`): what, where, and which bubbles (stable ids).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChangeEvent {
+    pub kind: ChangeKind,
+    /// The midpoint of the changed film's or contact's chord just before the change (for a
+    /// pinch-off the outline point the film touched), wrapped into the fundamental cell.
+    pub position: Vec2,
+    /// T1: the two bubbles that lose their contact, then the two that gain one; foot on / off:
+    /// the bubble that gains / loses the boundary, then its two neighbours there; pinch-off: the
+    /// bubble cut, the new bubble, then the pressing bubble.
+    pub bubbles: Vec<u64>,
+    /// The boundary concerned (`None` for a T1).
+    pub boundary: Option<Boundary>,
+}
+
+/// What one pass (or a relaxation, an iteration) did: the changes in the order they were made,
+/// and their counts by kind. Changes are only added through [`PassCounts::push`], so the counts
+/// are always those of `events`.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PassCounts {
     pub t1: usize,
     pub foot_on: usize,
     pub foot_off: usize,
     /// Thin bubbles cut in two between a film and the obstacle ([`pinch`]).
     pub pinch_off: usize,
+    #[serde(skip)]
+    pub events: Vec<ChangeEvent>,
 }
 
 impl PassCounts {
@@ -46,12 +108,29 @@ impl PassCounts {
         self.t1 + self.foot_on + self.foot_off + self.pinch_off
     }
 
+    /// Append a change and count it.
+    pub fn push(&mut self, event: ChangeEvent) {
+        *match event.kind {
+            ChangeKind::T1 => &mut self.t1,
+            ChangeKind::FootOn => &mut self.foot_on,
+            ChangeKind::FootOff => &mut self.foot_off,
+            ChangeKind::PinchOff => &mut self.pinch_off,
+        } += 1;
+        self.events.push(event);
+    }
+
     pub fn add(&mut self, other: PassCounts) {
         self.t1 += other.t1;
         self.foot_on += other.foot_on;
         self.foot_off += other.foot_off;
         self.pinch_off += other.pinch_off;
+        self.events.extend(other.events);
     }
+}
+
+/// A point wrapped into the fundamental cell.
+pub(crate) fn in_cell(net: &Network, p: Vec2) -> Vec2 {
+    p - net.domain.offset(net.domain.wrap_shift(p))
 }
 
 /// Something shorter than the threshold: a film, or a bubble's boundary contact.
@@ -127,20 +206,14 @@ fn apply_pass(net: &mut Network, mut short: Vec<(f64, Short)>, t1_length: f64) -
         _ => (0, 0),
     });
     for change in plans {
+        // Recorded before the change, while the plan's film or contact is still there.
+        let event = change.event(net);
         match change {
-            Change::T1(t) => {
-                apply_t1(net, &t, new_length);
-                counts.t1 += 1;
-            }
-            Change::FootOn(t) => {
-                apply_foot_on(net, &t, new_length);
-                counts.foot_on += 1;
-            }
-            Change::FootOff(t) => {
-                apply_foot_off(net, &t, new_length);
-                counts.foot_off += 1;
-            }
+            Change::T1(t) => apply_t1(net, &t, new_length),
+            Change::FootOn(t) => apply_foot_on(net, &t, new_length),
+            Change::FootOff(t) => apply_foot_off(net, &t, new_length),
         }
+        counts.push(event);
     }
     counts
 }

@@ -265,7 +265,7 @@ fn small_flow() -> String {
 
 #[test]
 fn run_small_flow_json_has_the_fields() {
-    let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--json"]);
+    let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--json", "--no-record"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
@@ -314,7 +314,7 @@ fn run_small_flow_json_has_the_fields() {
 
 #[test]
 fn run_small_flow_prints_a_table() {
-    let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--quiet"]);
+    let out = foamflow(&["run", &small_flow(), "--iterations", "5", "--quiet", "--no-record"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     let text = String::from_utf8(out.stdout).unwrap();
@@ -330,7 +330,7 @@ fn run_small_flow_prints_a_table() {
 fn run_without_obstacle_has_no_forces() {
     let text = FLOW.split("[obstacle]").next().unwrap().to_string() + "[run]\niterations = 4\ntransient = 1\n";
     let path = scene_file("run-no-obstacle.toml", &text);
-    let out = foamflow(&["run", path.to_str().unwrap(), "--json"]);
+    let out = foamflow(&["run", path.to_str().unwrap(), "--json", "--no-record"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["obstacle"].is_null() && v["summary"]["forces"].is_null() && v["summary"]["momentum"].is_null(), "{v}");

@@ -12,6 +12,7 @@
 use crate::geometry::Vec2;
 use crate::geometry::arc::{point_at, rotate};
 use crate::network::{Anchor, Boundary, Bubble, BubbleId, Film, FilmId, Network, Side, Vertex};
+use crate::topology::{ChangeEvent, ChangeKind};
 
 /// Samples along a film when looking for where it touches the obstacle.
 const SAMPLES: usize = 32;
@@ -63,18 +64,35 @@ pub fn pinch_candidates(net: &Network, gap: f64) -> Vec<PinchCandidate> {
     out
 }
 
+/// A pinch-off done: the pinched bubble's index, the new bubble's (the last), and the record.
+#[derive(Clone, Debug)]
+pub struct Pinched {
+    pub parent: BubbleId,
+    pub new: BubbleId,
+    pub event: ChangeEvent,
+}
+
 /// Cut the bubble pressed between candidate `c`'s film and the obstacle (see the module docs);
-/// the new obstacle vertices are `new_length` apart. Returns the pinched bubble's index and the
-/// new bubble's (the last), or `None` with the network unchanged when the geometry is not a pinch (the film's obstacle
-/// side has no contact around the touching point) or the cut would leave an invalid network.
-pub fn pinch_off(net: &mut Network, c: &PinchCandidate, new_length: f64) -> Option<(BubbleId, BubbleId)> {
+/// the new obstacle vertices are `new_length` apart. `None`, with the network unchanged, when the
+/// geometry is not a pinch (the film's obstacle side has no contact around the touching point) or
+/// the cut would leave an invalid network.
+pub fn pinch_off(net: &mut Network, c: &PinchCandidate, new_length: f64) -> Option<Pinched> {
     let before = net.clone();
     let done = try_pinch_off(net, c, new_length);
-    if done.is_none() || net.validate().is_err() {
+    let Some((parent, new)) = done.filter(|_| net.validate().is_ok()) else {
         *net = before;
         return None;
-    }
-    done
+    };
+    // The film keeps the pressing bubble on its right (see `try_pinch_off`).
+    let pressing = net.films[c.film].bubbles[1];
+    let touch = before.obstacle.as_ref().map_or(Vec2::zeros(), |o| o.point(c.s));
+    let event = ChangeEvent {
+        kind: ChangeKind::PinchOff,
+        position: crate::topology::in_cell(net, touch),
+        bubbles: [parent, new, pressing].iter().map(|&b| net.bubbles[b].id).collect(),
+        boundary: Some(Boundary::Obstacle),
+    };
+    Some(Pinched { parent, new, event })
 }
 
 fn try_pinch_off(net: &mut Network, c: &PinchCandidate, new_length: f64) -> Option<(BubbleId, BubbleId)> {

@@ -27,6 +27,7 @@ pub fn channel_flow(bubbles: usize, seed: u64, shape: Shape, a_r: f64, iteration
         area_step: 5e-4,
         iterations,
         transient: 0,
+        checkpoint_every: foamflow::flow::DEFAULT_CHECKPOINT_EVERY,
     }
 }
 
