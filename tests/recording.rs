@@ -1,0 +1,497 @@
+//! Recordings: round trip, independent readers (prost-reflect here, the Python `mcap` library
+//! through `tools/read_mcap.py`), determinism, files cut short, resume, garbage, SIGINT, and the
+//! refusal to overwrite. Small foams (100 bubbles, tens of iterations) keep this quick.
+use foamflow::flow::{Flow, FlowState};
+use foamflow::recording::reader::{Recording, StoredMessage};
+use foamflow::recording::session::same_payload;
+use foamflow::recording::writer::{Header, Recorder};
+use foamflow::recording::{convert, proto};
+use foamflow::scene::Scene;
+use prost::Message;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const SCENE: &str = "[channel]\nlength = 0.4\nwidth = 0.3\n[foam]\nbubbles = 100\nseed = 1\n\
+                     [obstacle]\nshape = { kind = \"circle\" }\narea_ratio = 4.0\ngrowth_steps = 5\n\
+                     [run]\niterations = 24\ntransient = 8\n\
+                     [recording]\nframe_every = 3\ncheckpoint_every = 5\n";
+
+fn foamflow(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_foamflow")).args(args).current_dir(dir).output().expect("cannot run foamflow")
+}
+
+/// A fresh empty directory with the test scene in it (`s.toml`).
+fn fresh_dir(name: &str, scene: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("recording").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("s.toml"), scene).unwrap();
+    dir
+}
+
+fn succeeds(dir: &Path, args: &[&str]) -> Output {
+    let out = foamflow(dir, args);
+    assert!(out.status.success(), "foamflow {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+/// Run `foamflow ARGS`, expect a clean failure (non-zero exit, `error: ...`, no panic).
+fn fails(dir: &Path, args: &[&str]) -> String {
+    let out = foamflow(dir, args);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "expected failure of {args:?}: {stderr}");
+    assert!(stderr.contains("error: "), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+/// The recording of the test scene, made once per test that needs it.
+fn recorded(name: &str) -> (PathBuf, Recording) {
+    let dir = fresh_dir(name, SCENE);
+    succeeds(&dir, &["run", "s.toml", "--quiet"]);
+    let path = dir.join("s.mcap");
+    let rec = Recording::read(&path).unwrap();
+    (path, rec)
+}
+
+/// Messages comparable across runs: topic, log_time, sequence and payload (wall-clock fields
+/// compared as equal, publish times ignored).
+fn assert_same_messages(a: &[StoredMessage], b: &[StoredMessage], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: message counts");
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert_eq!((&x.topic, x.log_time, x.sequence), (&y.topic, y.log_time, y.sequence), "{what}: message {k}");
+        assert!(
+            same_payload(&x.topic, &x.data, &y.data),
+            "{what}: message {k} ({} at {}) differs",
+            x.topic,
+            x.log_time
+        );
+    }
+}
+
+#[test]
+fn a_run_records_every_topic_as_the_scene_asks() {
+    let (_, rec) = recorded("topics");
+    assert!(rec.complete && rec.cut.is_none(), "{:?}", rec.cut);
+    assert_eq!(rec.topics(), ["/run", "/frame", "/forces", "/solver", "/events", "/checkpoint"]);
+    let iterations = |topic: &str| rec.topic(topic).map(|m| m.iteration()).collect::<Vec<_>>();
+    assert_eq!(iterations("/run"), [0]);
+    assert_eq!(iterations("/frame"), [0, 3, 6, 9, 12, 15, 18, 21, 24]);
+    assert_eq!(iterations("/checkpoint"), [0, 5, 10, 15, 20]);
+    assert_eq!(iterations("/solver"), (1..=24).collect::<Vec<_>>());
+    assert_eq!(iterations("/forces"), (1..=24).collect::<Vec<_>>());
+    assert_eq!(rec.messages[0].topic, "/run", "/run comes first");
+    // Every payload's iteration field agrees with its log_time (one iteration = 1e9 ns).
+    for f in rec.decode::<proto::Frame>("/frame").unwrap().iter().zip(iterations("/frame")) {
+        assert_eq!(f.0.iteration as usize, f.1);
+    }
+    let info = proto::RunInfo::decode(&rec.messages[0].data[..]).unwrap();
+    assert_eq!((info.command.as_str(), info.iterations, info.transient, info.seed), ("run", 24, 8, 1));
+    assert_eq!(info.scene_toml, SCENE);
+    let settings = info.recording.unwrap();
+    assert_eq!((settings.frame_every, settings.checkpoint_every), (3, 5));
+    assert!(info.obstacle.is_some_and(|o| o.shape == "circle" && !o.outline.is_empty()));
+    // Events: their counts are the solver statistics' counts, iteration by iteration.
+    let solver = rec.decode::<proto::SolverStats>("/solver").unwrap();
+    let events = rec.decode::<proto::TopologyEvents>("/events").unwrap();
+    for s in &solver {
+        let e = events.iter().find(|e| e.iteration == s.iteration).map_or(&[][..], |e| &e.events[..]);
+        let count = |k: proto::EventKind| e.iter().filter(|x| x.kind == k as i32).count() as u32;
+        assert_eq!(
+            (s.t1, s.foot_on, s.foot_off, s.pinch_off),
+            (
+                count(proto::EventKind::T1),
+                count(proto::EventKind::FootOn),
+                count(proto::EventKind::FootOff),
+                count(proto::EventKind::PinchOff)
+            ),
+            "iteration {}",
+            s.iteration
+        );
+    }
+    assert!(solver.iter().map(|s| s.t1 + s.foot_on + s.foot_off).sum::<u32>() > 0, "the test run has some changes");
+    // The scene, attached and in the metadata; the end metadata says the run is complete.
+    assert!(
+        rec.attachments.iter().any(|(n, t, d)| n == "scene.toml" && t == "application/toml" && d == SCENE.as_bytes())
+    );
+    assert_eq!(rec.metadata("foamflow").unwrap()["seed"], "1");
+    let end = rec.metadata("foamflow.end").unwrap();
+    assert_eq!((end["status"].as_str(), end["iterations_done"].as_str()), ("complete", "24"));
+}
+
+#[test]
+fn topics_and_intervals_follow_the_scene_and_a_scene_without_obstacle_has_no_forces() {
+    let scene = SCENE.split("[obstacle]").next().unwrap().to_string()
+        + "[run]\niterations = 6\ntransient = 2\n[recording]\ntopics = [\"solver\", \"frame\", \"forces\"]\nframe_every = 4\n";
+    let dir = fresh_dir("no-obstacle", &scene);
+    succeeds(&dir, &["run", "s.toml", "--quiet", "-o", "x.mcap"]);
+    let rec = Recording::read(&dir.join("x.mcap")).unwrap();
+    // `forces` is asked for but there is no obstacle: no channel. Canonical order.
+    assert_eq!(rec.topics(), ["/run", "/frame", "/solver"]);
+    let frames: Vec<usize> = rec.topic("/frame").map(|m| m.iteration()).collect();
+    assert_eq!(frames, [0, 4, 6], "iteration 0, every 4, and the last");
+    let s = rec.decode::<proto::SolverStats>("/solver").unwrap();
+    assert!(s.iter().all(|s| s.push_pressure_jump.is_finite()) && s.len() == 6);
+}
+
+#[test]
+fn every_message_reads_back_as_written() {
+    let dir = fresh_dir("round-trip", SCENE);
+    let scene = Scene::from_toml_str(SCENE, "s.toml").unwrap();
+    let mut spec = scene.flow_spec();
+    spec.iterations = 6;
+    let mut flow = Flow::prepare(&spec).unwrap();
+    let path = dir.join("rt.mcap");
+    let topics = ["/run", "/frame", "/forces", "/solver", "/events", "/checkpoint"];
+    let header = Header { metadata: Default::default(), scene_toml: SCENE, topics: topics.to_vec() };
+    let mut rec = Recorder::create(&path, false, &header).unwrap();
+    let mut written: Vec<(String, usize, Vec<u8>)> = Vec::new();
+    let mut put = |rec: &mut Recorder, topic: &str, i: usize, data: Vec<u8>| {
+        rec.write_raw(topic, foamflow::recording::writer::log_time(i), 1000 + i as u64, &data).unwrap();
+        written.push((topic.to_string(), i, data));
+    };
+    put(&mut rec, "/run", 0, proto::RunInfo { scene_toml: SCENE.into(), ..Default::default() }.encode_to_vec());
+    put(&mut rec, "/frame", 0, convert::frame(0, &flow.net, flow.pressures()).encode_to_vec());
+    put(&mut rec, "/checkpoint", 0, convert::checkpoint(&flow.state()).encode_to_vec());
+    for _ in 0..6 {
+        let r = flow.step().unwrap();
+        let i = r.iteration;
+        put(&mut rec, "/solver", i, convert::solver_stats(&r).encode_to_vec());
+        put(&mut rec, "/forces", i, convert::forces(&r).unwrap().encode_to_vec());
+        if let Some(e) = convert::events(i, &r.topology.events) {
+            put(&mut rec, "/events", i, e.encode_to_vec());
+        }
+        put(&mut rec, "/frame", i, convert::frame(i, &flow.net, flow.pressures()).encode_to_vec());
+        put(&mut rec, "/checkpoint", i, convert::checkpoint(&flow.state()).encode_to_vec());
+    }
+    rec.finish(Default::default()).unwrap();
+    let back = Recording::read(&path).unwrap();
+    assert!(back.complete);
+    assert_eq!(back.messages.len(), written.len());
+    let mut sequence = std::collections::HashMap::new();
+    for (m, (topic, i, data)) in back.messages.iter().zip(&written) {
+        let seq = sequence.entry(topic.clone()).or_insert(0u32);
+        assert_eq!((&m.topic, m.iteration(), m.publish_time, m.sequence), (topic, *i, 1000 + *i as u64, *seq));
+        *seq += 1;
+        assert!(&m.data == data, "{topic} at {i}: the payload read back differs");
+    }
+    // The exact state survives the message: the network and the whole checkpoint.
+    let last: proto::Checkpoint = back.decode("/checkpoint").unwrap().pop().unwrap();
+    let state = convert::state_from(&last, &flow.net).unwrap();
+    assert_eq!(state.net, flow.net);
+    assert_eq!(state.history, flow.state().history);
+    assert_eq!(state.multipliers, flow.state().multipliers);
+    assert_eq!((state.push.offsets, state.push.target), (flow.state().push.offsets, flow.state().push.target));
+    assert_eq!(state.seam_x, flow.state().seam_x);
+    // A damaged network message is an error naming what is wrong, not a panic.
+    let mut bad = last.network.clone().unwrap();
+    bad.film_start[0] = 1_000_000;
+    let e = convert::network_from(&bad, flow.net.domain, 1.0, None).unwrap_err();
+    assert!(e.to_string().contains("not a vertex"), "{e}");
+    bad.film_start.pop();
+    assert!(convert::network_from(&bad, flow.net.domain, 1.0, None).is_err());
+}
+
+/// A flow restored from a checkpoint message continues exactly as the run that wrote it.
+#[test]
+fn a_restored_checkpoint_continues_bit_for_bit() {
+    let scene = Scene::from_toml_str(SCENE, "s.toml").unwrap();
+    let spec = scene.flow_spec();
+    let mut a = Flow::prepare(&spec).unwrap();
+    let mut at_10: Option<proto::Checkpoint> = None;
+    let mut records = Vec::new();
+    for _ in 0..16 {
+        let r = a.step().unwrap();
+        if r.iteration == 10 {
+            at_10 = Some(convert::checkpoint(&a.state()));
+        }
+        records.push(r);
+    }
+    let mut b = Flow::prepare(&spec).unwrap();
+    let state: FlowState = convert::state_from(&at_10.unwrap(), &b.net).unwrap();
+    b.restore(state).unwrap();
+    for want in &records[10..] {
+        let got = b.step().unwrap();
+        let key = |r: &foamflow::flow::IterationRecord| {
+            (r.forces, r.push_pressure_jump, r.energy, r.newton_steps, r.force_residual, r.topology.events.clone())
+        };
+        assert_eq!(key(&got), key(want), "iteration {}", want.iteration);
+    }
+    assert_eq!(b.net, a.net);
+    // A checkpoint of another scene does not fit.
+    let other = Scene::from_toml_str(&SCENE.replace("area_ratio = 4.0", "area_ratio = 3.0"), "o.toml").unwrap();
+    let mut c = Flow::prepare(&other.flow_spec()).unwrap();
+    let e = c.restore(a.state()).unwrap_err();
+    assert!(e.to_string().contains("checkpoint"), "{e}");
+}
+
+/// An independent decoder that knows only the descriptors embedded in the file (prost-reflect)
+/// decodes every message of every channel.
+#[test]
+fn every_channel_decodes_from_the_embedded_descriptors_alone() {
+    let (_, rec) = recorded("reflect");
+    for c in rec.channels.values() {
+        assert_eq!((c.schema_encoding.as_str(), c.message_encoding.as_str()), ("protobuf", "protobuf"), "{}", c.topic);
+        assert!(c.schema_name.starts_with("foamflow.v1.") && !c.schema_name.starts_with('.'), "{}", c.schema_name);
+        let pool = prost_reflect::DescriptorPool::decode(&c.schema_data[..]).expect("a FileDescriptorSet");
+        // Every import is inside the set.
+        assert!(pool.files().any(|f| f.name() == "foamflow/v1/network.proto"), "{}", c.topic);
+        let desc =
+            pool.get_message_by_name(&c.schema_name).unwrap_or_else(|| panic!("{} not in the set", c.schema_name));
+        for m in rec.topic(&c.topic) {
+            let msg = prost_reflect::DynamicMessage::decode(desc.clone(), &m.data[..])
+                .unwrap_or_else(|e| panic!("{} at {}: {e}", c.topic, m.log_time));
+            if c.topic != "/run" {
+                let it = msg.get_field_by_name("iteration").unwrap().as_u32().unwrap();
+                assert_eq!(it as usize, m.iteration(), "{}", c.topic);
+            }
+        }
+    }
+    let frame = rec.topic("/frame").last().unwrap();
+    let desc = prost_reflect::DescriptorPool::decode(foamflow::recording::DESCRIPTORS)
+        .unwrap()
+        .get_message_by_name("foamflow.v1.Frame")
+        .unwrap();
+    let msg = prost_reflect::DynamicMessage::decode(desc, &frame.data[..]).unwrap();
+    let network = msg.get_field_by_name("network").unwrap();
+    let xs = network.as_message().unwrap().get_field_by_name("vertex_x").unwrap();
+    let typed = proto::Frame::decode(&frame.data[..]).unwrap();
+    assert_eq!(xs.as_list().unwrap().len(), typed.network.unwrap().vertex_x.len());
+}
+
+/// Same scene, same seed: the same messages, apart from wall-clock fields.
+#[test]
+fn the_same_scene_gives_the_same_messages() {
+    let (_, a) = recorded("determinism-a");
+    let (_, b) = recorded("determinism-b");
+    assert_same_messages(&a.messages, &b.messages, "two runs");
+    // The wall-clock fields differ or not, but nothing else does: a different seed does differ.
+    let dir = fresh_dir("determinism-c", &SCENE.replace("seed = 1", "seed = 2"));
+    succeeds(&dir, &["run", "s.toml", "--quiet", "--iterations", "3"]);
+    let c = Recording::read(&dir.join("s.mcap")).unwrap();
+    assert!(!same_payload("/frame", &a.topic("/frame").next().unwrap().data, &c.topic("/frame").next().unwrap().data));
+}
+
+/// Offsets at which to cut a file: deterministic, spread over it.
+fn cut_offsets(len: usize, count: usize) -> Vec<usize> {
+    let mut x = 0x2545_f491_4f6c_dd1du64;
+    (0..count)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % len as u64) as usize
+        })
+        .collect()
+}
+
+/// Whether the Python reader can run here; under CI=true its absence is a failure.
+fn python_available(what: &str) -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import mcap, mcap_protobuf.decoder"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!(
+                "{what}: python3 with `mcap` and `mcap-protobuf-support` is missing (pip install -r tools/requirements.txt)"
+            );
+        }
+        eprintln!(
+            "skipping {what}: python3 with mcap and mcap-protobuf-support not found (pip install -r tools/requirements.txt)"
+        );
+    }
+    ok
+}
+
+/// `tools/read_mcap.py FILE --json`: its JSON report and exit status.
+fn python_read(path: &Path) -> (serde_json::Value, i32) {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/read_mcap.py");
+    let out = Command::new("python3").arg(script).arg(path).arg("--json").output().unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!("{e}: {} {}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+    });
+    (v, out.status.code().unwrap_or(-1))
+}
+
+#[test]
+fn the_python_reader_decodes_a_real_run() {
+    if !python_available("the Python reader test") {
+        return;
+    }
+    let (path, rec) = recorded("python");
+    let (v, code) = python_read(&path);
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["complete"], true, "{v}");
+    assert!(v["errors"].as_array().unwrap().is_empty(), "{v}");
+    for topic in rec.topics() {
+        assert_eq!(v["topics"][topic]["count"].as_u64(), Some(rec.topic(topic).count() as u64), "{topic}: {v}");
+    }
+    // A relax recording too.
+    let dir = path.parent().unwrap();
+    succeeds(dir, &["relax", "s.toml", "-o", "relaxed.mcap"]);
+    let (v, code) = python_read(&dir.join("relaxed.mcap"));
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["topics"]["/frame"]["count"], 1, "{v}");
+    // Garbage is a clean error (exit status 2).
+    std::fs::write(dir.join("garbage.mcap"), b"not an mcap file at all").unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/read_mcap.py");
+    let out = Command::new("python3").arg(script).arg(dir.join("garbage.mcap")).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not an MCAP file"));
+}
+
+/// A file cut at random offsets (a killed run) reads up to its last complete chunk, by our
+/// reader and by the Python library, and `foamflow resume` turns it into the uninterrupted run.
+#[test]
+fn a_cut_file_reads_to_its_last_chunk_and_resumes_to_the_whole_run() {
+    let (path, full) = recorded("cut");
+    let dir = path.parent().unwrap().to_path_buf();
+    let bytes = std::fs::read(&path).unwrap();
+    let python = python_available("the Python reader of cut files");
+    let offsets = cut_offsets(bytes.len(), 12);
+    for (k, &at) in offsets.iter().enumerate() {
+        let cut = Recording::from_bytes(&bytes[..at.max(8)]).unwrap();
+        assert!(!cut.complete && cut.cut.is_some());
+        // What is read is a prefix of the whole file's messages.
+        let n = cut.messages.len();
+        assert!(n <= full.messages.len());
+        assert!(cut.messages[..] == full.messages[..n], "cut at {at}: not a prefix");
+        if python {
+            let file = dir.join(format!("cut-{k}.mcap"));
+            std::fs::write(&file, &bytes[..at.max(8)]).unwrap();
+            let (v, code) = python_read(&file);
+            assert_eq!(code, 0, "cut at {at}: {v}");
+            assert_eq!(v["complete"], false);
+            let count: u64 = v["topics"].as_object().unwrap().values().map(|t| t["count"].as_u64().unwrap()).sum();
+            assert_eq!(count as usize, n, "cut at {at}: the Python library reads another number of messages");
+        }
+    }
+    // Resume from cuts that keep a checkpoint (a cut before the first complete chunk cannot be
+    // resumed: a clear error).
+    let mut resumed = 0;
+    for (k, &at) in offsets.iter().enumerate().take(6) {
+        let file = dir.join(format!("resume-{k}.mcap"));
+        std::fs::write(&file, &bytes[..at.max(8)]).unwrap();
+        let name = file.file_name().unwrap().to_str().unwrap();
+        let cut = Recording::from_bytes(&bytes[..at.max(8)]).unwrap();
+        if cut.topic("/checkpoint").next().is_none() {
+            let e = fails(&dir, &["resume", name, "--quiet"]);
+            assert!(e.contains(name), "{e}");
+            continue;
+        }
+        succeeds(&dir, &["resume", name, "--quiet"]);
+        let back = Recording::read(&file).unwrap();
+        assert!(back.complete);
+        assert_same_messages(&back.messages, &full.messages, &format!("resumed from a cut at {at}"));
+        resumed += 1;
+        // Its directory holds no temporary file.
+        assert!(
+            !std::fs::read_dir(&dir).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains(".resume-"))
+        );
+    }
+    assert!(resumed >= 2, "at least two cuts resumed ({resumed})");
+}
+
+#[test]
+fn a_complete_run_is_not_resumed_unless_extended() {
+    let (path, _) = recorded("extend");
+    let dir = path.parent().unwrap().to_path_buf();
+    let before = std::fs::read(&path).unwrap();
+    let e = fails(&dir, &["resume", "s.mcap"]);
+    assert!(e.contains("complete run of 24 iterations") && e.contains("--iterations"), "{e}");
+    assert_eq!(std::fs::read(&path).unwrap(), before, "the file is untouched");
+    // Extended to 30: the same messages as an uninterrupted run of 30.
+    succeeds(&dir, &["resume", "s.mcap", "--iterations", "30", "--quiet"]);
+    succeeds(&dir, &["run", "s.toml", "--iterations", "30", "-o", "thirty.mcap", "--quiet"]);
+    let a = Recording::read(&path).unwrap();
+    let b = Recording::read(&dir.join("thirty.mcap")).unwrap();
+    assert_same_messages(&a.messages, &b.messages, "extended vs uninterrupted");
+    assert_eq!(a.metadata("foamflow.end").unwrap()["resumed_from"], "20");
+}
+
+#[test]
+fn garbage_is_a_clear_error() {
+    let dir = fresh_dir("garbage", SCENE);
+    let mcap_then_junk = [&mcap::MAGIC[..], &[0xffu8; 64][..]].concat();
+    for (name, bytes) in [
+        ("empty.mcap", &b""[..]),
+        ("text.mcap", &b"hello, this is not a recording\n"[..]),
+        ("junk.mcap", &mcap_then_junk[..]),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        match Recording::read(&path) {
+            Err(e) => assert!(e.to_string().contains(name), "{e}"),
+            Ok(r) => assert!(!r.complete && r.messages.is_empty() && r.cut.is_some()),
+        }
+        let e = fails(&dir, &["resume", name]);
+        assert!(e.contains(name), "{e}");
+    }
+    let e = fails(&dir, &["resume", "missing.mcap"]);
+    assert!(e.contains("missing.mcap"), "{e}");
+    // A recording of `relax` is no run.
+    succeeds(&dir, &["relax", "s.toml", "-o", "relaxed.mcap"]);
+    let e = fails(&dir, &["resume", "relaxed.mcap"]);
+    assert!(e.contains("not a run"), "{e}");
+}
+
+#[test]
+fn an_existing_recording_is_not_overwritten_without_force() {
+    let dir = fresh_dir("force", SCENE);
+    std::fs::write(dir.join("s.mcap"), b"keep me").unwrap();
+    let e = fails(&dir, &["run", "s.toml", "--quiet", "--iterations", "4"]);
+    assert!(e.contains("s.mcap") && e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read(dir.join("s.mcap")).unwrap(), b"keep me");
+    std::fs::write(dir.join("r.mcap"), b"keep me too").unwrap();
+    let e = fails(&dir, &["relax", "s.toml", "-o", "r.mcap"]);
+    assert!(e.contains("r.mcap") && e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read(dir.join("r.mcap")).unwrap(), b"keep me too");
+    // --force overwrites; --no-record writes nothing.
+    succeeds(&dir, &["run", "s.toml", "--quiet", "--iterations", "4", "--force"]);
+    assert!(Recording::read(&dir.join("s.mcap")).unwrap().complete);
+    std::fs::remove_file(dir.join("s.mcap")).unwrap();
+    succeeds(&dir, &["run", "s.toml", "--quiet", "--iterations", "4", "--no-record"]);
+    assert!(!dir.join("s.mcap").exists());
+}
+
+/// SIGINT sent to the real binary during a run: it stops after the current iteration, says so,
+/// exits with 130, and leaves a complete, indexed file that resume continues.
+#[test]
+fn sigint_leaves_a_complete_indexed_file() {
+    let scene = SCENE.replace("iterations = 24", "iterations = 100000");
+    let dir = fresh_dir("sigint", &scene);
+    let child = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .args(["run", "s.toml", "--quiet", "--json"])
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the iterations to start: the file gets its first chunk after iteration 0.
+    let path = dir.join("s.mcap");
+    for _ in 0..600 {
+        if std::fs::metadata(&path).is_ok_and(|m| m.len() > 0) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted by SIGINT after iteration") && stderr.contains("foamflow resume"), "{stderr}");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the JSON report");
+    let done = report["iterations_done"].as_u64().unwrap() as usize;
+    assert!(report["error"].as_str().unwrap().contains("interrupted"), "{report}");
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert!(!summary.chunk_indexes.is_empty(), "an index");
+    let rec = Recording::read(&path).unwrap();
+    assert!(rec.complete, "{:?}", rec.cut);
+    assert_eq!(rec.metadata("foamflow.end").unwrap()["status"], "interrupted");
+    assert_eq!(rec.topic("/solver").count(), done);
+    assert_eq!(rec.topic("/frame").last().unwrap().iteration(), done, "a frame of the last iteration");
+}
