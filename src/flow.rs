@@ -202,7 +202,7 @@ impl Flow {
             }
         }
         self.iteration = iteration;
-        if self.spec.checkpoint_every > 0 && iteration % self.spec.checkpoint_every == 0 {
+        if self.spec.checkpoint_every > 0 && iteration.is_multiple_of(self.spec.checkpoint_every) {
             self.workspace = Workspace::default();
         }
         let forces = network_obstacle_forces(&self.net, &report.pressures);

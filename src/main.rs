@@ -882,7 +882,12 @@ fn run_flow(
     let mut records = Vec::with_capacity(spec.iterations);
     let done = iterate(&mut flow, spec.iterations, &name, &mut recorder, &mut records, &mut progress, &stop);
     progress.bar.finish_and_clear();
-    let report = RunSummary { name, obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()), transient_requested };
+    let report = RunSummary {
+        name,
+        obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()),
+        transient_requested,
+        recording: out.map(|(path, _)| path),
+    };
     report.finish(json, &spec, start, prepare_seconds, &records, flow, recorder, done)
 }
 
@@ -891,6 +896,8 @@ struct RunSummary {
     name: String,
     obstacle: Option<&'static str>,
     transient_requested: usize,
+    /// The recording as the user knows it (a resume writes a temporary file renamed to it).
+    recording: Option<PathBuf>,
 }
 
 impl RunSummary {
@@ -950,12 +957,13 @@ impl RunSummary {
             (None, Some(m)) => Ending::Interrupted(m.clone()),
             (None, None) => Ending::Complete,
         };
-        let closed = match recorder {
+        let busy = match recorder {
             Some(rec) => Some(no_panic("closing the recording", || rec.finish(&flow, &ending, spec.iterations))??),
             None => None,
         };
-        if let Some(path) = &closed {
-            eprintln!("recorded to {}", path.display());
+        let closed = self.recording;
+        if let (Some(path), Some(busy)) = (&closed, busy) {
+            eprintln!("recorded to {} ({:.3} s of the run spent recording)", path.display(), busy.as_secs_f64());
         }
         match (failure, interrupted, summary_error) {
             (Some(e), _, _) => {
@@ -1122,6 +1130,7 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
         name: info.scene_name.clone(),
         obstacle: scene.obstacle.as_ref().map(|o| o.shape.kind()),
         transient_requested: spec.transient,
+        recording: Some(file.to_path_buf()),
     };
     // The resumed file replaces the original only if it has everything the original had.
     let tmp_path = tmp.clone();
@@ -1142,7 +1151,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Relax { scene, json, output, force } => done(relax(scene, json, output, force)),
         Command::Run { scene, json, iterations, quiet, output, force, no_record } => {
-            let output = (!no_record).then(|| Output { path: output, force });
+            let output = (!no_record).then_some(Output { path: output, force });
             run_flow(scene, json, iterations, quiet, output)
         }
         Command::Resume { file, iterations, json, quiet } => resume(&file, iterations, json, quiet),

@@ -1,13 +1,13 @@
 //! Scene files: what to simulate, as TOML.
 //!
 //! A scene is one TOML document whose top-level tables are sections, each its own struct:
-//! `[channel]` and `[foam]` are required; `[solver]`, `[topology]`, `[obstacle]` and `[run]` are
+//! `[channel]` and `[foam]` are required; `[solver]`, `[topology]`, `[obstacle]`, `[run]` and `[recording]` are
 //! optional (their keys take documented defaults; without `[obstacle]` the foam flows through an
 //! empty channel). Every struct denies unknown keys, so a misspelt key is an error that
 //! names it, and every value is checked after parsing ([`Scene::validate`]): an impossible value is
 //! an error naming its key path (`foam.bubbles = 1: need at least 2 bubbles`) and the file.
 //!
-//! New sections (record, ...) are added as further optional fields of [`Scene`], so existing
+//! New sections (like `[recording]`) are added as further optional fields of [`Scene`], so existing
 //! scene files stay valid.
 //!
 //! The JSON schema in `schemas/scene.schema.json` is generated from these types
@@ -1485,6 +1485,38 @@ mod tests {
         ))
         .unwrap();
         assert_eq!(parse(&toml::to_string(&s).unwrap()).unwrap(), s);
+    }
+
+    #[test]
+    fn the_recording_table_takes_defaults_and_names_bad_keys() {
+        let s = parse(MINIMAL).unwrap();
+        let r = s.recording_settings();
+        assert_eq!(r.topics, Topic::ALL.to_vec());
+        assert_eq!((r.frame_every, r.checkpoint_every), (1, 100));
+        assert_eq!(s.flow_spec().checkpoint_every, 100);
+        let s = parse(&format!(
+            "{MINIMAL}[recording]\ntopics = [\"solver\", \"forces\"]\nframe_every = 10\ncheckpoint_every = 50\n"
+        ))
+        .unwrap();
+        let r = s.recording_settings();
+        assert_eq!(r.topics, [Topic::Solver, Topic::Forces]);
+        assert!(r.has(Topic::Solver) && !r.has(Topic::Frame));
+        assert_eq!((r.frame_every, r.checkpoint_every), (10, 50));
+        assert_eq!(s.flow_spec().checkpoint_every, 50, "the checkpoints are part of the flow");
+        for (text, expected) in [
+            (format!("{MINIMAL}[recording]\nframe_every = 0\n"), "recording.frame_every = 0: must be at least 1"),
+            (format!("{MINIMAL}[recording]\ncheckpoint_every = 0\n"), "recording.checkpoint_every = 0:"),
+            (
+                format!("{MINIMAL}[recording]\ntopics = [\"frame\", \"frame\"]\n"),
+                "recording.topics = \"frame\": is listed twice",
+            ),
+            (format!("{MINIMAL}[recording]\ntopics = [\"frames\"]\n"), "frames"),
+            (format!("{MINIMAL}[recording]\nevery = 3\n"), "`every`"),
+        ] {
+            let e = err(&text);
+            assert!(e.contains(expected), "expected `{expected}` in: {e}");
+            assert!(e.contains("test.toml"), "{e}");
+        }
     }
 
     #[test]

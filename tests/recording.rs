@@ -401,9 +401,17 @@ fn a_complete_run_is_not_resumed_unless_extended() {
     let e = fails(&dir, &["resume", "s.mcap"]);
     assert!(e.contains("complete run of 24 iterations") && e.contains("--iterations"), "{e}");
     assert_eq!(std::fs::read(&path).unwrap(), before, "the file is untouched");
-    // Extended to 30: the same messages as an uninterrupted run of 30.
-    succeeds(&dir, &["resume", "s.mcap", "--iterations", "30", "--quiet"]);
-    succeeds(&dir, &["run", "s.toml", "--iterations", "30", "-o", "thirty.mcap", "--quiet"]);
+    // Extended to 30: the same messages as an uninterrupted run of 30, and the same summary
+    // (the resumed run's covers the recorded iterations too).
+    let resumed = succeeds(&dir, &["resume", "s.mcap", "--iterations", "30", "--quiet", "--json"]);
+    let whole = succeeds(&dir, &["run", "s.toml", "--iterations", "30", "-o", "thirty.mcap", "--quiet", "--json"]);
+    let summary = |o: &Output| {
+        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["summary"].as_object_mut().unwrap().remove("seconds");
+        v["summary"].take()
+    };
+    assert_eq!(summary(&resumed), summary(&whole));
+    assert_eq!(summary(&whole)["iterations"], 30);
     let a = Recording::read(&path).unwrap();
     let b = Recording::read(&dir.join("thirty.mcap")).unwrap();
     assert_same_messages(&a.messages, &b.messages, "extended vs uninterrupted");
@@ -413,7 +421,7 @@ fn a_complete_run_is_not_resumed_unless_extended() {
 #[test]
 fn garbage_is_a_clear_error() {
     let dir = fresh_dir("garbage", SCENE);
-    let mcap_then_junk = [&mcap::MAGIC[..], &[0xffu8; 64][..]].concat();
+    let mcap_then_junk = [mcap::MAGIC, &[0xffu8; 64][..]].concat();
     for (name, bytes) in [
         ("empty.mcap", &b""[..]),
         ("text.mcap", &b"hello, this is not a recording\n"[..]),

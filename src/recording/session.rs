@@ -7,7 +7,7 @@ use super::{RUN_TOPIC, RecordingError, convert, proto};
 use crate::flow::{Flow, IterationRecord};
 use crate::scene::{Recording as Settings, Scene, Topic};
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The topics a scene's run records, `/run` first, in the canonical order; `/forces` only with
 /// an obstacle.
@@ -104,6 +104,8 @@ pub struct RunRecorder {
     /// Regenerated messages that differ from the earlier file's.
     pub mismatches: Vec<String>,
     pub resumed_from: Option<usize>,
+    /// Time spent building, encoding, compressing and writing messages (the recording's cost).
+    pub busy: std::time::Duration,
 }
 
 impl RunRecorder {
@@ -128,6 +130,7 @@ impl RunRecorder {
             expected: HashMap::new(),
             mismatches: Vec::new(),
             resumed_from: None,
+            busy: std::time::Duration::ZERO,
         })
     }
 
@@ -160,8 +163,11 @@ impl RunRecorder {
 
     /// Iteration 0 of a run: the prepared foam's frame and the first checkpoint, flushed.
     pub fn start(&mut self, flow: &Flow) -> Result<(), RecordingError> {
+        let t = std::time::Instant::now();
         self.frame(flow)?;
-        self.checkpoint(flow)
+        let done = self.checkpoint(flow);
+        self.busy += t.elapsed();
+        done
     }
 
     fn frame(&mut self, flow: &Flow) -> Result<(), RecordingError> {
@@ -185,6 +191,13 @@ impl RunRecorder {
 
     /// The messages of an iteration just done.
     pub fn iteration(&mut self, flow: &Flow, r: &IterationRecord) -> Result<(), RecordingError> {
+        let t = std::time::Instant::now();
+        let done = self.write_iteration(flow, r);
+        self.busy += t.elapsed();
+        done
+    }
+
+    fn write_iteration(&mut self, flow: &Flow, r: &IterationRecord) -> Result<(), RecordingError> {
         let i = r.iteration;
         if self.rec.has(Topic::Solver.name()) {
             self.put(Topic::Solver.name(), i, &convert::solver_stats(r))?;
@@ -199,17 +212,24 @@ impl RunRecorder {
         {
             self.put(Topic::Events.name(), i, &e)?;
         }
-        if i % self.frame_every == 0 {
+        if i.is_multiple_of(self.frame_every) {
             self.frame(flow)?;
         }
-        if i % self.checkpoint_every == 0 {
+        if i.is_multiple_of(self.checkpoint_every) {
             self.checkpoint(flow)?;
         }
         Ok(())
     }
 
-    /// The last frame (if not written yet), the end metadata, the summary and index.
-    pub fn finish(mut self, flow: &Flow, ending: &Ending, requested: usize) -> Result<PathBuf, RecordingError> {
+    /// The last frame (if not written yet), the end metadata, the summary and index; the time
+    /// spent recording in all.
+    pub fn finish(
+        mut self,
+        flow: &Flow,
+        ending: &Ending,
+        requested: usize,
+    ) -> Result<std::time::Duration, RecordingError> {
+        let t = std::time::Instant::now();
         self.frame(flow)?;
         let (status, message) = match ending {
             Ending::Complete => ("complete", String::new()),
@@ -227,7 +247,9 @@ impl RunRecorder {
         if let Some(c) = self.resumed_from {
             end.insert("resumed_from".to_string(), c.to_string());
         }
-        self.rec.finish(end)
+        let busy = self.busy;
+        self.rec.finish(end)?;
+        Ok(busy + t.elapsed())
     }
 }
 
