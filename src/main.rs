@@ -808,7 +808,8 @@ fn iterate(
             }
         }
     }
-    Iterated { failure: None, interrupted: stop.requested() }
+    // A signal during the last iteration came too late to stop anything: the run is complete.
+    Iterated { failure: None, interrupted: None }
 }
 
 /// The scene of `run`: a file or the embedded circle, with its name and text.

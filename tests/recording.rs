@@ -361,7 +361,9 @@ fn a_cut_file_reads_to_its_last_chunk_and_resumes_to_the_whole_run() {
             let file = dir.join(format!("cut-{k}.mcap"));
             std::fs::write(&file, &bytes[..at.max(8)]).unwrap();
             let (v, code) = python_read(&file);
-            assert_eq!(code, 0, "cut at {at}: {v}");
+            // A cut before the first complete chunk holds no `/run`: the script says so.
+            let expected = if n == 0 { 1 } else { 0 };
+            assert_eq!(code, expected, "cut at {at}: {v}");
             assert_eq!(v["complete"], false);
             let count: u64 = v["topics"].as_object().unwrap().values().map(|t| t["count"].as_u64().unwrap()).sum();
             assert_eq!(count as usize, n, "cut at {at}: the Python library reads another number of messages");
@@ -416,6 +418,16 @@ fn a_complete_run_is_not_resumed_unless_extended() {
     let b = Recording::read(&dir.join("thirty.mcap")).unwrap();
     assert_same_messages(&a.messages, &b.messages, "extended vs uninterrupted");
     assert_eq!(a.metadata("foamflow.end").unwrap()["resumed_from"], "20");
+    // A run of 10 ends at a checkpoint with a frame off the schedule (every 3): extended to 24
+    // it is the run of 24 (that frame is not kept).
+    succeeds(&dir, &["run", "s.toml", "--iterations", "10", "-o", "ten.mcap", "--quiet"]);
+    let ten = Recording::read(&dir.join("ten.mcap")).unwrap();
+    assert_eq!(ten.topic("/frame").last().unwrap().iteration(), 10);
+    succeeds(&dir, &["resume", "ten.mcap", "--iterations", "24", "--quiet"]);
+    succeeds(&dir, &["run", "s.toml", "-o", "whole.mcap", "--quiet"]);
+    let extended = Recording::read(&dir.join("ten.mcap")).unwrap();
+    let whole = Recording::read(&dir.join("whole.mcap")).unwrap();
+    assert_same_messages(&extended.messages, &whole.messages, "10 extended to 24 vs 24");
 }
 
 #[test]

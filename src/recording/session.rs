@@ -137,7 +137,11 @@ impl RunRecorder {
     /// Copy messages of an earlier file as they were (a resume: everything up to its checkpoint),
     /// and expect `later` (the messages after it) to be regenerated equal.
     pub fn copy(&mut self, earlier: &[StoredMessage], later: &[StoredMessage]) -> Result<(), RecordingError> {
-        for m in earlier.iter().filter(|m| m.topic != RUN_TOPIC) {
+        let frame_every = self.frame_every;
+        // The frame an earlier run wrote where it stopped is not on the schedule: the resumed run
+        // writes its own last frame where it ends.
+        let scheduled = |m: &StoredMessage| m.topic != Topic::Frame.name() || m.iteration().is_multiple_of(frame_every);
+        for m in earlier.iter().filter(|m| m.topic != RUN_TOPIC && scheduled(m)) {
             self.rec.write_raw(&m.topic, m.log_time, m.publish_time, &m.data)?;
             if m.topic == Topic::Frame.name() {
                 self.last_frame = Some(m.iteration());
