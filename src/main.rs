@@ -252,7 +252,8 @@ fn relax(scene_path: Option<PathBuf>, json: bool, output: Option<PathBuf>, force
     };
     summary.check_finite()?;
     if let Some(path) = &output {
-        record_relaxed(path, force, &scene, &summary.scene, &text, &net, &report, relaxation_seconds)?;
+        let recorded_name = if scene_path.is_some() { summary.scene.as_str() } else { "default.toml" };
+        record_relaxed(path, force, &scene, recorded_name, &text, &net, &report, relaxation_seconds)?;
     }
 
     let mut out = std::io::stdout().lock();

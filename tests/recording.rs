@@ -71,7 +71,8 @@ fn assert_same_messages(a: &[StoredMessage], b: &[StoredMessage], what: &str) {
 
 #[test]
 fn a_run_records_every_topic_as_the_scene_asks() {
-    let (_, rec) = recorded("topics");
+    let (path, rec) = recorded("topics");
+    let dir = path.parent().unwrap();
     assert!(rec.complete && rec.cut.is_none(), "{:?}", rec.cut);
     assert_eq!(rec.topics(), ["/run", "/frame", "/forces", "/solver", "/events", "/checkpoint"]);
     let iterations = |topic: &str| rec.topic(topic).map(|m| m.iteration()).collect::<Vec<_>>();
@@ -81,6 +82,15 @@ fn a_run_records_every_topic_as_the_scene_asks() {
     assert_eq!(iterations("/solver"), (1..=24).collect::<Vec<_>>());
     assert_eq!(iterations("/forces"), (1..=24).collect::<Vec<_>>());
     assert_eq!(rec.messages[0].topic, "/run", "/run comes first");
+    // Streaming: the writer holds one chunk at a time, closed when full and at every checkpoint.
+    let bytes = std::fs::read(dir.join("s.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.chunk_indexes.len() >= 5, "{} chunks", summary.chunk_indexes.len());
+    let largest = rec.messages.iter().map(|m| m.data.len() as u64).max().unwrap();
+    for c in &summary.chunk_indexes {
+        assert!(c.uncompressed_size <= foamflow::recording::writer::CHUNK_SIZE + largest + 1024);
+        assert_eq!(c.compression, "zstd");
+    }
     // Every payload's iteration field agrees with its log_time (one iteration = 1e9 ns).
     for f in rec.decode::<proto::Frame>("/frame").unwrap().iter().zip(iterations("/frame")) {
         assert_eq!(f.0.iteration as usize, f.1);

@@ -19,7 +19,7 @@ pub fn now_ns() -> u64 {
 /// Uncompressed size at which a chunk is closed (also closed at every checkpoint).
 pub const CHUNK_SIZE: u64 = 4 << 20;
 /// zstd level of the chunks.
-pub const ZSTD_LEVEL: u32 = 3;
+pub const ZSTD_LEVEL: u32 = 1;
 
 struct Channel {
     id: u16,
