@@ -271,6 +271,20 @@ fn pinched_bubbles_are_cut_in_two() {
     let (flow, records) = run(&spec);
     let pinches: usize = records.iter().map(|r| r.topology.pinch_off).sum();
     assert!(pinches >= 1, "no pinch-off happened");
+    // Each is reported: the bubble cut, the new bubble (a new id), the pressing bubble, on the
+    // obstacle's outline.
+    let events: Vec<_> = records
+        .iter()
+        .flat_map(|r| &r.topology.events)
+        .filter(|e| e.kind == foamflow::topology::ChangeKind::PinchOff)
+        .collect();
+    assert_eq!(events.len(), pinches);
+    let outline = flow.net.obstacle.as_ref().unwrap();
+    for e in &events {
+        assert_eq!((e.bubbles.len(), e.boundary), (3, Some(foamflow::network::Boundary::Obstacle)));
+        assert!(e.bubbles[1] >= 150, "a new id (the foam had ids 0 to 149): {:?}", e.bubbles);
+        assert!(outline.signed_distance(e.position).abs() < 1e-12, "on the outline");
+    }
     let net = &flow.net;
     assert_eq!(net.bubbles.len(), 149 + pinches, "each pinch-off adds one bubble");
     let total: f64 = net.bubbles.iter().map(|b| b.target_area).sum();

@@ -93,3 +93,72 @@ fn foot_on_and_foot_off_at_a_wall() {
     assert_eq!(net.bubbles[b].sides.len(), sides_before - 1);
     common::relax_back(&mut net);
 }
+
+/// Every change is reported as an event: kind, the midpoint of the film or contact before the
+/// change (in the cell), the stable ids of the bubbles involved and the boundary; the counts are
+/// the events'.
+#[test]
+fn changes_are_reported_as_events() {
+    use foamflow::network::{Anchor, Boundary};
+    use foamflow::topology::{ChangeKind, change_contacts, change_films};
+    let mut net = relaxed_channel(3);
+    let contacts =
+        |net: &Network, b: usize| net.bubbles[b].sides.iter().filter(|s| matches!(s, Side::Contact { .. })).count();
+    let mid = |net: &Network, f: usize| {
+        let p = net.vertices[net.films[f].ends[0]].pos + net.chord(f) * 0.5;
+        p - net.domain.offset(net.domain.wrap_shift(p))
+    };
+    // A T1: the film's two bubbles lose their contact, the two others gain it.
+    let f = (0..net.films.len()).find(|&f| plan_t1(&net, f).is_some()).unwrap();
+    let [p, q] = net.films[f].bubbles;
+    let at = mid(&net, f);
+    let done = change_films(&mut net, &[f], 1e-3);
+    assert_eq!((done.t1, done.total(), done.events.len()), (1, 1, 1));
+    let e = &done.events[0];
+    let [r, s] = net.films[f].bubbles;
+    let ids = |bs: &[usize]| bs.iter().map(|&b| net.bubbles[b].id).collect::<Vec<_>>();
+    assert_eq!((e.kind, e.boundary), (ChangeKind::T1, None));
+    assert_eq!(e.bubbles, ids(&[p, q, r, s]));
+    assert!((e.position - at).norm() < 1e-15, "{:?} vs {at:?}", e.position);
+    common::relax_back(&mut net);
+
+    // A foot on: the bubble beyond the film's free end gains the wall.
+    let g = (0..net.films.len()).find(|&g| plan_foot_on(&net, g).is_some()).unwrap();
+    let at = mid(&net, g);
+    let wall = net.films[g].ends.iter().find_map(|&v| net.vertices[v].anchor.boundary()).unwrap();
+    let before: Vec<usize> = (0..net.bubbles.len()).map(|b| contacts(&net, b)).collect();
+    let done = change_films(&mut net, &[g], 1e-3);
+    assert_eq!((done.foot_on, done.events.len()), (1, 1));
+    let e = &done.events[0];
+    assert_eq!((e.kind, e.boundary), (ChangeKind::FootOn, Some(wall)));
+    assert!(matches!(wall, Boundary::Wall(_)));
+    let gainer = net.bubbles.iter().position(|b| b.id == e.bubbles[0]).unwrap();
+    assert_eq!(contacts(&net, gainer), before[gainer] + 1, "the first bubble gains the contact");
+    assert_eq!(e.bubbles.len(), 3);
+    assert!((e.position - at).norm() < 1e-15);
+    common::relax_back(&mut net);
+
+    // A foot off: the first bubble loses its contact; the event sits at the contact's midpoint.
+    let (b, k) = (0..net.bubbles.len())
+        .flat_map(|b| (0..net.bubbles[b].sides.len()).map(move |k| (b, k)))
+        .find(|&(b, k)| plan_foot_off(&net, b, k).is_some())
+        .unwrap();
+    let Side::Contact { from, boundary, .. } = net.bubbles[b].sides[k] else { unreachable!() };
+    assert!(matches!(net.vertices[from].anchor, Anchor::Wall(_)));
+    let at = net.vertices[from].pos + side_chord(&net, b, k) * 0.5;
+    let id = net.bubbles[b].id;
+    let had = contacts(&net, b);
+    let done = change_contacts(&mut net, &[(b, k)], 1e-3);
+    assert_eq!((done.foot_off, done.events.len()), (1, 1));
+    let e = &done.events[0];
+    assert_eq!((e.kind, e.boundary, e.bubbles[0]), (ChangeKind::FootOff, Some(boundary), id));
+    assert_eq!(contacts(&net, b), had - 1);
+    let at = at - net.domain.offset(net.domain.wrap_shift(at));
+    assert!((e.position - at).norm() < 1e-15, "{:?} vs {at:?}", e.position);
+}
+
+/// The chord of bubble `b`'s side `k`, unwrapped.
+fn side_chord(net: &Network, b: usize, k: usize) -> foamflow::geometry::Vec2 {
+    let d = net.side(net.bubbles[b].sides[k]);
+    net.vertices[d.to].pos + net.domain.offset(d.shift) - net.vertices[d.from].pos
+}
