@@ -405,6 +405,21 @@ fn a_cut_file_reads_to_its_last_chunk_and_resumes_to_the_whole_run() {
     assert!(resumed >= 2, "at least two cuts resumed ({resumed})");
 }
 
+/// Damaged files (bytes flipped anywhere) are read without a panic: up to the damage, or an
+/// error.
+#[test]
+fn damaged_files_never_panic_the_reader() {
+    let (path, full) = recorded("damaged");
+    let bytes = std::fs::read(&path).unwrap();
+    for (k, at) in cut_offsets(bytes.len(), 200).into_iter().enumerate() {
+        let mut damaged = bytes.clone();
+        damaged[at] ^= 1 << (k % 8);
+        if let Ok(rec) = Recording::from_bytes(&damaged) {
+            assert!(rec.messages.len() <= full.messages.len() + 1, "flip at {at}");
+        }
+    }
+}
+
 #[test]
 fn a_complete_run_is_not_resumed_unless_extended() {
     let (path, _) = recorded("extend");
@@ -485,12 +500,21 @@ fn an_existing_recording_is_not_overwritten_without_force() {
     assert!(!dir.join("s.mcap").exists());
 }
 
-/// SIGINT sent to the real binary during a run: it stops after the current iteration, says so,
-/// exits with 130, and leaves a complete, indexed file that resume continues.
+/// SIGINT (or SIGTERM) sent to the real binary during a run: it stops after the current
+/// iteration, says so, exits with 128 + the signal, and leaves a complete, indexed file.
 #[test]
 fn sigint_leaves_a_complete_indexed_file() {
+    interrupt("INT", 130);
+}
+
+#[test]
+fn sigterm_leaves_a_complete_indexed_file() {
+    interrupt("TERM", 143);
+}
+
+fn interrupt(signal: &str, status: i32) {
     let scene = SCENE.replace("iterations = 24", "iterations = 100000");
-    let dir = fresh_dir("sigint", &scene);
+    let dir = fresh_dir(&format!("sig{signal}"), &scene);
     let child = Command::new(env!("CARGO_BIN_EXE_foamflow"))
         .args(["run", "s.toml", "--quiet", "--json"])
         .current_dir(&dir)
@@ -507,12 +531,13 @@ fn sigint_leaves_a_complete_indexed_file() {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     std::thread::sleep(std::time::Duration::from_millis(500));
-    let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let killed = Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap();
     assert!(killed.success());
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{stderr}");
-    assert!(stderr.contains("interrupted by SIGINT after iteration") && stderr.contains("foamflow resume"), "{stderr}");
+    assert_eq!(out.status.code(), Some(status), "{stderr}");
+    let said = format!("interrupted by SIG{signal} after iteration");
+    assert!(stderr.contains(&said) && stderr.contains("foamflow resume"), "{stderr}");
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the JSON report");
     let done = report["iterations_done"].as_u64().unwrap() as usize;
     assert!(report["error"].as_str().unwrap().contains("interrupted"), "{report}");

@@ -5,6 +5,9 @@ use super::RecordingError;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// Largest uncompressed chunk read (1 GiB).
+pub const MAX_CHUNK: u64 = 1 << 30;
+
 /// One message as stored.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StoredMessage {
@@ -48,6 +51,19 @@ pub struct Recording {
     pub cut: Option<String>,
 }
 
+/// A chunk's records, uncompressed (zstd or none), exactly `size` bytes.
+fn decompress(compression: &str, data: &[u8], size: u64) -> Result<Vec<u8>, String> {
+    let plain = match compression {
+        "" => data.to_vec(),
+        "zstd" => zstd::bulk::decompress(data, size as usize).map_err(|e| format!("zstd: {e}"))?,
+        other => return Err(format!("the compression `{other}` is not supported (foamflow writes zstd)")),
+    };
+    if plain.len() as u64 != size {
+        return Err(format!("{} bytes uncompressed, the header says {size}", plain.len()));
+    }
+    Ok(plain)
+}
+
 impl Recording {
     /// Read a recording file.
     pub fn read(path: &Path) -> Result<Recording, RecordingError> {
@@ -55,8 +71,14 @@ impl Recording {
         Recording::from_bytes(&bytes).map_err(|reason| RecordingError::Format { path: path.to_path_buf(), reason })
     }
 
-    /// Parse a recording in memory; an error (the reason) if it is no MCAP file at all.
+    /// Parse a recording in memory; an error (the reason) if it is no MCAP file at all. A file
+    /// damaged in a way the MCAP parser does not expect (it panics) is an error too.
     pub fn from_bytes(bytes: &[u8]) -> Result<Recording, String> {
+        std::panic::catch_unwind(|| Recording::parse(bytes))
+            .unwrap_or_else(|_| Err("the file is damaged (the MCAP parser failed on it)".into()))
+    }
+
+    fn parse(bytes: &[u8]) -> Result<Recording, String> {
         if !bytes.starts_with(mcap::MAGIC) {
             return Err("not an MCAP file (it does not start with the MCAP magic bytes)".into());
         }
@@ -78,14 +100,25 @@ impl Recording {
                 mcap::records::Record::Chunk { header, data } => {
                     // A chunk's records are only taken if the whole chunk decodes.
                     let mut inner = Vec::new();
-                    let chunk = match mcap::read::ChunkReader::new(header, &data) {
-                        Ok(c) => c,
+                    // A damaged header could ask for any amount of memory: refuse what no
+                    // writer produces (ours closes chunks at 4 MiB plus one message).
+                    if header.uncompressed_size > MAX_CHUNK {
+                        rec.cut = Some(format!(
+                            "a damaged chunk (it claims {} uncompressed bytes)",
+                            header.uncompressed_size
+                        ));
+                        break;
+                    }
+                    // Decompressed here and parsed with a record-length limit (the chunk's own
+                    // size), so that damaged lengths inside a chunk cannot ask for memory either.
+                    let plain = match decompress(&header.compression, &data, header.uncompressed_size) {
+                        Ok(p) => p,
                         Err(e) => {
                             rec.cut = Some(format!("a damaged chunk: {e}"));
                             break;
                         }
                     };
-                    for r in chunk {
+                    for r in mcap::read::LinearReader::sans_magic(&plain) {
                         match r {
                             Ok(r) => inner.push(r.into_owned()),
                             Err(e) => {
