@@ -1107,7 +1107,16 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
     let (earlier, later): (Vec<_>, Vec<_>) = old.messages.iter().cloned().partition(|m| m.log_time <= boundary);
     rec.copy(&earlier, &later)?;
     rec.resumed_from = Some(c);
-    let mut records = records_from(&old, c, flow.net.obstacle.is_some())?.unwrap_or_default();
+    let mut records = match records_from(&old, c, flow.net.obstacle.is_some())? {
+        Some(r) => r,
+        None => {
+            eprintln!(
+                "note: `{}` lacks `/solver` or `/forces` before iteration {c}: the summary covers the resumed iterations only",
+                file.display()
+            );
+            Vec::new()
+        }
+    };
     progress.bar.set_position(c as u64);
     let prepare_seconds = start.elapsed().as_secs_f64();
     progress.start_iterations();
