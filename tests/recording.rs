@@ -125,6 +125,7 @@ fn a_run_records_every_topic_as_the_scene_asks() {
         rec.attachments.iter().any(|(n, t, d)| n == "scene.toml" && t == "application/toml" && d == SCENE.as_bytes())
     );
     assert_eq!(rec.metadata("foamflow").unwrap()["seed"], "1");
+    assert_eq!(rec.metadata("foamflow").unwrap()["scene_toml"], SCENE);
     let end = rec.metadata("foamflow.end").unwrap();
     assert_eq!((end["status"].as_str(), end["iterations_done"].as_str()), ("complete", "24"));
 }

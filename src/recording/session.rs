@@ -71,12 +71,14 @@ pub fn run_info(p: &RunInfoParts) -> proto::RunInfo {
     }
 }
 
-/// The metadata record written first (name `foamflow`).
+/// The metadata record written first (name `foamflow`): the scene's name and text (it is also
+/// attached), the program, the seed and the time mapping.
 pub fn start_metadata(info: &proto::RunInfo) -> BTreeMap<String, String> {
     BTreeMap::from([
         ("program".to_string(), info.program.clone()),
         ("command".to_string(), info.command.clone()),
         ("scene".to_string(), info.scene_name.clone()),
+        ("scene_toml".to_string(), info.scene_toml.clone()),
         ("seed".to_string(), info.seed.to_string()),
         ("log_time".to_string(), "iteration * 1e9 ns (iteration 0: the state before the first push)".to_string()),
         ("publish_time".to_string(), "wall clock, Unix ns".to_string()),
