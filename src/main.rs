@@ -1117,7 +1117,6 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
             Vec::new()
         }
     };
-    progress.bar.set_position(c as u64);
     let prepare_seconds = start.elapsed().as_secs_f64();
     progress.start_iterations();
     progress.bar.set_position(c as u64);
