@@ -1,13 +1,13 @@
 //! Scene files: what to simulate, as TOML.
 //!
 //! A scene is one TOML document whose top-level tables are sections, each its own struct:
-//! `[channel]` and `[foam]` are required; `[solver]`, `[topology]`, `[obstacle]` and `[run]` are
+//! `[channel]` and `[foam]` are required; `[solver]`, `[topology]`, `[obstacle]`, `[run]` and `[recording]` are
 //! optional (their keys take documented defaults; without `[obstacle]` the foam flows through an
 //! empty channel). Every struct denies unknown keys, so a misspelt key is an error that
 //! names it, and every value is checked after parsing ([`Scene::validate`]): an impossible value is
 //! an error naming its key path (`foam.bubbles = 1: need at least 2 bubbles`) and the file.
 //!
-//! New sections (record, ...) are added as further optional fields of [`Scene`], so existing
+//! New sections (like `[recording]`) are added as further optional fields of [`Scene`], so existing
 //! scene files stay valid.
 //!
 //! The JSON schema in `schemas/scene.schema.json` is generated from these types
@@ -71,6 +71,11 @@ pub struct Scene {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schemars(with = "Run")]
     pub run: Option<Run>,
+    /// What `foamflow run` (and `relax -o`) records in its MCAP file. Optional: when absent,
+    /// every topic is recorded, a frame every iteration, a checkpoint every 100.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "Recording")]
+    pub recording: Option<Recording>,
 }
 
 /// The channel: periodic in x, bounded in y by two free-slip walls (films meet them at 90
@@ -512,6 +517,87 @@ impl Default for Run {
     }
 }
 
+/// A topic of a recording besides `/run` (which is always written).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Topic {
+    /// `/frame`: the whole film network and the bubbles (area, pressure, centroid, sides).
+    Frame,
+    /// `/forces`: forces on the obstacle every iteration (scenes with an obstacle only; ignored
+    /// without).
+    Forces,
+    /// `/solver`: Newton steps, residuals, energy, topological counts, wall time per iteration.
+    Solver,
+    /// `/events`: every topological change (kind, position, bubbles), per iteration.
+    Events,
+    /// `/checkpoint`: the exact state every `checkpoint_every` iterations (needed by
+    /// `foamflow resume`).
+    Checkpoint,
+}
+
+impl Topic {
+    pub const ALL: [Topic; 5] = [Topic::Frame, Topic::Forces, Topic::Solver, Topic::Events, Topic::Checkpoint];
+
+    /// The MCAP topic name, e.g. `/frame`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Frame => "/frame",
+            Topic::Forces => "/forces",
+            Topic::Solver => "/solver",
+            Topic::Events => "/events",
+            Topic::Checkpoint => "/checkpoint",
+        }
+    }
+}
+
+fn default_topics() -> Vec<Topic> {
+    Topic::ALL.to_vec()
+}
+fn default_frame_every() -> usize {
+    1
+}
+fn default_checkpoint_every() -> usize {
+    crate::flow::DEFAULT_CHECKPOINT_EVERY
+}
+
+/// The recording (an MCAP file of protobuf messages, see `proto/`): which topics, how often.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Recording {
+    /// Topics to record, a list of `"frame"`, `"forces"`, `"solver"`, `"events"`,
+    /// `"checkpoint"`, each at most once (`/run` is always written). Default: all five.
+    #[serde(default = "default_topics")]
+    pub topics: Vec<Topic>,
+    /// A full frame (`/frame`) is written at iteration 0, every `frame_every` iterations, and at
+    /// the last iteration done. Default: 1 (every iteration); at least 1.
+    #[serde(default = "default_frame_every")]
+    #[schemars(range(min = 1))]
+    pub frame_every: usize,
+    /// A checkpoint (`/checkpoint`) is written at iteration 0 and every `checkpoint_every`
+    /// iterations; `foamflow resume` continues from the last one. At these iterations every run
+    /// drops the solver's kept analysis (recorded or not, so results depend on the scene only).
+    /// Default: 100; at least 1.
+    #[serde(default = "default_checkpoint_every")]
+    #[schemars(range(min = 1))]
+    pub checkpoint_every: usize,
+}
+
+impl Default for Recording {
+    fn default() -> Self {
+        Recording {
+            topics: default_topics(),
+            frame_every: default_frame_every(),
+            checkpoint_every: default_checkpoint_every(),
+        }
+    }
+}
+
+impl Recording {
+    pub fn has(&self, topic: Topic) -> bool {
+        self.topics.contains(&topic)
+    }
+}
+
 /// One impossible value in a scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Problem {
@@ -681,6 +767,21 @@ impl Scene {
             }
             c.positive("run.area_step", run.area_step);
         }
+        if let Some(r) = &self.recording {
+            let mut seen = Vec::new();
+            for t in &r.topics {
+                if seen.contains(t) {
+                    c.fail("recording.topics", format!("{:?}", t.name().trim_start_matches('/')), "is listed twice");
+                }
+                seen.push(*t);
+            }
+            if r.frame_every < 1 {
+                c.fail("recording.frame_every", r.frame_every, "must be at least 1");
+            }
+            if r.checkpoint_every < 1 {
+                c.fail("recording.checkpoint_every", r.checkpoint_every, "must be at least 1");
+            }
+        }
         if let Some(obstacle) = &self.obstacle {
             // The outline is only built when the channel and foam are sound (it needs A_b).
             let channel_ok = c.problems.is_empty();
@@ -836,6 +937,11 @@ impl Scene {
         self.channel.length * self.channel.width / self.foam.bubbles as f64
     }
 
+    /// The `[recording]` keys, defaults for what is absent.
+    pub fn recording_settings(&self) -> Recording {
+        self.recording.clone().unwrap_or_default()
+    }
+
     /// The `[run]` keys, defaults for what is absent.
     pub fn run_settings(&self) -> Run {
         self.run.clone().unwrap_or_default()
@@ -864,6 +970,7 @@ impl Scene {
             area_step: run.area_step,
             iterations: run.iterations,
             transient: run.transient,
+            checkpoint_every: self.recording_settings().checkpoint_every,
         }
     }
 }
@@ -1396,6 +1503,38 @@ mod tests {
         ))
         .unwrap();
         assert_eq!(parse(&toml::to_string(&s).unwrap()).unwrap(), s);
+    }
+
+    #[test]
+    fn the_recording_table_takes_defaults_and_names_bad_keys() {
+        let s = parse(MINIMAL).unwrap();
+        let r = s.recording_settings();
+        assert_eq!(r.topics, Topic::ALL.to_vec());
+        assert_eq!((r.frame_every, r.checkpoint_every), (1, 100));
+        assert_eq!(s.flow_spec().checkpoint_every, 100);
+        let s = parse(&format!(
+            "{MINIMAL}[recording]\ntopics = [\"solver\", \"forces\"]\nframe_every = 10\ncheckpoint_every = 50\n"
+        ))
+        .unwrap();
+        let r = s.recording_settings();
+        assert_eq!(r.topics, [Topic::Solver, Topic::Forces]);
+        assert!(r.has(Topic::Solver) && !r.has(Topic::Frame));
+        assert_eq!((r.frame_every, r.checkpoint_every), (10, 50));
+        assert_eq!(s.flow_spec().checkpoint_every, 50, "the checkpoints are part of the flow");
+        for (text, expected) in [
+            (format!("{MINIMAL}[recording]\nframe_every = 0\n"), "recording.frame_every = 0: must be at least 1"),
+            (format!("{MINIMAL}[recording]\ncheckpoint_every = 0\n"), "recording.checkpoint_every = 0:"),
+            (
+                format!("{MINIMAL}[recording]\ntopics = [\"frame\", \"frame\"]\n"),
+                "recording.topics = \"frame\": is listed twice",
+            ),
+            (format!("{MINIMAL}[recording]\ntopics = [\"frames\"]\n"), "frames"),
+            (format!("{MINIMAL}[recording]\nevery = 3\n"), "`every`"),
+        ] {
+            let e = err(&text);
+            assert!(e.contains(expected), "expected `{expected}` in: {e}");
+            assert!(e.contains("test.toml"), "{e}");
+        }
     }
 
     #[test]
