@@ -111,7 +111,7 @@ pub struct FlowState {
     pub push: PushConstraint,
     pub multipliers: Vec<f64>,
     pub seam_x: f64,
-    pub history: Vec<Network>,
+    pub history: Vec<Equilibrium>,
 }
 
 /// A run in progress: the foam with its obstacle, and the push state.
@@ -342,7 +342,8 @@ impl Flow {
     pub fn restore(&mut self, state: FlowState) -> Result<(), FlowError> {
         let bad = |m: String| Err(FlowError::Foam(format!("the checkpoint of iteration {}: {m}", state.iteration)));
         let nb = state.net.bubbles.len();
-        for (what, net) in std::iter::once(("network", &state.net)).chain(state.history.iter().map(|h| ("history", h)))
+        for (what, net) in
+            std::iter::once(("network", &state.net)).chain(state.history.iter().map(|h| ("history", &h.net)))
         {
             if net.domain != self.net.domain || net.gamma != self.net.gamma || net.obstacle != self.net.obstacle {
                 return bad(format!("its {what} is not of this scene's channel and obstacle"));
@@ -356,6 +357,17 @@ impl Flow {
                 "{} push offsets and {} multipliers do not fit {nb} bubbles",
                 state.push.offsets.len(),
                 state.multipliers.len()
+            ));
+        }
+        if let Some(h) = state
+            .history
+            .iter()
+            .find(|h| h.multipliers.len() != h.net.bubbles.len() + 1 || !h.multipliers.iter().all(|x| x.is_finite()))
+        {
+            return bad(format!(
+                "an earlier equilibrium has {} multipliers for {} bubbles, or one is not finite",
+                h.multipliers.len(),
+                h.net.bubbles.len()
             ));
         }
         if state.history.len() > PREDICTOR_ORDER {
@@ -381,10 +393,10 @@ pub const PREDICTOR_ORDER: usize = 3;
 
 /// An equilibrium of the run, for the predictor: the network and its multipliers (pressures,
 /// then the push multiplier), kept consistent with the current push offsets.
-#[derive(Clone)]
-struct Equilibrium {
-    net: Network,
-    multipliers: Vec<f64>,
+#[derive(Clone, Debug, PartialEq)]
+pub struct Equilibrium {
+    pub net: Network,
+    pub multipliers: Vec<f64>,
 }
 
 /// Carry multipliers (pressures, then the push multiplier mu) across the move of bubble `b`'s

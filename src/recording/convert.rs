@@ -1,6 +1,6 @@
 //! The simulation's state as recording messages, and back (a checkpoint's network for resume).
 use super::proto;
-use crate::flow::{FlowState, IterationRecord};
+use crate::flow::{Equilibrium, FlowState, IterationRecord};
 use crate::geometry::Vec2;
 use crate::geometry::domain::{Domain, Wall, YBoundary};
 use crate::geometry::outline::{Outline, Piece};
@@ -295,7 +295,11 @@ pub fn checkpoint(state: &FlowState) -> proto::Checkpoint {
         push_target: state.push.target,
         multipliers: state.multipliers.clone(),
         seam_x: state.seam_x,
-        history: state.history.iter().map(network).collect(),
+        history: state
+            .history
+            .iter()
+            .map(|h| proto::PastEquilibrium { network: Some(network(&h.net)), multipliers: h.multipliers.clone() })
+            .collect(),
     }
 }
 
@@ -312,7 +316,19 @@ pub fn state_from(m: &proto::Checkpoint, like: &Network) -> Result<FlowState, Co
         push: PushConstraint { offsets: m.push_offsets.clone(), target: m.push_target },
         multipliers: m.multipliers.clone(),
         seam_x: m.seam_x,
-        history: m.history.iter().map(net).collect::<Result<_, _>>()?,
+        history: m
+            .history
+            .iter()
+            .map(|h| {
+                let Some(n) = &h.network else {
+                    return Err(ConvertError(format!(
+                        "the checkpoint of iteration {}: an earlier equilibrium has no network",
+                        m.iteration
+                    )));
+                };
+                Ok(Equilibrium { net: net(n)?, multipliers: h.multipliers.clone() })
+            })
+            .collect::<Result<_, _>>()?,
     })
 }
 
