@@ -318,9 +318,14 @@ impl Flow {
         &self.spec
     }
 
-    /// The pressures of the current equilibrium (mean zero), one per bubble.
-    pub fn pressures(&self) -> &[f64] {
-        &self.multipliers[..self.net.bubbles.len()]
+    /// The pressures of the current equilibrium, one per bubble, shifted to mean zero. They are
+    /// the area multipliers after this iteration's seam re-basing: a bubble carried across the
+    /// seam takes the push's pressure jump (its multiplier is no longer the relaxation's), so the
+    /// mean is taken again here.
+    pub fn pressures(&self) -> Vec<f64> {
+        let p = &self.multipliers[..self.net.bubbles.len()];
+        let mean = p.iter().sum::<f64>() / p.len().max(1) as f64;
+        p.iter().map(|x| x - mean).collect()
     }
 
     /// The state a checkpoint records (see [`FlowState`]).

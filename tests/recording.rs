@@ -162,7 +162,7 @@ fn every_message_reads_back_as_written() {
         written.push((topic.to_string(), i, data));
     };
     put(&mut rec, "/run", 0, proto::RunInfo { scene_toml: SCENE.into(), ..Default::default() }.encode_to_vec());
-    put(&mut rec, "/frame", 0, convert::frame(0, &flow.net, flow.pressures()).encode_to_vec());
+    put(&mut rec, "/frame", 0, convert::frame(0, &flow.net, &flow.pressures()).encode_to_vec());
     put(&mut rec, "/checkpoint", 0, convert::checkpoint(&flow.state()).encode_to_vec());
     for _ in 0..6 {
         let r = flow.step().unwrap();
@@ -172,7 +172,7 @@ fn every_message_reads_back_as_written() {
         if let Some(e) = convert::events(i, &r.topology.events) {
             put(&mut rec, "/events", i, e.encode_to_vec());
         }
-        put(&mut rec, "/frame", i, convert::frame(i, &flow.net, flow.pressures()).encode_to_vec());
+        put(&mut rec, "/frame", i, convert::frame(i, &flow.net, &flow.pressures()).encode_to_vec());
         put(&mut rec, "/checkpoint", i, convert::checkpoint(&flow.state()).encode_to_vec());
     }
     rec.finish(Default::default()).unwrap();

@@ -127,7 +127,10 @@ def check(c, topic, it, m):
         if len(m.push_offsets) != nb or len(m.multipliers) != nb + 1:
             c.fail(where, "push offsets or multipliers do not fit the bubbles")
         for h in m.history:
-            check_network(c, where + " (history)", h)
+            hb = check_network(c, where + " (history)", h.network)
+            if len(h.multipliers) != hb + 1:
+                c.fail(where, "an earlier equilibrium's multipliers do not fit its bubbles")
+            c.finite(where, "an earlier equilibrium's multiplier", list(h.multipliers))
 
 
 def read(path):

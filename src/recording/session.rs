@@ -179,7 +179,7 @@ impl RunRecorder {
     fn frame(&mut self, flow: &Flow) -> Result<(), RecordingError> {
         let i = flow.iteration();
         if self.rec.has(Topic::Frame.name()) && self.last_frame != Some(i) {
-            let frame = convert::frame(i, &flow.net, flow.pressures());
+            let frame = convert::frame(i, &flow.net, &flow.pressures());
             self.put(Topic::Frame.name(), i, &frame)?;
             self.last_frame = Some(i);
         }
