@@ -1,0 +1,181 @@
+//! The `foamreplay` command line: `view`, `stats`, `field`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+
+use foamreplay::field::{FieldOptions, field};
+use foamreplay::reader::{self, McapFile, Series};
+use foamreplay::stats::Report;
+use foamreplay::view::{self, Options, Target};
+
+#[derive(Parser)]
+#[command(name = "foamreplay", version, about = "Replay a foamflow MCAP recording in the rerun viewer, and summarise it")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Open the run in the rerun viewer (spawned, or `--connect` to a running one), or `--save` it
+    /// as an .rrd file.
+    View {
+        file: PathBuf,
+        /// Write a rerun recording (.rrd) instead of opening a viewer.
+        #[arg(long, value_name = "RUN.rrd", conflicts_with = "connect")]
+        save: Option<PathBuf>,
+        /// Stream to a running viewer (default URL: rerun+http://127.0.0.1:9876/proxy).
+        #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
+        connect: Option<String>,
+        /// Send every N-th frame only.
+        #[arg(long, value_name = "N", default_value_t = 1)]
+        frame_step: usize,
+        /// Overwrite an existing --save file.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Averages after the transient with blocked standard errors, T1 rate and avalanches, energy,
+    /// solver convergence.
+    Stats {
+        file: PathBuf,
+        /// Iterations to discard (default: the scene's `run.transient`).
+        #[arg(long, value_name = "N")]
+        transient: Option<u32>,
+        /// One JSON object on stdout.
+        #[arg(long, conflicts_with = "csv")]
+        json: bool,
+        /// CSV on stdout: one row per quantity.
+        #[arg(long)]
+        csv: bool,
+    },
+    /// The time-averaged pressure field (each iteration's mean subtracted) on a grid, as CSV and PNG.
+    Field {
+        file: PathBuf,
+        /// Iterations to discard (default: the scene's `run.transient`).
+        #[arg(long, value_name = "N")]
+        transient: Option<u32>,
+        /// Grid cells along the channel.
+        #[arg(long, default_value_t = 80)]
+        nx: usize,
+        /// Grid cells across it (default: square cells).
+        #[arg(long)]
+        ny: Option<usize>,
+        /// Pixels per grid cell in the PNG.
+        #[arg(long, default_value_t = 8)]
+        pixels: usize,
+        /// Output prefix: writes PREFIX.csv and PREFIX.png (default: the recording's name with
+        /// `-field`, in the current directory).
+        #[arg(short, long, value_name = "PREFIX")]
+        output: Option<PathBuf>,
+        /// Overwrite existing output files.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn refuse_overwrite(path: &Path, force: bool) -> Result<()> {
+    if path.exists() && !force {
+        bail!("{} exists; use --force to overwrite it", path.display());
+    }
+    Ok(())
+}
+
+fn warn_incomplete(status: &reader::ReadStatus, file: &Path, what: &str) {
+    if !status.complete() {
+        eprintln!("warning: {}: {}", file.display(), reader::describe(status, what));
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::View { file, save, connect, frame_step, force } => {
+            if frame_step == 0 {
+                bail!("--frame-step must be at least 1");
+            }
+            let target = match (save, connect) {
+                (Some(path), _) => {
+                    refuse_overwrite(&path, force)?;
+                    Target::Save(path)
+                }
+                (None, Some(url)) => Target::Connect(url),
+                (None, None) => Target::Spawn,
+            };
+            let mcap = McapFile::open(&file)?;
+            let start = std::time::Instant::now();
+            let sent = view::view(&mcap, &Options { target, frame_step })?;
+            warn_incomplete(&sent.series_status, &file, "all topics");
+            eprintln!(
+                "sent {} frames, {} force and {} solver messages, {} event messages in {:.2} s (bubble colour saturates at |p| = {:.4})",
+                sent.frames,
+                sent.forces,
+                sent.solver,
+                sent.events,
+                start.elapsed().as_secs_f64(),
+                sent.pressure_scale
+            );
+        }
+        Command::Stats { file, transient, json, csv } => {
+            let mcap = McapFile::open(&file)?;
+            let series = Series::read(&mcap)?;
+            let report = Report::of(&series, &file.display().to_string(), transient)?;
+            warn_incomplete(&series.status, &file, "all topics");
+            if let Some(n) = &report.note {
+                eprintln!("note: {n}");
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else if csv {
+                print!("{}", report.to_csv());
+            } else {
+                print!("{}", report.to_table());
+            }
+        }
+        Command::Field { file, transient, nx, ny, pixels, output, force } => {
+            if pixels == 0 || pixels > 64 {
+                bail!("--pixels must be between 1 and 64 (got {pixels})");
+            }
+            let prefix = output.unwrap_or_else(|| {
+                let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into());
+                PathBuf::from(format!("{stem}-field"))
+            });
+            let csv_path = PathBuf::from(format!("{}.csv", prefix.display()));
+            let png_path = PathBuf::from(format!("{}.png", prefix.display()));
+            refuse_overwrite(&csv_path, force)?;
+            refuse_overwrite(&png_path, force)?;
+            let mcap = McapFile::open(&file)?;
+            let result = field(&mcap, &FieldOptions { transient, nx, ny, pixels })?;
+            warn_incomplete(&result.status, &file, "frames");
+            std::fs::write(&csv_path, result.to_csv()).with_context(|| format!("cannot write {}", csv_path.display()))?;
+            result.write_png(&png_path, pixels)?;
+            eprintln!(
+                "averaged {} frames (iterations {}..={}, after the transient {}) on a {}x{} grid; colour scale +-{:.4}; wrote {} and {}",
+                result.grid.frames,
+                result.first,
+                result.last,
+                result.transient,
+                result.grid.nx,
+                result.grid.ny,
+                result.scale,
+                csv_path.display(),
+                png_path.display()
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,542 @@
+//! `foamreplay stats`: averages of a recorded run after its transient, with error bars that
+//! account for the correlation of successive iterations (blocking, Flyvbjerg & Petersen 1989),
+//! the T1 rate and avalanche sizes, the energy and the solver's convergence.
+
+use std::fmt::Write as _;
+
+use anyhow::{Result, bail};
+use serde::Serialize;
+
+use crate::proto::{Forces, SolverStats};
+use crate::reader::Series;
+
+/// Fewest blocks a blocking level may have (below it the estimate is too noisy to use).
+pub const MIN_BLOCKS: usize = 16;
+
+/// Mean, spread and standard error of one quantity over the averaged iterations.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Stat {
+    pub count: usize,
+    pub mean: f64,
+    /// Standard deviation of the values (divisor n - 1).
+    pub std: f64,
+    /// std / sqrt(n): too small for correlated series.
+    pub stderr_naive: f64,
+    /// Blocking estimate of the standard error of the mean.
+    pub stderr: f64,
+    /// Iterations per block where the blocking estimate was read.
+    pub block_size: usize,
+    /// Whether the blocking estimate levelled off (if not, `stderr` may still be too small).
+    pub plateau: bool,
+}
+
+fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+impl Stat {
+    /// Statistics of at least one value.
+    pub fn of(values: &[f64]) -> Stat {
+        let n = values.len();
+        let m = mean(values);
+        let ss: f64 = values.iter().map(|v| (v - m) * (v - m)).sum();
+        let std = if n > 1 { (ss / (n - 1) as f64).sqrt() } else { 0.0 };
+        let stderr_naive = std / (n as f64).sqrt();
+        let (stderr, block_size, plateau) = blocked_stderr(values).unwrap_or((stderr_naive, 1, false));
+        Stat { count: n, mean: m, std, stderr_naive, stderr, block_size, plateau }
+    }
+
+    fn finite(&self) -> bool {
+        [self.mean, self.std, self.stderr_naive, self.stderr].iter().all(|x| x.is_finite())
+    }
+}
+
+/// Flyvbjerg-Petersen blocking: average neighbours in pairs again and again; at each level the
+/// standard error of the mean from the block means is `sqrt(var / (n - 1))` (var with divisor n),
+/// known to a relative error of `1 / sqrt(2 (n - 1))`. It rises with the block length until blocks
+/// outlast the correlation time, then levels off. Read at the first level whose successor rises by
+/// less than the level's own error bar (the larger of the two), with at least `MIN_BLOCKS` blocks;
+/// if none does, the largest estimate, flagged as no plateau. `None` for fewer than
+/// `MIN_BLOCKS` values.
+pub fn blocked_stderr(values: &[f64]) -> Option<(f64, usize, bool)> {
+    let mut levels: Vec<(f64, f64, usize)> = Vec::new();
+    let mut blocks = values.to_vec();
+    let mut size = 1;
+    while blocks.len() >= MIN_BLOCKS {
+        let n = blocks.len() as f64;
+        let m = mean(&blocks);
+        let var = blocks.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n;
+        let e = (var / (n - 1.0)).sqrt();
+        levels.push((e, e / (2.0 * (n - 1.0)).sqrt(), size));
+        blocks = blocks.chunks_exact(2).map(|p| 0.5 * (p[0] + p[1])).collect();
+        size *= 2;
+    }
+    for w in levels.windows(2) {
+        let ((e, err, size), (next, _, next_size)) = (w[0], w[1]);
+        if next <= e + err {
+            return Some(if next > e { (next, next_size, true) } else { (e, size, true) });
+        }
+    }
+    levels.iter().copied().max_by(|a, b| a.0.total_cmp(&b.0)).map(|(e, _, size)| (e, size, false))
+}
+
+/// Median and largest value of a per-iteration quantity.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MedianWorst {
+    pub median: f64,
+    pub worst: f64,
+}
+
+impl MedianWorst {
+    pub fn of(values: &[f64]) -> Option<MedianWorst> {
+        if values.is_empty() {
+            return None;
+        }
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+        Some(MedianWorst { median, worst: v[n - 1] })
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ForceStats {
+    pub network_drag: Stat,
+    pub network_lift: Stat,
+    pub pressure_drag: Stat,
+    pub pressure_lift: Stat,
+    pub pressure_drag_paper: Stat,
+    pub pressure_lift_paper: Stat,
+    pub drag: Stat,
+    pub lift: Stat,
+    pub drag_paper: Stat,
+    pub lift_paper: Stat,
+    pub torque_network: Stat,
+    pub torque_pressure: Stat,
+    pub torque: Stat,
+    pub push_pressure_jump: Stat,
+    pub momentum_residual: Stat,
+    /// Largest |momentum residual| over the averaged iterations.
+    pub momentum_residual_max_abs: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Avalanches {
+    /// Averaged iterations with at least one T1.
+    pub count: usize,
+    /// T1s per avalanche (iterations with T1s only).
+    pub mean_size: Option<f64>,
+    pub median_size: Option<f64>,
+    pub max_size: Option<u32>,
+    /// `[size, number of avalanches of that size]`, by size.
+    pub sizes: Vec<[u64; 2]>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Topology {
+    /// Totals over every iteration read (transient included).
+    pub t1: u64,
+    pub foot_on: u64,
+    pub foot_off: u64,
+    pub pinch_off: u64,
+    /// T1s per averaged iteration; its mean is the T1 rate.
+    pub t1_per_iteration: Stat,
+    pub avalanches: Avalanches,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Solver {
+    /// Over every push iteration read (iteration 0, the preparation, excluded).
+    pub iterations: usize,
+    pub newton_steps: MedianWorst,
+    pub force_residual: MedianWorst,
+    pub area_residual: MedianWorst,
+    pub wall_seconds: MedianWorst,
+    pub wall_seconds_total: f64,
+    pub pieces_max: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReadReport {
+    /// The whole data section was read.
+    pub complete: bool,
+    pub messages: usize,
+    pub file_bytes: u64,
+    /// Why the reading stopped early (truncated or corrupt file), if it did.
+    pub problem: Option<String>,
+    pub frames: usize,
+    pub forces: usize,
+    pub solver: usize,
+    pub events: usize,
+    /// Last iteration with a `/solver` message.
+    pub last_iteration: Option<u32>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    pub file: String,
+    pub scene: String,
+    pub read: ReadReport,
+    /// Push iterations read (iterations >= 1 with solver statistics).
+    pub iterations: usize,
+    /// The scene's transient, or the one asked for.
+    pub transient_requested: u32,
+    /// The transient used: iterations <= it are not averaged.
+    pub transient: u32,
+    pub averaged: usize,
+    /// Why the transient used differs from the one requested.
+    pub note: Option<String>,
+    pub forces: Option<ForceStats>,
+    pub energy: Stat,
+    pub topology: Topology,
+    pub solver: Solver,
+}
+
+fn check_finite(iteration: u32, quantity: &str, value: f64) -> Result<()> {
+    if !value.is_finite() {
+        bail!("iteration {iteration}: {quantity} is not finite ({value})");
+    }
+    Ok(())
+}
+
+fn vec2(v: &Option<crate::proto::Vec2>) -> (f64, f64) {
+    v.map(|v| (v.x, v.y)).unwrap_or((0.0, 0.0))
+}
+
+fn force_stats(kept: &[&Forces]) -> Result<ForceStats> {
+    for f in kept {
+        let (nx, ny) = vec2(&f.network);
+        let (px, py) = vec2(&f.pressure_exact);
+        let (qx, qy) = vec2(&f.pressure_paper);
+        for (q, v) in [
+            ("network drag", nx),
+            ("network lift", ny),
+            ("pressure drag", px),
+            ("pressure lift", py),
+            ("pressure drag (paper)", qx),
+            ("pressure lift (paper)", qy),
+            ("drag", f.drag),
+            ("lift", f.lift),
+            ("drag (paper)", f.drag_paper),
+            ("lift (paper)", f.lift_paper),
+            ("network torque", f.torque_network),
+            ("pressure torque", f.torque_pressure),
+            ("torque", f.torque),
+            ("push pressure jump", f.push_pressure_jump),
+            ("momentum residual", f.momentum_residual),
+        ] {
+            check_finite(f.iteration, q, v)?;
+        }
+    }
+    let of = |get: &dyn Fn(&Forces) -> f64| Stat::of(&kept.iter().map(|f| get(f)).collect::<Vec<_>>());
+    Ok(ForceStats {
+        network_drag: of(&|f| vec2(&f.network).0),
+        network_lift: of(&|f| vec2(&f.network).1),
+        pressure_drag: of(&|f| vec2(&f.pressure_exact).0),
+        pressure_lift: of(&|f| vec2(&f.pressure_exact).1),
+        pressure_drag_paper: of(&|f| vec2(&f.pressure_paper).0),
+        pressure_lift_paper: of(&|f| vec2(&f.pressure_paper).1),
+        drag: of(&|f| f.drag),
+        lift: of(&|f| f.lift),
+        drag_paper: of(&|f| f.drag_paper),
+        lift_paper: of(&|f| f.lift_paper),
+        torque_network: of(&|f| f.torque_network),
+        torque_pressure: of(&|f| f.torque_pressure),
+        torque: of(&|f| f.torque),
+        push_pressure_jump: of(&|f| f.push_pressure_jump),
+        momentum_residual: of(&|f| f.momentum_residual),
+        momentum_residual_max_abs: kept.iter().fold(0.0, |a: f64, f| a.max(f.momentum_residual.abs())),
+    })
+}
+
+fn solver_stats(solver: &[&SolverStats]) -> Result<Solver> {
+    for s in solver {
+        check_finite(s.iteration, "force residual", s.force_residual)?;
+        check_finite(s.iteration, "area residual", s.area_residual)?;
+        check_finite(s.iteration, "energy", s.energy)?;
+        check_finite(s.iteration, "wall time", s.wall_seconds)?;
+    }
+    let of = |get: &dyn Fn(&SolverStats) -> f64| {
+        MedianWorst::of(&solver.iter().map(|s| get(s)).collect::<Vec<_>>()).expect("at least one iteration")
+    };
+    Ok(Solver {
+        iterations: solver.len(),
+        newton_steps: of(&|s| s.newton_steps as f64),
+        force_residual: of(&|s| s.force_residual),
+        area_residual: of(&|s| s.area_residual),
+        wall_seconds: of(&|s| s.wall_seconds),
+        wall_seconds_total: solver.iter().map(|s| s.wall_seconds).sum(),
+        pieces_max: solver.iter().map(|s| s.pieces).max().unwrap_or(0),
+    })
+}
+
+impl Report {
+    /// The report of a recording read by `Series::read`, averaging the iterations after
+    /// `transient` (default: the scene's). Fewer than `transient + 2` push iterations: the second
+    /// half is averaged, and `note` says so. Errors: no push iteration at all, fewer than two,
+    /// or a non-finite value (naming the iteration and the quantity).
+    pub fn of(series: &Series, file: &str, transient: Option<u32>) -> Result<Report> {
+        let run = series.run();
+        let solver: Vec<&SolverStats> = series.solver.iter().filter(|s| s.iteration >= 1).collect();
+        let n = solver.len();
+        if n < 2 {
+            bail!(
+                "{file}: {n} push iteration(s) with solver statistics could be read; at least 2 are needed to average ({})",
+                crate::reader::describe(&series.status, "all topics")
+            );
+        }
+        let requested = transient.unwrap_or(run.transient);
+        let last = solver[n - 1].iteration;
+        let after = solver.iter().filter(|s| s.iteration > requested).count();
+        let (used, note) = if after >= 2 {
+            (requested, None)
+        } else {
+            let used = solver[n / 2 - 1].iteration;
+            let note = format!(
+                "only {n} push iterations read (up to iteration {last}), too few after the transient of {requested}: the second half (iterations after {used}) is averaged"
+            );
+            (used, Some(note))
+        };
+        let kept: Vec<&SolverStats> = solver.iter().copied().filter(|s| s.iteration > used).collect();
+        let solver_summary = solver_stats(&solver)?;
+        let energy = Stat::of(&kept.iter().map(|s| s.energy).collect::<Vec<_>>());
+
+        let forces_kept: Vec<&Forces> = series.forces.iter().filter(|f| f.iteration > used).collect();
+        let forces = if forces_kept.is_empty() { None } else { Some(force_stats(&forces_kept)?) };
+
+        let t1: Vec<f64> = kept.iter().map(|s| s.t1 as f64).collect();
+        let mut sizes: Vec<u32> = kept.iter().map(|s| s.t1).filter(|&t| t > 0).collect();
+        sizes.sort_unstable();
+        let mut histogram: Vec<[u64; 2]> = Vec::new();
+        for &s in &sizes {
+            match histogram.last_mut() {
+                Some(h) if h[0] == s as u64 => h[1] += 1,
+                _ => histogram.push([s as u64, 1]),
+            }
+        }
+        let size_values: Vec<f64> = sizes.iter().map(|&s| s as f64).collect();
+        let avalanches = Avalanches {
+            count: sizes.len(),
+            mean_size: (!sizes.is_empty()).then(|| mean(&size_values)),
+            median_size: MedianWorst::of(&size_values).map(|m| m.median),
+            max_size: sizes.last().copied(),
+            sizes: histogram,
+        };
+        let all: Vec<&SolverStats> = series.solver.iter().collect();
+        let topology = Topology {
+            t1: all.iter().map(|s| s.t1 as u64).sum(),
+            foot_on: all.iter().map(|s| s.foot_on as u64).sum(),
+            foot_off: all.iter().map(|s| s.foot_off as u64).sum(),
+            pinch_off: all.iter().map(|s| s.pinch_off as u64).sum(),
+            t1_per_iteration: Stat::of(&t1),
+            avalanches,
+        };
+        let report = Report {
+            file: file.to_string(),
+            scene: run.scene_name.clone(),
+            read: ReadReport {
+                complete: series.status.complete(),
+                messages: series.status.messages,
+                file_bytes: series.status.file_bytes,
+                problem: series.status.problem.clone(),
+                frames: series.frames,
+                forces: series.forces.len(),
+                solver: series.solver.len(),
+                events: series.events.len(),
+                last_iteration: series.solver.last().map(|s| s.iteration),
+            },
+            iterations: n,
+            transient_requested: requested,
+            transient: used,
+            averaged: kept.len(),
+            note,
+            forces,
+            energy,
+            topology,
+            solver: solver_summary,
+        };
+        report.check_finite()?;
+        Ok(report)
+    }
+
+    fn stats(&self) -> Vec<(&'static str, &Stat)> {
+        let mut out = Vec::new();
+        if let Some(f) = &self.forces {
+            out.extend([
+                ("network_drag", &f.network_drag),
+                ("network_lift", &f.network_lift),
+                ("pressure_drag", &f.pressure_drag),
+                ("pressure_lift", &f.pressure_lift),
+                ("pressure_drag_paper", &f.pressure_drag_paper),
+                ("pressure_lift_paper", &f.pressure_lift_paper),
+                ("drag", &f.drag),
+                ("lift", &f.lift),
+                ("drag_paper", &f.drag_paper),
+                ("lift_paper", &f.lift_paper),
+                ("torque_network", &f.torque_network),
+                ("torque_pressure", &f.torque_pressure),
+                ("torque", &f.torque),
+                ("push_pressure_jump", &f.push_pressure_jump),
+                ("momentum_residual", &f.momentum_residual),
+            ]);
+        }
+        out.push(("energy", &self.energy));
+        out.push(("t1_per_iteration", &self.topology.t1_per_iteration));
+        out
+    }
+
+    fn medians(&self) -> Vec<(&'static str, &MedianWorst)> {
+        let s = &self.solver;
+        vec![
+            ("newton_steps", &s.newton_steps),
+            ("force_residual", &s.force_residual),
+            ("area_residual", &s.area_residual),
+            ("wall_seconds", &s.wall_seconds),
+        ]
+    }
+
+    /// Never a NaN or infinity in a report (sums of huge values can overflow).
+    fn check_finite(&self) -> Result<()> {
+        for (q, s) in self.stats() {
+            if !s.finite() {
+                bail!("the statistics of {q} overflow (values too large)");
+            }
+        }
+        for (q, m) in self.medians() {
+            if !(m.median.is_finite() && m.worst.is_finite()) {
+                bail!("the statistics of {q} overflow (values too large)");
+            }
+        }
+        Ok(())
+    }
+
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("quantity,count,mean,std,stderr,stderr_naive,block_size,plateau,median,worst\n");
+        for (q, s) in self.stats() {
+            let _ = writeln!(
+                out,
+                "{q},{},{:e},{:e},{:e},{:e},{},{},,",
+                s.count, s.mean, s.std, s.stderr, s.stderr_naive, s.block_size, s.plateau
+            );
+        }
+        for (q, m) in self.medians() {
+            let _ = writeln!(out, "{q},{},,,,,,,{:e},{:e}", self.solver.iterations, m.median, m.worst);
+        }
+        out
+    }
+
+    pub fn to_table(&self) -> String {
+        let mut out = String::new();
+        let _ = writeln!(out, "{} (scene {})", self.file, self.scene);
+        match &self.read.problem {
+            None => {
+                let _ = writeln!(out, "read: complete, {} messages, {} frames", self.read.messages, self.read.frames);
+            }
+            Some(p) => {
+                let _ = writeln!(
+                    out,
+                    "read: INCOMPLETE, {} messages up to iteration {} ({} frames); {p}",
+                    self.read.messages,
+                    self.read.last_iteration.unwrap_or(0),
+                    self.read.frames
+                );
+            }
+        }
+        let _ = writeln!(
+            out,
+            "iterations: {}, transient: {}, averaged: {}",
+            self.iterations, self.transient, self.averaged
+        );
+        if let Some(n) = &self.note {
+            let _ = writeln!(out, "note: {n}");
+        }
+        let _ = writeln!(
+            out,
+            "\n{:<22} {:>14} {:>12} {:>12} {:>12} {:>6}",
+            "quantity", "mean", "std", "stderr", "naive", "block"
+        );
+        for (q, s) in self.stats() {
+            let _ = writeln!(
+                out,
+                "{:<22} {:>14.6e} {:>12.4e} {:>12.4e} {:>12.4e} {:>5}{}",
+                q,
+                s.mean,
+                s.std,
+                s.stderr,
+                s.stderr_naive,
+                s.block_size,
+                if s.plateau { " " } else { "*" }
+            );
+        }
+        let t = &self.topology;
+        let a = &t.avalanches;
+        let _ = writeln!(
+            out,
+            "\ntopology (whole run): {} T1, {} foot on, {} foot off, {} pinch-off",
+            t.t1, t.foot_on, t.foot_off, t.pinch_off
+        );
+        let _ = writeln!(
+            out,
+            "T1 rate: {:.4} per iteration; avalanches: {} (mean size {}, median {}, largest {})",
+            t.t1_per_iteration.mean,
+            a.count,
+            a.mean_size.map_or("-".into(), |m| format!("{m:.3}")),
+            a.median_size.map_or("-".into(), |m| format!("{m}")),
+            a.max_size.map_or("-".into(), |m| format!("{m}")),
+        );
+        if let Some(f) = &self.forces {
+            let _ = writeln!(out, "momentum residual: largest |.| {:.3e}", f.momentum_residual_max_abs);
+        }
+        let s = &self.solver;
+        let _ = writeln!(out, "\nsolver ({} push iterations): {:>12} {:>12}", s.iterations, "median", "worst");
+        for (q, m) in self.medians() {
+            let _ = writeln!(out, "  {:<32} {:>12.4e} {:>12.4e}", q, m.median, m.worst);
+        }
+        let _ = writeln!(out, "  wall seconds total {:.3}, most pieces per push {}", s.wall_seconds_total, s.pieces_max);
+        if self.stats().iter().any(|(_, s)| !s.plateau) {
+            let _ = writeln!(out, "\n* the blocking estimate did not level off: the run is short for its correlation time");
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stat_of_known_values() {
+        let s = Stat::of(&[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(s.mean, 2.5);
+        assert!((s.std - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert_eq!(s.block_size, 1);
+        assert!(!s.plateau); // too few values to block
+    }
+
+    #[test]
+    fn blocking_of_uncorrelated_values_stays_near_naive() {
+        // A deterministic, uncorrelated-looking sequence (a multiplicative hash).
+        let x: Vec<f64> = (0..4096u64).map(|i| ((i.wrapping_mul(2654435761) % 1000) as f64) / 1000.0).collect();
+        let s = Stat::of(&x);
+        assert!(s.plateau);
+        assert!(s.stderr / s.stderr_naive < 1.5, "{s:?}");
+    }
+
+    #[test]
+    fn blocking_of_correlated_values_exceeds_naive() {
+        // Runs of 32 equal values: 32 iterations per independent sample.
+        let x: Vec<f64> = (0..4096u64).map(|i| (((i / 32).wrapping_mul(2654435761) % 1000) as f64) / 1000.0).collect();
+        let s = Stat::of(&x);
+        let ratio = (s.stderr / s.stderr_naive).powi(2);
+        assert!(ratio > 16.0 && ratio < 64.0, "{s:?} ratio {ratio}");
+        assert!(s.block_size >= 16);
+    }
+
+    #[test]
+    fn median_and_worst() {
+        assert_eq!(MedianWorst::of(&[3.0, 1.0, 2.0]), Some(MedianWorst { median: 2.0, worst: 3.0 }));
+        assert_eq!(MedianWorst::of(&[4.0, 1.0, 2.0, 3.0]), Some(MedianWorst { median: 2.5, worst: 4.0 }));
+        assert_eq!(MedianWorst::of(&[]), None);
+    }
+}

@@ -1,0 +1,499 @@
+//! `foamreplay view`: a recording into the rerun viewer, on an `iteration` timeline.
+//!
+//! Entities (all under one 3D view looking straight down on the plane z = 0, y up):
+//! - `foam/walls`, `foam/obstacle`, `foam/obstacle_fill`, `foam/push_line`: static geometry.
+//! - `foam/films`: every film of a frame as one batch of line strips (arcs sampled as curves).
+//! - `foam/bubbles`: every bubble of a frame as one triangle mesh, coloured by its pressure.
+//! - `foam/forces`: the network, pressure and total force on the obstacle, as arrows.
+//! - `foam/events`: the topological changes of each iteration, as markers.
+//! - `plots/...`: time series, sent as columns.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg, RecordingId};
+use rerun::external::re_sdk_types::blueprint::{archetypes as bpa, components as bpc};
+use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, TimeColumn};
+
+use crate::colormap::diverging;
+use crate::geometry::{Cell, Outline, P, area_centroid};
+use crate::proto::{EventKind, Frame, RunInfo};
+use crate::reader::{self, McapFile, ReadStatus, Series};
+
+pub const TIMELINE: &str = "iteration";
+
+/// Where the replay goes.
+pub enum Target {
+    /// Start a viewer (the `rerun` executable on the PATH) and stream to it.
+    Spawn,
+    /// Stream to a running viewer at this gRPC URL.
+    Connect(String),
+    /// Write an .rrd file.
+    Save(PathBuf),
+}
+
+pub struct Options {
+    pub target: Target,
+    /// Log every n-th frame only (1: all).
+    pub frame_step: usize,
+}
+
+/// What was sent.
+#[derive(Debug, serde::Serialize)]
+pub struct Sent {
+    pub frames: usize,
+    pub forces: usize,
+    pub solver: usize,
+    pub events: usize,
+    /// Pressure at which the bubble colour saturates (tension per length).
+    pub pressure_scale: f64,
+    pub series_status: ReadStatus,
+    pub frames_status: ReadStatus,
+}
+
+fn p3(p: P, z: f32) -> [f32; 3] {
+    [p[0] as f32, p[1] as f32, z]
+}
+
+/// Rows of one entity at one iteration, as a column chunk (no other timeline is attached).
+fn send_row(rec: &RecordingStream, path: &str, iteration: i64, arch: &dyn AsComponents) -> Result<()> {
+    let columns = arch
+        .as_serialized_batches()
+        .into_iter()
+        .map(|b| {
+            let n = rerun::external::arrow::array::Array::len(&b.array);
+            b.partitioned([n])
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    rec.send_columns(path, [TimeColumn::new_sequence(TIMELINE, [iteration])], columns)?;
+    Ok(())
+}
+
+/// Geometry of one frame, ready to log.
+pub struct FrameGeometry {
+    pub films: Vec<Vec<[f32; 3]>>,
+    pub mesh_positions: Vec<[f32; 3]>,
+    pub mesh_colors: Vec<rerun::Color>,
+    pub mesh_triangles: Vec<[u32; 3]>,
+}
+
+pub fn frame_geometry(cell: &Cell, periodic_y: bool, frame: &Frame, pressure_scale: f64) -> Result<FrameGeometry> {
+    let network = frame.network.as_ref().context("the frame has no network")?;
+    let films = cell.films(network)?;
+    let mut clipped = Vec::new();
+    for f in &films {
+        cell.clip_polyline_to_cell(f, periodic_y, &mut clipped);
+    }
+    let films = clipped.iter().map(|f| f.iter().map(|&p| p3(p, 0.002)).collect()).collect();
+
+    let bubbles = cell.bubbles(network)?;
+    let pressure = frame.bubbles.as_ref().map(|b| b.pressure.as_slice()).unwrap_or(&[]);
+    let mean = if pressure.is_empty() { 0.0 } else { pressure.iter().sum::<f64>() / pressure.len() as f64 };
+    let (mut positions, mut colors, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
+    let mut pieces = Vec::new();
+    for (b, poly) in bubbles.iter().enumerate() {
+        if poly.len() < 3 {
+            continue;
+        }
+        let p = pressure.get(b).copied().unwrap_or(mean) - mean;
+        let [r, g, bl] = diverging(p, pressure_scale);
+        let color = rerun::Color::from_rgb(r, g, bl);
+        pieces.clear();
+        cell.clip_polygon_to_cell(poly, periodic_y, &mut pieces);
+        for piece in &pieces {
+            // A fan from the centroid: right for star-shaped bubbles, which foam bubbles are.
+            let (area, c) = area_centroid(piece);
+            if area.abs() < 1e-18 {
+                continue;
+            }
+            let base = positions.len() as u32;
+            positions.push(p3(c, 0.0));
+            positions.extend(piece.iter().map(|&q| p3(q, 0.0)));
+            colors.extend(std::iter::repeat_n(color, piece.len() + 1));
+            let n = piece.len() as u32;
+            for i in 0..n {
+                triangles.push([base, base + 1 + i, base + 1 + (i + 1) % n]);
+            }
+        }
+    }
+    Ok(FrameGeometry { films, mesh_positions: positions, mesh_colors: colors, mesh_triangles: triangles })
+}
+
+pub fn cell_of(run: &RunInfo) -> Result<(Cell, bool)> {
+    let domain = run.domain.context("the /run message has no domain")?;
+    if !(domain.length.is_finite() && domain.length > 0.0 && domain.width.is_finite() && domain.width > 0.0) {
+        bail!("the /run message's domain is not usable (length {}, width {})", domain.length, domain.width);
+    }
+    let outline = run.obstacle.as_ref().and_then(Outline::new);
+    Ok((Cell { length: domain.length, period_y: domain.width, outline }, domain.periodic_y))
+}
+
+/// 98th percentile of |p - mean| over the sampled frames' bubbles.
+fn pressure_scale(samples: &mut [f64]) -> f64 {
+    if samples.is_empty() {
+        return 1.0;
+    }
+    samples.sort_by(f64::total_cmp);
+    let s = samples[((samples.len() - 1) as f64 * 0.98) as usize];
+    if s > 0.0 && s.is_finite() { s } else { 1.0 }
+}
+
+pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
+    // Pass 1: everything but the frames, and the pressures of every 10th frame for the colour scale.
+    let mut samples = Vec::new();
+    let series = Series::read_with(file, |index, data| {
+        if index % 10 == 0 {
+            let frame: Frame = reader::decode(data, "Frame")?;
+            if let Some(b) = &frame.bubbles {
+                let m = b.pressure.iter().sum::<f64>() / b.pressure.len().max(1) as f64;
+                samples.extend(b.pressure.iter().map(|p| (p - m).abs()).filter(|p| p.is_finite()));
+            }
+        }
+        Ok(())
+    })?;
+    let scale = pressure_scale(&mut samples);
+    let run = series.run().clone();
+    let (cell, periodic_y) = cell_of(&run)?;
+
+    let builder = RecordingStreamBuilder::new("foamreplay")
+        .recording_name(format!("{} ({})", run.scene_name, file.path.display()));
+    let rec = match &options.target {
+        Target::Save(path) => builder.save(path).with_context(|| format!("cannot write {}", path.display()))?,
+        Target::Spawn => builder
+            .spawn()
+            .context("cannot start the rerun viewer (is `rerun` on the PATH? pip install rerun-sdk==0.36.3)")?,
+        Target::Connect(url) => {
+            builder.connect_grpc_opts(url.clone()).with_context(|| format!("cannot connect to a viewer at {url}"))?
+        }
+    };
+    send_blueprint(&rec, &run)?;
+    log_static(&rec, &run, &cell, periodic_y)?;
+    log_series(&rec, &series, &run)?;
+
+    // Pass 2: the frames, one at a time.
+    let mut frames = 0usize;
+    let mut index = 0usize;
+    let step = options.frame_step.max(1);
+    let frames_status = reader::for_each_frame(file, |frame| {
+        index += 1;
+        if (index - 1) % step != 0 {
+            return Ok(());
+        }
+        let g = frame_geometry(&cell, periodic_y, &frame, scale)
+            .with_context(|| format!("frame of iteration {}", frame.iteration))?;
+        let it = frame.iteration as i64;
+        send_row(
+            &rec,
+            "foam/films",
+            it,
+            &rerun::LineStrips3D::new(g.films)
+                .with_colors([rerun::Color::from_rgb(20, 20, 20)])
+                .with_radii([rerun::Radius::new_ui_points(0.75)]),
+        )?;
+        send_row(
+            &rec,
+            "foam/bubbles",
+            it,
+            &rerun::Mesh3D::new(g.mesh_positions)
+                .with_vertex_colors(g.mesh_colors)
+                .with_triangle_indices(g.mesh_triangles),
+        )?;
+        frames += 1;
+        Ok(())
+    });
+    rec.flush_blocking().context("cannot finish sending the recording")?;
+    if let Target::Save(path) = &options.target {
+        drop(rec);
+        if !path.exists() {
+            bail!("{} was not written", path.display());
+        }
+    }
+    Ok(Sent {
+        frames,
+        forces: series.forces.len(),
+        solver: series.solver.len(),
+        events: series.events.len(),
+        pressure_scale: scale,
+        series_status: series.status,
+        frames_status,
+    })
+}
+
+fn log_static(rec: &RecordingStream, run: &RunInfo, cell: &Cell, periodic_y: bool) -> Result<()> {
+    rec.log_static("foam", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    let (l, w) = (cell.length, cell.period_y);
+    let black = rerun::Color::from_rgb(0, 0, 0);
+    if periodic_y {
+        let frame = vec![[0.0, 0.0, 0.0], [l as f32, 0.0, 0.0], [l as f32, w as f32, 0.0], [0.0, w as f32, 0.0], [0.0, 0.0, 0.0]];
+        rec.log_static(
+            "foam/walls",
+            &rerun::LineStrips3D::new([frame])
+                .with_colors([rerun::Color::from_rgb(150, 150, 150)])
+                .with_radii([rerun::Radius::new_ui_points(0.5)]),
+        )?;
+    } else {
+        rec.log_static(
+            "foam/walls",
+            &rerun::LineStrips3D::new([
+                vec![[0.0, 0.0, 0.003], [l as f32, 0.0, 0.003]],
+                vec![[0.0, w as f32, 0.003], [l as f32, w as f32, 0.003]],
+            ])
+            .with_colors([black])
+            .with_radii([rerun::Radius::new_ui_points(2.0)]),
+        )?;
+    }
+    if let (Some(outline), Some(obstacle)) = (&cell.outline, &run.obstacle) {
+        let pts = outline.closed_points();
+        rec.log_static(
+            "foam/obstacle",
+            &rerun::LineStrips3D::new([pts.iter().map(|&p| p3(p, 0.003)).collect::<Vec<_>>()])
+                .with_colors([black])
+                .with_radii([rerun::Radius::new_ui_points(1.5)]),
+        )?;
+        let c = obstacle.centre.map(|c| [c.x, c.y]).unwrap_or_else(|| area_centroid(&pts).1);
+        let mut positions = vec![p3(c, 0.001)];
+        positions.extend(pts[..pts.len() - 1].iter().map(|&p| p3(p, 0.001)));
+        let n = (pts.len() - 1) as u32;
+        let tris: Vec<[u32; 3]> = (0..n).map(|i| [0, 1 + i, 1 + (i + 1) % n]).collect();
+        rec.log_static(
+            "foam/obstacle_fill",
+            &rerun::Mesh3D::new(positions)
+                .with_triangle_indices(tris)
+                .with_albedo_factor(rerun::Color::from_rgb(120, 120, 120)),
+        )?;
+        // The push line: the seam half a channel length from the obstacle's centre.
+        let x = (c[0] - l / 2.0).rem_euclid(l) as f32;
+        rec.log_static(
+            "foam/push_line",
+            &rerun::LineStrips3D::new([vec![[x, 0.0, 0.004], [x, w as f32, 0.004]]])
+                .with_colors([rerun::Color::from_rgb(0, 150, 60)])
+                .with_radii([rerun::Radius::new_ui_points(1.5)])
+                .with_labels(["push line"]),
+        )?;
+    }
+    Ok(())
+}
+
+fn scalar_column(rec: &RecordingStream, path: &str, name: &str, its: &[i64], values: Vec<f64>) -> Result<()> {
+    rec.log_static(path, &rerun::SeriesLines::new().with_names([name]))?;
+    rec.send_columns(
+        path,
+        [TimeColumn::new_sequence(TIMELINE, its.to_vec())],
+        rerun::Scalars::new(values).columns_of_unit_batches()?,
+    )?;
+    Ok(())
+}
+
+fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<()> {
+    let f = &series.forces;
+    if !f.is_empty() {
+        let its: Vec<i64> = f.iter().map(|m| m.iteration as i64).collect();
+        let v = |g: &dyn Fn(&crate::proto::Forces) -> f64| f.iter().map(g).collect::<Vec<f64>>();
+        let xy = |v: &Option<crate::proto::Vec2>| v.map(|v| (v.x, v.y)).unwrap_or_default();
+        scalar_column(rec, "plots/forces/network_drag", "network drag", &its, v(&|m| xy(&m.network).0))?;
+        scalar_column(rec, "plots/forces/network_lift", "network lift", &its, v(&|m| xy(&m.network).1))?;
+        scalar_column(rec, "plots/forces/pressure_drag", "pressure drag", &its, v(&|m| xy(&m.pressure_exact).0))?;
+        scalar_column(rec, "plots/forces/pressure_lift", "pressure lift", &its, v(&|m| xy(&m.pressure_exact).1))?;
+        scalar_column(rec, "plots/forces/drag", "drag", &its, v(&|m| m.drag))?;
+        scalar_column(rec, "plots/forces/lift", "lift", &its, v(&|m| m.lift))?;
+        scalar_column(rec, "plots/torque/torque", "torque", &its, v(&|m| m.torque))?;
+        scalar_column(rec, "plots/torque/torque_network", "network torque", &its, v(&|m| m.torque_network))?;
+        scalar_column(rec, "plots/torque/torque_pressure", "pressure torque", &its, v(&|m| m.torque_pressure))?;
+        scalar_column(rec, "plots/momentum/residual", "momentum residual", &its, v(&|m| m.momentum_residual))?;
+
+        // Force arrows from the obstacle's centre, scaled so that the largest is two obstacle radii.
+        if let Some(obstacle) = &run.obstacle {
+            let c = obstacle.centre.map(|c| [c.x as f32, c.y as f32, 0.005]).unwrap_or_default();
+            let radius = (obstacle.area.max(0.0) / std::f64::consts::PI).sqrt();
+            let largest = f
+                .iter()
+                .flat_map(|m| {
+                    let (nx, ny) = xy(&m.network);
+                    let (px, py) = xy(&m.pressure_exact);
+                    [nx.hypot(ny), px.hypot(py), m.drag.hypot(m.lift)]
+                })
+                .filter(|x| x.is_finite())
+                .fold(0.0, f64::max);
+            let k = if largest > 0.0 && radius > 0.0 { 2.0 * radius / largest } else { 1.0 };
+            let mut vectors = Vec::with_capacity(3 * f.len());
+            for m in f {
+                let (nx, ny) = xy(&m.network);
+                let (px, py) = xy(&m.pressure_exact);
+                for (x, y) in [(nx, ny), (px, py), (m.drag, m.lift)] {
+                    let (x, y) = if x.is_finite() && y.is_finite() { (x, y) } else { (0.0, 0.0) };
+                    vectors.push([(k * x) as f32, (k * y) as f32, 0.0]);
+                }
+            }
+            let n = f.len();
+            let colors = [
+                rerun::Color::from_rgb(230, 120, 0),
+                rerun::Color::from_rgb(120, 0, 200),
+                rerun::Color::from_rgb(0, 0, 0),
+            ];
+            rec.send_columns(
+                "foam/forces",
+                [TimeColumn::new_sequence(TIMELINE, its.clone())],
+                rerun::Arrows3D::update_fields()
+                    .with_vectors(vectors)
+                    .with_origins(std::iter::repeat_n(c, 3 * n))
+                    .with_colors((0..n).flat_map(|_| colors))
+                    .with_radii(std::iter::repeat_n(rerun::Radius::new_ui_points(2.0), 3 * n))
+                    .columns(std::iter::repeat_n(3usize, n))?,
+            )?;
+            rec.log_static(
+                "foam/forces",
+                &rerun::Arrows3D::update_fields().with_labels(["network", "pressure", "total"]).with_show_labels(false),
+            )?;
+        }
+    }
+    let s = &series.solver;
+    if !s.is_empty() {
+        let its: Vec<i64> = s.iter().map(|m| m.iteration as i64).collect();
+        let v = |g: &dyn Fn(&crate::proto::SolverStats) -> f64| s.iter().map(g).collect::<Vec<f64>>();
+        let log10 = |x: f64| if x > 0.0 && x.is_finite() { x.log10() } else { -20.0 };
+        scalar_column(rec, "plots/solver/newton_steps", "Newton steps", &its, v(&|m| m.newton_steps as f64))?;
+        scalar_column(rec, "plots/solver/t1", "T1s", &its, v(&|m| m.t1 as f64))?;
+        scalar_column(rec, "plots/solver/contact_changes", "foot on + off", &its, v(&|m| (m.foot_on + m.foot_off) as f64))?;
+        scalar_column(rec, "plots/residuals/force", "log10 force residual", &its, v(&|m| log10(m.force_residual)))?;
+        scalar_column(rec, "plots/residuals/area", "log10 area residual", &its, v(&|m| log10(m.area_residual)))?;
+        scalar_column(rec, "plots/energy/energy", "energy", &its, v(&|m| m.energy))?;
+        scalar_column(rec, "plots/time/wall_seconds", "wall seconds", &its, v(&|m| m.wall_seconds))?;
+
+        // Markers of each iteration's topological changes (none: an empty row clears them).
+        let by_iteration: std::collections::HashMap<u32, &crate::proto::TopologyEvents> =
+            series.events.iter().map(|e| (e.iteration, e)).collect();
+        let (mut positions, mut colors, mut lengths) = (Vec::new(), Vec::new(), Vec::new());
+        for m in s {
+            let events = by_iteration.get(&m.iteration).map(|e| e.events.as_slice()).unwrap_or(&[]);
+            let mut n = 0;
+            for e in events {
+                let Some(p) = e.position else { continue };
+                if !(p.x.is_finite() && p.y.is_finite()) {
+                    continue;
+                }
+                positions.push([p.x as f32, p.y as f32, 0.006]);
+                colors.push(match EventKind::try_from(e.kind) {
+                    Ok(EventKind::T1) => rerun::Color::from_rgb(255, 140, 0),
+                    Ok(EventKind::FootOn) | Ok(EventKind::FootOff) => rerun::Color::from_rgb(0, 170, 170),
+                    Ok(EventKind::PinchOff) => rerun::Color::from_rgb(220, 0, 220),
+                    _ => rerun::Color::from_rgb(128, 128, 128),
+                });
+                n += 1;
+            }
+            lengths.push(n);
+        }
+        let total = positions.len();
+        rec.send_columns(
+            "foam/events",
+            [TimeColumn::new_sequence(TIMELINE, its)],
+            rerun::Points3D::update_fields()
+                .with_positions(positions)
+                .with_colors(colors)
+                .with_radii(std::iter::repeat_n(rerun::Radius::new_ui_points(5.0), total))
+                .columns(lengths)?,
+        )?;
+    }
+    Ok(())
+}
+
+/// Deterministic ids for the blueprint's containers and views.
+fn uuid(n: u8) -> [u8; 16] {
+    let mut b = *b"foamreplay-view-";
+    b[15] = n;
+    b[6] = (b[6] & 0x0f) | 0x40; // version 4 layout bits, so that viewers treat it as a UUID
+    b[8] = (b[8] & 0x3f) | 0x80;
+    b
+}
+
+fn uuid_string(b: [u8; 16]) -> String {
+    let h: String = b.iter().map(|x| format!("{x:02x}")).collect();
+    format!("{}-{}-{}-{}-{}", &h[0..8], &h[8..12], &h[12..16], &h[16..20], &h[20..32])
+}
+
+/// The layout: the foam (a 3D view looking straight down, white background, no grid) on the
+/// left; the force plots, then torque / momentum / energy and the solver's plots on the right.
+fn send_blueprint(rec: &RecordingStream, run: &RunInfo) -> Result<()> {
+    let (bp, storage) = RecordingStreamBuilder::new("foamreplay")
+        .recording_id(RecordingId::random())
+        .blueprint()
+        .memory()?;
+    bp.set_time_sequence("blueprint", 0);
+    let domain = run.domain.unwrap_or_default();
+    let (l, w) = (domain.length as f32, domain.width as f32);
+
+    let mut next = 0u8;
+    let mut view = |class: &str, name: &str, origin: &str| -> Result<String> {
+        next += 1;
+        let path = format!("view/{}", uuid_string(uuid(next)));
+        bp.log(format!("{path}/ViewContents"), &bpa::ViewContents::new([bpc::QueryExpression("$origin/**".into())]))?;
+        bp.log(
+            path.clone(),
+            &bpa::ViewBlueprint::new(bpc::ViewClass(class.into()))
+                .with_display_name(name)
+                .with_space_origin(origin),
+        )?;
+        Ok(path)
+    };
+    let foam = view("3D", "foam", "/foam")?;
+    let forces = view("TimeSeries", "forces", "/plots/forces")?;
+    let torque = view("TimeSeries", "torque", "/plots/torque")?;
+    let momentum = view("TimeSeries", "momentum residual", "/plots/momentum")?;
+    let energy = view("TimeSeries", "energy", "/plots/energy")?;
+    let solver = view("TimeSeries", "Newton steps, T1s", "/plots/solver")?;
+    let residuals = view("TimeSeries", "residuals", "/plots/residuals")?;
+    let time = view("TimeSeries", "wall time", "/plots/time")?;
+
+    // Straight down on the cell's centre, from far enough to see it whole.
+    let height = 0.9 * l.max(1.6 * w);
+    bp.log(
+        format!("{foam}/EyeControls3D"),
+        &bpa::EyeControls3D::new()
+            .with_position([l / 2.0, w / 2.0, height])
+            .with_look_target([l / 2.0, w / 2.0, 0.0])
+            .with_eye_up([0.0, 1.0, 0.0]),
+    )?;
+    bp.log(
+        format!("{foam}/Background"),
+        &bpa::Background::new(bpc::BackgroundKind::SolidColor).with_color(rerun::Color::from_rgb(255, 255, 255)),
+    )?;
+    bp.log(format!("{foam}/LineGrid3D"), &bpa::LineGrid3D::new().with_visible(false))?;
+
+    let mut containers = 0u8;
+    let mut container = |kind: bpc::ContainerKind, contents: &[&String], shares: Option<Vec<f32>>| -> Result<String> {
+        containers += 1;
+        let path = format!("container/{}", uuid_string(uuid(100 + containers)));
+        let mut arch = bpa::ContainerBlueprint::new(kind)
+            .with_contents(contents.iter().map(|c| bpc::IncludedContent(c.as_str().into())));
+        if let Some(s) = shares {
+            arch = match kind {
+                bpc::ContainerKind::Horizontal => arch.with_col_shares(s),
+                _ => arch.with_row_shares(s),
+            };
+        }
+        bp.log(path.clone(), &arch)?;
+        Ok(path)
+    };
+    let middle = container(bpc::ContainerKind::Tabs, &[&torque, &momentum, &energy], None)?;
+    let bottom = container(bpc::ContainerKind::Tabs, &[&solver, &residuals, &time], None)?;
+    let right = container(bpc::ContainerKind::Vertical, &[&forces, &middle, &bottom], Some(vec![2.0, 1.0, 1.0]))?;
+    let root = container(bpc::ContainerKind::Horizontal, &[&foam, &right], Some(vec![3.0, 2.0]))?;
+    let root_id = uuid(100 + containers);
+    let _ = root;
+    bp.log(
+        "viewport",
+        &bpa::ViewportBlueprint::new()
+            .with_root_container(bpc::RootContainer(root_id.into()))
+            .with_auto_layout(false)
+            .with_auto_views(false),
+    )?;
+    bp.log("blueprint_panel", &bpa::PanelBlueprint::new().with_state(bpc::PanelState::Collapsed))?;
+    bp.log("selection_panel", &bpa::PanelBlueprint::new().with_state(bpc::PanelState::Collapsed))?;
+    bp.flush_blocking().ok();
+    let msgs = storage.take();
+    let blueprint_id = match msgs.first() {
+        Some(LogMsg::SetStoreInfo(info)) => info.info.store_id.clone(),
+        _ => bail!("internal error: the blueprint stream does not start with its store info"),
+    };
+    rec.send_blueprint(msgs, BlueprintActivationCommand { blueprint_id, make_active: true, make_default: true });
+    Ok(())
+}
