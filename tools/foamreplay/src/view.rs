@@ -259,7 +259,7 @@ fn log_static(rec: &RecordingStream, run: &RunInfo, cell: &Cell, periodic_y: boo
             "foam/obstacle_fill",
             &rerun::Mesh3D::new(positions)
                 .with_triangle_indices(tris)
-                .with_albedo_factor(rerun::Color::from_rgb(120, 120, 120)),
+                .with_albedo_factor(rerun::Color::from_rgb(120, 120, 120).0),
         )?;
         // The push line: the seam half a channel length from the obstacle's centre.
         let x = (c[0] - l / 2.0).rem_euclid(l) as f32;

@@ -1,0 +1,427 @@
+//! foamreplay end to end, on real recordings made by the real `foamflow` binary on a small scene:
+//! statistics equal to the simulator's own summary, an .rrd that the matching rerun CLI reads
+//! back, a headless screenshot that shows the films where they are, the field, and the Python
+//! analysis scripts. Tools that are missing (foamflow with recording, the rerun CLI, Python with
+//! the requirements) skip a test with a notice, or fail it under CI=true.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use common::*;
+use foamreplay::geometry::Cell;
+use foamreplay::reader::{McapFile, for_each_frame};
+use serde_json::Value;
+
+struct Recorded {
+    mcap: PathBuf,
+    /// `foamflow run --json`'s report.
+    report: Value,
+}
+
+/// Records `scene` (text) with foamflow once per test process.
+fn record(name: &str, scene: &str) -> Option<Recorded> {
+    let bin = foamflow_bin();
+    if !require("the foamflow binary (built by cargo test --workspace, or FOAMFLOW_BIN)", bin.is_some()) {
+        return None;
+    }
+    let bin = bin.unwrap();
+    let dir = scratch("real");
+    let toml = dir.join(format!("{name}.toml"));
+    std::fs::write(&toml, scene).unwrap();
+    let mcap = dir.join(format!("{name}.mcap"));
+    let out = Command::new(&bin)
+        .args(["run", toml.to_str().unwrap(), "-o", mcap.to_str().unwrap(), "--force", "--json", "--quiet"])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = text(&out);
+    let recorded = out.status.success() && mcap.exists();
+    if !require(&format!("a foamflow that records (`foamflow run -o`): {}", stderr.trim()), recorded) {
+        return None;
+    }
+    let report = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("foamflow's --json is not JSON ({e}): {stdout}"));
+    Some(Recorded { mcap, report })
+}
+
+fn small_scene() -> String {
+    std::fs::read_to_string(repo_root().join("scenes/small-flow.toml")).unwrap()
+}
+
+fn small() -> Option<&'static Recorded> {
+    static SMALL: OnceLock<Option<Recorded>> = OnceLock::new();
+    SMALL.get_or_init(|| record("small-flow", &small_scene())).as_ref()
+}
+
+fn stats_json(path: &Path) -> Value {
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    serde_json::from_str(&stdout).unwrap()
+}
+
+fn close(a: f64, b: f64, rel: f64) -> bool {
+    (a - b).abs() <= rel * a.abs().max(b.abs()) + 1e-300
+}
+
+#[test]
+fn stats_equal_the_simulators_own_summary() {
+    let Some(rec) = small() else { return };
+    let r = stats_json(&rec.mcap);
+    let sim = &rec.report["summary"];
+    assert_eq!(r["read"]["complete"], Value::Bool(true));
+    assert_eq!(r["iterations"], rec.report["iterations_done"]);
+    assert_eq!(r["transient"], sim["transient"]);
+    assert_eq!(r["averaged"], sim["averaged"]);
+    for (ours, theirs) in [
+        ("drag", "drag"),
+        ("lift", "lift"),
+        ("network_drag", "network_drag"),
+        ("network_lift", "network_lift"),
+        ("pressure_drag", "pressure_drag"),
+        ("pressure_lift", "pressure_lift"),
+        ("drag_paper", "drag_paper"),
+        ("pressure_drag_paper", "pressure_drag_paper"),
+        ("torque", "torque"),
+    ] {
+        let (a, b) = (&r["forces"][ours], &sim["forces"][theirs]);
+        for k in ["mean", "std", "stderr_naive", "stderr"] {
+            assert!(
+                close(a[k].as_f64().unwrap(), b[k].as_f64().unwrap(), 1e-12),
+                "{ours}.{k}: foamreplay {} vs foamflow {}",
+                a[k],
+                b[k]
+            );
+        }
+        assert_eq!(a["block_size"], b["block_size"], "{ours}");
+        assert_eq!(a["plateau"], b["plateau"], "{ours}");
+    }
+    assert!(close(r["energy"]["mean"].as_f64().unwrap(), sim["energy"]["mean"].as_f64().unwrap(), 1e-12));
+    assert!(close(
+        r["forces"]["momentum_residual"]["mean"].as_f64().unwrap(),
+        sim["momentum"]["residual"]["mean"].as_f64().unwrap(),
+        1e-9
+    ));
+    for k in ["t1", "foot_on", "foot_off", "pinch_off"] {
+        assert_eq!(r["topology"][k], sim["topology"][k], "{k}");
+    }
+    assert!(close(
+        r["topology"]["t1_per_iteration"]["mean"].as_f64().unwrap(),
+        sim["topology"]["t1_per_iteration"]["mean"].as_f64().unwrap(),
+        1e-12
+    ));
+    // The residual reached is the solver's tolerance or better.
+    assert!(r["solver"]["force_residual"]["worst"].as_f64().unwrap() < 1e-6);
+}
+
+#[test]
+fn a_cut_real_recording_gives_a_partial_report() {
+    let Some(rec) = small() else { return };
+    let bytes = std::fs::read(&rec.mcap).unwrap();
+    let cut = scratch("real-cut").join("half.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = foamreplay().args(["stats", cut.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    match out.status.code() {
+        Some(0) => {
+            let r: Value = serde_json::from_str(&stdout).unwrap();
+            assert_eq!(r["read"]["complete"], Value::Bool(false));
+            assert!(stderr.contains("warning") && stderr.contains("read only"), "{stderr}");
+            assert!(r["read"]["last_iteration"].as_u64().unwrap() < rec.report["iterations_done"].as_u64().unwrap());
+        }
+        Some(1) => assert!(stderr.starts_with("error: ") && stderr.contains("half.mcap"), "{stderr}"),
+        other => panic!("exit {other:?}: {stderr}"),
+    }
+}
+
+/// `rerun rrd print` lines `Chunk(...) with N rows (...) - /entity - data columns: [...]`:
+/// rows per entity.
+fn rrd_rows(rrd: &Path) -> std::collections::BTreeMap<String, usize> {
+    let out = Command::new("rerun").args(["rrd", "print", rrd.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "rerun rrd print: {}", text(&out).1);
+    let mut rows = std::collections::BTreeMap::new();
+    for line in text(&out).0.lines() {
+        let Some(rest) = line.strip_prefix("Chunk(") else { continue };
+        let Some((_, rest)) = rest.split_once(" with ") else { continue };
+        let Some((n, rest)) = rest.split_once(" rows") else { continue };
+        let Some(entity) = rest.split(" - ").nth(1) else { continue };
+        *rows.entry(entity.trim().to_string()).or_insert(0) += n.trim().parse::<usize>().unwrap();
+    }
+    rows
+}
+
+fn rerun_cli() -> bool {
+    let ok = Command::new("rerun").arg("--version").output().is_ok_and(|o| {
+        o.status.success() && String::from_utf8_lossy(&o.stdout).contains("0.36.3")
+    });
+    require("the rerun CLI 0.36.3 (pip install rerun-sdk==0.36.3)", ok)
+}
+
+fn save_rrd(rec: &Recorded, name: &str) -> PathBuf {
+    let rrd = scratch("rrd").join(format!("{name}.rrd"));
+    let out = foamreplay()
+        .args(["view", rec.mcap.to_str().unwrap(), "--save", rrd.to_str().unwrap(), "--force"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out).1);
+    rrd
+}
+
+#[test]
+fn saved_rrd_reads_back_with_the_entities_and_frames() {
+    let Some(rec) = small() else { return };
+    if !rerun_cli() {
+        return;
+    }
+    let rrd = save_rrd(rec, "readback");
+    let verify = Command::new("rerun").args(["rrd", "verify", rrd.to_str().unwrap()]).output().unwrap();
+    assert!(verify.status.success(), "rerun rrd verify: {}", text(&verify).1);
+    let rows = rrd_rows(&rrd);
+    let r = stats_json(&rec.mcap);
+    let frames = r["read"]["frames"].as_u64().unwrap() as usize;
+    let forces = r["read"]["forces"].as_u64().unwrap() as usize;
+    let solver = r["read"]["solver"].as_u64().unwrap() as usize;
+    assert!(frames >= 2);
+    assert_eq!(rows.get("/foam/films"), Some(&frames), "{rows:?}");
+    assert_eq!(rows.get("/foam/bubbles"), Some(&frames), "{rows:?}");
+    for e in ["/foam/walls", "/foam/obstacle", "/foam/obstacle_fill", "/foam/push_line"] {
+        assert!(rows.get(e).is_some_and(|&n| n >= 1), "{e} missing: {rows:?}");
+    }
+    for e in [
+        "/plots/forces/drag",
+        "/plots/forces/lift",
+        "/plots/forces/network_drag",
+        "/plots/forces/network_lift",
+        "/plots/forces/pressure_drag",
+        "/plots/forces/pressure_lift",
+        "/plots/torque/torque",
+        "/plots/momentum/residual",
+    ] {
+        // One row per iteration, plus the static series style.
+        assert_eq!(rows.get(e), Some(&(forces + 1)), "{e}: {rows:?}");
+    }
+    assert_eq!(rows.get("/plots/solver/newton_steps"), Some(&(solver + 1)), "{rows:?}");
+    assert_eq!(rows.get("/foam/events"), Some(&solver), "{rows:?}");
+    assert!(rows.get("/foam/forces").is_some_and(|&n| n == forces + 1), "{rows:?}");
+}
+
+fn decode_png(path: &Path) -> (usize, usize, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let px = buf[..info.buffer_size()].chunks(channels).map(|c| [c[0], c[1], c[2]]).collect();
+    (info.width as usize, info.height as usize, px)
+}
+
+#[test]
+fn headless_screenshot_shows_the_films_where_they_are() {
+    let Some(rec) = small() else { return };
+    if !rerun_cli() {
+        return;
+    }
+    let rrd = save_rrd(rec, "screenshot");
+    let shot = scratch("rrd").join("shot.png");
+    let _ = std::fs::remove_file(&shot);
+    let out = Command::new("rerun")
+        .args(["--headless", rrd.to_str().unwrap(), "--port", "auto", "--window-size", "1280x800"])
+        .args(["--screenshot-to", shot.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let ok = out.status.success() && shot.exists();
+    if !require(&format!("headless rendering (apt-get install mesa-vulkan-drivers): {}", text(&out).1.trim()), ok) {
+        return;
+    }
+    let (w, h, px) = decode_png(&shot);
+    let dark = |p: [u8; 3]| p.iter().all(|&c| c < 70);
+    // The foam view is in the left 3/5 of the window, on a white background (the rest of the
+    // viewer is dark); the walls are the two long dark horizontal lines inside it.
+    let white = |p: [u8; 3]| p.iter().all(|&c| c > 240);
+    let view_w = w * 3 / 5;
+    let (mut wx0, mut wx1, mut wy0, mut wy1) = (usize::MAX, 0, usize::MAX, 0);
+    for y in 0..h {
+        for x in 0..view_w {
+            if white(px[y * w + x]) {
+                (wx0, wx1, wy0, wy1) = (wx0.min(x), wx1.max(x), wy0.min(y), wy1.max(y));
+            }
+        }
+    }
+    assert!(wx1 > wx0 + 200 && wy1 > wy0 + 200, "no white foam view in the screenshot ({shot:?})");
+    let mut wall_rows = Vec::new();
+    for y in wy0..=wy1 {
+        let mut run = 0;
+        let mut best = (0, 0, 0); // (length, start, end)
+        for x in wx0..=wx1 {
+            if dark(px[y * w + x]) {
+                run += 1;
+                if run > best.0 {
+                    best = (run, x + 1 - run, x);
+                }
+            } else {
+                run = 0;
+            }
+        }
+        if best.0 > (wx1 - wx0) / 3 {
+            wall_rows.push((y, best.1, best.2));
+        }
+    }
+    assert!(!wall_rows.is_empty(), "no wall lines in the screenshot: blank or no foam ({shot:?})");
+    let top = wall_rows.iter().take_while(|r| r.0 <= wall_rows[0].0 + 20).collect::<Vec<_>>();
+    let bottom = wall_rows.iter().rev().take_while(|r| r.0 + 20 >= wall_rows.last().unwrap().0).collect::<Vec<_>>();
+    let mid = |rows: &[&(usize, usize, usize)]| rows.iter().map(|r| r.0 as f64).sum::<f64>() / rows.len() as f64;
+    let (y_top, y_bottom) = (mid(&top), mid(&bottom));
+    assert!(y_bottom - y_top > 100.0, "walls at rows {y_top} and {y_bottom}");
+    let x_left = top.iter().map(|r| r.1).min().unwrap() as f64;
+    let x_right = top.iter().map(|r| r.2).max().unwrap() as f64;
+
+    // The last frame's films, mapped by the walls onto the screenshot.
+    let file = McapFile::open(&rec.mcap).unwrap();
+    let series = foamreplay::reader::Series::read(&file).unwrap();
+    let (cell, periodic_y): (Cell, bool) = foamreplay::view::cell_of(series.run()).unwrap();
+    let mut last = None;
+    for_each_frame(&file, |f| {
+        last = Some(f);
+        Ok(())
+    });
+    let last = last.unwrap();
+    let films = cell.films(last.network.as_ref().unwrap()).unwrap();
+    let sx = (x_right - x_left) / cell.length;
+    let sy = (y_bottom - y_top) / cell.period_y;
+    assert!((sx / sy - 1.0).abs() < 0.05, "the view is not straight down: scales {sx} and {sy}");
+    let to_px = |p: [f64; 2]| (x_left + p[0] * sx, y_bottom - p[1] * sy);
+    let near_dark = |x: f64, y: f64, r: i64| {
+        let (x, y) = (x.round() as i64, y.round() as i64);
+        (-r..=r).any(|dy| {
+            (-r..=r).any(|dx| {
+                let (xx, yy) = (x + dx, y + dy);
+                xx >= 0 && yy >= 0 && (xx as usize) < w && (yy as usize) < h && dark(px[yy as usize * w + xx as usize])
+            })
+        })
+    };
+    let (mut on, mut total) = (0, 0);
+    let mut pieces = Vec::new();
+    for f in &films {
+        cell.clip_polyline_to_cell(f, periodic_y, &mut pieces);
+    }
+    for piece in &pieces {
+        for seg in piece.windows(2) {
+            for t in [0.25, 0.5, 0.75] {
+                let p = [seg[0][0] + t * (seg[1][0] - seg[0][0]), seg[0][1] + t * (seg[1][1] - seg[0][1])];
+                let (x, y) = to_px(p);
+                total += 1;
+                on += usize::from(near_dark(x, y, 3));
+            }
+        }
+    }
+    assert!(on as f64 > 0.9 * total as f64, "only {on} of {total} film points are on dark pixels ({shot:?})");
+
+    // Between the films the bubbles are shaded by pressure: coloured, both reddish and bluish,
+    // and not dark.
+    let (mut red, mut blue, mut inside, mut dark_inside) = (0, 0, 0, 0);
+    for y in (y_top as usize + 10)..(y_bottom as usize - 10) {
+        for x in (x_left as usize + 10)..(x_right as usize - 10) {
+            let p = px[y * w + x];
+            inside += 1;
+            if dark(p) {
+                dark_inside += 1;
+            } else if p[0] as i32 - p[2] as i32 > 25 {
+                red += 1;
+            } else if p[2] as i32 - p[0] as i32 > 25 {
+                blue += 1;
+            }
+        }
+    }
+    assert!(dark_inside < inside / 3, "too dark: {dark_inside} of {inside}");
+    assert!(red > inside / 50 && blue > inside / 50, "bubbles not shaded: {red} red, {blue} blue of {inside}");
+}
+
+#[test]
+fn field_of_a_real_run_has_no_gaps_but_the_obstacle() {
+    let Some(rec) = small() else { return };
+    let prefix = scratch("real-field").join("small");
+    let out = foamreplay()
+        .args(["field", rec.mcap.to_str().unwrap(), "--nx", "40", "--force", "-o", prefix.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out).1);
+    let csv = std::fs::read_to_string(prefix.with_extension("csv")).unwrap();
+    assert!(!csv.contains("NaN") && !csv.contains("inf"));
+    let file = McapFile::open(&rec.mcap).unwrap();
+    let series = foamreplay::reader::Series::read(&file).unwrap();
+    let ob = series.run().obstacle.as_ref().unwrap();
+    let c = ob.centre.unwrap();
+    let radius = (ob.area / std::f64::consts::PI).sqrt();
+    let mut rows = 0;
+    for line in csv.lines().skip(1) {
+        let v: Vec<&str> = line.split(',').collect();
+        let (x, y, cov): (f64, f64, f64) = (v[0].parse().unwrap(), v[1].parse().unwrap(), v[3].parse().unwrap());
+        let d = (x - c.x).hypot(y - c.y);
+        if d > radius * 1.2 {
+            assert!((cov - 1.0).abs() < 1e-6, "a gap at ({x}, {y}): coverage {cov}");
+            assert!(!v[2].is_empty());
+        }
+        if d < radius * 0.5 {
+            assert!(cov < 1e-9 && v[2].is_empty(), "foam inside the obstacle at ({x}, {y})");
+        }
+        rows += 1;
+    }
+    assert_eq!(rows, 40 * 30);
+    assert!(prefix.with_extension("png").exists());
+}
+
+fn python_ready() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import mcap, mcap_protobuf, matplotlib, numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    require("python3 with tools/analysis/requirements.txt", ok)
+}
+
+#[test]
+fn analysis_scripts_draw_the_figures() {
+    let Some(rec) = small() else { return };
+    if !python_ready() {
+        return;
+    }
+    let scripts = repo_root().join("tools/analysis");
+    let dir = scratch("analysis");
+    let fig2b = dir.join("fig2b.png");
+    let out = Command::new("python3")
+        .arg(scripts.join("fig2b.py"))
+        .args([rec.mcap.to_str().unwrap(), "-o", fig2b.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "fig2b.py: {}", text(&out).1);
+    let (w, h, px) = decode_png(&fig2b);
+    assert!(w > 400 && h > 300);
+    assert!(px.iter().filter(|p| p[0] < 100 && p[1] < 100 && p[2] < 100).count() > 1000, "fig2b is blank");
+
+    // Figure 3 needs runs of different obstacle sizes: the small scene with a larger obstacle.
+    let Some(bigger) = record("small-flow-ar8", &small_scene().replace("area_ratio = 4.0", "area_ratio = 8.0")) else {
+        return;
+    };
+    let fig3 = dir.join("fig3.png");
+    let points = dir.join("fig3.csv");
+    let out = Command::new("python3")
+        .arg(scripts.join("fig3.py"))
+        .args([rec.mcap.to_str().unwrap(), bigger.mcap.to_str().unwrap()])
+        .args(["-o", fig3.to_str().unwrap(), "--csv", points.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "fig3.py: {}", text(&out).1);
+    assert!(decode_png(&fig3).0 > 400);
+    // Its points are each run's mean drag after the transient, as foamreplay computes it, at
+    // H / d_b = sqrt(area ratio) for a circle.
+    let csv = std::fs::read_to_string(&points).unwrap();
+    let rows: Vec<Vec<String>> = csv.lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect();
+    assert_eq!(rows.len(), 2);
+    for (row, (recording, ar)) in rows.iter().zip([(rec, 4.0f64), (&bigger, 8.0)]) {
+        let x: f64 = row[0].parse().unwrap();
+        assert!((x - ar.sqrt()).abs() < 1e-3 * ar.sqrt(), "H/d_b {x} for area ratio {ar}");
+        let drag: f64 = row[1].parse().unwrap();
+        let ours = stats_json(&recording.mcap)["forces"]["drag"]["mean"].as_f64().unwrap();
+        assert!(close(drag, ours, 1e-6), "fig3 drag {drag} vs foamreplay {ours}");
+    }
+}

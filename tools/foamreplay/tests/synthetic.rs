@@ -1,0 +1,308 @@
+//! foamreplay on synthetic recordings built from the generated types: geometry, statistics equal
+//! to the numbers computed directly from the messages, the field, and bad or cut files.
+
+mod common;
+
+use common::*;
+use foamreplay::geometry::{Cell, area_centroid};
+use serde_json::Value;
+
+fn segment_area(c: f64, phi: f64) -> f64 {
+    let r = c / (2.0 * phi.sin());
+    0.5 * r * r * (2.0 * phi - (2.0 * phi).sin())
+}
+
+#[test]
+fn bubble_polygons_follow_films_contacts_and_the_periodic_boundary() {
+    let cell = Cell { length: 1.0, period_y: 1.0, outline: None };
+    for phi in [0.0, 0.3, -0.4] {
+        let (network, _) = two_bubbles(phi, [0.0, 0.0]);
+        let polys = cell.bubbles(&network).unwrap();
+        assert_eq!(polys.len(), 2);
+        let seg = if phi == 0.0 { 0.0 } else { segment_area(1.0, phi) * phi.signum() };
+        // Counter-clockwise (positive area); a film bulging right of its upward direction (+x) takes
+        // area from B and gives it to A; the arc is sampled finely enough for 1e-3.
+        let (a, ca) = area_centroid(&polys[0]);
+        let (b, cb) = area_centroid(&polys[1]);
+        assert!((a - (0.5 + seg)).abs() < 1e-3, "phi {phi}: A {a}, expected {}", 0.5 + seg);
+        assert!((b - (0.5 - seg)).abs() < 1e-3, "phi {phi}: B {b}");
+        assert!((a + b - 1.0).abs() < 1e-12);
+        // B crosses x = 1 (its left film is the image of the film at x = 0).
+        assert!(ca[0] < 0.5 && cb[0] > 0.5, "{ca:?} {cb:?}");
+        // Every point lies in the channel.
+        for p in polys.iter().flatten() {
+            assert!(p[1] >= -1e-12 && p[1] <= 1.0 + 1e-12 && p[0] >= -1e-12 && p[0] <= 1.0 + 1e-12, "{p:?}");
+        }
+    }
+}
+
+#[test]
+fn arcs_bulge_to_the_right_with_the_recorded_sagitta() {
+    let mut pts = Vec::new();
+    let phi: f64 = 0.5;
+    foamreplay::geometry::arc_points([0.0, 0.0], [0.0, 1.0], phi, &mut pts);
+    assert_eq!(pts.first(), Some(&[0.0, 0.0]));
+    assert_eq!(pts.last(), Some(&[0.0, 1.0]));
+    let r = 1.0 / (2.0 * phi.sin());
+    let centre = [-r * phi.cos(), 0.5]; // left of the upward chord: the arc bulges to +x
+    for p in &pts {
+        let d = (p[0] - centre[0]).hypot(p[1] - centre[1]);
+        assert!((d - r).abs() < 1e-12, "{p:?} at {d}, radius {r}");
+        assert!(p[0] >= -1e-15);
+    }
+    let sagitta = pts.iter().map(|p| p[0]).fold(0.0, f64::max);
+    assert!((sagitta - r * (1.0 - phi.cos())).abs() < 1e-12);
+}
+
+fn json(args: &[&str]) -> Value {
+    let out = foamreplay().args(args).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "foamreplay {args:?} failed: {stderr}");
+    serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("not JSON ({e}): {stdout}"))
+}
+
+fn mean_std(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    (m, (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300)
+}
+
+/// Checks a stats report against the numbers computed directly from the messages up to
+/// iteration `last` (inclusive), averaged after `transient`.
+fn check_report(r: &Value, s: &Synthetic, transient: u32, last: u32) {
+    let kept: Vec<usize> = (0..s.forces.len()).filter(|&i| s.forces[i].iteration > transient && s.forces[i].iteration <= last).collect();
+    assert_eq!(r["averaged"].as_u64().unwrap() as usize, kept.len());
+    let series: Vec<(&str, Box<dyn Fn(usize) -> f64>)> = vec![
+        ("drag", Box::new(|i| s.forces[i].drag)),
+        ("lift", Box::new(|i| s.forces[i].lift)),
+        ("network_drag", Box::new(|i| s.forces[i].network.unwrap().x)),
+        ("network_lift", Box::new(|i| s.forces[i].network.unwrap().y)),
+        ("pressure_drag", Box::new(|i| s.forces[i].pressure_exact.unwrap().x)),
+        ("pressure_lift", Box::new(|i| s.forces[i].pressure_exact.unwrap().y)),
+        ("pressure_drag_paper", Box::new(|i| s.forces[i].pressure_paper.unwrap().x)),
+        ("drag_paper", Box::new(|i| s.forces[i].drag_paper)),
+        ("torque", Box::new(|i| s.forces[i].torque)),
+        ("momentum_residual", Box::new(|i| s.forces[i].momentum_residual)),
+    ];
+    for (name, get) in &series {
+        let x: Vec<f64> = kept.iter().map(|&i| get(i)).collect();
+        let (m, sd) = mean_std(&x);
+        let stat = &r["forces"][name];
+        assert!(close(stat["mean"].as_f64().unwrap(), m), "{name} mean {} vs {m}", stat["mean"]);
+        assert!(close(stat["std"].as_f64().unwrap(), sd), "{name} std {} vs {sd}", stat["std"]);
+        assert_eq!(stat["count"].as_u64().unwrap() as usize, x.len());
+        let naive = sd / (x.len() as f64).sqrt();
+        assert!(close(stat["stderr_naive"].as_f64().unwrap(), naive));
+    }
+    // Energy, T1 rate and avalanches from the solver statistics.
+    let energy: Vec<f64> = kept.iter().map(|&i| s.solver[i].energy).collect();
+    assert!(close(r["energy"]["mean"].as_f64().unwrap(), mean_std(&energy).0));
+    let t1: Vec<f64> = kept.iter().map(|&i| s.solver[i].t1 as f64).collect();
+    assert!(close(r["topology"]["t1_per_iteration"]["mean"].as_f64().unwrap(), mean_std(&t1).0));
+    let sizes: Vec<u32> = kept.iter().map(|&i| s.solver[i].t1).filter(|&t| t > 0).collect();
+    let a = &r["topology"]["avalanches"];
+    assert_eq!(a["count"].as_u64().unwrap() as usize, sizes.len());
+    assert_eq!(a["max_size"].as_u64().unwrap() as u32, *sizes.iter().max().unwrap());
+    let total_t1: u64 = s.solver.iter().filter(|m| m.iteration <= last).map(|m| m.t1 as u64).sum();
+    assert_eq!(r["topology"]["t1"].as_u64().unwrap(), total_t1);
+    let in_histogram: u64 = a["sizes"].as_array().unwrap().iter().map(|p| p[1].as_u64().unwrap()).sum();
+    assert_eq!(in_histogram as usize, sizes.len());
+    // Solver: median and worst over the push iterations read.
+    let push: Vec<&foamreplay::proto::SolverStats> = s.solver.iter().filter(|m| m.iteration >= 1 && m.iteration <= last).collect();
+    let worst = push.iter().map(|m| m.newton_steps).max().unwrap();
+    assert_eq!(r["solver"]["newton_steps"]["worst"].as_f64().unwrap(), worst as f64);
+    let mut steps: Vec<u32> = push.iter().map(|m| m.newton_steps).collect();
+    steps.sort();
+    let n = steps.len();
+    let median = if n % 2 == 1 { steps[n / 2] as f64 } else { 0.5 * (steps[n / 2 - 1] + steps[n / 2]) as f64 };
+    assert_eq!(r["solver"]["newton_steps"]["median"].as_f64().unwrap(), median);
+    let worst_res = push.iter().map(|m| m.force_residual).fold(0.0, f64::max);
+    assert_eq!(r["solver"]["force_residual"]["worst"].as_f64().unwrap(), worst_res);
+    let wall: f64 = push.iter().map(|m| m.wall_seconds).sum();
+    assert!(close(r["solver"]["wall_seconds_total"].as_f64().unwrap(), wall));
+}
+
+#[test]
+fn stats_equal_the_numbers_computed_from_the_messages() {
+    let s = synthetic(400, 100, 10);
+    let dir = scratch("stats");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let p = path.to_str().unwrap();
+
+    let r = json(&["stats", p, "--json"]);
+    assert_eq!(r["read"]["complete"], Value::Bool(true));
+    assert_eq!(r["iterations"], 400);
+    assert_eq!(r["transient"], 100);
+    assert_eq!(r["read"]["frames"].as_u64().unwrap() as usize, s.frames.len());
+    check_report(&r, &s, 100, 400);
+    // The saw-tooth is correlated: the blocked standard error exceeds the naive one.
+    let drag = &r["forces"]["drag"];
+    assert!(drag["stderr"].as_f64().unwrap() > drag["stderr_naive"].as_f64().unwrap());
+
+    // Another transient.
+    let r = json(&["stats", p, "--json", "--transient", "250"]);
+    check_report(&r, &s, 250, 400);
+
+    // CSV: one row per quantity, same numbers.
+    let out = foamreplay().args(["stats", p, "--csv"]).output().unwrap();
+    assert!(out.status.success());
+    let csv = text(&out).0;
+    let header = csv.lines().next().unwrap();
+    assert_eq!(header, "quantity,count,mean,std,stderr,stderr_naive,block_size,plateau,median,worst");
+    let drag_row: Vec<&str> = csv.lines().find(|l| l.starts_with("drag,")).unwrap().split(',').collect();
+    let r = json(&["stats", p, "--json"]);
+    assert!(close(drag_row[2].parse::<f64>().unwrap(), r["forces"]["drag"]["mean"].as_f64().unwrap()));
+    assert!(csv.lines().any(|l| l.starts_with("newton_steps,")));
+
+    // The table names the quantities.
+    let out = foamreplay().args(["stats", p]).output().unwrap();
+    let table = text(&out).0;
+    assert!(out.status.success() && table.contains("drag") && table.contains("T1 rate") && table.contains("median"));
+}
+
+#[test]
+fn cut_files_give_a_partial_report_or_a_clear_error_never_a_panic() {
+    let s = synthetic(300, 50, 5);
+    let bytes = write_mcap(&s);
+    let dir = scratch("cut");
+    let mut partial = 0;
+    let mut errors = 0;
+    let cuts: Vec<usize> = (1..40).map(|k| k * bytes.len() / 40).chain([8, 9, 30, bytes.len() - 1]).collect();
+    for (k, &cut) in cuts.iter().enumerate() {
+        let path = dir.join(format!("cut{k}.mcap"));
+        std::fs::write(&path, &bytes[..cut]).unwrap();
+        let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+        let (stdout, stderr) = text(&out);
+        match out.status.code() {
+            Some(0) => {
+                let r: Value = serde_json::from_str(&stdout).unwrap();
+                let last = r["read"]["last_iteration"].as_u64().unwrap() as u32;
+                assert!(last <= 300);
+                if cut < bytes.len() - 1 || r["read"]["complete"] == Value::Bool(false) {
+                    assert!(stderr.contains("warning") || r["read"]["complete"] == Value::Bool(true), "{stderr}");
+                }
+                if r["read"]["complete"] == Value::Bool(false) {
+                    assert!(r["read"]["problem"].as_str().unwrap().contains("truncated"), "{r}");
+                    partial += 1;
+                }
+                let transient = r["transient"].as_u64().unwrap() as u32;
+                check_report_prefix(&r, &s, transient, last);
+            }
+            Some(1) => {
+                assert!(stderr.starts_with("error: "), "cut at {cut}: {stderr}");
+                assert!(stderr.contains(path.to_str().unwrap()) || stderr.contains("cut"), "{stderr}");
+                errors += 1;
+            }
+            other => panic!("cut at {cut}: exit {other:?} (a panic or a signal): {stderr}"),
+        }
+    }
+    assert!(partial >= 20, "only {partial} partial reports");
+    assert!(errors >= 1, "no file was too short for a report");
+}
+
+fn check_report_prefix(r: &Value, s: &Synthetic, transient: u32, last: u32) {
+    // Statistics over the forces actually read (their count is in the report).
+    let n_forces = r["read"]["forces"].as_u64().unwrap() as u32;
+    let last_force = n_forces.saturating_sub(1); // iterations 0, 1, ... in order
+    let kept: Vec<f64> =
+        s.forces.iter().filter(|f| f.iteration > transient && f.iteration <= last_force).map(|f| f.drag).collect();
+    if kept.len() >= 2 {
+        assert!(close(r["forces"]["drag"]["mean"].as_f64().unwrap(), mean_std(&kept).0));
+    }
+    assert!(last_force <= last + 1);
+}
+
+#[test]
+fn bad_files_give_clear_errors() {
+    let dir = scratch("bad");
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("empty.mcap", vec![], "not an MCAP file"),
+        ("text.mcap", b"hello, this is not a recording\n".to_vec(), "not an MCAP file"),
+        ("magic.mcap", [mcap::MAGIC, &[0xff; 64][..]].concat(), "no /run message"),
+    ];
+    for (name, bytes, expected) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        for cmd in ["stats", "field", "view"] {
+            let mut c = foamreplay();
+            c.args([cmd, path.to_str().unwrap()]);
+            if cmd == "view" {
+                c.args(["--save", dir.join(format!("{name}.rrd")).to_str().unwrap()]);
+            }
+            if cmd == "field" {
+                c.args(["-o", dir.join(format!("{name}-field")).to_str().unwrap()]);
+            }
+            let out = c.output().unwrap();
+            let stderr = text(&out).1;
+            assert_eq!(out.status.code(), Some(1), "{cmd} {name}: {stderr}");
+            assert!(stderr.contains(expected) && stderr.contains(name), "{cmd} {name}: {stderr}");
+        }
+    }
+    let out = foamreplay().args(["stats", dir.join("missing.mcap").to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out).1.contains("cannot read") && text(&out).1.contains("missing.mcap"));
+
+    // Not finite: a NaN drag must be an error naming the iteration, never a NaN in the output.
+    let mut s2 = synthetic(30, 10, 5);
+    s2.forces[20].drag = f64::NAN;
+    let bytes = write_mcap(&s2);
+    let path = dir.join("nan.mcap");
+    std::fs::write(&path, &bytes).unwrap();
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stderr.contains("iteration 20") && stderr.contains("drag") && !stdout.contains("NaN"), "{stderr}");
+}
+
+#[test]
+fn field_averages_pressures_over_covered_area() {
+    let s = synthetic(60, 10, 2);
+    let dir = scratch("field");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let prefix = dir.join("out");
+    let out = foamreplay()
+        .args(["field", path.to_str().unwrap(), "--nx", "20", "-o", prefix.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out).1);
+    let csv = std::fs::read_to_string(dir.join("out.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("x,y,pressure,coverage"));
+    let rows: Vec<Vec<f64>> =
+        lines.map(|l| l.split(',').map(|v| if v.is_empty() { f64::NAN } else { v.parse().unwrap() }).collect()).collect();
+    assert_eq!(rows.len(), 400);
+    for r in &rows {
+        assert!((r[3] - 1.0).abs() < 1e-9, "full coverage everywhere: {r:?}");
+        // Far from the curved film (|x - 0.5| < 0.1 / 4): bubble A (-0.1) on the left, B (+0.1) on the right.
+        if r[0] < 0.45 {
+            assert!((r[2] + 0.1).abs() < 1e-12, "{r:?}");
+        }
+        if r[0] > 0.55 {
+            assert!((r[2] - 0.1).abs() < 1e-12, "{r:?}");
+        }
+        assert!(r[2].abs() <= 0.1 + 1e-12);
+    }
+    // The PNG: 20 x 20 cells of 8 pixels, blue on the left, red on the right.
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(dir.join("out.png")).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (160, 160));
+    let px = |x: usize, y: usize| &buf[(y * 160 + x) * 3..(y * 160 + x) * 3 + 3];
+    assert!(px(10, 80)[2] > px(10, 80)[0], "left is blue: {:?}", px(10, 80));
+    assert!(px(150, 80)[0] > px(150, 80)[2], "right is red: {:?}", px(150, 80));
+
+    // Never overwritten without --force.
+    let again = foamreplay()
+        .args(["field", path.to_str().unwrap(), "--nx", "20", "-o", prefix.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(again.status.code(), Some(1));
+    assert!(text(&again).1.contains("--force"));
+}
