@@ -116,9 +116,10 @@ pub struct ForceStats {
     pub torque_pressure: Stat,
     pub torque: Stat,
     pub push_pressure_jump: Stat,
-    pub momentum_residual: Stat,
+    /// Absent in a y-periodic channel (not defined there), or if some iteration lacks it.
+    pub momentum_residual: Option<Stat>,
     /// Largest |momentum residual| over the averaged iterations.
-    pub momentum_residual_max_abs: f64,
+    pub momentum_residual_max_abs: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -224,7 +225,7 @@ fn force_stats(kept: &[&Forces]) -> Result<ForceStats> {
             ("pressure torque", f.torque_pressure),
             ("torque", f.torque),
             ("push pressure jump", f.push_pressure_jump),
-            ("momentum residual", f.momentum_residual),
+            ("momentum residual", f.momentum_residual.unwrap_or(0.0)),
         ] {
             check_finite(f.iteration, q, v)?;
         }
@@ -245,8 +246,16 @@ fn force_stats(kept: &[&Forces]) -> Result<ForceStats> {
         torque_pressure: of(&|f| f.torque_pressure),
         torque: of(&|f| f.torque),
         push_pressure_jump: of(&|f| f.push_pressure_jump),
-        momentum_residual: of(&|f| f.momentum_residual),
-        momentum_residual_max_abs: kept.iter().fold(0.0, |a: f64, f| a.max(f.momentum_residual.abs())),
+        momentum_residual: kept
+            .iter()
+            .map(|f| f.momentum_residual)
+            .collect::<Option<Vec<f64>>>()
+            .map(|m| Stat::of(&m)),
+        momentum_residual_max_abs: kept
+            .iter()
+            .map(|f| f.momentum_residual)
+            .collect::<Option<Vec<f64>>>()
+            .map(|m| m.iter().fold(0.0, |a: f64, x| a.max(x.abs()))),
     })
 }
 
@@ -378,8 +387,10 @@ impl Report {
                 ("torque_pressure", &f.torque_pressure),
                 ("torque", &f.torque),
                 ("push_pressure_jump", &f.push_pressure_jump),
-                ("momentum_residual", &f.momentum_residual),
             ]);
+            if let Some(m) = &f.momentum_residual {
+                out.push(("momentum_residual", m));
+            }
         }
         out.push(("energy", &self.energy));
         out.push(("t1_per_iteration", &self.topology.t1_per_iteration));
@@ -485,8 +496,8 @@ impl Report {
             a.median_size.map_or("-".into(), |m| format!("{m}")),
             a.max_size.map_or("-".into(), |m| format!("{m}")),
         );
-        if let Some(f) = &self.forces {
-            let _ = writeln!(out, "momentum residual: largest |.| {:.3e}", f.momentum_residual_max_abs);
+        if let Some(m) = self.forces.as_ref().and_then(|f| f.momentum_residual_max_abs) {
+            let _ = writeln!(out, "momentum residual: largest |.| {m:.3e}");
         }
         let s = &self.solver;
         let _ = writeln!(out, "\nsolver ({} push iterations): {:>12} {:>12}", s.iterations, "median", "worst");

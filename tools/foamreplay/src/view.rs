@@ -299,7 +299,12 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
         scalar_column(rec, "plots/torque/torque", "torque", &its, v(&|m| m.torque))?;
         scalar_column(rec, "plots/torque/torque_network", "network torque", &its, v(&|m| m.torque_network))?;
         scalar_column(rec, "plots/torque/torque_pressure", "pressure torque", &its, v(&|m| m.torque_pressure))?;
-        scalar_column(rec, "plots/momentum/residual", "momentum residual", &its, v(&|m| m.momentum_residual))?;
+        let with_residual: Vec<(i64, f64)> =
+            f.iter().filter_map(|m| m.momentum_residual.map(|r| (m.iteration as i64, r))).collect();
+        if !with_residual.is_empty() {
+            let (its, values): (Vec<i64>, Vec<f64>) = with_residual.into_iter().unzip();
+            scalar_column(rec, "plots/momentum/residual", "momentum residual", &its, values)?;
+        }
 
         // Force arrows from the obstacle's centre, scaled so that the largest is two obstacle radii.
         if let Some(obstacle) = &run.obstacle {
@@ -488,6 +493,15 @@ fn send_blueprint(rec: &RecordingStream, run: &RunInfo) -> Result<()> {
     )?;
     bp.log("blueprint_panel", &bpa::PanelBlueprint::new().with_state(bpc::PanelState::Collapsed))?;
     bp.log("selection_panel", &bpa::PanelBlueprint::new().with_state(bpc::PanelState::Collapsed))?;
+    // Open on the last iteration (following the data as it arrives), the timeline collapsed to its
+    // bar.
+    bp.log(
+        "time_panel",
+        &bpa::TimePanelBlueprint::new()
+            .with_state(bpc::PanelState::Collapsed)
+            .with_timeline(TIMELINE)
+            .with_play_state(bpc::PlayState::Following),
+    )?;
     bp.flush_blocking().ok();
     let msgs = storage.take();
     let blueprint_id = match msgs.first() {

@@ -86,7 +86,7 @@ fn check_report(r: &Value, s: &Synthetic, transient: u32, last: u32) {
         ("pressure_drag_paper", Box::new(|i| s.forces[i].pressure_paper.unwrap().x)),
         ("drag_paper", Box::new(|i| s.forces[i].drag_paper)),
         ("torque", Box::new(|i| s.forces[i].torque)),
-        ("momentum_residual", Box::new(|i| s.forces[i].momentum_residual)),
+        ("momentum_residual", Box::new(|i| s.forces[i].momentum_residual.unwrap())),
     ];
     for (name, get) in &series {
         let x: Vec<f64> = kept.iter().map(|&i| get(i)).collect();

@@ -120,7 +120,7 @@ pub fn synthetic(iterations: u32, transient: u32, frame_every: u32) -> Synthetic
             torque_pressure: -1e-3 * noise(i as u64, 8),
             torque: 1e-3 * (noise(i as u64, 7) - noise(i as u64, 8)),
             push_pressure_jump: (nd + pd) / 1.0 + 1e-12,
-            momentum_residual: 1e-12 * (noise(i as u64, 9) - 0.5),
+            momentum_residual: Some(1e-12 * (noise(i as u64, 9) - 0.5)),
         });
         solver.push(SolverStats {
             iteration: i,
@@ -134,6 +134,7 @@ pub fn synthetic(iterations: u32, transient: u32, frame_every: u32) -> Synthetic
             foot_off: 0,
             pinch_off: 0,
             wall_seconds: 0.01 + 0.01 * noise(i as u64, 14),
+            push_pressure_jump: nd + pd,
         });
         if t1 > 0 {
             events.push(TopologyEvents {
