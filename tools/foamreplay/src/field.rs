@@ -122,12 +122,7 @@ pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
         let bubbles = cell.bubbles(network).with_context(|| format!("frame of iteration {}", frame.iteration))?;
         let pressure = frame.bubbles.as_ref().map(|b| b.pressure.as_slice()).unwrap_or(&[]);
         if pressure.len() != bubbles.len() {
-            bail!(
-                "frame of iteration {}: {} pressures for {} bubbles",
-                frame.iteration,
-                pressure.len(),
-                bubbles.len()
-            );
+            bail!("frame of iteration {}: {} pressures for {} bubbles", frame.iteration, pressure.len(), bubbles.len());
         }
         if let Some(p) = pressure.iter().find(|p| !p.is_finite()) {
             bail!("frame of iteration {}: a bubble pressure is not finite ({p})", frame.iteration);

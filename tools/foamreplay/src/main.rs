@@ -12,7 +12,11 @@ use foamreplay::stats::Report;
 use foamreplay::view::{self, Options, Target};
 
 #[derive(Parser)]
-#[command(name = "foamreplay", version, about = "Replay a foamflow MCAP recording in the rerun viewer, and summarise it")]
+#[command(
+    name = "foamreplay",
+    version,
+    about = "Replay a foamflow MCAP recording in the rerun viewer, and summarise it"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -161,7 +165,8 @@ fn run(cli: Cli) -> Result<()> {
             let mcap = McapFile::open(&file)?;
             let result = field(&mcap, &FieldOptions { transient, nx, ny, pixels })?;
             warn_incomplete(&result.status, &file, "frames");
-            std::fs::write(&csv_path, result.to_csv()).with_context(|| format!("cannot write {}", csv_path.display()))?;
+            std::fs::write(&csv_path, result.to_csv())
+                .with_context(|| format!("cannot write {}", csv_path.display()))?;
             result.write_png(&png_path, pixels)?;
             eprintln!(
                 "averaged {} frames (iterations {}..={}, after the transient {}) on a {}x{} grid; colour scale +-{:.4}; wrote {} and {}",

@@ -49,26 +49,41 @@ impl McapFile {
     pub fn scan(&self, mut f: impl FnMut(&str, u64, &[u8]) -> Result<()>) -> ReadStatus {
         let mut status = ReadStatus { file_bytes: self.bytes.len() as u64, ..Default::default() };
         let options = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
-        let mut stream = match mcap::read::RawMessageStream::new_with_options(&self.bytes, options) {
-            Ok(stream) => stream,
-            Err(e) => {
-                status.problem = Some(format!("cannot read the MCAP data: {e}"));
-                return status;
-            }
-        };
+        let mut stream =
+            match catch_reader_panic(|| mcap::read::RawMessageStream::new_with_options(&self.bytes, options))
+                .map_err(|e| format!("the MCAP reader failed: {e}"))
+                .and_then(|r| r.map_err(|e| e.to_string()))
+            {
+                Ok(stream) => stream,
+                Err(e) => {
+                    status.problem = Some(format!("cannot read the MCAP data: {e}"));
+                    return status;
+                }
+            };
         loop {
-            let message = match stream.next() {
-                None => break,
-                Some(Ok(message)) => message,
-                Some(Err(e)) => {
+            let next = catch_reader_panic(|| stream.next());
+            let message = match next {
+                Err(what) => {
+                    status.problem = Some(format!(
+                        "the file is malformed after message {} (the MCAP reader failed: {what})",
+                        status.messages
+                    ));
+                    break;
+                }
+                Ok(None) => break,
+                Ok(Some(Ok(message))) => message,
+                Ok(Some(Err(e))) => {
                     status.problem =
                         Some(format!("the file is truncated or corrupt after message {}: {e}", status.messages));
                     break;
                 }
             };
             let Some(channel) = stream.get_channel(message.header.channel_id) else {
-                status.problem =
-                    Some(format!("message {} refers to an unknown channel {}", status.messages + 1, message.header.channel_id));
+                status.problem = Some(format!(
+                    "message {} refers to an unknown channel {}",
+                    status.messages + 1,
+                    message.header.channel_id
+                ));
                 break;
             };
             if let Err(e) = f(&channel.topic, message.header.log_time, &message.data) {
@@ -84,6 +99,34 @@ impl McapFile {
         }
         status
     }
+}
+
+thread_local! {
+    static IN_READER: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` (a step of the mcap crate's reader), turning a panic of it on malformed input into an
+/// error, without the panic message on stderr (other panics are reported as usual).
+fn catch_reader_panic<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let default = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !IN_READER.with(|r| r.get()) {
+                default(info);
+            }
+        }));
+    });
+    IN_READER.with(|r| r.set(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    IN_READER.with(|r| r.set(false));
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "an internal error".into())
+    })
 }
 
 /// Decodes one message, naming its type in the error.

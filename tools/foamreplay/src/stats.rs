@@ -246,11 +246,7 @@ fn force_stats(kept: &[&Forces]) -> Result<ForceStats> {
         torque_pressure: of(&|f| f.torque_pressure),
         torque: of(&|f| f.torque),
         push_pressure_jump: of(&|f| f.push_pressure_jump),
-        momentum_residual: kept
-            .iter()
-            .map(|f| f.momentum_residual)
-            .collect::<Option<Vec<f64>>>()
-            .map(|m| Stat::of(&m)),
+        momentum_residual: kept.iter().map(|f| f.momentum_residual).collect::<Option<Vec<f64>>>().map(|m| Stat::of(&m)),
         momentum_residual_max_abs: kept
             .iter()
             .map(|f| f.momentum_residual)
@@ -504,9 +500,11 @@ impl Report {
         for (q, m) in self.medians() {
             let _ = writeln!(out, "  {:<32} {:>12.4e} {:>12.4e}", q, m.median, m.worst);
         }
-        let _ = writeln!(out, "  wall seconds total {:.3}, most pieces per push {}", s.wall_seconds_total, s.pieces_max);
+        let _ =
+            writeln!(out, "  wall seconds total {:.3}, most pieces per push {}", s.wall_seconds_total, s.pieces_max);
         if self.stats().iter().any(|(_, s)| !s.plateau) {
-            let _ = writeln!(out, "\n* the blocking estimate did not level off: the run is short for its correlation time");
+            let _ =
+                writeln!(out, "\n* the blocking estimate did not level off: the run is short for its correlation time");
         }
         out
     }

@@ -155,8 +155,11 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     let run = series.run().clone();
     let (cell, periodic_y) = cell_of(&run)?;
 
-    let builder = RecordingStreamBuilder::new("foamreplay")
-        .recording_name(format!("{} ({})", run.scene_name, file.path.display()));
+    let builder = RecordingStreamBuilder::new("foamreplay").recording_name(format!(
+        "{} ({})",
+        run.scene_name,
+        file.path.display()
+    ));
     let rec = match &options.target {
         Target::Save(path) => builder.save(path).with_context(|| format!("cannot write {}", path.display()))?,
         Target::Spawn => builder
@@ -224,7 +227,13 @@ fn log_static(rec: &RecordingStream, run: &RunInfo, cell: &Cell, periodic_y: boo
     let (l, w) = (cell.length, cell.period_y);
     let black = rerun::Color::from_rgb(0, 0, 0);
     if periodic_y {
-        let frame = vec![[0.0, 0.0, 0.0], [l as f32, 0.0, 0.0], [l as f32, w as f32, 0.0], [0.0, w as f32, 0.0], [0.0, 0.0, 0.0]];
+        let frame = vec![
+            [0.0, 0.0, 0.0],
+            [l as f32, 0.0, 0.0],
+            [l as f32, w as f32, 0.0],
+            [0.0, w as f32, 0.0],
+            [0.0, 0.0, 0.0],
+        ];
         rec.log_static(
             "foam/walls",
             &rerun::LineStrips3D::new([frame])
@@ -358,7 +367,13 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
         let log10 = |x: f64| if x > 0.0 && x.is_finite() { x.log10() } else { -20.0 };
         scalar_column(rec, "plots/solver/newton_steps", "Newton steps", &its, v(&|m| m.newton_steps as f64))?;
         scalar_column(rec, "plots/solver/t1", "T1s", &its, v(&|m| m.t1 as f64))?;
-        scalar_column(rec, "plots/solver/contact_changes", "foot on + off", &its, v(&|m| (m.foot_on + m.foot_off) as f64))?;
+        scalar_column(
+            rec,
+            "plots/solver/contact_changes",
+            "foot on + off",
+            &its,
+            v(&|m| (m.foot_on + m.foot_off) as f64),
+        )?;
         scalar_column(rec, "plots/residuals/force", "log10 force residual", &its, v(&|m| log10(m.force_residual)))?;
         scalar_column(rec, "plots/residuals/area", "log10 area residual", &its, v(&|m| log10(m.area_residual)))?;
         scalar_column(rec, "plots/energy/energy", "energy", &its, v(&|m| m.energy))?;
@@ -418,10 +433,8 @@ fn uuid_string(b: [u8; 16]) -> String {
 /// The layout: the foam (a 3D view looking straight down, white background, no grid) on the
 /// left; the force plots, then torque / momentum / energy and the solver's plots on the right.
 fn send_blueprint(rec: &RecordingStream, run: &RunInfo) -> Result<()> {
-    let (bp, storage) = RecordingStreamBuilder::new("foamreplay")
-        .recording_id(RecordingId::random())
-        .blueprint()
-        .memory()?;
+    let (bp, storage) =
+        RecordingStreamBuilder::new("foamreplay").recording_id(RecordingId::random()).blueprint().memory()?;
     bp.set_time_sequence("blueprint", 0);
     let domain = run.domain.unwrap_or_default();
     let (l, w) = (domain.length as f32, domain.width as f32);
@@ -433,9 +446,7 @@ fn send_blueprint(rec: &RecordingStream, run: &RunInfo) -> Result<()> {
         bp.log(format!("{path}/ViewContents"), &bpa::ViewContents::new([bpc::QueryExpression("$origin/**".into())]))?;
         bp.log(
             path.clone(),
-            &bpa::ViewBlueprint::new(bpc::ViewClass(class.into()))
-                .with_display_name(name)
-                .with_space_origin(origin),
+            &bpa::ViewBlueprint::new(bpc::ViewClass(class.into())).with_display_name(name).with_space_origin(origin),
         )?;
         Ok(path)
     };

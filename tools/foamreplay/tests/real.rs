@@ -41,7 +41,8 @@ fn record(name: &str, scene: &str) -> Option<Recorded> {
     if !require(&format!("a foamflow that records (`foamflow run -o`): {}", stderr.trim()), recorded) {
         return None;
     }
-    let report = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("foamflow's --json is not JSON ({e}): {stdout}"));
+    let report =
+        serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("foamflow's --json is not JSON ({e}): {stdout}"));
     Some(Recorded { mcap, report })
 }
 
@@ -152,9 +153,10 @@ fn rrd_rows(rrd: &Path) -> std::collections::BTreeMap<String, usize> {
 }
 
 fn rerun_cli() -> bool {
-    let ok = Command::new("rerun").arg("--version").output().is_ok_and(|o| {
-        o.status.success() && String::from_utf8_lossy(&o.stdout).contains("0.36.3")
-    });
+    let ok = Command::new("rerun")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success() && String::from_utf8_lossy(&o.stdout).contains("0.36.3"));
     require("the rerun CLI 0.36.3 (pip install rerun-sdk==0.36.3)", ok)
 }
 
@@ -240,14 +242,14 @@ fn headless_screenshot_shows_the_films_where_they_are() {
     // viewer is dark); the walls are the two long dark horizontal lines inside it.
     let white = |p: [u8; 3]| p.iter().all(|&c| c > 240);
     let view_w = w * 3 / 5;
-    let (mut wx0, mut wx1, mut wy0, mut wy1) = (usize::MAX, 0, usize::MAX, 0);
-    for y in 0..h {
-        for x in 0..view_w {
-            if white(px[y * w + x]) {
-                (wx0, wx1, wy0, wy1) = (wx0.min(x), wx1.max(x), wy0.min(y), wy1.max(y));
-            }
-        }
-    }
+    // Rows and columns that are largely white: the view (white text of the viewer's own UI is
+    // too sparse to count).
+    let rows: Vec<usize> =
+        (0..h).filter(|&y| (0..view_w).filter(|&x| white(px[y * w + x])).count() > view_w / 4).collect();
+    let (wy0, wy1) = (*rows.first().unwrap_or(&0), *rows.last().unwrap_or(&0));
+    let cols: Vec<usize> =
+        (0..view_w).filter(|&x| (wy0..=wy1).filter(|&y| white(px[y * w + x])).count() > (wy1 - wy0) / 4).collect();
+    let (wx0, wx1) = (*cols.first().unwrap_or(&0), *cols.last().unwrap_or(&0));
     assert!(wx1 > wx0 + 200 && wy1 > wy0 + 200, "no white foam view in the screenshot ({shot:?})");
     let mut wall_rows = Vec::new();
     for y in wy0..=wy1 {
@@ -273,8 +275,11 @@ fn headless_screenshot_shows_the_films_where_they_are() {
     let mid = |rows: &[&(usize, usize, usize)]| rows.iter().map(|r| r.0 as f64).sum::<f64>() / rows.len() as f64;
     let (y_top, y_bottom) = (mid(&top), mid(&bottom));
     assert!(y_bottom - y_top > 100.0, "walls at rows {y_top} and {y_bottom}");
-    let x_left = top.iter().map(|r| r.1).min().unwrap() as f64;
-    let x_right = top.iter().map(|r| r.2).max().unwrap() as f64;
+    // Looking straight down on the cell's centre: the centre of the view is the cell's centre,
+    // and the scale follows from the walls (square pixels).
+    let x_centre = 0.5 * (wx0 + wx1) as f64;
+    let y_centre = 0.5 * (wy0 + wy1) as f64;
+    assert!((0.5 * (y_top + y_bottom) - y_centre).abs() < 4.0, "walls not centred: {y_top} {y_bottom} {y_centre}");
 
     // The last frame's films, mapped by the walls onto the screenshot.
     let file = McapFile::open(&rec.mcap).unwrap();
@@ -287,10 +292,17 @@ fn headless_screenshot_shows_the_films_where_they_are() {
     });
     let last = last.unwrap();
     let films = cell.films(last.network.as_ref().unwrap()).unwrap();
-    let sx = (x_right - x_left) / cell.length;
-    let sy = (y_bottom - y_top) / cell.period_y;
-    assert!((sx / sy - 1.0).abs() < 0.05, "the view is not straight down: scales {sx} and {sy}");
-    let to_px = |p: [f64; 2]| (x_left + p[0] * sx, y_bottom - p[1] * sy);
+    let scale = (y_bottom - y_top) / cell.period_y;
+    let y_mid = 0.5 * (y_top + y_bottom);
+    let to_px =
+        |p: [f64; 2]| (x_centre + (p[0] - 0.5 * cell.length) * scale, y_mid - (p[1] - 0.5 * cell.period_y) * scale);
+    // The walls end where the channel does (give or take their round caps).
+    let wall_row = top[top.len() / 2].0;
+    let dark_in_row: Vec<usize> = (wx0..=wx1).filter(|&x| dark(px[wall_row * w + x])).collect();
+    let (x_left, x_right) = (to_px([0.0, 0.0]).0, to_px([cell.length, 0.0]).0);
+    assert!((dark_in_row[0] as f64 - x_left).abs() < 12.0, "wall starts at {} not {x_left}", dark_in_row[0]);
+    let end = *dark_in_row.last().unwrap() as f64;
+    assert!((end - x_right).abs() < 12.0, "wall ends at {end} not {x_right}");
     let near_dark = |x: f64, y: f64, r: i64| {
         let (x, y) = (x.round() as i64, y.round() as i64);
         (-r..=r).any(|dy| {

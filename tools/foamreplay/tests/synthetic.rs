@@ -19,13 +19,22 @@ fn bubble_polygons_follow_films_contacts_and_the_periodic_boundary() {
         let (network, _) = two_bubbles(phi, [0.0, 0.0]);
         let polys = cell.bubbles(&network).unwrap();
         assert_eq!(polys.len(), 2);
-        let seg = if phi == 0.0 { 0.0 } else { segment_area(1.0, phi) * phi.signum() };
+        // The film is sampled as n chords of angle theta each: the polygon holds the circular
+        // segment less the n small segments between chords and arc.
+        let n = ((2.0 * phi.abs()) / foamreplay::geometry::ARC_STEP).ceil().max(1.0);
+        let seg = if phi == 0.0 {
+            0.0
+        } else {
+            let r = 1.0 / (2.0 * phi.sin());
+            let theta = 2.0 * phi.abs() / n;
+            (segment_area(1.0, phi.abs()) - n * 0.5 * r * r * (theta - theta.sin())) * phi.signum()
+        };
         // Counter-clockwise (positive area); a film bulging right of its upward direction (+x) takes
-        // area from B and gives it to A; the arc is sampled finely enough for 1e-3.
+        // area from B and gives it to A.
         let (a, ca) = area_centroid(&polys[0]);
         let (b, cb) = area_centroid(&polys[1]);
-        assert!((a - (0.5 + seg)).abs() < 1e-3, "phi {phi}: A {a}, expected {}", 0.5 + seg);
-        assert!((b - (0.5 - seg)).abs() < 1e-3, "phi {phi}: B {b}");
+        assert!((a - (0.5 + seg)).abs() < 1e-12, "phi {phi}: A {a}, expected {}", 0.5 + seg);
+        assert!((b - (0.5 - seg)).abs() < 1e-12, "phi {phi}: B {b}");
         assert!((a + b - 1.0).abs() < 1e-12);
         // B crosses x = 1 (its left film is the image of the film at x = 0).
         assert!(ca[0] < 0.5 && cb[0] > 0.5, "{ca:?} {cb:?}");
@@ -74,7 +83,8 @@ fn close(a: f64, b: f64) -> bool {
 /// Checks a stats report against the numbers computed directly from the messages up to
 /// iteration `last` (inclusive), averaged after `transient`.
 fn check_report(r: &Value, s: &Synthetic, transient: u32, last: u32) {
-    let kept: Vec<usize> = (0..s.forces.len()).filter(|&i| s.forces[i].iteration > transient && s.forces[i].iteration <= last).collect();
+    let kept: Vec<usize> =
+        (0..s.forces.len()).filter(|&i| s.forces[i].iteration > transient && s.forces[i].iteration <= last).collect();
     assert_eq!(r["averaged"].as_u64().unwrap() as usize, kept.len());
     let series: Vec<(&str, Box<dyn Fn(usize) -> f64>)> = vec![
         ("drag", Box::new(|i| s.forces[i].drag)),
@@ -112,7 +122,8 @@ fn check_report(r: &Value, s: &Synthetic, transient: u32, last: u32) {
     let in_histogram: u64 = a["sizes"].as_array().unwrap().iter().map(|p| p[1].as_u64().unwrap()).sum();
     assert_eq!(in_histogram as usize, sizes.len());
     // Solver: median and worst over the push iterations read.
-    let push: Vec<&foamreplay::proto::SolverStats> = s.solver.iter().filter(|m| m.iteration >= 1 && m.iteration <= last).collect();
+    let push: Vec<&foamreplay::proto::SolverStats> =
+        s.solver.iter().filter(|m| m.iteration >= 1 && m.iteration <= last).collect();
     let worst = push.iter().map(|m| m.newton_steps).max().unwrap();
     assert_eq!(r["solver"]["newton_steps"]["worst"].as_f64().unwrap(), worst as f64);
     let mut steps: Vec<u32> = push.iter().map(|m| m.newton_steps).collect();
@@ -274,8 +285,9 @@ fn field_averages_pressures_over_covered_area() {
     let csv = std::fs::read_to_string(dir.join("out.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next(), Some("x,y,pressure,coverage"));
-    let rows: Vec<Vec<f64>> =
-        lines.map(|l| l.split(',').map(|v| if v.is_empty() { f64::NAN } else { v.parse().unwrap() }).collect()).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| if v.is_empty() { f64::NAN } else { v.parse().unwrap() }).collect())
+        .collect();
     assert_eq!(rows.len(), 400);
     for r in &rows {
         assert!((r[3] - 1.0).abs() < 1e-9, "full coverage everywhere: {r:?}");

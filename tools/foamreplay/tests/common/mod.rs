@@ -162,7 +162,7 @@ pub fn synthetic(iterations: u32, transient: u32, frame_every: u32) -> Synthetic
 pub fn write_mcap(s: &Synthetic) -> Vec<u8> {
     let mut out = Cursor::new(Vec::new());
     let mut w = mcap::WriteOptions::new().chunk_size(Some(4096)).create(&mut out).unwrap();
-    let mut channel = |w: &mut mcap::Writer<_>, topic: &str, name: &str| {
+    let channel = |w: &mut mcap::Writer<_>, topic: &str, name: &str| {
         let schema = w.add_schema(name, "protobuf", b"").unwrap();
         w.add_channel(schema, topic, "protobuf", &BTreeMap::new()).unwrap()
     };
