@@ -244,7 +244,7 @@ impl Cell {
                 next_contact += 1;
             }
         }
-        let step = self.outline.as_ref().map(|o| o.perimeter / 256.0).unwrap_or(1.0);
+        let step = self.outline.as_ref().map(|o| o.perimeter / 1024.0).unwrap_or(1.0);
         for &count in &n.bubble_side_count {
             let sides = &n.bubble_sides[offset_in_sides..offset_in_sides + count as usize];
             let idx = &contact_index[offset_in_sides..offset_in_sides + count as usize];

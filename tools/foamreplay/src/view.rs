@@ -185,14 +185,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
         let g = frame_geometry(&cell, periodic_y, &frame, scale)
             .with_context(|| format!("frame of iteration {}", frame.iteration))?;
         let it = frame.iteration as i64;
-        send_row(
-            &rec,
-            "foam/films",
-            it,
-            &rerun::LineStrips3D::new(g.films)
-                .with_colors([rerun::Color::from_rgb(20, 20, 20)])
-                .with_radii([rerun::Radius::new_ui_points(0.75)]),
-        )?;
+        // Bubbles first: a viewer that is still loading shows films over their own bubbles.
         send_row(
             &rec,
             "foam/bubbles",
@@ -200,6 +193,14 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
             &rerun::Mesh3D::new(g.mesh_positions)
                 .with_vertex_colors(g.mesh_colors)
                 .with_triangle_indices(g.mesh_triangles),
+        )?;
+        send_row(
+            &rec,
+            "foam/films",
+            it,
+            &rerun::LineStrips3D::new(g.films)
+                .with_colors([rerun::Color::from_rgb(20, 20, 20)])
+                .with_radii([rerun::Radius::new_ui_points(0.75)]),
         )?;
         frames += 1;
         Ok(())

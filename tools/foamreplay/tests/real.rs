@@ -437,3 +437,56 @@ fn analysis_scripts_draw_the_figures() {
         assert!(close(drag, ours, 1e-6), "fig3 drag {drag} vs foamreplay {ours}");
     }
 }
+
+/// Every bubble polygon (films sampled as arcs, obstacle contacts following the outline) has the
+/// bubble's recorded area in every frame, once the area between each sampled arc and the true
+/// arc is added back: the pictures and the field use the true bubble shapes.
+#[test]
+fn bubble_polygons_have_the_recorded_areas() {
+    let Some(rec) = small() else { return };
+    let file = McapFile::open(&rec.mcap).unwrap();
+    let series = foamreplay::reader::Series::read(&file).unwrap();
+    let (cell, _) = foamreplay::view::cell_of(series.run()).unwrap();
+    let length = cell.length;
+    let mut frames = 0;
+    let mut worst = (0.0f64, 0, 0);
+    let status = for_each_frame(&file, |f| {
+        let n = f.network.as_ref().unwrap();
+        let polys = cell.bubbles(n).unwrap();
+        let areas = &f.bubbles.as_ref().unwrap().area;
+        assert_eq!(polys.len(), areas.len());
+        let mut offset = 0;
+        for (b, (poly, &area)) in polys.iter().zip(areas).enumerate() {
+            let (mut a, _) = foamreplay::geometry::area_centroid(poly);
+            let count = n.bubble_side_count[b] as usize;
+            for &side in &n.bubble_sides[offset..offset + count] {
+                if side == 0 {
+                    continue;
+                }
+                let k = side.unsigned_abs() as usize - 1;
+                let (s, e) = (n.film_start[k] as usize, n.film_end[k] as usize);
+                let dx = n.vertex_x[e] + n.film_shift_x[k] as f64 * length - n.vertex_x[s];
+                let c = dx.hypot(n.vertex_y[e] - n.vertex_y[s]);
+                let phi = n.film_phi[k];
+                let pieces = ((2.0 * phi.abs()) / foamreplay::geometry::ARC_STEP).ceil().clamp(1.0, 64.0);
+                if phi != 0.0 {
+                    let r = c / (2.0 * phi.sin().abs());
+                    let theta = 2.0 * phi.abs() / pieces;
+                    // Bulging right of start -> end: outward for the left bubble (side > 0).
+                    a += pieces * 0.5 * r * r * (theta - theta.sin()) * phi.signum() * (side.signum() as f64);
+                }
+            }
+            offset += count;
+            let err = (a - area).abs() / area;
+            if err > worst.0 {
+                worst = (err, f.iteration as usize, b);
+            }
+        }
+        frames += 1;
+        Ok(())
+    });
+    assert!(status.complete());
+    assert!(frames > 10);
+    // What is left is the outline's sampling (1024 chords around the obstacle).
+    assert!(worst.0 < 2e-5, "bubble {} at iteration {}: relative area error {}", worst.2, worst.1, worst.0);
+}
