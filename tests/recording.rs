@@ -71,7 +71,8 @@ fn assert_same_messages(a: &[StoredMessage], b: &[StoredMessage], what: &str) {
 
 #[test]
 fn a_run_records_every_topic_as_the_scene_asks() {
-    let (_, rec) = recorded("topics");
+    let (path, rec) = recorded("topics");
+    let dir = path.parent().unwrap();
     assert!(rec.complete && rec.cut.is_none(), "{:?}", rec.cut);
     assert_eq!(rec.topics(), ["/run", "/frame", "/forces", "/solver", "/events", "/checkpoint"]);
     let iterations = |topic: &str| rec.topic(topic).map(|m| m.iteration()).collect::<Vec<_>>();
@@ -81,6 +82,15 @@ fn a_run_records_every_topic_as_the_scene_asks() {
     assert_eq!(iterations("/solver"), (1..=24).collect::<Vec<_>>());
     assert_eq!(iterations("/forces"), (1..=24).collect::<Vec<_>>());
     assert_eq!(rec.messages[0].topic, "/run", "/run comes first");
+    // Streaming: the writer holds one chunk at a time, closed when full and at every checkpoint.
+    let bytes = std::fs::read(dir.join("s.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.chunk_indexes.len() >= 5, "{} chunks", summary.chunk_indexes.len());
+    let largest = rec.messages.iter().map(|m| m.data.len() as u64).max().unwrap();
+    for c in &summary.chunk_indexes {
+        assert!(c.uncompressed_size <= foamflow::recording::writer::CHUNK_SIZE + largest + 1024);
+        assert_eq!(c.compression, "zstd");
+    }
     // Every payload's iteration field agrees with its log_time (one iteration = 1e9 ns).
     for f in rec.decode::<proto::Frame>("/frame").unwrap().iter().zip(iterations("/frame")) {
         assert_eq!(f.0.iteration as usize, f.1);
@@ -361,7 +371,9 @@ fn a_cut_file_reads_to_its_last_chunk_and_resumes_to_the_whole_run() {
             let file = dir.join(format!("cut-{k}.mcap"));
             std::fs::write(&file, &bytes[..at.max(8)]).unwrap();
             let (v, code) = python_read(&file);
-            assert_eq!(code, 0, "cut at {at}: {v}");
+            // A cut before the first complete chunk holds no `/run`: the script says so.
+            let expected = if n == 0 { 1 } else { 0 };
+            assert_eq!(code, expected, "cut at {at}: {v}");
             assert_eq!(v["complete"], false);
             let count: u64 = v["topics"].as_object().unwrap().values().map(|t| t["count"].as_u64().unwrap()).sum();
             assert_eq!(count as usize, n, "cut at {at}: the Python library reads another number of messages");
@@ -401,19 +413,37 @@ fn a_complete_run_is_not_resumed_unless_extended() {
     let e = fails(&dir, &["resume", "s.mcap"]);
     assert!(e.contains("complete run of 24 iterations") && e.contains("--iterations"), "{e}");
     assert_eq!(std::fs::read(&path).unwrap(), before, "the file is untouched");
-    // Extended to 30: the same messages as an uninterrupted run of 30.
-    succeeds(&dir, &["resume", "s.mcap", "--iterations", "30", "--quiet"]);
-    succeeds(&dir, &["run", "s.toml", "--iterations", "30", "-o", "thirty.mcap", "--quiet"]);
+    // Extended to 30: the same messages as an uninterrupted run of 30, and the same summary
+    // (the resumed run's covers the recorded iterations too).
+    let resumed = succeeds(&dir, &["resume", "s.mcap", "--iterations", "30", "--quiet", "--json"]);
+    let whole = succeeds(&dir, &["run", "s.toml", "--iterations", "30", "-o", "thirty.mcap", "--quiet", "--json"]);
+    let summary = |o: &Output| {
+        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["summary"].as_object_mut().unwrap().remove("seconds");
+        v["summary"].take()
+    };
+    assert_eq!(summary(&resumed), summary(&whole));
+    assert_eq!(summary(&whole)["iterations"], 30);
     let a = Recording::read(&path).unwrap();
     let b = Recording::read(&dir.join("thirty.mcap")).unwrap();
     assert_same_messages(&a.messages, &b.messages, "extended vs uninterrupted");
     assert_eq!(a.metadata("foamflow.end").unwrap()["resumed_from"], "20");
+    // A run of 10 ends at a checkpoint with a frame off the schedule (every 3): extended to 24
+    // it is the run of 24 (that frame is not kept).
+    succeeds(&dir, &["run", "s.toml", "--iterations", "10", "-o", "ten.mcap", "--quiet"]);
+    let ten = Recording::read(&dir.join("ten.mcap")).unwrap();
+    assert_eq!(ten.topic("/frame").last().unwrap().iteration(), 10);
+    succeeds(&dir, &["resume", "ten.mcap", "--iterations", "24", "--quiet"]);
+    succeeds(&dir, &["run", "s.toml", "-o", "whole.mcap", "--quiet"]);
+    let extended = Recording::read(&dir.join("ten.mcap")).unwrap();
+    let whole = Recording::read(&dir.join("whole.mcap")).unwrap();
+    assert_same_messages(&extended.messages, &whole.messages, "10 extended to 24 vs 24");
 }
 
 #[test]
 fn garbage_is_a_clear_error() {
     let dir = fresh_dir("garbage", SCENE);
-    let mcap_then_junk = [&mcap::MAGIC[..], &[0xffu8; 64][..]].concat();
+    let mcap_then_junk = [mcap::MAGIC, &[0xffu8; 64][..]].concat();
     for (name, bytes) in [
         ("empty.mcap", &b""[..]),
         ("text.mcap", &b"hello, this is not a recording\n"[..]),
