@@ -142,7 +142,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     // Pass 1: everything but the frames, and the pressures of every 10th frame for the colour scale.
     let mut samples = Vec::new();
     let series = Series::read_with(file, |index, data| {
-        if index % 10 == 0 {
+        if index.is_multiple_of(10) {
             let frame: Frame = reader::decode(data, "Frame")?;
             if let Some(b) = &frame.bubbles {
                 let m = b.pressure.iter().sum::<f64>() / b.pressure.len().max(1) as f64;
@@ -179,7 +179,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     let step = options.frame_step.max(1);
     let frames_status = reader::for_each_frame(file, |frame| {
         index += 1;
-        if (index - 1) % step != 0 {
+        if !(index - 1).is_multiple_of(step) {
             return Ok(());
         }
         let g = frame_geometry(&cell, periodic_y, &frame, scale)

@@ -86,7 +86,8 @@ fn check_report(r: &Value, s: &Synthetic, transient: u32, last: u32) {
     let kept: Vec<usize> =
         (0..s.forces.len()).filter(|&i| s.forces[i].iteration > transient && s.forces[i].iteration <= last).collect();
     assert_eq!(r["averaged"].as_u64().unwrap() as usize, kept.len());
-    let series: Vec<(&str, Box<dyn Fn(usize) -> f64>)> = vec![
+    type Getter<'a> = Box<dyn Fn(usize) -> f64 + 'a>;
+    let series: Vec<(&str, Getter)> = vec![
         ("drag", Box::new(|i| s.forces[i].drag)),
         ("lift", Box::new(|i| s.forces[i].lift)),
         ("network_drag", Box::new(|i| s.forces[i].network.unwrap().x)),
@@ -317,4 +318,36 @@ fn field_averages_pressures_over_covered_area() {
         .unwrap();
     assert_eq!(again.status.code(), Some(1));
     assert!(text(&again).1.contains("--force"));
+}
+
+#[test]
+fn view_without_a_viewer_on_the_path_says_how_to_install_it() {
+    let s = synthetic(20, 5, 5);
+    let dir = scratch("spawn");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let empty = dir.join("empty-path");
+    std::fs::create_dir_all(&empty).unwrap();
+    let out = foamreplay().args(["view", path.to_str().unwrap()]).env("PATH", &empty).output().unwrap();
+    let stderr = text(&out).1;
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("cannot start the rerun viewer") && stderr.contains("rerun-sdk==0.36.3"), "{stderr}");
+}
+
+#[test]
+fn save_writes_an_rrd_and_never_overwrites_without_force() {
+    let s = synthetic(30, 5, 3);
+    let dir = scratch("save");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let rrd = dir.join("run.rrd");
+    let out = foamreplay().args(["view", path.to_str().unwrap(), "--save", rrd.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", text(&out).1);
+    assert!(text(&out).1.contains(&format!("sent {} frames", s.frames.len())), "{}", text(&out).1);
+    let bytes = std::fs::read(&rrd).unwrap();
+    assert!(bytes.len() > 1000);
+    let again = foamreplay().args(["view", path.to_str().unwrap(), "--save", rrd.to_str().unwrap()]).output().unwrap();
+    assert_eq!(again.status.code(), Some(1));
+    assert!(text(&again).1.contains("--force"));
+    assert_eq!(std::fs::read(&rrd).unwrap(), bytes, "the existing file was touched");
 }
