@@ -124,6 +124,9 @@ fn run(cli: Cli) -> Result<()> {
             let start = std::time::Instant::now();
             let sent = view::view(&mcap, &Options { target, frame_step })?;
             warn_incomplete(&sent.series_status, &file, "all topics");
+            if sent.frames_status != sent.series_status {
+                warn_incomplete(&sent.frames_status, &file, "frames");
+            }
             eprintln!(
                 "sent {} frames, {} force and {} solver messages, {} event messages in {:.2} s (bubble colour saturates at |p| = {:.4})",
                 sent.frames,

@@ -227,13 +227,13 @@ fn headless_screenshot_shows_the_films_where_they_are() {
     let rrd = save_rrd(rec, "screenshot");
     let shot = scratch("rrd").join("shot.png");
     let _ = std::fs::remove_file(&shot);
-    let out = Command::new("rerun")
-        .args(["--headless", rrd.to_str().unwrap(), "--port", "auto", "--window-size", "1280x800"])
-        .args(["--screenshot-to", shot.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let ok = out.status.success() && shot.exists();
-    if !require(&format!("headless rendering (apt-get install mesa-vulkan-drivers): {}", text(&out).1.trim()), ok) {
+    let mut cmd = Command::new("rerun");
+    cmd.args(["--headless", rrd.to_str().unwrap(), "--port", "auto", "--window-size", "1280x800"])
+        .args(["--screenshot-to", shot.to_str().unwrap()]);
+    let out = output_within(&mut cmd, 180, &scratch("screenshot"));
+    let ok = out.as_ref().is_some_and(|o| o.status.success()) && shot.exists();
+    let why = out.as_ref().map_or("no screenshot within 180 s".to_string(), |o| text(o).1.trim().to_string());
+    if !require(&format!("headless rendering (apt-get install mesa-vulkan-drivers): {why}"), ok) {
         return;
     }
     let (w, h, px) = decode_png(&shot);

@@ -351,3 +351,31 @@ fn save_writes_an_rrd_and_never_overwrites_without_force() {
     assert!(text(&again).1.contains("--force"));
     assert_eq!(std::fs::read(&rrd).unwrap(), bytes, "the existing file was touched");
 }
+
+#[test]
+fn an_inconsistent_frame_stops_the_replay_there_with_a_warning() {
+    let mut s = synthetic(30, 5, 3);
+    assert_eq!(s.frames[4].iteration, 12);
+    s.frames[4].network.as_mut().unwrap().film_start[0] = 99;
+    let dir = scratch("bad-frame");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let rrd = dir.join("run.rrd");
+    let out = foamreplay().args(["view", path.to_str().unwrap(), "--save", rrd.to_str().unwrap()]).output().unwrap();
+    let stderr = text(&out).1;
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("sent 4 frames"), "{stderr}");
+    assert!(
+        stderr.contains("warning") && stderr.contains("iteration 12") && stderr.contains("vertex that does not exist"),
+        "{stderr}"
+    );
+
+    let prefix = dir.join("field");
+    let out = foamreplay()
+        .args(["field", path.to_str().unwrap(), "--nx", "10", "-o", prefix.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = text(&out).1;
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("averaged 2 frames") && stderr.contains("iteration 12"), "{stderr}");
+}

@@ -247,3 +247,24 @@ pub fn foamflow_bin() -> Option<PathBuf> {
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
 }
+
+/// Runs a command with a time limit (a viewer that cannot render must not hang the tests):
+/// `None` if it was killed at the limit. Its output goes through files (no pipe to fill up).
+pub fn output_within(cmd: &mut Command, seconds: u64, scratch_dir: &Path) -> Option<Output> {
+    let out = scratch_dir.join("timed.stdout");
+    let err = scratch_dir.join("timed.stderr");
+    let mut child =
+        cmd.stdout(std::fs::File::create(&out).unwrap()).stderr(std::fs::File::create(&err).unwrap()).spawn().unwrap();
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return Some(Output { status, stdout: std::fs::read(&out).unwrap(), stderr: std::fs::read(&err).unwrap() });
+        }
+        if start.elapsed().as_secs() >= seconds {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
