@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader
 from mcap_protobuf.decoder import DecoderFactory
 
 
@@ -53,12 +53,15 @@ def read_run(path: str) -> Run:
     """The /run message and every /forces message of a recording; a truncated file gives what
     could be read (`truncated` says why it stopped)."""
     run = Run(path)
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+    try:
+        f = open(path, "rb")
+    except OSError as e:
+        raise SystemExit(f"error: cannot read {path}: {e}")
+    with f:
+        # Read linearly, so that a file cut short (no summary) gives every message before the cut.
+        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
         try:
-            for _schema, channel, _message, m in reader.iter_decoded_messages(
-                topics=["/run", "/forces"], log_time_order=False
-            ):
+            for _schema, channel, _message, m in reader.iter_decoded_messages(topics=["/run", "/forces"], log_time_order=False):
                 if channel.topic == "/run":
                     run.info = m
                     continue
@@ -70,10 +73,11 @@ def read_run(path: str) -> Run:
                 run.drag.append(m.drag)
                 run.lift.append(m.lift)
                 run.torque.append(m.torque)
-        except Exception as e:  # a cut file: keep what was read
+        except Exception as e:  # a cut or corrupt file: keep what was read
             run.truncated = f"{type(e).__name__}: {e}"
     if run.info is None:
-        raise SystemExit(f"error: {path}: no /run message could be read (not a foamflow recording?)")
+        why = f" ({run.truncated})" if run.truncated else ""
+        raise SystemExit(f"error: {path}: no /run message could be read: not a foamflow recording?{why}")
     return run
 
 
