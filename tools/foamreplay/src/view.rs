@@ -22,6 +22,14 @@ use crate::reader::{self, McapFile, ReadStatus, Series};
 
 pub const TIMELINE: &str = "iteration";
 
+/// How long `view` waits for a viewer to take the data before giving up, unless the environment
+/// variable `FOAMREPLAY_VIEWER_TIMEOUT` (seconds) says otherwise.
+pub const VIEWER_TIMEOUT_SECONDS: u64 = 60;
+
+fn viewer_timeout() -> u64 {
+    std::env::var("FOAMREPLAY_VIEWER_TIMEOUT").ok().and_then(|v| v.parse().ok()).unwrap_or(VIEWER_TIMEOUT_SECONDS)
+}
+
 /// Where the replay goes.
 pub enum Target {
     /// Start a viewer (the `rerun` executable on the PATH) and stream to it.
@@ -205,11 +213,26 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
         frames += 1;
         Ok(())
     });
-    rec.flush_blocking().context("cannot finish sending the recording")?;
-    if let Target::Save(path) = &options.target {
-        drop(rec);
-        if !path.exists() {
-            bail!("{} was not written", path.display());
+    match &options.target {
+        Target::Save(path) => {
+            rec.flush_blocking().with_context(|| format!("cannot finish writing {}", path.display()))?;
+            drop(rec);
+            if !path.exists() {
+                bail!("{} was not written", path.display());
+            }
+        }
+        Target::Spawn | Target::Connect(_) => {
+            let seconds = viewer_timeout();
+            let limit = std::time::Duration::from_secs(seconds);
+            if let Err(e) = rec.flush_with_timeout(limit) {
+                let to = match &options.target {
+                    Target::Connect(url) => format!("the viewer at {url}"),
+                    _ => "the spawned viewer".into(),
+                };
+                // Dropping the stream would wait for the viewer again: leave it to the exit.
+                std::mem::forget(rec);
+                bail!("{to} did not take the data within {seconds} s ({e}); is it running?");
+            }
         }
     }
     Ok(Sent {

@@ -379,3 +379,22 @@ fn an_inconsistent_frame_stops_the_replay_there_with_a_warning() {
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("averaged 2 frames") && stderr.contains("iteration 12"), "{stderr}");
 }
+
+#[test]
+fn connect_to_no_viewer_gives_up_with_a_clear_error() {
+    let s = synthetic(10, 2, 5);
+    let dir = scratch("connect");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    // A port nobody listens on: bind one, note it, release it.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let out = foamreplay()
+        .args(["view", path.to_str().unwrap(), "--connect", &url])
+        .env("FOAMREPLAY_VIEWER_TIMEOUT", "3")
+        .output()
+        .unwrap();
+    let stderr = text(&out).1;
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains(&url) && stderr.contains("is it running?"), "{stderr}");
+}
