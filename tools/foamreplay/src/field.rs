@@ -115,7 +115,8 @@ pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
     let (mut first, mut last) = (u32::MAX, 0);
     let mut pieces = Vec::new();
     let status = reader::for_each_frame(file, |frame| {
-        if frame.iteration <= transient {
+        // A `relax` recording has one frame, the relaxed foam at iteration 0: averaged.
+        if frame.iteration <= transient && run.command != "relax" {
             return Ok(());
         }
         let network = frame.network.as_ref().context("a frame without network")?;
