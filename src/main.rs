@@ -1004,41 +1004,13 @@ fn records_from(rec: &Recording, upto: usize, with_obstacle: bool) -> Result<Opt
     let solver: Vec<proto::SolverStats> = rec.decode("/solver").map_err(anyhow::Error::msg)?;
     let forces: Vec<proto::Forces> =
         if with_obstacle { rec.decode("/forces").map_err(anyhow::Error::msg)? } else { vec![] };
-    let v = |v: Option<proto::Vec2>| v.map_or([0.0; 2], |v| [v.x, v.y]);
-    let mut out = Vec::new();
-    for s in solver.iter().filter(|s| s.iteration as usize <= upto) {
-        let f = forces.iter().find(|f| f.iteration == s.iteration);
-        out.push(IterationRecord {
-            iteration: s.iteration as usize,
-            forces: f.map(|f| foamflow::forces::ObstacleForces {
-                network: v(f.network),
-                pressure_paper: v(f.pressure_paper),
-                pressure_exact: v(f.pressure_exact),
-                drag: f.drag,
-                lift: f.lift,
-                drag_paper: f.drag_paper,
-                lift_paper: f.lift_paper,
-                torque_network: f.torque_network,
-                torque_pressure: f.torque_pressure,
-                torque: f.torque,
-            }),
-            push_pressure_jump: s.push_pressure_jump,
-            momentum_residual: f.and_then(|f| f.momentum_residual),
-            topology: foamflow::topology::PassCounts {
-                t1: s.t1 as usize,
-                foot_on: s.foot_on as usize,
-                foot_off: s.foot_off as usize,
-                pinch_off: s.pinch_off as usize,
-                events: Vec::new(),
-            },
-            newton_steps: s.newton_steps as usize,
-            pieces: s.pieces as usize,
-            energy: s.energy,
-            force_residual: s.force_residual,
-            area_residual: s.area_residual,
-            seconds: s.wall_seconds,
-        });
-    }
+    let by_iteration: std::collections::HashMap<u32, &proto::Forces> =
+        forces.iter().map(|f| (f.iteration, f)).collect();
+    let out: Vec<IterationRecord> = solver
+        .iter()
+        .filter(|s| s.iteration as usize <= upto)
+        .map(|s| recording::convert::record_from(s, by_iteration.get(&s.iteration).copied()))
+        .collect();
     Ok((out.len() == upto).then_some(out))
 }
 

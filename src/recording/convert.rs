@@ -245,6 +245,42 @@ pub fn forces(r: &IterationRecord) -> Option<proto::Forces> {
     })
 }
 
+/// An iteration's record back from its `/solver` message and, with an obstacle, its `/forces`
+/// message (the inverse of [`forces`] and [`solver_stats`]; the events are not kept).
+pub fn record_from(s: &proto::SolverStats, f: Option<&proto::Forces>) -> IterationRecord {
+    let v = |v: Option<proto::Vec2>| v.map_or([0.0; 2], |v| [v.x, v.y]);
+    IterationRecord {
+        iteration: s.iteration as usize,
+        forces: f.map(|f| crate::forces::ObstacleForces {
+            network: v(f.network),
+            pressure_paper: v(f.pressure_paper),
+            pressure_exact: v(f.pressure_exact),
+            drag: f.drag,
+            lift: f.lift,
+            drag_paper: f.drag_paper,
+            lift_paper: f.lift_paper,
+            torque_network: f.torque_network,
+            torque_pressure: f.torque_pressure,
+            torque: f.torque,
+        }),
+        push_pressure_jump: s.push_pressure_jump,
+        momentum_residual: f.and_then(|f| f.momentum_residual),
+        topology: crate::topology::PassCounts {
+            t1: s.t1 as usize,
+            foot_on: s.foot_on as usize,
+            foot_off: s.foot_off as usize,
+            pinch_off: s.pinch_off as usize,
+            events: Vec::new(),
+        },
+        newton_steps: s.newton_steps as usize,
+        pieces: s.pieces as usize,
+        energy: s.energy,
+        force_residual: s.force_residual,
+        area_residual: s.area_residual,
+        seconds: s.wall_seconds,
+    }
+}
+
 /// The solver statistics of an iteration.
 pub fn solver_stats(r: &IterationRecord) -> proto::SolverStats {
     let t = &r.topology;
