@@ -19,6 +19,9 @@ use std::time::Instant;
 
 /// Most pieces a push is split into when its relaxation fails (see [`Flow::step`]).
 pub const MAX_SPLIT: usize = 8;
+/// The first copy of the obstacle is this fraction (linear) of the largest that fits in the
+/// captured bubble.
+const SMALL_COPY_MARGIN: f64 = 0.8;
 /// Most pinch-offs in one relaxation.
 const MAX_PINCHES: usize = 4;
 
@@ -541,6 +544,18 @@ fn polygon_contains(poly: &[Vec2], p: Vec2) -> bool {
     inside
 }
 
+/// The area centroid of the closed polygon `poly` (counter-clockwise or not).
+fn polygon_centroid(poly: &[Vec2]) -> Vec2 {
+    let (mut twice_area, mut moment) = (0.0, Vec2::zeros());
+    for k in 0..poly.len() {
+        let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+        let cross = a.x * b.y - a.y * b.x;
+        twice_area += cross;
+        moment += (a + b) * cross;
+    }
+    moment / (3.0 * twice_area)
+}
+
 /// The bubble whose polygon (some periodic image of it) contains `p`, with that image's corners.
 fn bubble_at(net: &Network, p: Vec2) -> Option<(BubbleId, Vec<Vec2>)> {
     for b in 0..net.bubbles.len() {
@@ -574,7 +589,7 @@ pub fn network_obstacle_forces(net: &Network, pressures: &[f64]) -> Option<Obsta
     Some(obstacle_forces(outline, net.gamma, &feet, &contacts, outline.centroid()))
 }
 
-/// Replace the network's obstacle by `outline`, a scaled copy of it about the same centre: every
+/// Replace the network's obstacle by `outline`, a scaled and moved copy of it: every
 /// obstacle vertex keeps its fraction of the perimeter. When a free vertex or film would end up
 /// inside the new outline the network is unchanged and the error lists the films joining such a
 /// vertex to the obstacle (their feet should slide on first; empty if none does).
@@ -613,16 +628,35 @@ fn set_obstacle(net: &mut Network, outline: Outline) -> Result<(), Vec<FilmId>> 
     Ok(())
 }
 
-/// Scale the target areas so that they fill the channel around an obstacle of area `obstacle`.
-/// The scaled targets add up to the free area only to ~n ulps, and the geometric sum of the
-/// areas (any state) differs from `domain - obstacle` by round-off: the last bubble, whose
-/// constraint the solver drops as implied, takes what the others leave of the geometric sum, so
-/// that the constraints are consistent to the last digit.
-fn fit_targets(net: &mut Network, base: &[f64], obstacle: f64) {
-    let free = net.domain.area() - obstacle;
+/// The captured bubble's area while the obstacle is smaller than it: its neighbours keep the
+/// wedge of it each gained at insertion and give it back as the obstacle grows over it, so that
+/// no bubble has to change its area suddenly when the obstacle is put in.
+struct Hole {
+    /// Target area of the captured bubble.
+    area: f64,
+    /// Per bubble, its share of the hole (they add up to 1).
+    shares: Vec<f64>,
+}
+
+impl Hole {
+    /// What is left of the hole around an obstacle of area `obstacle`.
+    fn left(&self, obstacle: f64) -> f64 {
+        (self.area - obstacle).max(0.0)
+    }
+}
+
+/// Targets of the bubbles around an obstacle of area `obstacle`: what is left of the hole goes
+/// to the captured bubble's neighbours (their shares), and the base targets are scaled to fill
+/// the rest of the channel. The scaled targets add up to the free area only to ~n ulps, and the
+/// geometric sum of the areas (any state) differs from `domain - obstacle` by round-off: the last
+/// bubble, whose constraint the solver drops as implied, takes what the others leave of the
+/// geometric sum, so that the constraints are consistent to the last digit.
+fn fit_targets(net: &mut Network, base: &[f64], hole: &Hole, obstacle: f64) {
+    let left = hole.left(obstacle);
+    let free = net.domain.area() - obstacle - left;
     let sum: f64 = base.iter().sum();
-    for (b, t) in net.bubbles.iter_mut().zip(base) {
-        b.target_area = t * free / sum;
+    for ((b, t), share) in net.bubbles.iter_mut().zip(base).zip(&hole.shares) {
+        b.target_area = t * free / sum + share * left;
     }
     let n = net.bubbles.len();
     let geometric: f64 = (0..n).map(|b| net.area(b)).sum();
@@ -659,21 +693,39 @@ fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions)
             centre.x, centre.y
         )));
     }
-    // A small copy of the outline inside the bubble's polygon.
-    let samples = 64;
-    let mut scale = (0.3 * net.area(b0) / final_area).sqrt();
-    let small = loop {
-        let candidate = final_outline.scaled(scale, centre);
-        let inside = (0..samples)
-            .all(|k| polygon_contains(&corners, candidate.point(candidate.perimeter() * k as f64 / samples as f64)));
-        if inside && corners.iter().all(|&q| !candidate.contains(q)) {
-            break candidate;
+    // The first copy of the outline inside the bubble's polygon: the largest that fits (by
+    // bisection on its linear scale), shrunk by SMALL_COPY_MARGIN to keep clear of the corners.
+    // The obstacle centre can lie near the bubble's edge, where only a tiny copy fits, whose
+    // contacts are shorter than l_c and whose spokes nearly meet: then the copy starts at the
+    // polygon's centroid instead and moves to the obstacle centre while it grows.
+    let copy_at = |scale: f64, c: Vec2| final_outline.scaled(scale, centre).translated(c - centre);
+    let largest_copy = |c: Vec2| {
+        let samples = 64;
+        let fits = |scale: f64| {
+            let candidate = copy_at(scale, c);
+            let perimeter = candidate.perimeter();
+            (0..samples).all(|k| polygon_contains(&corners, candidate.point(perimeter * k as f64 / samples as f64)))
+                && corners.iter().all(|&q| !candidate.contains(q))
+        };
+        let (mut lo, mut hi) = (0.0, (net.area(b0) / final_area).sqrt());
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if fits(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
         }
-        scale *= 0.5;
-        if scale < 1e-6 {
-            return Err(fail("no copy of the outline fits inside the bubble at its centre".into()));
-        }
+        lo
     };
+    let (start_centre, largest) = [centre, polygon_centroid(&corners)]
+        .into_iter()
+        .map(|c| (c, largest_copy(c)))
+        .fold((centre, 0.0), |best, c| if c.1 > best.1 { c } else { best });
+    if largest < 1e-6 {
+        return Err(fail("no copy of the outline fits inside the bubble at its centre".into()));
+    }
+    let small = copy_at(SMALL_COPY_MARGIN * largest, start_centre);
     // The corners' places on the outline must keep their counter-clockwise order.
     let s_corner: Vec<f64> = corners.iter().map(|&q| small.project(q)).collect();
     let n = s_corner.len();
@@ -727,6 +779,7 @@ fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions)
     for f in doomed {
         topology::remove_film(net, f);
     }
+    let b0_area = net.bubbles[b0].target_area;
     net.bubbles.remove(b0);
     for f in net.films.iter_mut() {
         for b in f.bubbles.iter_mut() {
@@ -738,14 +791,20 @@ fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions)
     net.obstacle = Some(small);
     net.validate().map_err(|e| fail(format!("inserting the obstacle left an invalid network: {e}")))?;
     let base: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
-    // Grow geometrically in area; a step that would swallow a vertex or fails to relax is halved.
+    // Each bubble's share of the hole: its area now less its scaled target with the whole hole
+    // filled, over the hole (the shares add up to 1; the neighbours hold nearly all of it).
     let start_area = net.obstacle.as_ref().map_or(0.0, |o| o.area());
+    let mut hole = Hole { area: b0_area, shares: vec![0.0; base.len()] };
+    let left = hole.left(start_area);
+    let scale = (net.domain.area() - start_area - left) / base.iter().sum::<f64>();
+    hole.shares = (0..base.len()).map(|b| (net.area(b) - base[b] * scale) / left).collect();
+    // Grow geometrically in area; a step that would swallow a vertex or fails to relax is halved.
     let steps = spec.growth_steps.max(1) as f64;
     let (mut done, mut step) = (0.0f64, 1.0 / steps);
     let mut area = start_area;
     let mut pressures;
     let relax_at = |net: &mut Network, area: f64| {
-        fit_targets(net, &base, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
+        fit_targets(net, &base, &hole, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
         relax(net, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
     };
     pressures = relax_at(net, area)?.pressures;
@@ -757,7 +816,7 @@ fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions)
         let outline = if next >= 1.0 {
             final_outline.clone()
         } else {
-            final_outline.scaled((next_area / final_area).sqrt(), centre)
+            copy_at((next_area / final_area).sqrt(), start_centre + (centre - start_centre) * next)
         };
         let grown = match set_obstacle(net, outline) {
             Ok(()) => true,

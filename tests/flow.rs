@@ -19,8 +19,11 @@ fn run(spec: &FlowSpec) -> (Flow, Vec<IterationRecord>) {
     for _ in 0..spec.iterations {
         let r = flow.step().unwrap_or_else(|e| panic!("{e}"));
         flow.net.validate().unwrap_or_else(|e| panic!("iteration {}: {e}", r.iteration));
-        // The solver's area tolerance is 1e-13 relative (with a round-off floor near 1e-13 here).
-        assert!(r.area_residual < 1e-12, "iteration {}: area residual {:e}", r.iteration, r.area_residual);
+        // The solver stops at 1e-13 relative, or at its round-off floor (which grows as
+        // 1/sqrt(area) of the smallest bubble, e.g. a pinched-off one), or within ten times that
+        // once the residual has stopped improving: the bound it guarantees.
+        let bound = 10.0 * spec.solver.area_tolerance.max(foamflow::solver::area_floor(&flow.net));
+        assert!(r.area_residual <= bound, "iteration {}: area residual {:e} > {bound:e}", r.iteration, r.area_residual);
         assert!(r.force_residual < 1e-9, "iteration {}: force residual {:e}", r.iteration, r.force_residual);
         records.push(r);
     }
@@ -107,7 +110,9 @@ fn symmetric_obstacles_feel_opposite_lifts_in_mirror_foams() {
         let (mut compared, mut lift_scale) = (0, 0.0f64);
         for _ in 0..spec.iterations {
             let (ra, rb) = (a.step().unwrap(), b.step().unwrap());
-            if ra.topology != rb.topology {
+            // The same changes (their events lie at mirrored places, with other bubble ids).
+            let counts = |t: &foamflow::topology::PassCounts| (t.t1, t.foot_on, t.foot_off, t.pinch_off);
+            if counts(&ra.topology) != counts(&rb.topology) {
                 break;
             }
             let (fa, fb) = (ra.forces.unwrap(), rb.forces.unwrap());
@@ -298,4 +303,51 @@ fn pinched_bubbles_are_cut_in_two() {
         assert!(r.momentum_residual.unwrap().abs() < 1e-8, "iteration {}", r.iteration);
     }
     assert_eq!(films_cross(net), None, "crossed films");
+}
+
+/// Every bundled scene with an obstacle prepares: the obstacle is grown to its area ratio at its
+/// place, every bubble holds its area, and no film reaches into the obstacle. (Insertion used to
+/// fail on some scenes, depending on where the obstacle centre fell in the captured bubble.)
+#[test]
+fn bundled_obstacle_scenes_prepare() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut paths: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    paths.retain(|p| p.extension().is_some_and(|e| e == "toml"));
+    paths.sort();
+    let mut prepared = 0;
+    for path in &paths {
+        let what = path.display().to_string();
+        let spec = foamflow::scene::Scene::load(path).unwrap().flow_spec();
+        let Some(obstacle) = spec.obstacle.clone() else { continue };
+        let started = std::time::Instant::now();
+        let flow = Flow::prepare(&spec).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let net = &flow.net;
+        net.validate().unwrap_or_else(|e| panic!("{what}: {e}"));
+        let outline = net.obstacle.as_ref().unwrap();
+        // Insertion removes one bubble; the obstacle is a_r times the mean area of those left.
+        let n = net.bubbles.len() as f64;
+        let expected = obstacle.area_ratio * net.domain.area() / (n + obstacle.area_ratio);
+        // The outline is built to its area in closed form: round-off only (1e-12 relative).
+        assert!((outline.area() / expected - 1.0).abs() < 1e-12, "{what}: obstacle area {}", outline.area());
+        let off = (outline.centroid() - obstacle.centre).norm();
+        assert!(off < 1e-12, "{what}: obstacle centroid {off:e} from the scene's centre");
+        // The solver's area tolerance (1e-13 relative) with the round-off margin of its test.
+        for b in 0..net.bubbles.len() {
+            let e = (net.area(b) / net.bubbles[b].target_area - 1.0).abs();
+            assert!(e < 1e-12, "{what}: bubble {b} area off by {e:e}");
+        }
+        for v in net.vertices.iter().filter(|v| v.anchor == Anchor::Free) {
+            assert!(!outline.contains(v.pos), "{what}: a free vertex inside the obstacle at {:?}", v.pos);
+        }
+        for f in 0..net.films.len() {
+            let a = net.vertices[net.films[f].ends[0]].pos;
+            for k in 1..8 {
+                let p = a + foamflow::geometry::arc::point_at(net.chord(f), net.films[f].phi, k as f64 / 8.0);
+                assert!(!outline.contains(p), "{what}: film {f} reaches into the obstacle at {p:?}");
+            }
+        }
+        eprintln!("{what}: prepared in {:.2} s", started.elapsed().as_secs_f64());
+        prepared += 1;
+    }
+    assert!(prepared >= 10, "scenes/ holds the paper's obstacles ({prepared} found)");
 }
