@@ -496,6 +496,60 @@ impl KktPattern {
         self.refined(b, sweeps, relative);
     }
 
+    /// Solve `K x = b` in place for the matrix scattered since the last factorisation, using
+    /// that factorisation (of an earlier, nearby matrix) as the preconditioner of up to
+    /// `max_sweeps` refinement sweeps. Whether the residual fell below `accuracy` (primal,
+    /// dual) times the right-hand side in each block, with every solve (the first included)
+    /// cutting the error by at least `max_rate` and fast enough to get there within the sweeps:
+    /// then the number of solves made; if not, `None` (as soon as it is clear), and `b` holds
+    /// no solution.
+    pub fn solve_preconditioned(
+        &mut self,
+        b: &mut [f64],
+        max_sweeps: usize,
+        accuracy: [f64; 2],
+        max_rate: f64,
+    ) -> Option<usize> {
+        let mut original = std::mem::take(&mut self.refine.original);
+        let mut r = std::mem::take(&mut self.refine.correction);
+        original.clear();
+        original.extend_from_slice(b);
+        r.clear();
+        r.extend_from_slice(b);
+        let max_abs = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let np = self.n_primal;
+        let scale = max_abs(&original);
+        // Each block's residual in units of what it must reach (a block whose right-hand side
+        // is zero is measured against the whole one).
+        let goal = |v: &[f64], accuracy: f64| accuracy * if max_abs(v) > 0.0 { max_abs(v) } else { scale };
+        let (primal_goal, dual_goal) = (goal(&original[..np], accuracy[0]), goal(&original[np..], accuracy[1]));
+        let error = |r: &[f64]| (max_abs(&r[..np]) / primal_goal).max(max_abs(&r[np..]) / dual_goal);
+        let mut last = error(&original);
+        let mut solves = None;
+        b.iter_mut().for_each(|x| *x = 0.0);
+        for k in 1..=max_sweeps + 1 {
+            self.solve(&mut r);
+            for (x, d) in b.iter_mut().zip(&r) {
+                *x += d;
+            }
+            self.residual(&original, b, &mut r);
+            let e = error(&r);
+            if e <= 1.0 || max_abs(&r) <= 4.0 * f64::EPSILON * scale {
+                solves = Some(k);
+                break;
+            }
+            // Too slow, or at this rate not there within the sweeps left.
+            let rate = e / last;
+            if rate > max_rate || e * rate.powi((max_sweeps + 1 - k) as i32) > 1.0 {
+                break;
+            }
+            last = e;
+        }
+        self.refine.original = original;
+        self.refine.correction = r;
+        solves
+    }
+
     fn refined(&mut self, b: &mut [f64], sweeps: usize, relative: f64) {
         let mut original = std::mem::take(&mut self.refine.original);
         let mut r = std::mem::take(&mut self.refine.correction);
@@ -951,6 +1005,48 @@ mod tests {
                 assert_eq!(wrong, 0, "{n_primal} + {m}, saddle {saddle}: inertia off");
                 let e = rel_diff(&x, &sys.dense_solve(&b));
                 assert!(e < 1e-12, "{n_primal} + {m}, saddle {saddle}: {e:e}");
+            }
+        }
+    }
+
+    /// A factorisation of a matrix preconditions the solve with a nearby one: with each value
+    /// changed by up to 1e-4 (relative) the refinement converges to the new matrix's solution
+    /// (to the accuracy asked, 1e-10 here, against the dense solve), and reports how many
+    /// solves it took; with values changed by 50 % it is refused (None), without touching the
+    /// factor, which still solves the original system.
+    #[test]
+    fn kept_factorisation_preconditions_a_nearby_matrix() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for (n_primal, m) in [(40, 10), (300, 60)] {
+            for saddle in [false, true] {
+                let pairs = random_pairs(n_primal, m, saddle, &mut rng);
+                let sys = System::new(n_primal + m, n_primal, &pairs, saddle, &mut rng);
+                let mut p = KktPattern::new(sys.n, n_primal, &sys.entries, None).unwrap();
+                let b = rhs(sys.n, &mut rng);
+                assert_eq!(solve(&mut p, &sys, &b).0, 0);
+                let perturbed = |size: f64, rng: &mut ChaCha8Rng| {
+                    let mut near = sys.clone();
+                    near.values.iter_mut().for_each(|v| *v *= 1.0 + size * (2.0 * rng.random::<f64>() - 1.0));
+                    near
+                };
+                let near = perturbed(1e-4, &mut rng);
+                p.scatter(&near.values);
+                let mut x = b.clone();
+                let solves = p.solve_preconditioned(&mut x, 8, [1e-10, 1e-10], 0.1);
+                let solves = solves.unwrap_or_else(|| panic!("{n_primal} + {m}, saddle {saddle}: refused"));
+                assert!(solves >= 2, "a changed matrix needs refinement ({solves} solves)");
+                let e = rel_diff(&x, &near.dense_solve(&b));
+                // Asked for 1e-10 of the right-hand side; the solution's error is that times the
+                // condition number (these matrices are diagonally dominant: order 10).
+                assert!(e < 1e-8, "{n_primal} + {m}, saddle {saddle}: {e:e}");
+                let far = perturbed(0.5, &mut rng);
+                p.scatter(&far.values);
+                let mut y = b.clone();
+                assert_eq!(p.solve_preconditioned(&mut y, 8, [1e-10, 1e-10], 0.1), None, "far matrix accepted");
+                p.scatter(&sys.values);
+                let mut z = b.clone();
+                p.solve(&mut z);
+                assert!(rel_diff(&z, &sys.dense_solve(&b)) < 1e-10, "the factor was changed");
             }
         }
     }

@@ -129,9 +129,16 @@ const STALE_STEPS: usize = 3;
 const ROUNDOFF_MARGIN: f64 = 10.0;
 /// How many topologies in a row may reuse one fill-reducing order.
 const ORDERING_REUSES: usize = 8;
-/// Below these residuals (force, relative area) a Newton step reuses the last factorisation.
+/// Below these residuals (force, relative area) a Newton step reuses the last factorisation
+/// (a chord step within a topology, a preconditioner across relaxations).
 const CHORD_FORCE: f64 = 1e-3;
 const CHORD_AREA: f64 = 1e-6;
+/// Most refinement sweeps of a solve preconditioned by a kept factorisation (about the cost of a
+/// factorisation), the least accuracy it must reach (relative to the residual it removes), and
+/// the slowest reduction per solve that it accepts (see [`newton`]).
+const PRECONDITIONED_SWEEPS: usize = 5;
+const PRECONDITIONED_ACCURACY: f64 = 1e-3;
+const PRECONDITIONED_RATE: f64 = 0.1;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 /// Accuracy of a Newton step's solve relative to the residual it removes (see
@@ -186,6 +193,10 @@ pub struct Workspace {
     analysed_primal: usize,
     /// Re-analyses in a row in the same elimination order.
     ordering_reuses: usize,
+    /// Whether `kkt` holds a numeric factorisation of a matrix with the pattern `entries`, made
+    /// without shift (so with the inertia of a minimum): a later relaxation of the same topology
+    /// can use it to precondition its first solve instead of factorising.
+    factor_kept: bool,
 }
 
 /// [`relax_from`] reusing `ws` from earlier relaxations (of this or any network).
@@ -269,7 +280,7 @@ fn newton(
     // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
     // can swap back and forth for ever.
     let mut forced_budget = 16 + net.films.len() / 4;
-    let Workspace { ev, grad, rhs, p_new, base, kkt, entries, analysed_primal, ordering_reuses } = ws;
+    let Workspace { ev, grad, rhs, p_new, base, kkt, entries, analysed_primal, ordering_reuses, factor_kept } = ws;
     loop {
         // One topology: analyse once, then Newton steps until converged or the topology changes.
         let mut dofs = DofMap::with_push(net, pin, push.is_some());
@@ -378,6 +389,7 @@ fn newton(
                     };
                     entries.clone_from(&ev.entries);
                     *analysed_primal = dofs.n_primal;
+                    *factor_kept = false;
                     if trace {
                         let size = kkt.as_ref().map_or(0, KktPattern::factor_len);
                         eprintln!("step {steps}: KKT analysis {done:?}, factor of {size} values");
@@ -386,7 +398,49 @@ fn newton(
                 analysed = true;
             }
             let pat = kkt.as_mut().expect("analysed above");
-            if !chord {
+            // Increment form: the right-hand side is the current residual, the solution the step
+            // and minus the change of the multipliers, so that the solve's relative error is
+            // relative to the residual (which the step removes), not to the gradient and the
+            // pressures themselves.
+            let fill_rhs = |rhs: &mut Vec<f64>| {
+                rhs.clear();
+                rhs.extend(grad.iter().map(|g| -g));
+                rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
+                if dofs.push.is_some() {
+                    rhs.push(-ev.push_error);
+                }
+            };
+            fill_rhs(rhs);
+            // Near an equilibrium of an unchanged topology (a quasistatic iteration without
+            // T1s), the kept factorisation of an earlier matrix preconditions the solve with
+            // the new one: refinement sweeps against the new matrix replace the factorisation.
+            // It is accepted only while each sweep cuts the residual at least PRECONDITIONED_RATE
+            // times, i.e. while the old factor's inverse times the new matrix is close to the
+            // identity; then no eigenvalue of the matrices between the two crosses zero, and the
+            // new matrix has the old one's inertia, that of a minimum.
+            let mut preconditioned = false;
+            if !chord && *factor_kept && force_residual < CHORD_FORCE && area_residual < CHORD_AREA {
+                pat.scatter(&ev.values);
+                // What the step must remove of each residual for the next check to pass: a
+                // tenth of the tolerance, as a fraction of the residual now (at least
+                // INCREMENT_ACCURACY, at most PRECONDITIONED_ACCURACY).
+                let needed = |tolerance: f64, residual: f64| {
+                    (0.1 * tolerance / residual).clamp(INCREMENT_ACCURACY, PRECONDITIONED_ACCURACY)
+                };
+                let accuracy = [needed(opts.force_tolerance, force_residual), needed(area_tolerance, area_residual)];
+                let solves = pat.solve_preconditioned(rhs, PRECONDITIONED_SWEEPS, accuracy, PRECONDITIONED_RATE);
+                preconditioned = solves.is_some();
+                if preconditioned {
+                    fresh_factor = true;
+                } else {
+                    *factor_kept = false;
+                    fill_rhs(rhs);
+                }
+                if trace {
+                    eprintln!("step {steps}: kept factorisation as preconditioner: {solves:?} solves");
+                }
+            }
+            if !chord && !preconditioned {
                 // Inertia control: shift the primal block until the factorisation shows a
                 // minimum; start each step from a tenth of the last shift that worked.
                 pat.scatter(&ev.values);
@@ -408,18 +462,11 @@ fn newton(
                     }
                 }
                 fresh_factor = true;
+                *factor_kept = shift == 0.0;
             }
-            // Increment form: the right-hand side is the current residual, the solution the step
-            // and minus the change of the multipliers, so that the solve's relative error is
-            // relative to the residual (which the step removes), not to the gradient and the
-            // pressures themselves.
-            rhs.clear();
-            rhs.extend(grad.iter().map(|g| -g));
-            rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
-            if dofs.push.is_some() {
-                rhs.push(-ev.push_error);
+            if !preconditioned {
+                pat.solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
             }
-            pat.solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
             let dz = &rhs[..dofs.n_primal];
             p_new.clear();
             p_new.extend(dofs.dual.iter().enumerate().map(|(b, d)| d.map_or(0.0, |d| p[b] - rhs[d])));
