@@ -496,7 +496,8 @@ fn predict(net: &mut Network, multipliers: &mut [f64], history: &[Equilibrium]) 
             .map(|(j, c)| c * (states[j].films[f].phi - states[j + 1].films[f].phi))
             .sum::<f64>();
     }
-    if next.validate().is_ok() && crate::solver::move_is_safe(&next, &State::save(net)) {
+    // The move keeps the topology, and `move_is_safe` checks the areas.
+    if next.validate_structure().is_ok() && crate::solver::move_is_safe(&next, &State::save(net)) {
         *net = next;
         // The multipliers of the same bubbles (a topology without pinch-offs in between).
         if past.iter().all(|h| h.multipliers.len() == multipliers.len()) {

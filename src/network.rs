@@ -280,6 +280,19 @@ impl Network {
 
     /// Check every structural and geometric invariant; the first violation is returned.
     pub fn validate(&self) -> Result<(), InvalidNetwork> {
+        self.validate_structure()?;
+        for bi in 0..self.bubbles.len() {
+            let area = self.area(bi);
+            if !(area > 0.0) {
+                return Err(InvalidNetwork::NonPositiveArea { bubble: bi, area });
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Network::validate`] but for the bubbles' areas (the costly part): for callers that
+    /// compute the areas anyway, or whose change keeps them positive by construction.
+    pub fn validate_structure(&self) -> Result<(), InvalidNetwork> {
         for (vi, v) in self.vertices.iter().enumerate() {
             if !(v.pos.x.is_finite() && v.pos.y.is_finite()) {
                 return Err(InvalidNetwork::NotFinite { vertex: vi });
@@ -348,10 +361,6 @@ impl Network {
             }
             if net != [0, 0] {
                 return Err(InvalidNetwork::NetShift { bubble: bi, shift: net });
-            }
-            let area = self.area(bi);
-            if !(area > 0.0) {
-                return Err(InvalidNetwork::NonPositiveArea { bubble: bi, area });
             }
         }
         for (fi, s) in seen.iter().enumerate() {

@@ -206,7 +206,12 @@ pub fn relax_in(
     multipliers: Option<&[f64]>,
     ws: &mut Workspace,
 ) -> Result<RelaxReport, SolverError> {
-    net.validate()?;
+    // The areas are needed below anyway: checked here rather than in `validate`.
+    net.validate_structure()?;
+    let mut areas: Vec<f64> = (0..net.bubbles.len()).map(|b| net.area(b)).collect();
+    if let Some(bubble) = areas.iter().position(|a| !(*a > 0.0)) {
+        return Err(crate::network::InvalidNetwork::NonPositiveArea { bubble, area: areas[bubble] }.into());
+    }
     let targets: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
     let mut push = opts.push.clone();
     if let Some(push) = &push {
@@ -226,15 +231,13 @@ pub fn relax_in(
     let mut counts = PassCounts::default();
     let stage_opts = SolverOptions { force_tolerance: 1e-6, area_tolerance: 1e-9, ..opts.clone() };
     loop {
-        let worst =
-            (0..net.bubbles.len()).map(|b| (targets[b] - net.area(b)).abs() / targets[b]).fold(0.0f64, f64::max);
+        let worst = areas.iter().zip(&targets).map(|(a, t)| (t - a).abs() / t).fold(0.0f64, f64::max);
         if worst <= STAGE_AREA_STEP {
             break;
         }
         let s = STAGE_AREA_STEP / worst;
-        for (b, &target) in targets.iter().enumerate() {
-            let a = net.area(b);
-            net.bubbles[b].target_area = a + s * (target - a);
+        for ((bubble, &a), &target) in net.bubbles.iter_mut().zip(&areas).zip(&targets) {
+            bubble.target_area = a + s * (target - a);
         }
         let stage = newton(net, &stage_opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps), ws);
         for (b, t) in net.bubbles.iter_mut().zip(&targets) {
@@ -243,6 +246,8 @@ pub fn relax_in(
         let stage = stage?;
         steps += stage.newton_steps;
         counts.add(stage.topology);
+        areas.clear();
+        areas.extend((0..net.bubbles.len()).map(|b| net.area(b)));
     }
     let mut report =
         newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps), ws).map_err(|e| match e {
