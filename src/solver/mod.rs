@@ -139,6 +139,9 @@ const CHORD_AREA: f64 = 1e-6;
 const PRECONDITIONED_SWEEPS: usize = 5;
 const PRECONDITIONED_ACCURACY: f64 = 1e-3;
 const PRECONDITIONED_RATE: f64 = 0.1;
+/// A preconditioned solve that takes this many solves is the kept factorisation's last: the next
+/// relaxation factorises afresh (cheaper, measured, than an attempt that would fail).
+const PRECONDITIONED_RENEW: usize = 4;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 /// Accuracy of a Newton step's solve relative to the residual it removes (see
@@ -437,6 +440,11 @@ fn newton(
                 preconditioned = solves.is_some();
                 if preconditioned {
                     fresh_factor = true;
+                    // The factor ages with each iteration: once it needs this many solves, the
+                    // next attempt would likely fail, so the next step factorises instead.
+                    if solves.is_some_and(|k| k >= PRECONDITIONED_RENEW) {
+                        *factor_kept = false;
+                    }
                 } else {
                     *factor_kept = false;
                     fill_rhs(rhs);
