@@ -25,6 +25,13 @@ fn run(spec: &FlowSpec) -> (Flow, Vec<IterationRecord>) {
         let bound = 10.0 * spec.solver.area_tolerance.max(foamflow::solver::area_floor(&flow.net));
         assert!(r.area_residual <= bound, "iteration {}: area residual {:e} > {bound:e}", r.iteration, r.area_residual);
         assert!(r.force_residual < 1e-9, "iteration {}: force residual {:e}", r.iteration, r.force_residual);
+        // The push holds: the domain's x-moment, walked over every bubble, is the target (the
+        // solver evaluates it from the seam films and a constant kept while the topology is).
+        let state = flow.state();
+        let scale = flow.net.domain.lx * flow.net.bubbles.iter().map(|b| b.target_area).sum::<f64>();
+        let moment = foamflow::solver::moment::x_moment(&flow.net, &state.push.offsets);
+        let off = (moment - state.push.target).abs() / scale;
+        assert!(off <= bound, "iteration {}: push moment off by {off:e} > {bound:e}", r.iteration);
         records.push(r);
     }
     (flow, records)

@@ -45,10 +45,22 @@ pub struct Evaluation {
     /// `M - sum_f J_f`, constant while the topology and the offsets are (see
     /// [`super::moment::film_seam_weights`]): with it the moment's value costs the seam films'
     /// terms only, not a walk of every bubble. Set by the first seam evaluation after
-    /// [`Evaluation::forget_push_constant`].
+    /// [`Evaluation::forget_push_constant_if_changed`].
     push_constant: Option<f64>,
+    /// What `push_constant` was computed for, and room to build the current one.
+    push_key: PushKey,
+    push_key_scratch: PushKey,
     /// Whether this evaluation assembles the KKT entries (else values and first derivatives only).
     hessian: bool,
+}
+
+/// The topology and push offsets that the push's constant part depends on.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct PushKey {
+    films: Vec<([usize; 2], [i32; 2], [usize; 2])>,
+    side_counts: Vec<usize>,
+    sides: Vec<Side>,
+    offsets: Vec<i32>,
 }
 
 impl Evaluation {
@@ -56,9 +68,26 @@ impl Evaluation {
         Self::default()
     }
 
-    /// Drop the push's constant part: the topology or the push offsets may have changed.
-    pub fn forget_push_constant(&mut self) {
-        self.push_constant = None;
+    /// Drop the push's constant part unless the network's topology (films with their period
+    /// shifts, bubbles' sides) and the push offsets are those it was computed for: a relaxation
+    /// of the next iteration in an unchanged topology then keeps it (its computation walks every
+    /// bubble).
+    pub fn forget_push_constant_if_changed(&mut self, net: &Network, offsets: Option<&[i32]>) {
+        let key = &mut self.push_key_scratch;
+        key.films.clear();
+        key.films.extend(net.films.iter().map(|f| (f.ends, f.shift, f.bubbles)));
+        key.sides.clear();
+        key.side_counts.clear();
+        for b in &net.bubbles {
+            key.side_counts.push(b.sides.len());
+            key.sides.extend_from_slice(&b.sides);
+        }
+        key.offsets.clear();
+        key.offsets.extend_from_slice(offsets.unwrap_or(&[]));
+        if *key != self.push_key {
+            self.push_constant = None;
+            std::mem::swap(&mut self.push_key, &mut self.push_key_scratch);
+        }
     }
 
     /// The push moment `M` of the network's current state from the seam films alone, for the

@@ -299,7 +299,7 @@ fn newton(
         let mut last_force = f64::INFINITY;
         let mut merit_weight = 0.0f64;
         let mut shift = 0.0f64;
-        ev.forget_push_constant();
+        ev.forget_push_constant_if_changed(net, push.as_ref().map(|c| &c.offsets[..]));
         // Whether `ev` holds the accepted line-search trial's evaluation of the current state
         // (no KKT entries): the next step starts from it, and only a factorisation needs more.
         let mut at_trial = false;
