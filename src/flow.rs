@@ -635,7 +635,8 @@ fn set_obstacle(net: &mut Network, outline: Outline) -> Result<(), Vec<FilmId>> 
 struct Hole {
     /// Target area of the captured bubble.
     area: f64,
-    /// Per bubble, its share of the hole (they add up to 1).
+    /// Per bubble, its share of the hole (they add up to 1; all 0 if the first copy of the
+    /// obstacle already covers it).
     shares: Vec<f64>,
 }
 
@@ -798,7 +799,9 @@ fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions)
     let mut hole = Hole { area: b0_area, shares: vec![0.0; base.len()] };
     let left = hole.left(start_area);
     let scale = (net.domain.area() - start_area - left) / base.iter().sum::<f64>();
-    hole.shares = (0..base.len()).map(|b| (net.area(b) - base[b] * scale) / left).collect();
+    if left > 0.0 {
+        hole.shares = (0..base.len()).map(|b| (net.area(b) - base[b] * scale) / left).collect();
+    }
     // Grow geometrically in area; a step that would swallow a vertex or fails to relax is halved.
     let steps = spec.growth_steps.max(1) as f64;
     let (mut done, mut step) = (0.0f64, 1.0 / steps);

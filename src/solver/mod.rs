@@ -422,9 +422,9 @@ fn newton(
             // Near an equilibrium of an unchanged topology (a quasistatic iteration without
             // T1s), the kept factorisation of an earlier matrix preconditions the solve with
             // the new one: refinement sweeps against the new matrix replace the factorisation.
-            // It is accepted only while each sweep cuts the residual at least PRECONDITIONED_RATE
-            // times, i.e. while the old factor's inverse times the new matrix is close to the
-            // identity; then no eigenvalue of the matrices between the two crosses zero, and the
+            // It is accepted only while each solve cuts the error to PRECONDITIONED_RATE of what
+            // it was or less, i.e. while the old factor's inverse times the new matrix is close
+            // to the identity; then no eigenvalue of the matrices between the two crosses zero, and the
             // new matrix has the old one's inertia, that of a minimum.
             let mut preconditioned = false;
             if !chord && *factor_kept && force_residual < CHORD_FORCE && area_residual < CHORD_AREA {
