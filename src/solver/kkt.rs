@@ -35,13 +35,13 @@
 //! m negative pivots) exactly when H is positive definite on the null space of J. faer's LDL^T
 //! (no pivoting, fill-reducing order) gives D, whose signs are that inertia (Sylvester); when it
 //! is wrong, the caller shifts H and refactorises (see `solver::relax`).
+use faer::Par;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::simplicial;
 use faer::sparse::linalg::cholesky::supernodal::{self, SupernodalLdltRef, SymbolicSupernodalCholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par};
 
 /// A reused elimination order is given up for a fresh AMD one when L would have more than this
 /// many times the nonzeros it had in the analysis that computed the order: a stale order's fill
@@ -467,15 +467,72 @@ impl KktPattern {
         for (i, &p) in self.perm.iter().enumerate() {
             self.rhs[p] = b[i];
         }
-        let lref = SupernodalLdltRef::new(&self.symbolic, &self.l_values);
-        lref.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut self.rhs, self.n, 1),
-            Par::Seq,
-            MemStack::new(&mut self.buffer),
-        );
+        self.solve_permuted();
         for (i, &p) in self.perm.iter().enumerate() {
             b[i] = self.rhs[p];
+        }
+    }
+
+    /// `L D L^T x = rhs` in place (permuted indices), supernode by supernode in plain loops over
+    /// faer's storage (each supernode's columns stored column-major, the diagonal block's rows
+    /// then the pattern's). faer's own solve calls dense kernels per supernode, whose overhead
+    /// dominates on the few-column supernodes of a 2D foam: this takes half its time here.
+    fn solve_permuted(&mut self) {
+        let lref = SupernodalLdltRef::new(&self.symbolic, &self.l_values);
+        let supernodes = self.symbolic.n_supernodes();
+        let (l, x) = (&self.l_values[..], &mut self.rhs[..]);
+        let block = |s: usize| {
+            let sn = lref.supernode(s);
+            (sn.start(), sn.val().ncols(), sn.pattern())
+        };
+        // Unit lower triangle, column by column: each solved unknown updates the rows below it.
+        let mut offset = 0;
+        for s in 0..supernodes {
+            let (start, m, pattern) = block(s);
+            let rows = m + pattern.len();
+            for j in 0..m {
+                let col = &l[offset + j * rows..offset + (j + 1) * rows];
+                let xj = x[start + j];
+                if xj != 0.0 {
+                    for i in j + 1..m {
+                        x[start + i] -= col[i] * xj;
+                    }
+                    for (&r, &v) in pattern.iter().zip(&col[m..]) {
+                        x[r] -= v * xj;
+                    }
+                }
+            }
+            offset += rows * m;
+        }
+        assert_eq!(offset, l.len(), "supernodal storage as laid out by faer");
+        // D, on the diagonal of each supernode's block.
+        let mut offset = 0;
+        for s in 0..supernodes {
+            let (start, m, pattern) = block(s);
+            let rows = m + pattern.len();
+            for j in 0..m {
+                x[start + j] /= l[offset + j * rows + j];
+            }
+            offset += rows * m;
+        }
+        // The transpose, backwards: each unknown gathers from the rows below it (already solved).
+        let mut end = l.len();
+        for s in (0..supernodes).rev() {
+            let (start, m, pattern) = block(s);
+            let rows = m + pattern.len();
+            let offset = end - rows * m;
+            for j in (0..m).rev() {
+                let col = &l[offset + j * rows..offset + (j + 1) * rows];
+                let mut xj = x[start + j];
+                for i in j + 1..m {
+                    xj -= col[i] * x[start + i];
+                }
+                for (&r, &v) in pattern.iter().zip(&col[m..]) {
+                    xj -= v * x[r];
+                }
+                x[start + j] = xj;
+            }
+            end = offset;
         }
     }
 
