@@ -1,20 +1,12 @@
-//! Averages of a run's iterations, with error bars that survive correlated data.
-//!
-//! Successive iterations of a quasistatic flow are strongly correlated (elastic loading over many
-//! iterations, then an avalanche of T1s), so the naive standard error of a mean, `std / sqrt(n)`,
-//! is too small. [`Stat::of`] also gives the blocking estimate of Flyvbjerg & Petersen (J. Chem.
-//! Phys. 91, 461, 1989): average neighbouring pairs again and again; the standard error computed
-//! from the block means rises with the block length until the blocks are longer than the
-//! correlation time, then stays on a plateau, and the plateau is the true standard error.
+//! Averages of a run's iterations, with error bars that survive correlated data: each quantity
+//! is a [`Stat`] (the crate `foamstats`, shared with foamreplay: mean, spread, and the blocked
+//! standard error of the mean).
 //!
 //! The paper's error bars are the standard deviation of the fluctuations ([`Stat::std`]): the
 //! spread of the force, not the uncertainty of its mean.
 use crate::flow::IterationRecord;
+pub use foamstats::Stat;
 use serde::Serialize;
-
-/// Fewest blocks a blocking level may have: with fewer, the estimate's own relative error
-/// (`1 / sqrt(2 (n - 1))`) is above 18 % and it says little.
-pub const MIN_BLOCKS: usize = 16;
 
 /// Why a summary cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -30,77 +22,6 @@ pub enum StatisticsError {
     Inconsistent { iteration: usize, first: usize, quantity: &'static str },
     #[error("the statistics of the {quantity} overflow (values too large)")]
     Overflow { quantity: &'static str },
-}
-
-/// Mean, spread and standard error of one quantity over the averaged iterations.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Stat {
-    /// Number of values.
-    pub count: usize,
-    pub mean: f64,
-    /// Sample standard deviation (divisor `count - 1`): the size of the fluctuations, the paper's
-    /// error bars.
-    pub std: f64,
-    /// Standard error of the mean assuming independent values, `std / sqrt(count)`: too small
-    /// when successive iterations are correlated.
-    pub stderr_naive: f64,
-    /// Standard error of the mean by blocking: read at `block_size`.
-    pub stderr: f64,
-    /// Block length (in iterations) at which `stderr` was read.
-    pub block_size: usize,
-    /// Whether the blocking estimates reached a plateau. When false the run is too short for its
-    /// correlation time and `stderr` (the largest estimate seen) may still be too small.
-    pub plateau: bool,
-}
-
-impl Stat {
-    /// Statistics of `values` (at least 2, all finite; the caller checks).
-    pub fn of(values: &[f64]) -> Stat {
-        let n = values.len();
-        let mean = mean(values);
-        let std = (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0)).sqrt();
-        let stderr_naive = std / (n as f64).sqrt();
-        let (stderr, block_size, plateau) = blocking(values).unwrap_or((stderr_naive, 1, false));
-        Stat { count: n, mean, std, stderr_naive, stderr, block_size, plateau }
-    }
-
-    fn is_finite(&self) -> bool {
-        [self.mean, self.std, self.stderr_naive, self.stderr].iter().all(|x| x.is_finite())
-    }
-}
-
-fn mean(values: &[f64]) -> f64 {
-    values.iter().sum::<f64>() / values.len() as f64
-}
-
-/// Flyvbjerg-Petersen blocking: `(stderr, block size, plateau)`, or `None` with fewer than
-/// [`MIN_BLOCKS`] values.
-///
-/// At level k the data are means of blocks of 2^k values (an odd last one dropped); with n_k
-/// blocks of variance s_k^2 (divisor n_k), the estimate is `e_k = sqrt(s_k^2 / (n_k - 1))` and its
-/// own standard error `e_k / sqrt(2 (n_k - 1))`. The plateau is the first level whose next
-/// estimate rises by less than that error bar; the larger of the two is reported (conservative).
-/// Without a plateau, the largest estimate is reported.
-fn blocking(values: &[f64]) -> Option<(f64, usize, bool)> {
-    let mut levels: Vec<(f64, f64, usize)> = Vec::new(); // (estimate, its error, block size)
-    let mut x = values.to_vec();
-    let mut size = 1;
-    while x.len() >= MIN_BLOCKS {
-        let n = x.len() as f64;
-        let m = mean(&x);
-        let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
-        let e = (var / (n - 1.0)).sqrt();
-        levels.push((e, e / (2.0 * (n - 1.0)).sqrt(), size));
-        x = x.chunks_exact(2).map(|p| 0.5 * (p[0] + p[1])).collect();
-        size *= 2;
-    }
-    for k in 0..levels.len().saturating_sub(1) {
-        let ((e, err, size), (next, _, next_size)) = (levels[k], levels[k + 1]);
-        if next <= e + err {
-            return Some(if next > e { (next, next_size, true) } else { (e, size, true) });
-        }
-    }
-    levels.iter().copied().max_by(|a, b| a.0.total_cmp(&b.0)).map(|(e, _, size)| (e, size, false))
 }
 
 /// The forces on the obstacle, component by component (gamma units).
@@ -339,34 +260,6 @@ mod tests {
     use crate::forces::ObstacleForces;
     use crate::topology::PassCounts;
 
-    /// Small deterministic generator (xorshift64*): uniform in (0, 1), and normal by Box-Muller.
-    struct Rng(u64);
-    impl Rng {
-        fn uniform(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            ((self.0.wrapping_mul(0x2545F4914F6CDD1D) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-        fn normal(&mut self) -> f64 {
-            let (u, v) = (self.uniform(), self.uniform());
-            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-        }
-    }
-
-    /// An AR(1) series `x_k = phi x_(k-1) + e_k` with unit-variance noise, started in its
-    /// stationary distribution.
-    fn ar1(n: usize, phi: f64, seed: u64) -> Vec<f64> {
-        let mut rng = Rng(seed);
-        let mut x = rng.normal() / (1.0 - phi * phi).sqrt();
-        (0..n)
-            .map(|_| {
-                x = phi * x + rng.normal();
-                x
-            })
-            .collect()
-    }
-
     fn record(iteration: usize, drag: f64, lift: f64) -> IterationRecord {
         IterationRecord {
             iteration,
@@ -392,51 +285,6 @@ mod tests {
             area_residual: 1e-14,
             seconds: 0.05,
         }
-    }
-
-    #[test]
-    fn known_mean_and_standard_deviation() {
-        let x = [2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0];
-        let s = Stat::of(&x);
-        assert_eq!(s.count, 8);
-        assert!((s.mean - 5.0).abs() < 1e-15);
-        // Sum of squared deviations 32, divisor 7.
-        assert!((s.std - (32.0f64 / 7.0).sqrt()).abs() < 1e-15);
-        assert!((s.stderr_naive - s.std / 8f64.sqrt()).abs() < 1e-15);
-        // Fewer values than MIN_BLOCKS: no blocking, the naive error, no plateau claimed.
-        assert_eq!((s.stderr, s.block_size, s.plateau), (s.stderr_naive, 1, false));
-        // A constant series: zero spread, a plateau at once.
-        let s = Stat::of(&[3.0; 64]);
-        assert_eq!((s.mean, s.std, s.stderr, s.plateau), (3.0, 0.0, 0.0, true));
-    }
-
-    #[test]
-    fn blocking_agrees_with_naive_on_independent_values() {
-        let x = ar1(1 << 14, 0.0, 7);
-        let s = Stat::of(&x);
-        assert!(s.plateau);
-        let ratio = s.stderr / s.stderr_naive;
-        assert!((0.9..1.25).contains(&ratio), "ratio {ratio}, block {}", s.block_size);
-        // The true standard error is 1 / sqrt(n).
-        assert!((s.stderr * (x.len() as f64).sqrt() - 1.0).abs() < 0.2, "{s:?}");
-    }
-
-    #[test]
-    fn blocking_finds_the_correlated_standard_error() {
-        // AR(1), phi = 0.9: the standard error of the mean is sigma_x sqrt((1 + phi) / ((1 - phi) n)),
-        // sqrt(19) = 4.4 times the naive one.
-        let (n, phi) = (1 << 16, 0.9);
-        let x = ar1(n, phi, 11);
-        let s = Stat::of(&x);
-        let sigma_x = 1.0 / (1.0f64 - phi * phi).sqrt();
-        let exact = sigma_x * ((1.0 + phi) / ((1.0 - phi) * n as f64)).sqrt();
-        assert!(s.plateau, "{s:?}");
-        assert!(s.stderr > 3.0 * s.stderr_naive, "{s:?}");
-        assert!((s.stderr / exact - 1.0).abs() < 0.15, "blocked {} vs exact {exact}", s.stderr);
-        assert!(s.block_size >= 32, "{s:?}");
-        // A run far shorter than the correlation time reaches no plateau.
-        let short = Stat::of(&ar1(64, 0.999, 3));
-        assert!(!short.plateau, "{short:?}");
     }
 
     #[test]

@@ -7,78 +7,10 @@ use std::fmt::Write as _;
 use anyhow::{Result, bail};
 use serde::Serialize;
 
+pub use foamstats::Stat;
+
 use crate::proto::{Forces, SolverStats};
 use crate::reader::Series;
-
-/// Fewest blocks a blocking level may have (below it the estimate is too noisy to use).
-pub const MIN_BLOCKS: usize = 16;
-
-/// Mean, spread and standard error of one quantity over the averaged iterations.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Stat {
-    pub count: usize,
-    pub mean: f64,
-    /// Standard deviation of the values (divisor n - 1).
-    pub std: f64,
-    /// std / sqrt(n): too small for correlated series.
-    pub stderr_naive: f64,
-    /// Blocking estimate of the standard error of the mean.
-    pub stderr: f64,
-    /// Iterations per block where the blocking estimate was read.
-    pub block_size: usize,
-    /// Whether the blocking estimate levelled off (if not, `stderr` may still be too small).
-    pub plateau: bool,
-}
-
-fn mean(x: &[f64]) -> f64 {
-    x.iter().sum::<f64>() / x.len() as f64
-}
-
-impl Stat {
-    /// Statistics of at least one value.
-    pub fn of(values: &[f64]) -> Stat {
-        let n = values.len();
-        let m = mean(values);
-        let ss: f64 = values.iter().map(|v| (v - m) * (v - m)).sum();
-        let std = if n > 1 { (ss / (n - 1) as f64).sqrt() } else { 0.0 };
-        let stderr_naive = std / (n as f64).sqrt();
-        let (stderr, block_size, plateau) = blocked_stderr(values).unwrap_or((stderr_naive, 1, false));
-        Stat { count: n, mean: m, std, stderr_naive, stderr, block_size, plateau }
-    }
-
-    fn finite(&self) -> bool {
-        [self.mean, self.std, self.stderr_naive, self.stderr].iter().all(|x| x.is_finite())
-    }
-}
-
-/// Flyvbjerg-Petersen blocking: average neighbours in pairs again and again; at each level the
-/// standard error of the mean from the block means is `sqrt(var / (n - 1))` (var with divisor n),
-/// known to a relative error of `1 / sqrt(2 (n - 1))`. It rises with the block length until blocks
-/// outlast the correlation time, then levels off. Read at the first level whose successor rises by
-/// less than the level's own error bar (the larger of the two), with at least `MIN_BLOCKS` blocks;
-/// if none does, the largest estimate, flagged as no plateau. `None` for fewer than
-/// `MIN_BLOCKS` values.
-pub fn blocked_stderr(values: &[f64]) -> Option<(f64, usize, bool)> {
-    let mut levels: Vec<(f64, f64, usize)> = Vec::new();
-    let mut blocks = values.to_vec();
-    let mut size = 1;
-    while blocks.len() >= MIN_BLOCKS {
-        let n = blocks.len() as f64;
-        let m = mean(&blocks);
-        let var = blocks.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n;
-        let e = (var / (n - 1.0)).sqrt();
-        levels.push((e, e / (2.0 * (n - 1.0)).sqrt(), size));
-        blocks = blocks.chunks_exact(2).map(|p| 0.5 * (p[0] + p[1])).collect();
-        size *= 2;
-    }
-    for w in levels.windows(2) {
-        let ((e, err, size), (next, _, next_size)) = (w[0], w[1]);
-        if next <= e + err {
-            return Some(if next > e { (next, next_size, true) } else { (e, size, true) });
-        }
-    }
-    levels.iter().copied().max_by(|a, b| a.0.total_cmp(&b.0)).map(|(e, _, size)| (e, size, false))
-}
 
 /// Median and largest value of a per-iteration quantity.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -323,7 +255,7 @@ impl Report {
         let size_values: Vec<f64> = sizes.iter().map(|&s| s as f64).collect();
         let avalanches = Avalanches {
             count: sizes.len(),
-            mean_size: (!sizes.is_empty()).then(|| mean(&size_values)),
+            mean_size: (!sizes.is_empty()).then(|| size_values.iter().sum::<f64>() / size_values.len() as f64),
             median_size: MedianWorst::of(&size_values).map(|m| m.median),
             max_size: sizes.last().copied(),
             sizes: histogram,
@@ -406,7 +338,7 @@ impl Report {
     /// Never a NaN or infinity in a report (sums of huge values can overflow).
     fn check_finite(&self) -> Result<()> {
         for (q, s) in self.stats() {
-            if !s.finite() {
+            if !s.is_finite() {
                 bail!("the statistics of {q} overflow (values too large)");
             }
         }
@@ -521,25 +453,6 @@ mod tests {
         assert!((s.std - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
         assert_eq!(s.block_size, 1);
         assert!(!s.plateau); // too few values to block
-    }
-
-    #[test]
-    fn blocking_of_uncorrelated_values_stays_near_naive() {
-        // A deterministic, uncorrelated-looking sequence (a multiplicative hash).
-        let x: Vec<f64> = (0..4096u64).map(|i| ((i.wrapping_mul(2654435761) % 1000) as f64) / 1000.0).collect();
-        let s = Stat::of(&x);
-        assert!(s.plateau);
-        assert!(s.stderr / s.stderr_naive < 1.5, "{s:?}");
-    }
-
-    #[test]
-    fn blocking_of_correlated_values_exceeds_naive() {
-        // Runs of 32 equal values: 32 iterations per independent sample.
-        let x: Vec<f64> = (0..4096u64).map(|i| (((i / 32).wrapping_mul(2654435761) % 1000) as f64) / 1000.0).collect();
-        let s = Stat::of(&x);
-        let ratio = (s.stderr / s.stderr_naive).powi(2);
-        assert!(ratio > 16.0 && ratio < 64.0, "{s:?} ratio {ratio}");
-        assert!(s.block_size >= 16);
     }
 
     #[test]
