@@ -416,20 +416,26 @@ pub fn clip_polyline(line: &[P], axis: usize, lo: f64, hi: f64, out: &mut Vec<Ve
 /// Shapes clipped to the fundamental cell: `0 <= x <= length` (and `0 <= y <= period_y` if the
 /// channel is periodic in y), with the periodic images that reach into it.
 impl Cell {
-    fn shifts(&self, bbox: [f64; 4], periodic_y: bool) -> Vec<[f64; 2]> {
+    /// The periodic images of `points` that reach into the cell, each with whether it lies
+    /// wholly inside in x and in y.
+    fn images(&self, points: &[P], periodic_y: bool) -> Vec<(Vec<P>, bool, bool)> {
+        let bbox = bbox(points);
         let xs = periodic_copies(bbox[0], bbox[1], self.length);
         let ys = if periodic_y { periodic_copies(bbox[2], bbox[3], self.period_y) } else { vec![0.0] };
-        xs.iter().flat_map(|&x| ys.iter().map(move |&y| [x, y])).collect()
+        let shifts = xs.iter().flat_map(|&x| ys.iter().map(move |&y| [x, y]));
+        shifts
+            .map(|s| {
+                let moved = points.iter().map(|p| [p[0] + s[0], p[1] + s[1]]).collect();
+                let inside_x = bbox[0] + s[0] >= 0.0 && bbox[1] + s[0] <= self.length;
+                let inside_y = !periodic_y || (bbox[2] + s[1] >= 0.0 && bbox[3] + s[1] <= self.period_y);
+                (moved, inside_x, inside_y)
+            })
+            .collect()
     }
 
     /// Polygon pieces inside the cell (images included).
     pub fn clip_polygon_to_cell(&self, poly: &[P], periodic_y: bool, out: &mut Vec<Vec<P>>) {
-        let bbox = bbox(poly);
-        for s in self.shifts(bbox, periodic_y) {
-            let moved: Vec<P> = poly.iter().map(|p| [p[0] + s[0], p[1] + s[1]]).collect();
-            let b = [bbox[0] + s[0], bbox[1] + s[0], bbox[2] + s[1], bbox[3] + s[1]];
-            let inside_x = b[0] >= 0.0 && b[1] <= self.length;
-            let inside_y = !periodic_y || (b[2] >= 0.0 && b[3] <= self.period_y);
+        for (moved, inside_x, inside_y) in self.images(poly, periodic_y) {
             let mut piece = if inside_x { moved } else { clip_polygon(&moved, 0, 0.0, self.length) };
             if !inside_y && piece.len() >= 3 {
                 piece = clip_polygon(&piece, 1, 0.0, self.period_y);
@@ -442,12 +448,7 @@ impl Cell {
 
     /// Polyline pieces inside the cell (images included).
     pub fn clip_polyline_to_cell(&self, line: &[P], periodic_y: bool, out: &mut Vec<Vec<P>>) {
-        let bbox = bbox(line);
-        for s in self.shifts(bbox, periodic_y) {
-            let moved: Vec<P> = line.iter().map(|p| [p[0] + s[0], p[1] + s[1]]).collect();
-            let b = [bbox[0] + s[0], bbox[1] + s[0], bbox[2] + s[1], bbox[3] + s[1]];
-            let inside_x = b[0] >= 0.0 && b[1] <= self.length;
-            let inside_y = !periodic_y || (b[2] >= 0.0 && b[3] <= self.period_y);
+        for (moved, inside_x, inside_y) in self.images(line, periodic_y) {
             if inside_x && inside_y {
                 out.push(moved);
                 continue;
