@@ -1,9 +1,11 @@
-//! The sparse symmetric KKT matrix and its LDL^T factorisation (faer, supernodal).
+//! The sparse symmetric KKT matrix and its LDL^T factorisation (supernodal).
 //!
 //! [`KktPattern::new`] takes the (row, col) list of the lower triangle in assembly order,
-//! computes a fill-reducing ordering (AMD), the symbolic factorisation, and a map from each
-//! assembled entry to its slot. Each Newton step only scatters values and refactorises
-//! numerically.
+//! computes a fill-reducing ordering (AMD) and the symbolic factorisation (both faer's), and a
+//! map from each assembled entry to its slot. Each Newton step only scatters values and
+//! refactorises numerically; that factorisation and the triangular solves are written here, over
+//! faer's supernodal storage, for the small supernodes of a 2D foam (see
+//! [`KktPattern::factorise_numeric`]).
 //!
 //! A topological change keeps the pattern nearly unchanged (a T1 keeps every unknown and moves a
 //! few entries), and [`KktPattern::update`] exploits it: the symbolic factorisation depends on the
@@ -35,19 +37,24 @@
 //! m negative pivots) exactly when H is positive definite on the null space of J. faer's LDL^T
 //! (no pivoting, fill-reducing order) gives D, whose signs are that inertia (Sylvester); when it
 //! is wrong, the caller shifts H and refactorises (see `solver::relax`).
-use faer::Par;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::simplicial;
-use faer::sparse::linalg::cholesky::supernodal::{self, SupernodalLdltRef, SymbolicSupernodalCholesky};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::sparse::linalg::cholesky::supernodal::{self, SymbolicSupernodalCholesky};
+use faer::sparse::SymbolicSparseColMatRef;
 
 /// A reused elimination order is given up for a fresh AMD one when L would have more than this
 /// many times the nonzeros it had in the analysis that computed the order: a stale order's fill
 /// grows with every swap, and the factorisations (their cost grows faster than the fill) soon
 /// cost more than the fresh order, whatever the count of reuses.
 const FILL_GROWTH: f64 = 1.2;
+
+/// When two adjacent supernodes are merged (faer's rule: `(columns, fraction of explicit zeros)`
+/// thresholds, either one satisfied): less than faer's default (4, 1.0), (16, 0.8), because
+/// [`KktPattern::factorise_numeric`] has little overhead per supernode, so explicit zeros cost
+/// more than they save. Measured with `foamflow bench`: the factorisation at 725 bubbles 1.80 ms
+/// (1.88 with the default), at 10,000 bubbles 14.6 ms (24.2).
+const SUPERNODE_RELAXATION: &[(usize, f64)] = &[(2, 1.0), (8, 0.5), (48, 0.1), (usize::MAX, 0.05)];
 
 /// Symbolic structure of the KKT matrix of one topology (or of several that share a factor).
 pub struct KktPattern {
@@ -67,7 +74,7 @@ pub struct KktPattern {
     fill: Fill,
     l_values: Vec<f64>,
     values: Vec<f64>,
-    buffer: MemBuffer,
+    numeric: NumericScratch,
     rhs: Vec<f64>,
     /// Primal shift currently added to `values`.
     applied_shift: f64,
@@ -156,6 +163,45 @@ struct Refinement {
     correction: Vec<f64>,
     xp: Vec<f64>,
     yp: Vec<f64>,
+}
+
+/// Scratch of [`KktPattern::factorise_numeric`], sized by the symbolic factorisation.
+struct NumericScratch {
+    /// Supernode of each (permuted) column.
+    supernode_of: Vec<usize>,
+    /// Row in the current supernode's panel of each of its rows (its columns, then its pattern).
+    local: Vec<usize>,
+    /// Link lists of the supernodes waiting to update a later one, and where each has got to in
+    /// its pattern.
+    head: Vec<usize>,
+    next: Vec<usize>,
+    position: Vec<usize>,
+    /// One update column (at most a panel's height), and the weights L[c][k] d_k that make it.
+    gathered: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+impl NumericScratch {
+    fn new(symbolic: &SymbolicSupernodalCholesky<usize>) -> Self {
+        let supernodes = symbolic.n_supernodes();
+        let mut supernode_of = vec![0; symbolic.nrows()];
+        let (mut widest, mut tallest) = (0, 0);
+        for s in 0..supernodes {
+            let (start, end) = (symbolic.supernode_begin()[s], symbolic.supernode_end()[s]);
+            supernode_of[start..end].iter_mut().for_each(|x| *x = s);
+            widest = widest.max(end - start);
+            tallest = tallest.max(end - start + symbolic.col_ptr_for_row_idx()[s + 1] - symbolic.col_ptr_for_row_idx()[s]);
+        }
+        NumericScratch {
+            supernode_of,
+            local: vec![0; symbolic.nrows()],
+            head: vec![0; supernodes],
+            next: vec![0; supernodes],
+            position: vec![0; supernodes],
+            gathered: vec![0.0; tallest],
+            weights: vec![0.0; widest],
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -333,7 +379,7 @@ impl KktPattern {
             tree,
             &col_counts,
             MemStack::new(&mut buf),
-            Default::default(),
+            faer::sparse::linalg::SymbolicSupernodalParams { relax: Some(SUPERNODE_RELAXATION) },
         )
         .map_err(KktError::Symbolic)?;
         let fill = Fill::new(up_ptr, up_idx, &etree);
@@ -341,14 +387,7 @@ impl KktPattern {
         for (i, &p) in perm.iter().enumerate() {
             is_primal[p] = i < n_primal;
         }
-        let req = StackReq::any_of(&[
-            supernodal::factorize_supernodal_numeric_ldlt_scratch::<usize, f64>(
-                &symbolic,
-                Par::Seq,
-                Default::default(),
-            ),
-            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
-        ]);
+        let numeric = NumericScratch::new(&symbolic);
         let l_values = vec![0.0; symbolic.len_val()];
         let values = vec![0.0; row_idx.len()];
         Ok(Some(KktPattern {
@@ -363,7 +402,7 @@ impl KktPattern {
             fill,
             l_values,
             values,
-            buffer: MemBuffer::new(req),
+            numeric,
             rhs: vec![0.0; n],
             applied_shift: 0.0,
             refine: Refinement::default(),
@@ -419,47 +458,130 @@ impl KktPattern {
             }
             self.applied_shift = primal_shift;
         }
-        let a = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx),
-            &self.values,
-        );
-        // No dynamic regularisation: faer's dense kernel replaces wrong-signed negative pivots
-        // without counting them, so the inertia is read off D below instead.
-        let reg = LdltRegularization::<f64> {
-            dynamic_regularization_signs: None,
-            dynamic_regularization_delta: 0.0,
-            dynamic_regularization_epsilon: 0.0,
-        };
-        let result = supernodal::factorize_supernodal_numeric_ldlt(
-            &mut self.l_values,
-            a,
-            reg,
-            &self.symbolic,
-            Par::Seq,
-            MemStack::new(&mut self.buffer),
-            Default::default(),
-        );
-        if result.is_err() {
-            // An exactly zero pivot: singular in this order, certainly not a usable minimum.
-            return Ok(self.n);
-        }
         // Sylvester: the signs of D are the inertia, so a minimum shows exactly as many negative
-        // pivots as there are pressures, wherever they fall in the elimination order.
-        let lref = SupernodalLdltRef::new(&self.symbolic, &self.l_values);
-        let mut negative = 0usize;
-        for s in 0..self.symbolic.n_supernodes() {
-            let val = lref.supernode(s).val();
-            for j in 0..val.ncols() {
-                let d = val[(j, j)];
-                if !d.is_finite() {
-                    return Ok(self.n);
-                }
-                if d < 0.0 {
-                    negative += 1;
+        // pivots as there are pressures, wherever they fall in the elimination order. A zero or
+        // non-finite pivot: singular in this order, certainly not a usable minimum.
+        let Some(negative) = self.factorise_numeric() else { return Ok(self.n) };
+        Ok(negative.abs_diff(self.n - self.n_primal))
+    }
+
+    /// The numeric LDL^T of the scattered (shifted) matrix into faer's supernodal storage, and
+    /// the number of negative pivots; `None` at a zero or non-finite pivot.
+    ///
+    /// Left-looking, in plain loops: each supernode gathers its columns of the matrix, subtracts
+    /// the updates of the earlier supernodes whose pattern reaches its columns (found by link
+    /// lists: a supernode waits in the list of the next supernode its pattern reaches), then
+    /// factorises its dense panel (diagonal block and the rows below) without pivoting. The
+    /// supernodes of a 2D foam have a few columns and a few dozen rows, where faer's dense kernels
+    /// per supernode (packing, dispatch) cost more than the arithmetic: this takes half its time.
+    fn factorise_numeric(&mut self) -> Option<usize> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the features were detected on this processor.
+            return unsafe { self.factorise_numeric_avx2() };
+        }
+        self.factorise_numeric_portable()
+    }
+
+    /// [`KktPattern::factorise_numeric`] compiled for AVX2: the same operations in the same
+    /// order (Rust never contracts a product and a sum into a fused multiply-add by itself), so
+    /// the same result to the last bit, with wider vectors.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn factorise_numeric_avx2(&mut self) -> Option<usize> {
+        self.factorise_numeric_portable()
+    }
+
+    #[inline(always)]
+    fn factorise_numeric_portable(&mut self) -> Option<usize> {
+        let sym = &self.symbolic;
+        let (begin, end) = (sym.supernode_begin(), sym.supernode_end());
+        let (row_ptr, val_ptr, pattern_rows) = (sym.col_ptr_for_row_idx(), sym.col_ptr_for_val(), sym.row_idx());
+        let NumericScratch { supernode_of, local, head, next, position, gathered, weights } = &mut self.numeric;
+        const NONE: usize = usize::MAX;
+        head.fill(NONE);
+        let l = &mut self.l_values[..];
+        l.fill(0.0);
+        let mut negative = 0;
+        for t in 0..sym.n_supernodes() {
+            let (t0, t1) = (begin[t], end[t]);
+            let m = t1 - t0;
+            let pattern = &pattern_rows[row_ptr[t]..row_ptr[t + 1]];
+            let rows = m + pattern.len();
+            for (i, r) in (t0..t1).chain(pattern.iter().copied()).enumerate() {
+                local[r] = i;
+            }
+            let (done, rest) = l.split_at_mut(val_ptr[t]);
+            let panel = &mut rest[..rows * m];
+            // The matrix's lower columns (every row of them is in the panel's pattern).
+            for j in t0..t1 {
+                let col = &mut panel[(j - t0) * rows..(j - t0 + 1) * rows];
+                for k in self.col_ptr[j]..self.col_ptr[j + 1] {
+                    let i = self.row_idx[k];
+                    col[local[i]] += self.values[k];
                 }
             }
+            // Updates of the earlier supernodes that reach these columns.
+            let mut s = std::mem::replace(&mut head[t], NONE);
+            while s != NONE {
+                let s_next = next[s];
+                let ms = end[s] - begin[s];
+                let s_pattern = &pattern_rows[row_ptr[s]..row_ptr[s + 1]];
+                let s_rows = ms + s_pattern.len();
+                let ls = &done[val_ptr[s]..val_ptr[s] + s_rows * ms];
+                let first = position[s];
+                let mut last = first;
+                while last < s_pattern.len() && s_pattern[last] < t1 {
+                    last += 1;
+                }
+                for c in first..last {
+                    // Column s_pattern[c] of t loses L_s[rows >= c] D_s L_s[c]^T.
+                    for (k, w) in weights[..ms].iter_mut().enumerate() {
+                        *w = ls[k * s_rows + ms + c] * ls[k * s_rows + k];
+                    }
+                    let below = &mut gathered[..s_pattern.len() - c];
+                    combine_columns(below, ls, s_rows, ms + c, &weights[..ms]);
+                    let target = &mut panel[(s_pattern[c] - t0) * rows..(s_pattern[c] - t0 + 1) * rows];
+                    for (&r, &g) in s_pattern[c..].iter().zip(below.iter()) {
+                        target[local[r]] -= g;
+                    }
+                }
+                position[s] = last;
+                if last < s_pattern.len() {
+                    let u = supernode_of[s_pattern[last]];
+                    next[s] = head[u];
+                    head[u] = s;
+                }
+                s = s_next;
+            }
+            // The dense panel, column by column: L[i][j] = (A[i][j] - sum_k L[i][k] d_k L[j][k]) / d_j.
+            for j in 0..m {
+                let (left, right) = panel.split_at_mut(j * rows);
+                let col = &mut right[..rows];
+                for (k, w) in weights[..j].iter_mut().enumerate() {
+                    *w = left[k * rows + j] * left[k * rows + k];
+                }
+                let update = &mut gathered[..rows - j];
+                combine_columns(update, left, rows, j, &weights[..j]);
+                for (x, &u) in col[j..].iter_mut().zip(update.iter()) {
+                    *x -= u;
+                }
+                let d = col[j];
+                if d == 0.0 || !d.is_finite() {
+                    return None;
+                }
+                negative += usize::from(d < 0.0);
+                let inverse = 1.0 / d;
+                col[j + 1..].iter_mut().for_each(|x| *x *= inverse);
+            }
+            if let Some(&r) = pattern.first() {
+                position[t] = 0;
+                let u = supernode_of[r];
+                next[t] = head[u];
+                head[u] = t;
+            }
         }
-        Ok(negative.abs_diff(self.n - self.n_primal))
+        Some(negative)
     }
 
     /// Solve `K x = b` in place with the current factorisation (unpermuted indices).
@@ -478,61 +600,76 @@ impl KktPattern {
     /// then the pattern's). faer's own solve calls dense kernels per supernode, whose overhead
     /// dominates on the few-column supernodes of a 2D foam: this takes half its time here.
     fn solve_permuted(&mut self) {
-        let lref = SupernodalLdltRef::new(&self.symbolic, &self.l_values);
-        let supernodes = self.symbolic.n_supernodes();
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the features were detected on this processor.
+            return unsafe { self.solve_permuted_avx2() };
+        }
+        self.solve_permuted_portable()
+    }
+
+    /// [`KktPattern::solve_permuted`] compiled for AVX2 (the same result to the last bit, see
+    /// [`KktPattern::factorise_numeric_avx2`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn solve_permuted_avx2(&mut self) {
+        self.solve_permuted_portable()
+    }
+
+    #[inline(always)]
+    fn solve_permuted_portable(&mut self) {
+        let sym = &self.symbolic;
+        let (begin, end) = (sym.supernode_begin(), sym.supernode_end());
+        let (row_ptr, val_ptr, pattern_rows) = (sym.col_ptr_for_row_idx(), sym.col_ptr_for_val(), sym.row_idx());
+        let NumericScratch { gathered, weights, .. } = &mut self.numeric;
         let (l, x) = (&self.l_values[..], &mut self.rhs[..]);
-        let block = |s: usize| {
-            let sn = lref.supernode(s);
-            (sn.start(), sn.val().ncols(), sn.pattern())
+        let supernode = |s: usize| {
+            let (start, m) = (begin[s], end[s] - begin[s]);
+            let pattern = &pattern_rows[row_ptr[s]..row_ptr[s + 1]];
+            (start, m, pattern, &l[val_ptr[s]..val_ptr[s] + (m + pattern.len()) * m])
         };
-        // Unit lower triangle, column by column: each solved unknown updates the rows below it.
-        let mut offset = 0;
-        for s in 0..supernodes {
-            let (start, m, pattern) = block(s);
+        // Unit lower triangle, supernode by supernode: its diagonal block, then the rows below
+        // lose L_below times the block's solved unknowns.
+        for s in 0..sym.n_supernodes() {
+            let (start, m, pattern, panel) = supernode(s);
             let rows = m + pattern.len();
             for j in 0..m {
-                let col = &l[offset + j * rows..offset + (j + 1) * rows];
                 let xj = x[start + j];
-                if xj != 0.0 {
-                    for i in j + 1..m {
-                        x[start + i] -= col[i] * xj;
-                    }
-                    for (&r, &v) in pattern.iter().zip(&col[m..]) {
-                        x[r] -= v * xj;
-                    }
+                for (xi, &v) in x[start + j + 1..start + m].iter_mut().zip(&panel[j * rows + j + 1..j * rows + m]) {
+                    *xi -= v * xj;
                 }
             }
-            offset += rows * m;
+            if !pattern.is_empty() {
+                weights[..m].copy_from_slice(&x[start..start + m]);
+                let below = &mut gathered[..pattern.len()];
+                combine_columns(below, panel, rows, m, &weights[..m]);
+                for (&r, &u) in pattern.iter().zip(below.iter()) {
+                    x[r] -= u;
+                }
+            }
         }
-        assert_eq!(offset, l.len(), "supernodal storage as laid out by faer");
         // D, on the diagonal of each supernode's block.
-        let mut offset = 0;
-        for s in 0..supernodes {
-            let (start, m, pattern) = block(s);
+        for s in 0..sym.n_supernodes() {
+            let (start, m, pattern, panel) = supernode(s);
             let rows = m + pattern.len();
             for j in 0..m {
-                x[start + j] /= l[offset + j * rows + j];
+                x[start + j] /= panel[j * rows + j];
             }
-            offset += rows * m;
         }
-        // The transpose, backwards: each unknown gathers from the rows below it (already solved).
-        let mut end = l.len();
-        for s in (0..supernodes).rev() {
-            let (start, m, pattern) = block(s);
+        // The transpose, backwards: each block's unknowns gather from the rows below it (already
+        // solved), then from the block's later unknowns.
+        for s in (0..sym.n_supernodes()).rev() {
+            let (start, m, pattern, panel) = supernode(s);
             let rows = m + pattern.len();
-            let offset = end - rows * m;
-            for j in (0..m).rev() {
-                let col = &l[offset + j * rows..offset + (j + 1) * rows];
-                let mut xj = x[start + j];
-                for i in j + 1..m {
-                    xj -= col[i] * x[start + i];
-                }
-                for (&r, &v) in pattern.iter().zip(&col[m..]) {
-                    xj -= v * x[r];
-                }
-                x[start + j] = xj;
+            let below = &mut gathered[..pattern.len()];
+            for (g, &r) in below.iter_mut().zip(pattern) {
+                *g = x[r];
             }
-            end = offset;
+            for j in (0..m).rev() {
+                let column = &panel[j * rows..(j + 1) * rows];
+                let within = dot(&column[j + 1..m], &x[start + j + 1..start + m]);
+                x[start + j] -= dot(&column[m..], below) + within;
+            }
         }
     }
 
@@ -657,6 +794,57 @@ impl KktPattern {
         for (i, &p) in self.perm.iter().enumerate() {
             out[i] = rhs[i] - yp[p];
         }
+    }
+}
+
+/// `a . b` with eight partial sums (the order of the additions is fixed, so the result is
+/// reproducible; the partial sums let the products run in parallel).
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let whole = a.len() / LANES * LANES;
+    let mut sum = [0.0f64; LANES];
+    for (x, y) in a[..whole].chunks_exact(LANES).zip(b[..whole].chunks_exact(LANES)) {
+        for ((s, &u), &v) in sum.iter_mut().zip(x).zip(y) {
+            *s += u * v;
+        }
+    }
+    let rest: f64 = a[whole..].iter().zip(&b[whole..]).map(|(u, v)| u * v).sum();
+    ((sum[0] + sum[4]) + (sum[1] + sum[5])) + ((sum[2] + sum[6]) + (sum[3] + sum[7])) + rest
+}
+
+/// `out[q] = sum_k weights[k] * columns[k * stride + start + q]`: a combination of the columns of
+/// a column-major panel, eight rows at a time so that the partial sums stay in registers (one
+/// load per multiply-add, against three for column-by-column updates in memory).
+#[inline(always)]
+fn combine_columns(out: &mut [f64], columns: &[f64], stride: usize, start: usize, weights: &[f64]) {
+    const LANES: usize = 8;
+    let whole = out.len() / LANES * LANES;
+    let (blocks, rest) = out.split_at_mut(whole);
+    for (b, block) in blocks.chunks_exact_mut(LANES).enumerate() {
+        let mut sum = [0.0f64; LANES];
+        for (k, &w) in weights.iter().enumerate() {
+            let column = &columns[k * stride + start + b * LANES..][..LANES];
+            for (s, &v) in sum.iter_mut().zip(column) {
+                *s += v * w;
+            }
+        }
+        block.copy_from_slice(&sum);
+    }
+    let (quarter, rest) = rest.split_at_mut(rest.len() / 4 * 4);
+    if !quarter.is_empty() {
+        let mut sum = [0.0f64; 4];
+        for (k, &w) in weights.iter().enumerate() {
+            let column = &columns[k * stride + start + whole..][..4];
+            for (s, &v) in sum.iter_mut().zip(column) {
+                *s += v * w;
+            }
+        }
+        quarter.copy_from_slice(&sum);
+    }
+    let whole = whole + quarter.len();
+    for (q, x) in rest.iter_mut().enumerate() {
+        *x = weights.iter().enumerate().map(|(k, &w)| columns[k * stride + start + whole + q] * w).sum();
     }
 }
 
@@ -1066,6 +1254,92 @@ mod tests {
         }
     }
 
+    /// The factorisation written here agrees with faer's own supernodal LDL^T of the same matrix
+    /// on the same symbolic structure (this also pins the storage layout the solves read), to
+    /// 1e-12 of the largest value of L: both are exact eliminations in the same order, differing
+    /// only in the order of the additions. The random systems are dense enough for supernodes of
+    /// many columns, several descendants each and a dense root.
+    #[test]
+    fn factorisation_agrees_with_faers() {
+        use faer::Par;
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+        use faer::sparse::SparseColMatRef;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for (n_primal, m) in [(40, 10), (300, 60), (600, 150)] {
+            for saddle in [false, true] {
+                let pairs = random_pairs(n_primal, m, saddle, &mut rng);
+                let sys = System::new(n_primal + m, n_primal, &pairs, saddle, &mut rng);
+                let mut p = KktPattern::new(sys.n, n_primal, &sys.entries, None).unwrap();
+                p.scatter(&sys.values);
+                assert_eq!(p.factorise(0.0).unwrap(), 0);
+                let widest = (0..p.symbolic.n_supernodes())
+                    .map(|s| p.symbolic.supernode_end()[s] - p.symbolic.supernode_begin()[s])
+                    .max()
+                    .unwrap();
+                assert!(widest >= 8, "{n_primal} + {m}: widest supernode {widest}");
+                let mut faers = vec![0.0; p.l_values.len()];
+                let a = SparseColMatRef::new(
+                    SymbolicSparseColMatRef::new_checked(p.n, p.n, &p.col_ptr, None, &p.row_idx),
+                    &p.values,
+                );
+                let scratch =
+                    supernodal::factorize_supernodal_numeric_ldlt_scratch::<usize, f64>(&p.symbolic, Par::Seq, Default::default());
+                let mut buffer = MemBuffer::new(scratch);
+                let regularization = LdltRegularization::<f64> {
+                    dynamic_regularization_signs: None,
+                    dynamic_regularization_delta: 0.0,
+                    dynamic_regularization_epsilon: 0.0,
+                };
+                supernodal::factorize_supernodal_numeric_ldlt(
+                    &mut faers,
+                    a,
+                    regularization,
+                    &p.symbolic,
+                    Par::Seq,
+                    MemStack::new(&mut buffer),
+                    Default::default(),
+                )
+                .unwrap();
+                // faer leaves the strict upper part of each diagonal block zero, as this does.
+                let scale = faers.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                let worst = p.l_values.iter().zip(&faers).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                assert!(worst <= 1e-12 * scale, "{n_primal} + {m}, saddle {saddle}: {worst:e} of {scale:e}");
+            }
+        }
+    }
+
+    /// The AVX2 builds of the factorisation and of the solves give the portable builds' results
+    /// to the last bit (same operations in the same order), so a run does not depend on the
+    /// processor it runs on.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn vector_builds_match_the_portable_ones_bit_for_bit() {
+        if !(std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")) {
+            eprintln!("no AVX2 here: nothing to compare");
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let pairs = random_pairs(300, 60, true, &mut rng);
+        let sys = System::new(360, 300, &pairs, true, &mut rng);
+        let b = rhs(sys.n, &mut rng);
+        let mut p = KktPattern::new(sys.n, 300, &sys.entries, None).unwrap();
+        p.scatter(&sys.values);
+        let portable = p.factorise_numeric_portable();
+        let (l_portable, mut x_portable) = (p.l_values.clone(), b.clone());
+        p.rhs.copy_from_slice(&x_portable);
+        p.solve_permuted_portable();
+        x_portable.copy_from_slice(&p.rhs);
+        // SAFETY: the features were detected above.
+        let vector = unsafe { p.factorise_numeric_avx2() };
+        assert_eq!(portable, vector);
+        assert!(p.l_values.iter().zip(&l_portable).all(|(a, b)| a.to_bits() == b.to_bits()));
+        p.rhs.copy_from_slice(&b);
+        // SAFETY: as above.
+        unsafe { p.solve_permuted_avx2() };
+        assert!(p.rhs.iter().zip(&x_portable).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
     /// A factorisation of a matrix preconditions the solve with a nearby one: with each value
     /// changed by up to 1e-4 (relative) the refinement converges to the new matrix's solution
     /// (to the accuracy asked, 1e-10 here, against the dense solve), and reports how many
@@ -1357,3 +1631,4 @@ mod tests {
         assert!(swaps >= 6, "only {swaps} T1s possible");
     }
 }
+
