@@ -501,7 +501,6 @@ impl KktPattern {
         const NONE: usize = usize::MAX;
         head.fill(NONE);
         let l = &mut self.l_values[..];
-        l.fill(0.0);
         let mut negative = 0;
         for t in 0..sym.n_supernodes() {
             let (t0, t1) = (begin[t], end[t]);
@@ -513,6 +512,7 @@ impl KktPattern {
             }
             let (done, rest) = l.split_at_mut(val_ptr[t]);
             let panel = &mut rest[..rows * m];
+            panel.fill(0.0);
             // The matrix's lower columns (every row of them is in the panel's pattern).
             for j in t0..t1 {
                 let col = &mut panel[(j - t0) * rows..(j - t0 + 1) * rows];
@@ -536,12 +536,20 @@ impl KktPattern {
                 }
                 for c in first..last {
                     // Column s_pattern[c] of t loses L_s[rows >= c] D_s L_s[c]^T.
+                    let target = &mut panel[(s_pattern[c] - t0) * rows..(s_pattern[c] - t0 + 1) * rows];
+                    if ms == 1 {
+                        // Most supernodes (a film's shape, a lone vertex coordinate): one column.
+                        let w = ls[1 + c] * ls[0];
+                        for (&r, &v) in s_pattern[c..].iter().zip(&ls[1 + c..]) {
+                            target[local[r]] -= v * w;
+                        }
+                        continue;
+                    }
                     for (k, w) in weights[..ms].iter_mut().enumerate() {
                         *w = ls[k * s_rows + ms + c] * ls[k * s_rows + k];
                     }
                     let below = &mut gathered[..s_pattern.len() - c];
                     combine_columns(below, ls, s_rows, ms + c, &weights[..ms]);
-                    let target = &mut panel[(s_pattern[c] - t0) * rows..(s_pattern[c] - t0 + 1) * rows];
                     for (&r, &g) in s_pattern[c..].iter().zip(below.iter()) {
                         target[local[r]] -= g;
                     }
