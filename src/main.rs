@@ -301,7 +301,7 @@ fn record_relaxed(
         topics: topics.clone(),
     };
     let mut rec = recording::writer::Recorder::create(path, force, &header)?;
-    rec.write(recording::RUN_TOPIC, 0, &info)?;
+    rec.write(recording::RUN_TOPIC, 0, info)?;
     let record = IterationRecord {
         iteration: 0,
         forces: None,
@@ -316,15 +316,15 @@ fn record_relaxed(
         seconds,
     };
     if rec.has(Topic::Solver.name()) {
-        rec.write(Topic::Solver.name(), 0, &recording::convert::solver_stats(&record))?;
+        rec.write(Topic::Solver.name(), 0, recording::convert::solver_stats(&record))?;
     }
     if rec.has(Topic::Events.name())
         && let Some(e) = recording::convert::events(0, &report.topology.events)
     {
-        rec.write(Topic::Events.name(), 0, &e)?;
+        rec.write(Topic::Events.name(), 0, e)?;
     }
     if rec.has(Topic::Frame.name()) {
-        rec.write(Topic::Frame.name(), 0, &recording::convert::frame(0, net, &report.pressures))?;
+        rec.write(Topic::Frame.name(), 0, recording::convert::frame(0, net, &report.pressures))?;
     }
     let end = std::collections::BTreeMap::from([
         ("status".to_string(), "complete".to_string()),

@@ -203,6 +203,49 @@ fn every_message_reads_back_as_written() {
     assert!(convert::network_from(&bad, flow.net.domain, 1.0, None).is_err());
 }
 
+/// A full disk (`/dev/full` refuses every write) is an error naming the file, at whichever
+/// step it shows (the header's metadata and attachment already reach the device), never a panic
+/// or a hang. (The writing thread's own failures: the unit test in `src/recording/writer.rs`.)
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_is_an_error_naming_the_file() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        eprintln!("no /dev/full here");
+        return;
+    }
+    let header = Header { metadata: Default::default(), scene_toml: SCENE, topics: vec!["/run", "/solver"] };
+    let record = || -> Result<(), foamflow::recording::RecordingError> {
+        let mut rec = Recorder::create(full, true, &header)?;
+        rec.write("/run", 0, proto::RunInfo { scene_toml: "x".repeat(3 << 20), ..Default::default() })?;
+        rec.flush()?;
+        rec.finish(Default::default()).map(|_| ())
+    };
+    let e = record().unwrap_err();
+    assert!(e.to_string().contains("/dev/full"), "{e}");
+}
+
+/// A recorder dropped without `finish` (an error path, a panic) waits for its writing thread,
+/// which writes everything handed over and then the summary and index: the file reads back
+/// complete, with every message.
+#[test]
+fn a_dropped_recorder_leaves_a_complete_file() {
+    let dir = fresh_dir("dropped", SCENE);
+    let path = dir.join("dropped.mcap");
+    let header = Header { metadata: Default::default(), scene_toml: SCENE, topics: vec!["/run", "/solver"] };
+    let mut rec = Recorder::create(&path, false, &header).unwrap();
+    rec.write("/run", 0, proto::RunInfo { scene_toml: SCENE.into(), ..Default::default() }).unwrap();
+    for i in 1..=200 {
+        rec.write("/solver", i, proto::SolverStats { iteration: i as u32, ..Default::default() }).unwrap();
+    }
+    drop(rec);
+    let back = Recording::read(&path).unwrap();
+    assert!(back.complete, "the summary and index are written");
+    assert_eq!(back.messages.len(), 201);
+    let stats: Vec<proto::SolverStats> = back.decode("/solver").unwrap();
+    assert!(stats.iter().enumerate().all(|(k, m)| m.iteration as usize == k + 1));
+}
+
 /// A flow restored from a checkpoint message continues exactly as the run that wrote it.
 #[test]
 fn a_restored_checkpoint_continues_bit_for_bit() {

@@ -106,7 +106,8 @@ pub struct RunRecorder {
     /// Regenerated messages that differ from the earlier file's.
     pub mismatches: Vec<String>,
     pub resumed_from: Option<usize>,
-    /// Time spent building, encoding, compressing and writing messages (the recording's cost).
+    /// Time the run spent recording: building the messages, and waiting for the writing thread
+    /// (at flushes and the end, or when its queue is full).
     pub busy: std::time::Duration,
 }
 
@@ -123,7 +124,7 @@ impl RunRecorder {
         topics.extend(settings.topics.iter().map(|t| t.as_str()));
         let header = Header { metadata, scene_toml: &info.scene_toml, topics };
         let mut rec = Recorder::create(path, force, &header)?;
-        rec.write(RUN_TOPIC, 0, info)?;
+        rec.write(RUN_TOPIC, 0, info.clone())?;
         Ok(RunRecorder {
             rec,
             frame_every: settings.frame_every.max(1) as usize,
@@ -157,7 +158,12 @@ impl RunRecorder {
         self.rec.path()
     }
 
-    fn put<M: prost::Message>(&mut self, topic: &str, iteration: usize, message: &M) -> Result<(), RecordingError> {
+    fn put<M: prost::Message + Send + 'static>(
+        &mut self,
+        topic: &str,
+        iteration: usize,
+        message: M,
+    ) -> Result<(), RecordingError> {
         if let Some(old) = self.expected.remove(&(topic.to_string(), log_time(iteration))) {
             let fresh = message.encode_to_vec();
             if !same_payload(topic, &old, &fresh) {
@@ -180,7 +186,7 @@ impl RunRecorder {
         let i = flow.iteration();
         if self.rec.has(Topic::Frame.name()) && self.last_frame != Some(i) {
             let frame = convert::frame(i, &flow.net, &flow.pressures());
-            self.put(Topic::Frame.name(), i, &frame)?;
+            self.put(Topic::Frame.name(), i, frame)?;
             self.last_frame = Some(i);
         }
         Ok(())
@@ -189,7 +195,7 @@ impl RunRecorder {
     fn checkpoint(&mut self, flow: &Flow) -> Result<(), RecordingError> {
         if self.rec.has(Topic::Checkpoint.name()) {
             let c = convert::checkpoint(&flow.state());
-            self.put(Topic::Checkpoint.name(), flow.iteration(), &c)?;
+            self.put(Topic::Checkpoint.name(), flow.iteration(), c)?;
         }
         // Everything up to a checkpoint reaches the file, whatever happens later.
         self.rec.flush()
@@ -206,17 +212,17 @@ impl RunRecorder {
     fn write_iteration(&mut self, flow: &Flow, r: &IterationRecord) -> Result<(), RecordingError> {
         let i = r.iteration;
         if self.rec.has(Topic::Solver.name()) {
-            self.put(Topic::Solver.name(), i, &convert::solver_stats(r))?;
+            self.put(Topic::Solver.name(), i, convert::solver_stats(r))?;
         }
         if self.rec.has(Topic::Forces.name())
             && let Some(f) = convert::forces(r)
         {
-            self.put(Topic::Forces.name(), i, &f)?;
+            self.put(Topic::Forces.name(), i, f)?;
         }
         if self.rec.has(Topic::Events.name())
             && let Some(e) = convert::events(i, &r.topology.events)
         {
-            self.put(Topic::Events.name(), i, &e)?;
+            self.put(Topic::Events.name(), i, e)?;
         }
         if i.is_multiple_of(self.frame_every) {
             self.frame(flow)?;
