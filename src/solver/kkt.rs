@@ -52,8 +52,8 @@ const FILL_GROWTH: f64 = 1.2;
 /// When two adjacent supernodes are merged (faer's rule: `(columns, fraction of explicit zeros)`
 /// thresholds, either one satisfied): less than faer's default (4, 1.0), (16, 0.8), because
 /// [`KktPattern::factorise_numeric`] has little overhead per supernode, so explicit zeros cost
-/// more than they save. Measured with `foamflow bench`: the factorisation at 725 bubbles 1.80 ms
-/// (1.88 with the default), at 10,000 bubbles 14.6 ms (24.2).
+/// more than they save. Measured with `foamflow bench`: the factorisation at 725 bubbles 1.65 ms
+/// (1.66 to 1.71 with the default), at 10,000 bubbles 10.8 ms (20.0).
 const SUPERNODE_RELAXATION: &[(usize, f64)] = &[(2, 1.0), (8, 0.5), (48, 0.1), (usize::MAX, 0.05)];
 
 /// Symbolic structure of the KKT matrix of one topology (or of several that share a factor).
