@@ -476,7 +476,7 @@ impl KktPattern {
     /// per supernode (packing, dispatch) cost more than the arithmetic: this takes half its time.
     fn factorise_numeric(&mut self) -> Option<usize> {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if has_avx2() {
             // SAFETY: the features were detected on this processor.
             return unsafe { self.factorise_numeric_avx2() };
         }
@@ -609,7 +609,7 @@ impl KktPattern {
     /// dominates on the few-column supernodes of a 2D foam: this takes half its time here.
     fn solve_permuted(&mut self) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if has_avx2() {
             // SAFETY: the features were detected on this processor.
             return unsafe { self.solve_permuted_avx2() };
         }
@@ -718,7 +718,6 @@ impl KktPattern {
         original.extend_from_slice(b);
         r.clear();
         r.extend_from_slice(b);
-        let max_abs = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let np = self.n_primal;
         let scale = max_abs(&original);
         // Each block's residual in units of what it must reach (a block whose right-hand side
@@ -759,7 +758,6 @@ impl KktPattern {
         original.extend_from_slice(b);
         r.resize(self.n, 0.0);
         self.solve(b);
-        let max_abs = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let scale = max_abs(&original);
         let np = self.n_primal;
         let (primal_scale, dual_scale) = (max_abs(&original[..np]), max_abs(&original[np..]));
@@ -803,6 +801,17 @@ impl KktPattern {
             out[i] = rhs[i] - yp[p];
         }
     }
+}
+
+/// Largest absolute value (0 for an empty slice).
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// Whether this processor runs the AVX2 builds of the factorisation and the solves.
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// `a . b` with eight partial sums (the order of the additions is fixed, so the result is
@@ -1323,7 +1332,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn vector_builds_match_the_portable_ones_bit_for_bit() {
-        if !(std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")) {
+        if !has_avx2() {
             eprintln!("no AVX2 here: nothing to compare");
             return;
         }
