@@ -1,6 +1,12 @@
 //! Write a fixture as an Evolver datafile:
 //! `cargo run --example evolver_dump -- [torus] [k] [nx ny]` (brick foam, jitter 0.15).
-use foamflow::evolver::{ExportOptions, datafile_with, fixtures};
+// The integration tests' fixtures (not part of the library's API).
+#[allow(dead_code)]
+#[path = "../tests/common/fixtures.rs"]
+mod fixtures;
+
+use foamflow::evolver::{ExportOptions, datafile_with};
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let torus = args.iter().any(|a| a == "torus");

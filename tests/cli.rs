@@ -1,4 +1,6 @@
 //! The `foamflow` binary, run as a user would.
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -164,7 +166,7 @@ fn export_evolver_writes_refuses_to_overwrite_and_evolver_loads_it() {
 
     // Evolver loads the file: one body per bubble, the energy of the 3-chord polygons (within the
     // chord error of foamflow's arc energy, far below 1%).
-    if !foamflow::evolver::evolver_available_or_skip("export_evolver (Evolver loads the datafile)") {
+    if !common::evolver_available_or_skip("export_evolver (Evolver loads the datafile)") {
         return;
     }
     let ours: f64 = stdout

@@ -50,7 +50,10 @@
 //! the opposite one.
 //!
 //! Evolver missing: skipped with a notice, but under CI=true the tests fail.
-use foamflow::evolver::{self, EvolverReport, ExportOptions, fixtures};
+mod common;
+
+use common::fixtures;
+use foamflow::evolver::{self, EvolverReport, ExportOptions};
 use foamflow::geometry::arc;
 use foamflow::network::Network;
 use foamflow::solver::{RelaxReport, SolverOptions, relax};
@@ -198,7 +201,7 @@ fn shortest_film(net: &Network) -> f64 {
 /// topology.
 #[test]
 fn foamflow_equilibrium_matches_evolver() {
-    if !evolver::evolver_available_or_skip("foamflow_equilibrium_matches_evolver") {
+    if !common::evolver_available_or_skip("foamflow_equilibrium_matches_evolver") {
         return;
     }
     for periodic in [false, true] {
@@ -227,7 +230,7 @@ fn foamflow_equilibrium_matches_evolver() {
 /// Test 2: Evolver started at foamflow's equilibrium (reached with T1s) stays there.
 #[test]
 fn evolver_stays_at_foamflow_equilibrium() {
-    if !evolver::evolver_available_or_skip("evolver_stays_at_foamflow_equilibrium") {
+    if !common::evolver_available_or_skip("evolver_stays_at_foamflow_equilibrium") {
         return;
     }
     let mut t1_total = 0;

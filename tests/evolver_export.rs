@@ -9,7 +9,10 @@
 //! film in length and the lost cap areas in area.
 //!
 //! Evolver missing: skipped with a notice, but under CI=true the tests fail.
-use foamflow::evolver::{self, ExportOptions, fixtures};
+mod common;
+
+use common::fixtures;
+use foamflow::evolver::{self, ExportOptions};
 use foamflow::geometry::arc;
 use foamflow::network::Network;
 use std::time::Instant;
@@ -88,7 +91,7 @@ fn check(net: &Network, k: usize, label: &str) {
 
 #[test]
 fn straight_films_export_exactly() {
-    if !evolver::evolver_available_or_skip("straight_films_export_exactly") {
+    if !common::evolver_available_or_skip("straight_films_export_exactly") {
         return;
     }
     for periodic in [false, true] {
@@ -112,7 +115,7 @@ fn straight_films_export_exactly() {
 
 #[test]
 fn curved_films_export_as_inscribed_polygons() {
-    if !evolver::evolver_available_or_skip("curved_films_export_as_inscribed_polygons") {
+    if !common::evolver_available_or_skip("curved_films_export_as_inscribed_polygons") {
         return;
     }
     for periodic in [false, true] {
@@ -121,5 +124,15 @@ fn curved_films_export_as_inscribed_polygons() {
         for k in [1, 2, 4, 16] {
             check(&net, k, label);
         }
+    }
+}
+
+#[test]
+fn brick_fixtures_are_valid() {
+    for periodic in [false, true] {
+        let net = fixtures::brick_foam(4, 4, 1.0, 0.8, periodic, 1.0, 0.1, 7);
+        assert_eq!(net.bubbles.len(), 16);
+        let total: f64 = (0..16).map(|b| net.area(b)).sum();
+        assert!((total - net.domain.area()).abs() < 1e-12);
     }
 }

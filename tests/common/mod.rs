@@ -1,5 +1,7 @@
 //! Fixtures and checks shared by the integration tests (each test crate uses a part of them).
 #![allow(dead_code)]
+pub mod fixtures;
+
 use foamflow::flow::{FlowSpec, ObstacleSpec};
 use foamflow::generate::{AreaDistribution, FoamSpec};
 use foamflow::geometry::Vec2;
@@ -148,4 +150,17 @@ pub fn derivatives_vs_finite_differences(
         worst.gradient = worst.gradient.max(((ep - em) / (2.0 * step) - grad0[j]).abs() / gmax);
     }
     worst
+}
+
+/// For tests that need Evolver: `true` if it is available; otherwise prints a notice and returns
+/// `false` (skip), except under `CI=true`, where a missing binary panics (the test fails).
+pub fn evolver_available_or_skip(test: &str) -> bool {
+    if foamflow::evolver::evolver_binary().is_some() {
+        return true;
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{test}: Surface Evolver (`evolver`) not found and CI=true: install evolver-nox or set EVOLVER");
+    }
+    eprintln!("SKIPPED {test}: Surface Evolver (`evolver`) not found; install evolver-nox or set EVOLVER");
+    false
 }

@@ -12,26 +12,25 @@
 //!
 //! The JSON schema in `schemas/scene.schema.json` is generated from these types
 //! ([`json_schema`]); doc comments become its descriptions.
-use crate::flow::{FlowSpec, ObstacleSpec};
-use crate::generate::{AreaDistribution, FoamSpec};
-use crate::geometry::Vec2;
-use crate::geometry::domain::{Domain, YBoundary};
-use crate::geometry::outline::{self, Piece, Shape};
+mod convert;
+mod validate;
+
+pub use validate::Problem;
+
 use crate::solver::SolverOptions;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// The embedded default scene (`scenes/default.toml`).
-pub const DEFAULT_SCENE_TOML: &str = include_str!("../scenes/default.toml");
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../../scenes/default.toml");
 
 /// Source name of the embedded default scene in messages.
 pub const DEFAULT_SCENE_NAME: &str = "<embedded default scene>";
 
 /// The embedded default scene of `foamflow run` (`scenes/circle.toml`: the paper's set-up with a
 /// circular obstacle).
-pub const DEFAULT_FLOW_SCENE_TOML: &str = include_str!("../scenes/circle.toml");
+pub const DEFAULT_FLOW_SCENE_TOML: &str = include_str!("../../scenes/circle.toml");
 
 /// Source name of the embedded default flow scene in messages.
 pub const DEFAULT_FLOW_SCENE_NAME: &str = "<embedded circle scene>";
@@ -419,22 +418,6 @@ pub enum OutlinePiece {
     Arc { centre: [f64; 2], radius: f64, start_degrees: f64, sweep_degrees: f64 },
 }
 
-impl OutlinePiece {
-    fn to_piece(&self) -> Piece {
-        match *self {
-            OutlinePiece::Segment { from, to } => {
-                Piece::Segment { from: Vec2::new(from[0], from[1]), to: Vec2::new(to[0], to[1]) }
-            }
-            OutlinePiece::Arc { centre, radius, start_degrees, sweep_degrees } => Piece::Arc {
-                centre: Vec2::new(centre[0], centre[1]),
-                radius,
-                start_angle: start_degrees.to_radians(),
-                sweep: sweep_degrees.to_radians(),
-            },
-        }
-    }
-}
-
 impl ObstacleShape {
     /// The `kind` of the shape as written in a scene.
     pub fn kind(&self) -> &'static str {
@@ -451,32 +434,6 @@ impl ObstacleShape {
             ObstacleShape::RoundedPolygon { .. } => "rounded_polygon",
             ObstacleShape::Ellipse { .. } => "ellipse",
             ObstacleShape::Custom { .. } => "custom",
-        }
-    }
-
-    /// The outline shape of the geometry module (angles in radians there).
-    pub fn to_shape(&self) -> Shape {
-        match *self {
-            ObstacleShape::Circle {} => Shape::Circle,
-            ObstacleShape::HorizontalStadium {} => Shape::HorizontalStadium,
-            ObstacleShape::VerticalStadium {} => Shape::VerticalStadium,
-            ObstacleShape::RoundedSquare { corner_fraction } => Shape::RoundedSquare { corner_fraction },
-            ObstacleShape::Diamond { corner_fraction } => Shape::Diamond { corner_fraction },
-            ObstacleShape::DiamondCircle { corner_fraction } => Shape::DiamondCircle { corner_fraction },
-            ObstacleShape::SymmetricAerofoil { r1, r2, l } => Shape::SymmetricAerofoil { r1, r2, l },
-            ObstacleShape::AsymmetricAerofoil { r1, r2, theta1_degrees } => {
-                Shape::AsymmetricAerofoil { r1, r2, theta1: theta1_degrees.to_radians() }
-            }
-            ObstacleShape::FlatBottomedAerofoil { leading, trailing, upper, height } => {
-                Shape::FlatBottomedAerofoil { leading, trailing, upper, height }
-            }
-            ObstacleShape::RoundedPolygon { ref corners, radius } => {
-                Shape::RoundedPolygon { corners: corners.iter().map(|&[x, y]| Vec2::new(x, y)).collect(), radius }
-            }
-            ObstacleShape::Ellipse { aspect, tolerance } => Shape::Ellipse { aspect, tolerance },
-            ObstacleShape::Custom { ref pieces } => {
-                Shape::Custom { pieces: pieces.iter().map(OutlinePiece::to_piece).collect() }
-            }
         }
     }
 }
@@ -598,23 +555,6 @@ impl Recording {
     }
 }
 
-/// One impossible value in a scene.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Problem {
-    /// Dotted key path, e.g. `foam.bubbles`.
-    pub key: String,
-    /// The value as written in the scene.
-    pub value: String,
-    /// What is wrong with it.
-    pub reason: String,
-}
-
-impl fmt::Display for Problem {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {}: {}", self.key, self.value, self.reason)
-    }
-}
-
 /// Why a scene could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -648,28 +588,6 @@ fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let line_start = before.rfind('\n').map_or(0, |i| i + 1);
     let column = text[line_start..offset].chars().count() + 1;
     (line, column)
-}
-
-struct Checker {
-    problems: Vec<Problem>,
-}
-
-impl Checker {
-    fn fail(&mut self, key: &str, value: impl fmt::Display, reason: &str) {
-        self.problems.push(Problem { key: key.to_string(), value: value.to_string(), reason: reason.to_string() });
-    }
-
-    fn positive(&mut self, key: &str, x: f64) {
-        if !(x.is_finite() && x > 0.0) {
-            self.fail(key, x, "must be a finite positive number");
-        }
-    }
-
-    fn at_least(&mut self, key: &str, x: f64, min: f64) {
-        if !(x.is_finite() && x >= min) {
-            self.fail(key, x, &format!("must be a finite number at least {min}"));
-        }
-    }
 }
 
 impl Scene {
@@ -719,272 +637,6 @@ impl Scene {
         Scene::from_toml_str(DEFAULT_FLOW_SCENE_TOML, DEFAULT_FLOW_SCENE_NAME)
             .expect("the embedded flow scene is valid (checked by a test)")
     }
-
-    /// Every impossible value of the scene, in key order; empty when the scene is usable.
-    pub fn validate(&self) -> Vec<Problem> {
-        let mut c = Checker { problems: Vec::new() };
-        c.positive("channel.length", self.channel.length);
-        c.positive("channel.width", self.channel.width);
-
-        let foam = &self.foam;
-        if foam.bubbles < 2 {
-            c.fail("foam.bubbles", foam.bubbles, "need at least 2 bubbles");
-        } else if foam.bubbles > MAX_BUBBLES {
-            c.fail("foam.bubbles", foam.bubbles, &format!("at most {MAX_BUBBLES} bubbles are supported"));
-        }
-        c.positive("foam.gamma", foam.gamma);
-        match foam.areas {
-            Areas::Monodisperse {} => {}
-            Areas::Polydisperse { spread } => c.at_least("foam.areas.spread", spread, 0.0),
-            Areas::Bidisperse { ratio, large_fraction } => {
-                c.at_least("foam.areas.ratio", ratio, 1.0);
-                if !(large_fraction > 0.0 && large_fraction < 1.0) {
-                    c.fail("foam.areas.large_fraction", large_fraction, "must be strictly between 0 and 1");
-                }
-            }
-        }
-
-        if let Some(s) = &self.solver {
-            c.positive("solver.force_tolerance", s.force_tolerance);
-            c.positive("solver.area_tolerance", s.area_tolerance);
-            if s.max_newton_steps < 1 {
-                c.fail("solver.max_newton_steps", s.max_newton_steps, "need at least 1 Newton step");
-            }
-        }
-        if let Some(t) = &self.topology {
-            c.at_least("topology.t1_length", t.t1_length, 0.0);
-        }
-        if let Some(run) = &self.run {
-            if run.iterations < 1 {
-                c.fail("run.iterations", run.iterations, "need at least 1 iteration");
-            }
-            if run.transient >= run.iterations {
-                c.fail(
-                    "run.transient",
-                    run.transient,
-                    &format!("must be below run.iterations = {} (some iterations must be averaged)", run.iterations),
-                );
-            }
-            c.positive("run.area_step", run.area_step);
-        }
-        if let Some(r) = &self.recording {
-            let mut seen = Vec::new();
-            for t in &r.topics {
-                if seen.contains(t) {
-                    c.fail("recording.topics", format!("{:?}", t.name().trim_start_matches('/')), "is listed twice");
-                }
-                seen.push(*t);
-            }
-            if r.frame_every < 1 {
-                c.fail("recording.frame_every", r.frame_every, "must be at least 1");
-            }
-            if r.checkpoint_every < 1 {
-                c.fail("recording.checkpoint_every", r.checkpoint_every, "must be at least 1");
-            }
-        }
-        if let Some(obstacle) = &self.obstacle {
-            // The outline is only built when the channel and foam are sound (it needs A_b).
-            let channel_ok = c.problems.is_empty();
-            self.check_obstacle(&mut c, obstacle, channel_ok);
-        }
-        c.problems
-    }
-
-    /// Checks of `[obstacle]`: each shape parameter by its key, then the outline itself (built at
-    /// its real size) and its fit in the channel.
-    fn check_obstacle(&self, c: &mut Checker, obstacle: &Obstacle, channel_ok: bool) {
-        let before = c.problems.len();
-        match &obstacle.shape {
-            ObstacleShape::Circle {} | ObstacleShape::HorizontalStadium {} | ObstacleShape::VerticalStadium {} => {}
-            ObstacleShape::RoundedSquare { corner_fraction }
-            | ObstacleShape::Diamond { corner_fraction }
-            | ObstacleShape::DiamondCircle { corner_fraction } => {
-                if !(*corner_fraction > 0.0 && *corner_fraction < 0.5) {
-                    c.fail("obstacle.shape.corner_fraction", corner_fraction, "must be strictly between 0 and 0.5");
-                }
-            }
-            ObstacleShape::SymmetricAerofoil { r1, r2, l } => {
-                c.positive("obstacle.shape.r1", *r1);
-                c.positive("obstacle.shape.r2", *r2);
-                c.positive("obstacle.shape.l", *l);
-                if *l > 0.0 && *l <= (r1 - r2).abs() {
-                    c.fail(
-                        "obstacle.shape.l",
-                        l,
-                        &format!("must exceed |r1 - r2| = {} (else one circle contains the other)", (r1 - r2).abs()),
-                    );
-                }
-            }
-            ObstacleShape::AsymmetricAerofoil { r1, r2, theta1_degrees } => {
-                c.positive("obstacle.shape.r1", *r1);
-                c.positive("obstacle.shape.r2", *r2);
-                if !(*theta1_degrees > 0.0 && *theta1_degrees < 180.0) {
-                    c.fail("obstacle.shape.theta1_degrees", theta1_degrees, "must be strictly between 0 and 180");
-                }
-            }
-            ObstacleShape::FlatBottomedAerofoil { leading, trailing, upper, height } => {
-                c.positive("obstacle.shape.leading", *leading);
-                c.positive("obstacle.shape.trailing", *trailing);
-                c.positive("obstacle.shape.upper", *upper);
-                c.positive("obstacle.shape.height", *height);
-            }
-            ObstacleShape::RoundedPolygon { corners, radius } => {
-                if corners.len() < 3 {
-                    c.fail("obstacle.shape.corners", format!("{corners:?}"), "need at least 3 corners");
-                }
-                if let Some(bad) = corners.iter().find(|p| !(p[0].is_finite() && p[1].is_finite())) {
-                    c.fail("obstacle.shape.corners", format!("{bad:?}"), "every coordinate must be finite");
-                }
-                c.positive("obstacle.shape.radius", *radius);
-            }
-            ObstacleShape::Ellipse { aspect, tolerance } => {
-                c.at_least("obstacle.shape.aspect", *aspect, 1.0);
-                c.positive("obstacle.shape.tolerance", *tolerance);
-            }
-            ObstacleShape::Custom { pieces } => {
-                if pieces.is_empty() {
-                    c.fail("obstacle.shape.pieces", "[]", "need at least one piece");
-                }
-            }
-        }
-        c.positive("obstacle.area_ratio", obstacle.area_ratio);
-        if let Some(centre) = obstacle.centre
-            && !(centre[0].is_finite() && centre[1].is_finite())
-        {
-            c.fail("obstacle.centre", format!("{centre:?}"), "both coordinates must be finite");
-        }
-        if !obstacle.incidence_degrees.is_finite() {
-            c.fail("obstacle.incidence_degrees", obstacle.incidence_degrees, "must be finite");
-        }
-        if obstacle.growth_steps < 1 {
-            c.fail("obstacle.growth_steps", obstacle.growth_steps, "need at least 1 growth step");
-        }
-        if !channel_ok || c.problems.len() > before {
-            return;
-        }
-
-        let spec = self.obstacle_spec(obstacle);
-        let area = obstacle.area_ratio * self.mean_bubble_area();
-        let outline = match outline::build(&spec.shape, area, spec.centre, spec.incidence) {
-            Ok(o) => o,
-            Err(e) => {
-                c.fail("obstacle.shape", shape_value(&obstacle.shape), &format!("cannot build the outline: {e}"));
-                return;
-            }
-        };
-        // Films need room between the obstacle and a wall, and the outline must lie inside one
-        // period in x (and in y on a torus): at least one T1 length on every side.
-        let margin = self.solver_options().t1_length;
-        let (lo, hi) = outline.bounds();
-        let (length, width) = (self.channel.length, self.channel.width);
-        let inside = lo.x > margin && hi.x < length - margin && lo.y > margin && hi.y < width - margin;
-        if !inside {
-            c.fail(
-                "obstacle.area_ratio",
-                obstacle.area_ratio,
-                &format!(
-                    "the obstacle (x from {:.6} to {:.6}, y from {:.6} to {:.6}, centre [{}, {}]) does not fit inside \
-                     the channel (0, {length}) x (0, {width}) with a margin of topology.t1_length = {margin}: lower \
-                     obstacle.area_ratio or move obstacle.centre",
-                    lo.x, hi.x, lo.y, hi.y, spec.centre.x, spec.centre.y
-                ),
-            );
-        }
-    }
-
-    /// The simulation domain of the channel.
-    pub fn domain(&self) -> Domain {
-        let y = match self.channel.y_boundary {
-            YBoundaryKind::Walls => YBoundary::Walls { width: self.channel.width },
-            YBoundaryKind::Periodic => YBoundary::Periodic { ly: self.channel.width },
-        };
-        Domain { lx: self.channel.length, y }
-    }
-
-    /// What the foam generator needs to build the initial foam.
-    pub fn foam_spec(&self) -> FoamSpec {
-        let areas = match self.foam.areas {
-            Areas::Monodisperse {} => AreaDistribution::Monodisperse,
-            Areas::Polydisperse { spread } => AreaDistribution::Polydisperse { spread },
-            Areas::Bidisperse { ratio, large_fraction } => AreaDistribution::Bidisperse { ratio, large_fraction },
-        };
-        FoamSpec {
-            domain: self.domain(),
-            bubbles: self.foam.bubbles,
-            seed: self.foam.seed,
-            lloyd_steps: self.foam.lloyd_steps,
-            areas,
-            gamma: self.foam.gamma,
-        }
-    }
-
-    /// Solver options: the `[solver]` and `[topology]` keys, defaults for what is absent.
-    pub fn solver_options(&self) -> SolverOptions {
-        let solver = self.solver.clone().unwrap_or_default();
-        let topology = self.topology.clone().unwrap_or_default();
-        SolverOptions {
-            force_tolerance: solver.force_tolerance,
-            area_tolerance: solver.area_tolerance,
-            max_newton_steps: solver.max_newton_steps,
-            t1_length: topology.t1_length,
-            push: None,
-        }
-    }
-
-    /// Mean bubble area `A_b`: the channel's area over the number of bubbles (the unit of
-    /// `obstacle.area_ratio`).
-    pub fn mean_bubble_area(&self) -> f64 {
-        self.channel.length * self.channel.width / self.foam.bubbles as f64
-    }
-
-    /// The `[recording]` keys, defaults for what is absent.
-    pub fn recording_settings(&self) -> Recording {
-        self.recording.clone().unwrap_or_default()
-    }
-
-    /// The `[run]` keys, defaults for what is absent.
-    pub fn run_settings(&self) -> Run {
-        self.run.clone().unwrap_or_default()
-    }
-
-    /// The obstacle of `[obstacle]` with its defaults filled in and angles in radians.
-    fn obstacle_spec(&self, obstacle: &Obstacle) -> ObstacleSpec {
-        let [x, y] = obstacle.centre.unwrap_or([0.5 * self.channel.length, 0.5 * self.channel.width]);
-        ObstacleSpec {
-            shape: obstacle.shape.to_shape(),
-            area_ratio: obstacle.area_ratio,
-            centre: Vec2::new(x, y),
-            incidence: obstacle.incidence_degrees.to_radians(),
-            growth_steps: obstacle.growth_steps,
-        }
-    }
-
-    /// Everything `foamflow run` needs: the foam, the solver options, the obstacle (if any) and
-    /// the run's length and push.
-    pub fn flow_spec(&self) -> FlowSpec {
-        let run = self.run_settings();
-        FlowSpec {
-            foam: self.foam_spec(),
-            solver: self.solver_options(),
-            obstacle: self.obstacle.as_ref().map(|o| self.obstacle_spec(o)),
-            area_step: run.area_step,
-            iterations: run.iterations,
-            transient: run.transient,
-            checkpoint_every: self.recording_settings().checkpoint_every,
-        }
-    }
-}
-
-/// A shape as written in a scene (an inline TOML table), for messages.
-fn shape_value(shape: &ObstacleShape) -> String {
-    match toml::Value::try_from(shape) {
-        Ok(toml::Value::Table(t)) => {
-            let mut items = vec![format!("kind = \"{}\"", shape.kind())];
-            items.extend(t.iter().filter(|(k, _)| *k != "kind").map(|(k, v)| format!("{k} = {v}")));
-            format!("{{ {} }}", items.join(", "))
-        }
-        _ => format!("{{ kind = \"{}\" }}", shape.kind()),
-    }
 }
 
 /// The JSON schema of scene files, pretty-printed, with a final newline: exactly the content of
@@ -999,19 +651,23 @@ pub fn json_schema() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::generate::AreaDistribution;
+    use crate::geometry::Vec2;
+    use crate::geometry::domain::{Domain, YBoundary};
+    use crate::geometry::outline::Shape;
 
-    fn parse(text: &str) -> Result<Scene, SceneError> {
+    pub(super) fn parse(text: &str) -> Result<Scene, SceneError> {
         Scene::from_toml_str(text, "test.toml")
     }
 
-    fn err(text: &str) -> String {
+    pub(super) fn err(text: &str) -> String {
         match parse(text) {
             Ok(_) => panic!("expected an error for:\n{text}"),
             Err(e) => e.to_string(),
         }
     }
 
-    const MINIMAL: &str = "[channel]\nlength = 1.0\nwidth = 0.8\n[foam]\nbubbles = 30\n";
+    pub(super) const MINIMAL: &str = "[channel]\nlength = 1.0\nwidth = 0.8\n[foam]\nbubbles = 30\n";
 
     #[test]
     fn default_scene_is_the_papers_channel() {
@@ -1048,30 +704,6 @@ mod tests {
     }
 
     #[test]
-    fn every_key_reaches_the_options_and_spec() {
-        let s = parse(
-            "[channel]\nlength = 2.0\nwidth = 0.5\ny_boundary = \"periodic\"\n\
-             [foam]\nbubbles = 40\nseed = 7\nlloyd_steps = 5\ngamma = 2.5\n\
-             areas = { kind = \"bidisperse\", ratio = 100, large_fraction = 0.1 }\n\
-             [solver]\nforce_tolerance = 1e-8\narea_tolerance = 1e-11\nmax_newton_steps = 50\n\
-             [topology]\nt1_length = 0.0\n",
-        )
-        .unwrap();
-        let spec = s.foam_spec();
-        assert_eq!(spec.domain, Domain { lx: 2.0, y: YBoundary::Periodic { ly: 0.5 } });
-        assert_eq!((spec.bubbles, spec.seed, spec.lloyd_steps, spec.gamma), (40, 7, 5, 2.5));
-        assert!(matches!(
-            spec.areas,
-            AreaDistribution::Bidisperse { ratio, large_fraction } if ratio == 100.0 && large_fraction == 0.1
-        ));
-        let o = s.solver_options();
-        assert_eq!((o.force_tolerance, o.area_tolerance, o.max_newton_steps, o.t1_length), (1e-8, 1e-11, 50, 0.0));
-
-        let s = parse(&format!("{MINIMAL}areas = {{ kind = \"polydisperse\", spread = 0.3 }}\n")).unwrap();
-        assert!(matches!(s.foam_spec().areas, AreaDistribution::Polydisperse { spread } if spread == 0.3));
-    }
-
-    #[test]
     fn unknown_keys_are_named() {
         for (text, key) in [
             (format!("{MINIMAL}bubles = 3\n"), "bubles"),
@@ -1103,95 +735,6 @@ mod tests {
         assert!(e.contains("width"), "{e}");
         let e = err("this is = not toml =");
         assert!(e.contains("test.toml"), "{e}");
-    }
-
-    /// A custom outline builds when it is valid; its defects are errors naming the key and the
-    /// piece.
-    #[test]
-    fn custom_outlines_are_validated() {
-        let scene = |pieces: &str| {
-            format!(
-                "[channel]\nlength = 1.0\nwidth = 0.8\n[foam]\nbubbles = 300\n[obstacle]\narea_ratio = 4.0\n\
-                 shape = {{ kind = \"custom\", pieces = [{pieces}] }}\n"
-            )
-        };
-        let seg = |a: [f64; 2], b: [f64; 2]| format!("{{ segment = {{ from = {a:?}, to = {b:?} }} }}");
-        let arc = |c: [f64; 2], start: f64, sweep: f64| {
-            format!(
-                "{{ arc = {{ centre = {c:?}, radius = 1.0, start_degrees = {start:?}, sweep_degrees = {sweep:?} }} }}"
-            )
-        };
-        // A capsule (a horizontal stadium of side 2): bottom, right cap, top, left cap.
-        let capsule = [
-            seg([-1.0, -1.0], [1.0, -1.0]),
-            arc([1.0, 0.0], -90.0, 180.0),
-            seg([1.0, 1.0], [-1.0, 1.0]),
-            arc([-1.0, 0.0], 90.0, 180.0),
-        ];
-        let spec = parse(&scene(&capsule.join(", "))).unwrap().flow_spec();
-        let o = spec.obstacle.unwrap();
-        let built = outline::build(&o.shape, 0.01, o.centre, o.incidence).unwrap();
-        let stadium = outline::build(&Shape::HorizontalStadium, 0.01, o.centre, o.incidence).unwrap();
-        // The same shape as the named stadium (perimeter to rounding).
-        assert!((built.perimeter() - stadium.perimeter()).abs() < 1e-12 * stadium.perimeter());
-        // A "D" (flat side and half circle) has corners: not tangent-continuous.
-        let d = [seg([0.0, 1.0], [0.0, -1.0]), arc([0.0, 0.0], -90.0, 180.0)].join(", ");
-        let e = err(&scene(&d));
-        assert!(e.contains("obstacle.shape") && e.contains("piece"), "{e}");
-        // Not closed: the capsule without its left cap.
-        let e = err(&scene(&capsule[..3].join(", ")));
-        assert!(e.contains("obstacle.shape") && e.contains("piece"), "{e}");
-        // Clockwise: the capsule run backwards is an error too.
-        let backwards = [
-            arc([-1.0, 0.0], 270.0, -180.0),
-            seg([-1.0, 1.0], [1.0, 1.0]),
-            arc([1.0, 0.0], 90.0, -180.0),
-            seg([1.0, -1.0], [-1.0, -1.0]),
-        ];
-        let e = err(&scene(&backwards.join(", ")));
-        assert!(e.contains("obstacle.shape"), "{e}");
-        // Too long for the channel (a_r = 250 of 300 bubbles in a 1 x 0.8 channel: 1.2 long).
-        let e = err(&scene(&capsule.join(", ")).replace("area_ratio = 4.0", "area_ratio = 250.0"));
-        assert!(e.contains("obstacle"), "{e}");
-    }
-
-    #[test]
-    fn impossible_values_are_named_with_their_key_path() {
-        let cases: Vec<(String, &str)> = vec![
-            (
-                "[channel]\nlength = 1.0\nwidth = 0.8\n[foam]\nbubbles = 1\n".into(),
-                "foam.bubbles = 1: need at least 2 bubbles",
-            ),
-            ("[channel]\nlength = 0.0\nwidth = 0.8\n[foam]\nbubbles = 3\n".into(), "channel.length = 0:"),
-            ("[channel]\nlength = 1.0\nwidth = -0.8\n[foam]\nbubbles = 3\n".into(), "channel.width = -0.8:"),
-            ("[channel]\nlength = nan\nwidth = 0.8\n[foam]\nbubbles = 3\n".into(), "channel.length = NaN:"),
-            ("[channel]\nlength = inf\nwidth = 0.8\n[foam]\nbubbles = 3\n".into(), "channel.length = inf:"),
-            (format!("{MINIMAL}gamma = 0\n"), "foam.gamma = 0:"),
-            (format!("{MINIMAL}bubbles = 2000000\n").replace("bubbles = 30\n", ""), "foam.bubbles = 2000000:"),
-            (format!("{MINIMAL}areas = {{ kind = \"polydisperse\", spread = -0.1 }}\n"), "foam.areas.spread = -0.1:"),
-            (
-                format!("{MINIMAL}areas = {{ kind = \"bidisperse\", ratio = 0.5, large_fraction = 0.1 }}\n"),
-                "foam.areas.ratio = 0.5:",
-            ),
-            (
-                format!("{MINIMAL}areas = {{ kind = \"bidisperse\", ratio = 10, large_fraction = 1 }}\n"),
-                "foam.areas.large_fraction = 1:",
-            ),
-            (format!("{MINIMAL}[solver]\nforce_tolerance = 0\n"), "solver.force_tolerance = 0:"),
-            (format!("{MINIMAL}[solver]\narea_tolerance = -1e-3\n"), "solver.area_tolerance = -0.001:"),
-            (format!("{MINIMAL}[solver]\nmax_newton_steps = 0\n"), "solver.max_newton_steps = 0:"),
-            (format!("{MINIMAL}[topology]\nt1_length = -1e-3\n"), "topology.t1_length = -0.001:"),
-        ];
-        for (text, expected) in cases {
-            let e = err(&text);
-            assert!(e.contains(expected), "expected `{expected}` in: {e}");
-            assert!(e.contains("test.toml"), "{e}");
-        }
-        // Several problems are all reported.
-        let e = err("[channel]\nlength = -1.0\nwidth = 0.0\n[foam]\nbubbles = 0\n");
-        for key in ["channel.length", "channel.width", "foam.bubbles"] {
-            assert!(e.contains(key), "{e}");
-        }
     }
 
     #[test]
@@ -1240,195 +783,6 @@ mod tests {
     }
 
     #[test]
-    fn obstacle_and_run_defaults() {
-        let s = parse(MINIMAL).unwrap();
-        let f = s.flow_spec();
-        assert!(f.obstacle.is_none());
-        assert_eq!((f.iterations, f.transient, f.area_step), (1500, 600, 5e-4));
-        let s =
-            parse(&format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"circle\" }}\narea_ratio = 2\n[run]\n")).unwrap();
-        let o = s.flow_spec().obstacle.unwrap();
-        // The centre of the channel, no incidence, 10 growth steps.
-        assert_eq!((o.area_ratio, o.centre, o.incidence, o.growth_steps), (2.0, Vec2::new(0.5, 0.4), 0.0, 10));
-        assert_eq!(s.run_settings(), Run::default());
-        for (shape, expected) in [
-            ("{ kind = \"rounded_square\" }", Shape::square()),
-            ("{ kind = \"diamond\" }", Shape::diamond()),
-            ("{ kind = \"ellipse\", aspect = 2 }", Shape::Ellipse { aspect: 2.0, tolerance: 1e-4 }),
-        ] {
-            let s = parse(&format!("{MINIMAL}[obstacle]\nshape = {shape}\narea_ratio = 2\n")).unwrap();
-            assert_eq!(s.flow_spec().obstacle.unwrap().shape, expected, "{shape}");
-        }
-    }
-
-    #[test]
-    fn every_obstacle_and_run_key_reaches_the_flow_spec() {
-        let s = parse(&format!(
-            "{MINIMAL}[obstacle]\nshape = {{ kind = \"asymmetric_aerofoil\", r1 = 3, r2 = 0.75, theta1_degrees = 30 }}\n\
-             area_ratio = 2\ncentre = [0.45, 0.3]\nincidence_degrees = -90\ngrowth_steps = 3\n\
-             [run]\niterations = 40\ntransient = 39\narea_step = 1e-3\n"
-        ))
-        .unwrap();
-        let f = s.flow_spec();
-        assert_eq!((f.iterations, f.transient, f.area_step), (40, 39, 1e-3));
-        let o = f.obstacle.unwrap();
-        assert_eq!(o.shape, Shape::AsymmetricAerofoil { r1: 3.0, r2: 0.75, theta1: 30f64.to_radians() });
-        assert_eq!((o.area_ratio, o.centre, o.growth_steps), (2.0, Vec2::new(0.45, 0.3), 3));
-        assert!((o.incidence + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
-        // The foam and solver keys reach the flow spec as they reach foam_spec and solver_options.
-        assert_eq!(f.foam.bubbles, 30);
-        assert_eq!(f.solver.max_newton_steps, s.solver_options().max_newton_steps);
-
-        for (shape, expected) in [
-            ("{ kind = \"circle\" }", Shape::Circle),
-            ("{ kind = \"horizontal_stadium\" }", Shape::HorizontalStadium),
-            ("{ kind = \"vertical_stadium\" }", Shape::VerticalStadium),
-            ("{ kind = \"rounded_square\", corner_fraction = 0.25 }", Shape::RoundedSquare { corner_fraction: 0.25 }),
-            ("{ kind = \"diamond\", corner_fraction = 0.2 }", Shape::Diamond { corner_fraction: 0.2 }),
-            ("{ kind = \"diamond_circle\" }", Shape::DiamondCircle { corner_fraction: 0.125 }),
-            (
-                "{ kind = \"symmetric_aerofoil\", r1 = 1, r2 = 0.5, l = 3.4 }",
-                Shape::SymmetricAerofoil { r1: 1.0, r2: 0.5, l: 3.4 },
-            ),
-            (
-                "{ kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = 0.17, upper = 3.46, height = 1.59 }",
-                Shape::flat_bottomed_figure_7b(),
-            ),
-            (
-                "{ kind = \"rounded_polygon\", corners = [[0, 0], [2, 0], [1, 1.5]], radius = 0.1 }",
-                Shape::RoundedPolygon {
-                    corners: vec![Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(1.0, 1.5)],
-                    radius: 0.1,
-                },
-            ),
-            ("{ kind = \"ellipse\", aspect = 3, tolerance = 1e-3 }", Shape::Ellipse { aspect: 3.0, tolerance: 1e-3 }),
-        ] {
-            let s = parse(&format!("{MINIMAL}[obstacle]\nshape = {shape}\narea_ratio = 2\n")).unwrap();
-            assert_eq!(s.flow_spec().obstacle.unwrap().shape, expected, "{shape}");
-            assert_eq!(s.obstacle.as_ref().unwrap().shape.to_shape(), expected);
-        }
-    }
-
-    #[test]
-    fn bad_obstacle_and_run_values_are_named_with_their_key_path() {
-        let obstacle = |body: &str| format!("{MINIMAL}[obstacle]\n{body}\n");
-        let circle = "shape = { kind = \"circle\" }";
-        let cases: Vec<(String, &str)> = vec![
-            (obstacle(&format!("{circle}\narea_ratio = 0")), "obstacle.area_ratio = 0:"),
-            (obstacle(&format!("{circle}\narea_ratio = nan")), "obstacle.area_ratio = NaN:"),
-            // 200 bubble areas: a circle of diameter 0.71 in a channel 0.8 wide, 1 long but 30
-            // bubbles, so A_b = 0.0267 and the circle is far too big.
-            (obstacle(&format!("{circle}\narea_ratio = 20")), "obstacle.area_ratio = 20: the obstacle (x from"),
-            (obstacle(&format!("{circle}\narea_ratio = 1\ncentre = [0.5, 0.05]")), "move obstacle.centre"),
-            (obstacle(&format!("{circle}\narea_ratio = 1\ncentre = [0.01, 0.4]")), "obstacle.area_ratio = 1:"),
-            (obstacle(&format!("{circle}\narea_ratio = 1\ncentre = [inf, 0.4]")), "obstacle.centre = [inf, 0.4]:"),
-            (
-                obstacle(&format!("{circle}\narea_ratio = 1\nincidence_degrees = nan")),
-                "obstacle.incidence_degrees = NaN:",
-            ),
-            (obstacle(&format!("{circle}\narea_ratio = 1\ngrowth_steps = 0")), "obstacle.growth_steps = 0:"),
-            (
-                obstacle("shape = { kind = \"rounded_square\", corner_fraction = 0.5 }\narea_ratio = 1"),
-                "obstacle.shape.corner_fraction = 0.5:",
-            ),
-            (
-                obstacle("shape = { kind = \"diamond\", corner_fraction = 0 }\narea_ratio = 1"),
-                "obstacle.shape.corner_fraction = 0:",
-            ),
-            (
-                obstacle("shape = { kind = \"symmetric_aerofoil\", r1 = -1, r2 = 1, l = 3 }\narea_ratio = 1"),
-                "obstacle.shape.r1 = -1:",
-            ),
-            (
-                obstacle("shape = { kind = \"symmetric_aerofoil\", r1 = 2, r2 = 0.5, l = 1 }\narea_ratio = 1"),
-                "obstacle.shape.l = 1: must exceed |r1 - r2| = 1.5",
-            ),
-            (
-                obstacle(
-                    "shape = { kind = \"asymmetric_aerofoil\", r1 = 3, r2 = 0.75, theta1_degrees = 180 }\narea_ratio = 1",
-                ),
-                "obstacle.shape.theta1_degrees = 180:",
-            ),
-            (
-                obstacle(
-                    "shape = { kind = \"asymmetric_aerofoil\", r1 = 3, r2 = 0, theta1_degrees = 30 }\narea_ratio = 1",
-                ),
-                "obstacle.shape.r2 = 0:",
-            ),
-            (
-                obstacle(
-                    "shape = { kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = 0.17, upper = 0.3, height = 1.59 }\n\
-                     area_ratio = 1",
-                ),
-                // The shape as written (keys after `kind` in the TOML library's order), then why.
-                "obstacle.shape = { kind = \"flat_bottomed_aerofoil\", ",
-            ),
-            (
-                obstacle(
-                    "shape = { kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = -0.17, upper = 3, height = 1 }\n\
-                     area_ratio = 1",
-                ),
-                "obstacle.shape.trailing = -0.17:",
-            ),
-            (
-                obstacle(
-                    "shape = { kind = \"flat_bottomed_aerofoil\", leading = 0.41, trailing = 0.17, upper = 0.3, height = 1.59 }\n\
-                     area_ratio = 1",
-                ),
-                "}: cannot build the outline: impossible shape: the upper radius must exceed both edge radii",
-            ),
-            (
-                obstacle(
-                    "shape = { kind = \"rounded_polygon\", corners = [[0, 0], [1, 0]], radius = 0.1 }\narea_ratio = 1",
-                ),
-                "obstacle.shape.corners = [[0.0, 0.0], [1.0, 0.0]]: need at least 3 corners",
-            ),
-            (
-                obstacle(
-                    "shape = { kind = \"rounded_polygon\", corners = [[0, 0], [1, 0], [0, 1]], radius = 0 }\narea_ratio = 1",
-                ),
-                "obstacle.shape.radius = 0:",
-            ),
-            (
-                // Clockwise corners.
-                obstacle(
-                    "shape = { kind = \"rounded_polygon\", corners = [[0, 0], [0, 1], [1, 0]], radius = 0.1 }\narea_ratio = 1",
-                ),
-                "cannot build the outline: impossible shape: corner 0 is not convex",
-            ),
-            (obstacle("shape = { kind = \"ellipse\", aspect = 0.5 }\narea_ratio = 1"), "obstacle.shape.aspect = 0.5:"),
-            (
-                obstacle("shape = { kind = \"ellipse\", aspect = 2, tolerance = 0 }\narea_ratio = 1"),
-                "obstacle.shape.tolerance = 0:",
-            ),
-            (format!("{MINIMAL}[run]\niterations = 0\n"), "run.iterations = 0:"),
-            (
-                format!("{MINIMAL}[run]\niterations = 10\ntransient = 10\n"),
-                "run.transient = 10: must be below run.iterations = 10",
-            ),
-            (format!("{MINIMAL}[run]\niterations = 100\n"), "run.transient = 600:"),
-            (format!("{MINIMAL}[run]\narea_step = 0\n"), "run.area_step = 0:"),
-            (format!("{MINIMAL}[run]\narea_step = -5e-4\n"), "run.area_step = -0.0005:"),
-        ];
-        for (text, expected) in cases {
-            let e = err(&text);
-            assert!(e.contains(expected), "expected `{expected}` in: {e}");
-            assert!(e.contains("test.toml"), "{e}");
-        }
-        // A bad channel is reported, and the obstacle is not built on it.
-        let e = err(
-            "[channel]\nlength = -1.0\nwidth = 0.8\n[foam]\nbubbles = 30\n[obstacle]\nshape = { kind = \"circle\" }\narea_ratio = 1\n",
-        );
-        assert!(e.contains("channel.length = -1:") && !e.contains("obstacle"), "{e}");
-        // The margin is one T1 length: a circle touching the wall zone fails with the default
-        // t1_length and fits with t1_length = 0.
-        let near = "[obstacle]\nshape = { kind = \"circle\" }\narea_ratio = 1\ncentre = [0.5, 0.0927]\n";
-        // Radius sqrt(0.8 / 30 / pi) = 0.09213: the bottom is at 0.00057, inside 1e-3 of the wall.
-        assert!(err(&format!("{MINIMAL}{near}")).contains("topology.t1_length = 0.001"));
-        assert!(parse(&format!("{MINIMAL}{near}[topology]\nt1_length = 0\n")).is_ok());
-    }
-
-    #[test]
     fn unknown_obstacle_and_run_keys_are_named() {
         for (text, key) in [
             (format!("{MINIMAL}[obstacle]\nshape = {{ kind = \"circle\" }}\narea_ratio = 2\nradius = 1\n"), "radius"),
@@ -1458,36 +812,6 @@ mod tests {
             "{MINIMAL}[obstacle]\nshape = {{ kind = \"symmetric_aerofoil\", r1 = 1, r2 = 1 }}\narea_ratio = 2\n"
         ));
         assert!(e.contains("`l`"), "{e}");
-    }
-
-    /// The cross-sections quoted in the scenes' comments, in units of the bubble diameter
-    /// `d_b = sqrt(4 A_b / pi)`.
-    #[test]
-    fn the_scenes_cross_sections_are_as_their_comments_say() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-        let height = |name: &str| {
-            let s = Scene::load(dir.join(name)).unwrap();
-            let o = s.flow_spec().obstacle.unwrap();
-            let outline = outline::build(&o.shape, o.area_ratio * s.mean_bubble_area(), o.centre, o.incidence).unwrap();
-            let (lo, hi) = outline.bounds();
-            (hi.y - lo.y) / (4.0 * s.mean_bubble_area() / std::f64::consts::PI).sqrt()
-        };
-        for (name, expected) in [
-            ("circle.toml", 10f64.sqrt()),
-            ("horizontal-stadium.toml", 2.10),
-            ("vertical-stadium.toml", 4.19),
-            ("rounded-square.toml", 2.82),
-            ("diamond.toml", 3.70),
-            ("diamond-circle-tip-downstream.toml", 3.07),
-            ("diamond-circle-tip-upstream.toml", 3.07),
-            ("ellipse-45.toml", 4.61),
-            ("symmetric-aerofoil.toml", 2.10),
-            ("asymmetric-aerofoil.toml", 2.00),
-            ("flat-bottomed-aerofoil.toml", 1.68),
-        ] {
-            let h = height(name);
-            assert!((h - expected).abs() < 0.006, "{name}: H/d_b = {h}, the comment says {expected}");
-        }
     }
 
     #[test]
