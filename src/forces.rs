@@ -17,6 +17,7 @@
 use crate::geometry::Vec2;
 use crate::geometry::arc::cross;
 use crate::geometry::outline::Outline;
+use crate::network::{Boundary, Network, Side};
 use serde::Serialize;
 
 /// One bubble's contact with the obstacle: the outline stretch from `start` to `end` (arc
@@ -89,6 +90,22 @@ pub fn obstacle_forces(
         torque_pressure,
         torque: torque_network + torque_pressure,
     }
+}
+
+/// Forces on the network's obstacle with bubble pressures `pressures`; `None` without obstacle.
+pub fn network_obstacle_forces(net: &Network, pressures: &[f64]) -> Option<ObstacleForces> {
+    let outline = net.obstacle.as_ref()?;
+    let feet: Vec<f64> = net.vertices.iter().filter_map(|v| v.anchor.obstacle_s()).collect();
+    let mut contacts = Vec::new();
+    for (b, bubble) in net.bubbles.iter().enumerate() {
+        for &side in &bubble.sides {
+            if let Side::Contact { boundary: Boundary::Obstacle, from, to, .. } = side {
+                let (_, s_from, s_to) = net.obstacle_contact(from, to);
+                contacts.push(ObstacleContact { start: s_to, end: s_from, pressure: pressures[b] });
+            }
+        }
+    }
+    Some(obstacle_forces(outline, net.gamma, &feet, &contacts, outline.centroid()))
 }
 
 #[cfg(test)]

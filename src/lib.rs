@@ -5,6 +5,7 @@
 // Checks like `!(x > 0.0)` are meant to catch NaN too; they stay as written.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod counters;
 pub mod diagnostics;
 pub mod evolver;
 pub mod flow;
@@ -12,6 +13,7 @@ pub mod forces;
 pub mod generate;
 pub mod geometry;
 pub mod network;
+pub mod push;
 pub mod recording;
 pub mod scene;
 pub mod solver;

@@ -314,6 +314,7 @@ fn record_relaxed(
         force_residual: report.force_residual,
         area_residual: report.area_residual,
         seconds,
+        stages: report.counters.clone(),
     };
     if rec.has(Topic::Solver.name()) {
         rec.write(Topic::Solver.name(), 0, recording::convert::solver_stats(&record))?;
@@ -1211,6 +1212,7 @@ mod tests {
             force_residual: 1e-11,
             area_residual: 1e-14,
             seconds: 0.04,
+            ..Default::default()
         }
     }
 

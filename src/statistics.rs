@@ -284,6 +284,7 @@ mod tests {
             force_residual: 1e-11,
             area_residual: 1e-14,
             seconds: 0.05,
+            ..Default::default()
         }
     }
 

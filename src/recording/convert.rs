@@ -1,11 +1,12 @@
 //! The simulation's state as recording messages, and back (a checkpoint's network for resume).
 use super::proto;
+use crate::counters::{StageCounters, Timer};
 use crate::flow::{Equilibrium, FlowState, IterationRecord};
 use crate::geometry::Vec2;
 use crate::geometry::domain::{Domain, Wall, YBoundary};
 use crate::geometry::outline::{Outline, Piece};
 use crate::network::{Anchor, Boundary, Bubble, Film, Network, Side, Vertex};
-use crate::solver::PushConstraint;
+use crate::push::{Multipliers, PushConstraint};
 use crate::topology::{ChangeEvent, ChangeKind};
 
 /// Why a message cannot be turned back into a state.
@@ -278,6 +279,44 @@ pub fn record_from(s: &proto::SolverStats, f: Option<&proto::Forces>) -> Iterati
         force_residual: s.force_residual,
         area_residual: s.area_residual,
         seconds: s.wall_seconds,
+        stages: s.stage_seconds.as_ref().map(stages_from).unwrap_or_default(),
+    }
+}
+
+/// Wall time by stage, in seconds.
+pub fn stage_seconds(c: &StageCounters) -> proto::StageSeconds {
+    proto::StageSeconds {
+        predict: c.predict.seconds(),
+        push: c.push.seconds(),
+        relax: c.relax.seconds(),
+        evaluate: c.evaluate.seconds(),
+        symbolic: c.symbolic.seconds(),
+        factorise: c.factorise.seconds(),
+        solve: c.solve.seconds(),
+        line_search: c.line_search.seconds(),
+        topology: c.topology.seconds(),
+        pinch_off: c.pinch_off.seconds(),
+        seam: c.seam.seconds(),
+        forces: c.forces.seconds(),
+    }
+}
+
+/// The inverse of [`stage_seconds`] (to the nanosecond; negative or non-finite figures as 0).
+pub fn stages_from(s: &proto::StageSeconds) -> StageCounters {
+    let t = Timer::from_seconds;
+    StageCounters {
+        predict: t(s.predict),
+        push: t(s.push),
+        relax: t(s.relax),
+        evaluate: t(s.evaluate),
+        symbolic: t(s.symbolic),
+        factorise: t(s.factorise),
+        solve: t(s.solve),
+        line_search: t(s.line_search),
+        topology: t(s.topology),
+        pinch_off: t(s.pinch_off),
+        seam: t(s.seam),
+        forces: t(s.forces),
     }
 }
 
@@ -297,6 +336,7 @@ pub fn solver_stats(r: &IterationRecord) -> proto::SolverStats {
         pinch_off: t.pinch_off as u32,
         wall_seconds: r.seconds,
         push_pressure_jump: r.push_pressure_jump,
+        stage_seconds: Some(stage_seconds(&r.stages)),
     }
 }
 
@@ -329,12 +369,12 @@ pub fn checkpoint(state: &FlowState) -> proto::Checkpoint {
         network: Some(network(&state.net)),
         push_offsets: state.push.offsets.clone(),
         push_target: state.push.target,
-        multipliers: state.multipliers.clone(),
+        multipliers: state.multipliers.values().to_vec(),
         seam_x: state.seam_x,
         history: state
             .history
             .iter()
-            .map(|h| proto::PastEquilibrium { network: Some(network(&h.net)), multipliers: h.multipliers.clone() })
+            .map(|h| proto::PastEquilibrium { network: Some(network(&h.net)), multipliers: h.multipliers.values().to_vec() })
             .collect(),
     }
 }
@@ -350,7 +390,8 @@ pub fn state_from(m: &proto::Checkpoint, like: &Network) -> Result<FlowState, Co
         iteration: m.iteration as usize,
         net: net(network)?,
         push: PushConstraint { offsets: m.push_offsets.clone(), target: m.push_target },
-        multipliers: m.multipliers.clone(),
+        // A run's multipliers are always pushed (pressures, then mu).
+        multipliers: Multipliers::from_values(m.multipliers.clone(), true),
         seam_x: m.seam_x,
         history: m
             .history
@@ -362,7 +403,7 @@ pub fn state_from(m: &proto::Checkpoint, like: &Network) -> Result<FlowState, Co
                         m.iteration
                     )));
                 };
-                Ok(Equilibrium { net: net(n)?, multipliers: h.multipliers.clone() })
+                Ok(Equilibrium { net: net(n)?, multipliers: Multipliers::from_values(h.multipliers.clone(), true) })
             })
             .collect::<Result<_, _>>()?,
     })

@@ -8,10 +8,13 @@
 pub mod assemble;
 pub mod dofs;
 pub mod kkt;
-pub mod moment;
 pub mod timing;
 
+pub use crate::push::{Multipliers, PushConstraint, moment};
+
+use crate::counters::StageCounters;
 use crate::network::{Anchor, Boundary, FilmId, Network, Side};
+use crate::push::follow;
 use crate::topology::{self, PassCounts};
 use assemble::Evaluation;
 use dofs::{DofMap, Pin, State};
@@ -31,22 +34,9 @@ pub struct SolverOptions {
     /// A film (or boundary contact) shorter than this undergoes a T1 (or contact change); 0
     /// disables topological changes.
     pub t1_length: f64,
-    /// An optional push: a constraint on the x-moment of a fundamental domain (REFERENCE section
-    /// 6, "the push without an explicit line"). `None`: no push.
+    /// An optional push: a constraint on the x-moment of a fundamental domain ([`crate::push`]).
+    /// `None`: no push.
     pub push: Option<PushConstraint>,
-}
-
-/// The push constraint `x_moment(net, offsets) = target` ([`moment::x_moment`]). It fixes the
-/// rigid x translation of the foam (a shift dx changes M by A_total dx), so the x pin is dropped.
-/// The offsets are carried through topological changes and wraps during the relaxation
-/// ([`moment::follow_offsets`]); the carried offsets are reported in
-/// [`RelaxReport::push_offsets`] and are the ones to use afterwards.
-#[derive(Clone, Debug)]
-pub struct PushConstraint {
-    /// Per-bubble period offsets of the fundamental domain.
-    pub offsets: Vec<i32>,
-    /// Target of the domain's x-moment.
-    pub target: f64,
 }
 
 impl Default for SolverOptions {
@@ -84,6 +74,9 @@ pub struct RelaxReport {
     pub push_pressure_jump: Option<f64>,
     /// The push offsets carried to the final network (after its topological changes and wrap).
     pub push_offsets: Option<Vec<i32>>,
+    /// Wall time of the relaxation by stage (`relax` and the Newton work; the other stages are
+    /// the flow's).
+    pub counters: StageCounters,
 }
 
 impl RelaxReport {
@@ -176,7 +169,7 @@ pub fn relax(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, Sol
 pub fn relax_from(
     net: &mut Network,
     opts: &SolverOptions,
-    multipliers: Option<&[f64]>,
+    multipliers: Option<&Multipliers>,
 ) -> Result<RelaxReport, SolverError> {
     relax_in(net, opts, multipliers, &mut Workspace::default())
 }
@@ -190,6 +183,26 @@ pub struct Workspace {
     rhs: Vec<f64>,
     p_new: Vec<f64>,
     base: State,
+    kkt: KktState,
+    /// Wall time of the last relaxation by stage.
+    counters: StageCounters,
+}
+
+impl Workspace {
+    /// Wall time by stage of the last relaxation in this workspace, finished or failed.
+    pub fn counters(&self) -> &StageCounters {
+        &self.counters
+    }
+
+    /// How the KKT pattern was last analysed (`None` before any analysis).
+    pub(crate) fn last_analysis(&self) -> Option<Reanalysis> {
+        self.kkt.last
+    }
+}
+
+/// The KKT analysis a workspace keeps across Newton steps, topologies and relaxations.
+#[derive(Default)]
+struct KktState {
     kkt: Option<KktPattern>,
     /// The KKT entries and number of primal unknowns `kkt` was last analysed or updated for.
     entries: Vec<(usize, usize)>,
@@ -200,13 +213,30 @@ pub struct Workspace {
     /// without shift (so with the inertia of a minimum): a later relaxation of the same topology
     /// can use it to precondition its first solve instead of factorising.
     factor_kept: bool,
+    /// How the last analysis went.
+    last: Option<Reanalysis>,
 }
 
-/// [`relax_from`] reusing `ws` from earlier relaxations (of this or any network).
+/// [`relax_from`] reusing `ws` from earlier relaxations (of this or any network). The report's
+/// counters (and [`Workspace::counters`], also after a failure) time its stages.
 pub fn relax_in(
     net: &mut Network,
     opts: &SolverOptions,
-    multipliers: Option<&[f64]>,
+    multipliers: Option<&Multipliers>,
+    ws: &mut Workspace,
+) -> Result<RelaxReport, SolverError> {
+    ws.counters = StageCounters::default();
+    ws.counters.relax.start();
+    let out = relax_in_stages(net, opts, multipliers, ws);
+    ws.counters.relax.pause();
+    out.map(|report| RelaxReport { counters: ws.counters.clone(), ..report })
+}
+
+/// [`relax_in`] without its timing: the stages towards far targets, then the real problem.
+fn relax_in_stages(
+    net: &mut Network,
+    opts: &SolverOptions,
+    multipliers: Option<&Multipliers>,
     ws: &mut Workspace,
 ) -> Result<RelaxReport, SolverError> {
     // The areas are needed below anyway: checked here rather than in `validate`.
@@ -222,7 +252,7 @@ pub fn relax_in(
     }
     let n_mult = net.bubbles.len() + push.is_some() as usize;
     let mut p = match multipliers {
-        Some(m) if m.len() == n_mult && m.iter().all(|x| x.is_finite()) => m.to_vec(),
+        Some(m) if m.len() == n_mult && m.values().iter().all(|x| x.is_finite()) => m.values().to_vec(),
         _ => vec![0.0; n_mult],
     };
     // Pressures are defined up to a constant, but the solver's are those with the last (dropped)
@@ -264,6 +294,66 @@ pub fn relax_in(
     Ok(report)
 }
 
+/// Progress lines on stderr, one per Newton event, when `FOAMFLOW_TRACE` is set; nothing
+/// otherwise (the lines are not even formatted).
+struct Trace {
+    on: bool,
+}
+
+impl Trace {
+    fn from_env() -> Trace {
+        Trace { on: std::env::var_os("FOAMFLOW_TRACE").is_some() }
+    }
+
+    /// `step {step}: {line}`.
+    fn line(&self, step: usize, line: impl FnOnce() -> String) {
+        if self.on {
+            eprintln!("step {step}: {}", line());
+        }
+    }
+
+    /// A part of a later line that must be computed now.
+    fn capture(&self, part: impl FnOnce() -> String) -> Option<String> {
+        self.on.then(part)
+    }
+}
+
+/// The residuals of a Newton iterate: largest force (units of gamma) and relative area error.
+#[derive(Clone, Copy)]
+struct Residuals {
+    force: f64,
+    area: f64,
+}
+
+/// What the Newton steps of one topology share: its unknowns and the state of its analysis.
+struct TopologySteps {
+    dofs: DofMap,
+    /// Whether this topology's KKT pattern has been analysed (or found unchanged).
+    analysed: bool,
+    /// Whether the factorisation in the workspace is this topology's and still worth reusing.
+    fresh_factor: bool,
+    /// The force residual when the factorisation was last used.
+    last_force: f64,
+    /// Weight of the constraint violation in the l1 merit function (never decreases).
+    merit_weight: f64,
+    /// Last diagonal shift of the primal block that gave a minimum's inertia.
+    shift: f64,
+    /// Whether the evaluation holds the accepted line-search trial's evaluation of the current
+    /// state (no KKT entries): the next step starts from it, and only a factorisation needs more.
+    at_trial: bool,
+}
+
+/// How a line search ended.
+struct LineSearch {
+    accepted: bool,
+    alpha: f64,
+    slope: f64,
+    /// What blocked it and can change topology instead.
+    blockers: Blockers,
+    /// The trace's energy and worst area error before the step.
+    base_trace: Option<String>,
+}
+
 /// Newton iterations (with topological changes) from the current state and pressure estimates
 /// `p` to the targets in the network, within `max_steps`. With a push, `p` ends with its
 /// multiplier and `push.offsets` is carried through every change of the network.
@@ -275,308 +365,470 @@ fn newton(
     max_steps: usize,
     ws: &mut Workspace,
 ) -> Result<RelaxReport, SolverError> {
-    let trace = std::env::var_os("FOAMFLOW_TRACE").is_some();
     let nb = net.bubbles.len();
     // The push fixes the rigid x translation itself, an obstacle both.
     let free = net.obstacle.is_none();
-    let pin = Pin { x: free && push.is_none(), y: free && net.domain.is_periodic_y() };
-    let moment_scale = net.domain.lx * net.bubbles.iter().map(|b| b.target_area).sum::<f64>();
-    let area_tolerance = opts.area_tolerance.max(area_floor(net));
-    let mut steps = 0usize;
-    let mut counts = PassCounts::default();
-    let (mut best_area, mut stale) = (f64::INFINITY, 0usize);
-    // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of films
-    // can swap back and forth for ever.
-    let mut forced_budget = 16 + net.films.len() / 4;
-    let Workspace { ev, grad, rhs, p_new, base, kkt, entries, analysed_primal, ordering_reuses, factor_kept } = ws;
+    let mut newton = Newton {
+        trace: Trace::from_env(),
+        nb,
+        pin: Pin { x: free && push.is_none(), y: free && net.domain.is_periodic_y() },
+        moment_scale: net.domain.lx * net.bubbles.iter().map(|b| b.target_area).sum::<f64>(),
+        area_tolerance: opts.area_tolerance.max(area_floor(net)),
+        max_steps,
+        steps: 0,
+        counts: PassCounts::default(),
+        best_area: f64::INFINITY,
+        stale: 0,
+        // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of
+        // films can swap back and forth for ever.
+        forced_budget: 16 + net.films.len() / 4,
+        net,
+        opts,
+        p,
+        push,
+        ws,
+    };
     loop {
-        // One topology: analyse once, then Newton steps until converged or the topology changes.
-        let mut dofs = DofMap::with_push(net, pin, push.is_some());
-        let mut analysed = false;
-        // Whether the factorisation in `kkt` is this topology's and still worth reusing, and the
-        // force residual when it was last used.
-        let mut fresh_factor = false;
-        let mut last_force = f64::INFINITY;
-        let mut merit_weight = 0.0f64;
-        let mut shift = 0.0f64;
-        ev.forget_push_constant_if_changed(net, push.as_ref().map(|c| &c.offsets[..]));
-        // Whether `ev` holds the accepted line-search trial's evaluation of the current state
-        // (no KKT entries): the next step starts from it, and only a factorisation needs more.
-        let mut at_trial = false;
+        if let Some(report) = newton.one_topology()? {
+            return Ok(report);
+        }
+    }
+}
+
+/// A Newton run: the problem, the workspace, and what is carried from one topology to the next.
+struct Newton<'a> {
+    net: &'a mut Network,
+    opts: &'a SolverOptions,
+    p: &'a mut [f64],
+    push: &'a mut Option<PushConstraint>,
+    ws: &'a mut Workspace,
+    trace: Trace,
+    nb: usize,
+    pin: Pin,
+    moment_scale: f64,
+    area_tolerance: f64,
+    max_steps: usize,
+    steps: usize,
+    counts: PassCounts,
+    /// Best area residual so far, and the steps since it last halved.
+    best_area: f64,
+    stale: usize,
+    forced_budget: usize,
+}
+
+impl Newton<'_> {
+    /// One topology: analyse once, then Newton steps until converged (the report) or until a
+    /// topological change ends the topology (`None`).
+    fn one_topology(&mut self) -> Result<Option<RelaxReport>, SolverError> {
+        let mut t = TopologySteps {
+            dofs: DofMap::with_push(self.net, self.pin, self.push.is_some()),
+            analysed: false,
+            fresh_factor: false,
+            last_force: f64::INFINITY,
+            merit_weight: 0.0,
+            shift: 0.0,
+            at_trial: false,
+        };
+        self.ws.ev.forget_push_constant_if_changed(self.net, self.push.as_ref().map(|c| &c.offsets[..]));
         loop {
-            let push_target = push.as_ref().map(|c| (&c.offsets[..], c.target));
-            if !at_trial {
-                dofs.refresh(net);
-                ev.evaluate_with_push(net, &dofs, p, push_target);
+            if !t.at_trial {
+                self.ws.counters.evaluate.start();
+                t.dofs.refresh(self.net);
+                self.ws.ev.evaluate_with_push(self.net, &t.dofs, self.p, push_target(self.push));
+                self.ws.counters.evaluate.pause();
             }
-            let assembled = !at_trial;
-            ev.lagrangian_gradient(p, grad);
-            let force_residual = force_residual(net, &dofs, grad);
-            // The dropped bubble's area is implied by all the others, so its error collects the
-            // round-off of every area sum: it is held to the tolerance times sqrt(number of
-            // bubbles) (independent roundings add in quadrature).
-            let relative = |b: usize| ev.area_error[b].abs() / net.bubbles[b].target_area;
-            let area_residual =
-                (0..nb.saturating_sub(1)).fold((ev.push_error / moment_scale).abs(), |m, b| m.max(relative(b)));
-            let area_residual = if nb > 0 { area_residual.max(relative(nb - 1) / (nb as f64).sqrt()) } else { 0.0 };
-            if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
-                return Err(SolverError::NotFinite { step: steps });
+            let assembled = !t.at_trial;
+            let r = self.residuals(&t.dofs)?;
+            if self.converged(r) {
+                return Ok(Some(self.report(r)));
             }
-            // Newton's last digits of the areas can sit in the round-off of the solve: a residual
-            // within ten times the tolerance that has stopped improving counts as converged.
-            if area_residual < 0.5 * best_area {
-                best_area = area_residual;
-                stale = 0;
-            } else {
-                stale += 1;
-            }
-            let areas_done = area_residual <= area_tolerance
-                || (stale >= STALE_STEPS && area_residual <= ROUNDOFF_MARGIN * area_tolerance);
-            if force_residual <= opts.force_tolerance && areas_done {
-                let mean = p[..nb].iter().sum::<f64>() / nb as f64;
-                let pressures = p[..nb].iter().map(|x| x - mean).collect();
-                follow(net, push, |net| net.wrap_into_cell());
-                let mu = push.as_ref().map(|_| p[nb]);
-                return Ok(RelaxReport {
-                    newton_steps: steps,
-                    topology: counts,
-                    energy: ev.energy,
-                    pressures,
-                    force_residual,
-                    area_residual,
-                    push_multiplier: mu,
-                    push_pressure_jump: mu.map(|m| net.domain.lx * m),
-                    push_offsets: push.as_ref().map(|c| c.offsets.clone()),
+            if self.steps >= self.max_steps {
+                return Err(SolverError::NoConvergence {
+                    steps: self.steps,
+                    force_residual: r.force,
+                    area_residual: r.area,
                 });
             }
-            if steps >= max_steps {
-                return Err(SolverError::NoConvergence { steps, force_residual, area_residual });
-            }
-            steps += 1;
-            let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
-            // Near convergence the last factorisation still describes the KKT matrix to the size
-            // of the last step: one chord step with it (right-hand side: the Lagrangian's
-            // gradient, dual part an increment of the multipliers) converges as fast as a Newton
-            // step would at that point, without factorising again.
-            // Chord steps go on while each cuts the force residual tenfold (the old matrix is
-            // still close); otherwise factorise again.
-            let chord = fresh_factor
-                && shift == 0.0
-                && force_residual < CHORD_FORCE
-                && area_residual < CHORD_AREA
-                && force_residual < 0.1 * last_force;
-            last_force = force_residual;
-            if !chord {
-                if !assembled {
-                    ev.evaluate_with_push(net, &dofs, p, push_target);
+            self.steps += 1;
+            let chord = self.direction(&mut t, r, assembled)?;
+            let mut search = self.line_search(&mut t);
+            let steps = self.steps;
+            if !search.accepted {
+                self.ws.base.restore(self.net);
+                self.trace.line(steps, || {
+                    format!(
+                        "line search failed; blockers: films {:?}, contacts {:?}",
+                        search.blockers.films, search.blockers.contacts
+                    )
+                });
+                // Blocked by short films or contacts the step would push through zero or into
+                // the obstacle: change their topology instead and carry on.
+                if self.forced(&mut search.blockers)? {
+                    self.trace.line(steps, || "line search blocked; topological changes instead".into());
+                    return Ok(None);
                 }
-                // The KKT analysis survives topological changes and relaxations (`KktPattern::update`):
-                // an unchanged pattern (a quasistatic sequence repeats it until its topology changes)
-                // needs nothing; after a T1 (same unknowns, a few entries moved) the symbolic
-                // factorisation is kept when the new entries lie in its structure; otherwise it is
-                // redone in the same elimination order, at most ORDERING_REUSES times in a row and
-                // while the fill stays close to the fresh order's (it grows with each swap), and in a
-                // new order when the unknowns change (contact changes).
-                let same = || kkt.is_some() && *analysed_primal == dofs.n_primal && *entries == ev.entries;
-                if !analysed && !same() {
-                    let done = match kkt.as_mut() {
-                        Some(k) => k
-                            .update(dofs.n, dofs.n_primal, &ev.entries, *ordering_reuses < ORDERING_REUSES)
-                            .map_err(|e| factorisation(e.to_string()))?,
-                        None => {
-                            let k = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None)
-                                .map_err(|e| factorisation(e.to_string()))?;
-                            *kkt = Some(k);
-                            Reanalysis::Fresh
-                        }
-                    };
-                    *ordering_reuses = match done {
-                        Reanalysis::Mapped | Reanalysis::Extended => *ordering_reuses,
-                        Reanalysis::ReusedOrder => *ordering_reuses + 1,
-                        Reanalysis::Fresh => 0,
-                    };
-                    entries.clone_from(&ev.entries);
-                    *analysed_primal = dofs.n_primal;
-                    *factor_kept = false;
-                    if trace {
-                        let size = kkt.as_ref().map_or(0, KktPattern::factor_len);
-                        eprintln!("step {steps}: KKT analysis {done:?}, factor of {size} values");
-                    }
-                }
-                analysed = true;
+                return Err(SolverError::LineSearch {
+                    step: steps,
+                    reason: format!(
+                        "no decrease of the merit function along the Newton direction (slope {:.3e})",
+                        search.slope
+                    ),
+                });
             }
-            let pat = kkt.as_mut().expect("analysed above");
-            // Increment form: the right-hand side is the current residual, the solution the step
-            // and minus the change of the multipliers, so that the solve's relative error is
-            // relative to the residual (which the step removes), not to the gradient and the
-            // pressures themselves.
-            let fill_rhs = |rhs: &mut Vec<f64>| {
-                rhs.clear();
-                rhs.extend(grad.iter().map(|g| -g));
-                rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
-                if dofs.push.is_some() {
-                    rhs.push(-ev.push_error);
+            t.at_trial = true;
+            let alpha = search.alpha;
+            if let Some(line) = &search.base_trace {
+                let kind = if chord { " (chord)" } else { "" };
+                let (force_residual, area_residual, shift) = (r.force, r.area, t.shift);
+                self.trace.line(steps, || {
+                    format!(
+                        "{line} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}{kind}"
+                    )
+                });
+            }
+            for (pb, pn) in self.p.iter_mut().zip(self.ws.p_new.iter()) {
+                *pb += alpha * (pn - *pb);
+            }
+            if self.topology_changes(alpha, &mut search.blockers)? {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// The Lagrangian's gradient (into the workspace) and the residuals of the evaluated state.
+    fn residuals(&mut self, dofs: &DofMap) -> Result<Residuals, SolverError> {
+        let (net, ev, nb) = (&*self.net, &self.ws.ev, self.nb);
+        ev.lagrangian_gradient(self.p, &mut self.ws.grad);
+        let force_residual = force_residual(net, dofs, &self.ws.grad);
+        // The dropped bubble's area is implied by all the others, so its error collects the
+        // round-off of every area sum: it is held to the tolerance times sqrt(number of
+        // bubbles) (independent roundings add in quadrature).
+        let relative = |b: usize| ev.area_error[b].abs() / net.bubbles[b].target_area;
+        let area_residual =
+            (0..nb.saturating_sub(1)).fold((ev.push_error / self.moment_scale).abs(), |m, b| m.max(relative(b)));
+        let area_residual = if nb > 0 { area_residual.max(relative(nb - 1) / (nb as f64).sqrt()) } else { 0.0 };
+        if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
+            return Err(SolverError::NotFinite { step: self.steps });
+        }
+        Ok(Residuals { force: force_residual, area: area_residual })
+    }
+
+    /// Whether the residuals meet the tolerances. Newton's last digits of the areas can sit in
+    /// the round-off of the solve: a residual within ten times the tolerance that has stopped
+    /// improving counts as converged.
+    fn converged(&mut self, r: Residuals) -> bool {
+        if r.area < 0.5 * self.best_area {
+            self.best_area = r.area;
+            self.stale = 0;
+        } else {
+            self.stale += 1;
+        }
+        let areas_done = r.area <= self.area_tolerance
+            || (self.stale >= STALE_STEPS && r.area <= ROUNDOFF_MARGIN * self.area_tolerance);
+        r.force <= self.opts.force_tolerance && areas_done
+    }
+
+    /// The report of a converged relaxation (the network wrapped into the cell).
+    fn report(&mut self, r: Residuals) -> RelaxReport {
+        let (p, nb) = (&*self.p, self.nb);
+        let mean = p[..nb].iter().sum::<f64>() / nb as f64;
+        let pressures = p[..nb].iter().map(|x| x - mean).collect();
+        follow(self.net, self.push, |net| net.wrap_into_cell());
+        let mu = self.push.as_ref().map(|_| p[nb]);
+        RelaxReport {
+            newton_steps: self.steps,
+            topology: std::mem::take(&mut self.counts),
+            energy: self.ws.ev.energy,
+            pressures,
+            force_residual: r.force,
+            area_residual: r.area,
+            push_multiplier: mu,
+            push_pressure_jump: mu.map(|m| self.net.domain.lx * m),
+            push_offsets: self.push.as_ref().map(|c| c.offsets.clone()),
+            counters: StageCounters::default(),
+        }
+    }
+
+    /// The Newton step of the evaluated state into `ws.rhs` (the primal step, then minus the
+    /// change of the multipliers): a chord step with the last factorisation, a solve
+    /// preconditioned by a kept one, or a fresh factorisation with inertia control. Whether it
+    /// is a chord step.
+    fn direction(&mut self, t: &mut TopologySteps, r: Residuals, assembled: bool) -> Result<bool, SolverError> {
+        let (force_residual, area_residual) = (r.force, r.area);
+        let steps = self.steps;
+        let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
+        // Near convergence the last factorisation still describes the KKT matrix to the size
+        // of the last step: one chord step with it (right-hand side: the Lagrangian's
+        // gradient, dual part an increment of the multipliers) converges as fast as a Newton
+        // step would at that point, without factorising again.
+        // Chord steps go on while each cuts the force residual tenfold (the old matrix is
+        // still close); otherwise factorise again.
+        let chord = t.fresh_factor
+            && t.shift == 0.0
+            && force_residual < CHORD_FORCE
+            && area_residual < CHORD_AREA
+            && force_residual < 0.1 * t.last_force;
+        t.last_force = force_residual;
+        if !chord {
+            if !assembled {
+                self.ws.counters.evaluate.start();
+                self.ws.ev.evaluate_with_push(self.net, &t.dofs, self.p, push_target(self.push));
+                self.ws.counters.evaluate.pause();
+            }
+            if !t.analysed {
+                self.ws.counters.symbolic.start();
+                let done = self.analyse(&t.dofs);
+                self.ws.counters.symbolic.pause();
+                done?;
+            }
+            t.analysed = true;
+        }
+        let Workspace { ev, grad, rhs, kkt: state, counters, .. } = &mut *self.ws;
+        let pat = state.kkt.as_mut().expect("analysed above");
+        let dofs = &t.dofs;
+        // Increment form: the right-hand side is the current residual, the solution the step
+        // and minus the change of the multipliers, so that the solve's relative error is
+        // relative to the residual (which the step removes), not to the gradient and the
+        // pressures themselves.
+        let fill_rhs = |rhs: &mut Vec<f64>| {
+            rhs.clear();
+            rhs.extend(grad.iter().map(|g| -g));
+            rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
+            if dofs.push.is_some() {
+                rhs.push(-ev.push_error);
+            }
+        };
+        fill_rhs(rhs);
+        // Near an equilibrium of an unchanged topology (a quasistatic iteration without
+        // T1s), the kept factorisation of an earlier matrix preconditions the solve with
+        // the new one: refinement sweeps against the new matrix replace the factorisation.
+        // It is accepted only while each solve cuts the error to PRECONDITIONED_RATE of what
+        // it was or less, i.e. while the old factor's inverse times the new matrix is close
+        // to the identity; then no eigenvalue of the matrices between the two crosses zero, and the
+        // new matrix has the old one's inertia, that of a minimum.
+        let mut preconditioned = false;
+        if !chord && state.factor_kept && force_residual < CHORD_FORCE && area_residual < CHORD_AREA {
+            counters.solve.start();
+            pat.scatter(&ev.values);
+            // What the step must remove of each residual for the next check to pass: a
+            // tenth of the tolerance, as a fraction of the residual now (at least
+            // INCREMENT_ACCURACY, at most PRECONDITIONED_ACCURACY).
+            let needed = |tolerance: f64, residual: f64| {
+                (0.1 * tolerance / residual).clamp(INCREMENT_ACCURACY, PRECONDITIONED_ACCURACY)
+            };
+            let accuracy = [needed(self.opts.force_tolerance, force_residual), needed(self.area_tolerance, area_residual)];
+            let solves = pat.solve_preconditioned(rhs, PRECONDITIONED_SWEEPS, accuracy, PRECONDITIONED_RATE);
+            preconditioned = solves.is_some();
+            if preconditioned {
+                t.fresh_factor = true;
+                // The factor ages with each iteration: once it needs this many solves, the
+                // next attempt would likely fail, so the next step factorises instead.
+                if solves.is_some_and(|k| k >= PRECONDITIONED_RENEW) {
+                    state.factor_kept = false;
+                }
+            } else {
+                state.factor_kept = false;
+                fill_rhs(rhs);
+            }
+            counters.solve.pause();
+            self.trace.line(steps, || format!("kept factorisation as preconditioner: {solves:?} solves"));
+        }
+        if !chord && !preconditioned {
+            // Inertia control: shift the primal block until the factorisation shows a
+            // minimum; start each step from a tenth of the last shift that worked.
+            counters.factorise.start();
+            pat.scatter(&ev.values);
+            let scale = pat.primal_diagonal_scale();
+            let mut shift = if t.shift * 0.1 < 1e-10 * scale { 0.0 } else { t.shift * 0.1 };
+            let done = loop {
+                let wrong = match pat.factorise(shift) {
+                    Ok(wrong) => wrong,
+                    Err(e) => break Err(factorisation(e.to_string())),
+                };
+                if wrong > 0 {
+                    self.trace.line(steps, || format!("shift {shift:.3e} leaves {wrong} wrong pivots"));
+                }
+                if wrong == 0 {
+                    break Ok(());
+                }
+                shift = if shift == 0.0 { 1e-8 * scale } else { shift * 10.0 };
+                if shift > 1e8 * scale {
+                    break Err(factorisation(format!(
+                        "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
+                    )));
                 }
             };
-            fill_rhs(rhs);
-            // Near an equilibrium of an unchanged topology (a quasistatic iteration without
-            // T1s), the kept factorisation of an earlier matrix preconditions the solve with
-            // the new one: refinement sweeps against the new matrix replace the factorisation.
-            // It is accepted only while each solve cuts the error to PRECONDITIONED_RATE of what
-            // it was or less, i.e. while the old factor's inverse times the new matrix is close
-            // to the identity; then no eigenvalue of the matrices between the two crosses zero, and the
-            // new matrix has the old one's inertia, that of a minimum.
-            let mut preconditioned = false;
-            if !chord && *factor_kept && force_residual < CHORD_FORCE && area_residual < CHORD_AREA {
-                pat.scatter(&ev.values);
-                // What the step must remove of each residual for the next check to pass: a
-                // tenth of the tolerance, as a fraction of the residual now (at least
-                // INCREMENT_ACCURACY, at most PRECONDITIONED_ACCURACY).
-                let needed = |tolerance: f64, residual: f64| {
-                    (0.1 * tolerance / residual).clamp(INCREMENT_ACCURACY, PRECONDITIONED_ACCURACY)
-                };
-                let accuracy = [needed(opts.force_tolerance, force_residual), needed(area_tolerance, area_residual)];
-                let solves = pat.solve_preconditioned(rhs, PRECONDITIONED_SWEEPS, accuracy, PRECONDITIONED_RATE);
-                preconditioned = solves.is_some();
-                if preconditioned {
-                    fresh_factor = true;
-                    // The factor ages with each iteration: once it needs this many solves, the
-                    // next attempt would likely fail, so the next step factorises instead.
-                    if solves.is_some_and(|k| k >= PRECONDITIONED_RENEW) {
-                        *factor_kept = false;
-                    }
-                } else {
-                    *factor_kept = false;
-                    fill_rhs(rhs);
-                }
-                if trace {
-                    eprintln!("step {steps}: kept factorisation as preconditioner: {solves:?} solves");
-                }
+            t.shift = shift;
+            counters.factorise.pause();
+            done?;
+            t.fresh_factor = true;
+            state.factor_kept = shift == 0.0;
+        }
+        if !preconditioned {
+            counters.solve.start();
+            pat.solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
+            counters.solve.pause();
+        }
+        Ok(chord)
+    }
+
+    /// The symbolic analysis of the current KKT pattern. It survives topological changes and
+    /// relaxations (`KktPattern::update`): an unchanged pattern (a quasistatic sequence repeats
+    /// it until its topology changes) needs nothing; after a T1 (same unknowns, a few entries
+    /// moved) the symbolic factorisation is kept when the new entries lie in its structure;
+    /// otherwise it is redone in the same elimination order, at most ORDERING_REUSES times in a
+    /// row and while the fill stays close to the fresh order's (it grows with each swap), and in
+    /// a new order when the unknowns change (contact changes).
+    fn analyse(&mut self, dofs: &DofMap) -> Result<(), SolverError> {
+        let steps = self.steps;
+        let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
+        let Workspace { ev, kkt: state, .. } = &mut *self.ws;
+        let same = state.kkt.is_some() && state.analysed_primal == dofs.n_primal && state.entries == ev.entries;
+        if same {
+            return Ok(());
+        }
+        let done = match state.kkt.as_mut() {
+            Some(k) => k
+                .update(dofs.n, dofs.n_primal, &ev.entries, state.ordering_reuses < ORDERING_REUSES)
+                .map_err(|e| factorisation(e.to_string()))?,
+            None => {
+                let k =
+                    KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None).map_err(|e| factorisation(e.to_string()))?;
+                state.kkt = Some(k);
+                Reanalysis::Fresh
             }
-            if !chord && !preconditioned {
-                // Inertia control: shift the primal block until the factorisation shows a
-                // minimum; start each step from a tenth of the last shift that worked.
-                pat.scatter(&ev.values);
-                let scale = pat.primal_diagonal_scale();
-                shift = if shift * 0.1 < 1e-10 * scale { 0.0 } else { shift * 0.1 };
-                loop {
-                    let wrong = pat.factorise(shift).map_err(|e| factorisation(e.to_string()))?;
-                    if trace && wrong > 0 {
-                        eprintln!("step {steps}: shift {shift:.3e} leaves {wrong} wrong pivots");
-                    }
-                    if wrong == 0 {
-                        break;
-                    }
-                    shift = if shift == 0.0 { 1e-8 * scale } else { shift * 10.0 };
-                    if shift > 1e8 * scale {
-                        return Err(factorisation(format!(
-                            "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
-                        )));
-                    }
-                }
-                fresh_factor = true;
-                *factor_kept = shift == 0.0;
-            }
-            if !preconditioned {
-                pat.solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
-            }
-            let dz = &rhs[..dofs.n_primal];
-            p_new.clear();
-            p_new.extend(dofs.dual.iter().enumerate().map(|(b, d)| d.map_or(0.0, |d| p[b] - rhs[d])));
-            if let Some(row) = dofs.push {
-                p_new.push(p[nb] - rhs[row]);
-            }
-            base.save_from(net);
-            // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
-            let pmax = p_new.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            merit_weight = merit_weight.max(2.0 * pmax + 1e-3 * net.gamma);
-            let violation = constraint_violation(&dofs, &ev.area_error) + ev.push_error.abs();
-            let merit0 = ev.energy + merit_weight * violation;
-            let slope = ev.grad_energy.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>() - merit_weight * violation;
-            // At round-off level the merit cannot decrease measurably: a full step within the
-            // noise is accepted.
-            let noise = 1e-14 * (ev.energy.abs() + merit_weight * violation.max(net.domain.area() / p.len() as f64));
-            let mut alpha = 1.0;
-            let mut blockers = Blockers::default();
-            let short_film = INVERSION_T1_FACTOR * opts.t1_length;
-            let base_trace = trace.then(|| trace_line(net, ev, moment_scale));
-            let accepted = loop {
-                dofs.apply(net, base, dz, alpha);
-                if !step_is_safe(net, base, short_film, &mut blockers.films) {
-                    alpha *= 0.5;
-                    if alpha < 1e-12 {
-                        break false;
-                    }
-                    continue;
-                }
-                // Each trial is evaluated with first derivatives, so that the accepted one is
-                // the next step's evaluation.
-                dofs.refresh(net);
-                ev.evaluate_gradient_with_push(net, &dofs, p, push_target);
-                let areas_positive = ev.area_error.iter().zip(&net.bubbles).all(|(e, b)| e + b.target_area > 0.0);
-                if areas_positive && contacts_are_safe(net, base, short_film, &mut blockers) {
-                    let violation = constraint_violation(&dofs, &ev.area_error) + ev.push_error.abs();
-                    let merit = ev.energy + merit_weight * violation;
-                    if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
-                        break true;
-                    }
-                }
+        };
+        state.ordering_reuses = match done {
+            Reanalysis::Mapped | Reanalysis::Extended => state.ordering_reuses,
+            Reanalysis::ReusedOrder => state.ordering_reuses + 1,
+            Reanalysis::Fresh => 0,
+        };
+        state.entries.clone_from(&ev.entries);
+        state.analysed_primal = dofs.n_primal;
+        state.factor_kept = false;
+        state.last = Some(done);
+        let size = state.kkt.as_ref().map_or(0, KktPattern::factor_len);
+        self.trace.line(steps, || format!("KKT analysis {done:?}, factor of {size} values"));
+        Ok(())
+    }
+
+    /// Search along the step in `ws.rhs` with the l1 merit function; the new multipliers go to
+    /// `ws.p_new`, the accepted trial's evaluation stays in `ws.ev`.
+    fn line_search(&mut self, t: &mut TopologySteps) -> LineSearch {
+        self.ws.counters.line_search.start();
+        let (net, p, nb) = (&mut *self.net, &*self.p, self.nb);
+        let push_target = push_target(self.push);
+        let Workspace { ev, rhs, p_new, base, .. } = &mut *self.ws;
+        let dofs = &mut t.dofs;
+        let dz = &rhs[..dofs.n_primal];
+        p_new.clear();
+        p_new.extend(dofs.dual.iter().enumerate().map(|(b, d)| d.map_or(0.0, |d| p[b] - rhs[d])));
+        if let Some(row) = dofs.push {
+            p_new.push(p[nb] - rhs[row]);
+        }
+        base.save_from(net);
+        // l1 merit: E + mu * sum |area error|, mu above the largest pressure.
+        let pmax = p_new.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        t.merit_weight = t.merit_weight.max(2.0 * pmax + 1e-3 * net.gamma);
+        let merit_weight = t.merit_weight;
+        let violation = constraint_violation(dofs, &ev.area_error) + ev.push_error.abs();
+        let merit0 = ev.energy + merit_weight * violation;
+        let slope = ev.grad_energy.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>() - merit_weight * violation;
+        // At round-off level the merit cannot decrease measurably: a full step within the
+        // noise is accepted.
+        let noise = 1e-14 * (ev.energy.abs() + merit_weight * violation.max(net.domain.area() / p.len() as f64));
+        let mut alpha = 1.0;
+        let mut blockers = Blockers::default();
+        let short_film = INVERSION_T1_FACTOR * self.opts.t1_length;
+        let base_trace = self.trace.capture(|| trace_line(net, ev, self.moment_scale));
+        let accepted = loop {
+            dofs.apply(net, base, dz, alpha);
+            if !step_is_safe(net, base, short_film, &mut blockers.films) {
                 alpha *= 0.5;
                 if alpha < 1e-12 {
                     break false;
                 }
-            };
-            if !accepted {
-                base.restore(net);
-                if trace {
-                    eprintln!(
-                        "step {steps}: line search failed; blockers: films {:?}, contacts {:?}",
-                        blockers.films, blockers.contacts
-                    );
-                }
-                // Blocked by short films or contacts the step would push through zero or into
-                // the obstacle: change their topology instead and carry on.
-                if forced(net, push, &mut blockers, opts.t1_length, &mut forced_budget, &mut counts)? {
-                    if trace {
-                        eprintln!("step {steps}: line search blocked; topological changes instead");
-                    }
-                    break;
-                }
-                return Err(SolverError::LineSearch {
-                    step: steps,
-                    reason: format!("no decrease of the merit function along the Newton direction (slope {slope:.3e})"),
-                });
+                continue;
             }
-            at_trial = true;
-            if let Some(line) = base_trace {
-                let kind = if chord { " (chord)" } else { "" };
-                eprintln!(
-                    "step {steps}: {line} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}{kind}"
-                );
-            }
-            for (pb, pn) in p.iter_mut().zip(p_new.iter()) {
-                *pb += alpha * (pn - *pb);
-            }
-            // A step cut to a sliver by short films that it would turn inside out: the Newton
-            // step asks for their T1s, so do them now rather than crawl towards zero length.
-            if alpha < INVERSION_STALL
-                && forced(net, push, &mut blockers, opts.t1_length, &mut forced_budget, &mut counts)?
-            {
-                if trace {
-                    eprintln!("step {steps}: changes of films the step would invert");
-                }
-                break;
-            }
-            if opts.t1_length > 0.0 && has_short_sides(net, opts.t1_length) {
-                let done = follow(net, push, |net| topology::t1_pass(net, opts.t1_length));
-                if done.total() > 0 {
-                    counts.add(done);
-                    net.validate()?;
-                    break;
+            // Each trial is evaluated with first derivatives, so that the accepted one is
+            // the next step's evaluation.
+            dofs.refresh(net);
+            ev.evaluate_gradient_with_push(net, dofs, p, push_target);
+            let areas_positive = ev.area_error.iter().zip(&net.bubbles).all(|(e, b)| e + b.target_area > 0.0);
+            if areas_positive && contacts_are_safe(net, base, short_film, &mut blockers) {
+                let violation = constraint_violation(dofs, &ev.area_error) + ev.push_error.abs();
+                let merit = ev.energy + merit_weight * violation;
+                if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
+                    break true;
                 }
             }
-        }
+            alpha *= 0.5;
+            if alpha < 1e-12 {
+                break false;
+            }
+        };
+        self.ws.counters.line_search.pause();
+        LineSearch { accepted, alpha, slope, blockers, base_trace }
     }
+
+    /// The topological changes after an accepted step: whether any was made (which ends the
+    /// topology). A step cut to a sliver by short films that it would turn inside out: the
+    /// Newton step asks for their T1s, so do them now rather than crawl towards zero length.
+    /// Otherwise the T1s and contact changes of films and contacts shorter than the T1 length.
+    fn topology_changes(&mut self, alpha: f64, blockers: &mut Blockers) -> Result<bool, SolverError> {
+        let steps = self.steps;
+        if alpha < INVERSION_STALL && self.forced(blockers)? {
+            self.trace.line(steps, || "changes of films the step would invert".into());
+            return Ok(true);
+        }
+        let t1_length = self.opts.t1_length;
+        if t1_length > 0.0 {
+            self.ws.counters.topology.start();
+            let done = if has_short_sides(self.net, t1_length) {
+                follow(self.net, self.push, |net| topology::t1_pass(net, t1_length))
+            } else {
+                PassCounts::default()
+            };
+            let changed = done.total() > 0;
+            let valid = if changed {
+                self.counts.add(done);
+                self.net.validate()
+            } else {
+                Ok(())
+            };
+            self.ws.counters.topology.pause();
+            valid?;
+            return Ok(changed);
+        }
+        Ok(false)
+    }
+
+    /// The forced changes of a blocked step ([`force_changes`]) while the budget lasts (forced
+    /// changes are bounded so that no pair of films can swap back and forth for ever): whether
+    /// any was made.
+    fn forced(&mut self, blockers: &mut Blockers) -> Result<bool, SolverError> {
+        if blockers.is_empty() || self.forced_budget == 0 {
+            return Ok(false);
+        }
+        self.ws.counters.topology.start();
+        let done = force_changes(self.net, self.push, blockers, self.opts.t1_length);
+        let changed = done.total() > 0;
+        let valid = if changed {
+            self.forced_budget = self.forced_budget.saturating_sub(done.total());
+            self.counts.add(done);
+            self.net.validate()
+        } else {
+            Ok(())
+        };
+        self.ws.counters.topology.pause();
+        valid?;
+        Ok(changed)
+    }
+}
+
+/// The push's offsets and target, as the assembly takes them.
+fn push_target(push: &Option<PushConstraint>) -> Option<(&[i32], f64)> {
+    push.as_ref().map(|c| (&c.offsets[..], c.target))
 }
 
 /// Whether some film or boundary contact has a chord shorter than `t1_length`: otherwise a T1
@@ -711,30 +963,6 @@ fn contacts_are_safe(net: &Network, base: &State, short: f64, blockers: &mut Blo
     safe
 }
 
-/// The forced changes of a blocked step ([`force_changes`]) while the budget lasts (forced
-/// changes are bounded so that no pair of films can swap back and forth for ever): whether any
-/// was made.
-fn forced(
-    net: &mut Network,
-    push: &mut Option<PushConstraint>,
-    blockers: &mut Blockers,
-    t1_length: f64,
-    budget: &mut usize,
-    counts: &mut PassCounts,
-) -> Result<bool, SolverError> {
-    if blockers.is_empty() || *budget == 0 {
-        return Ok(false);
-    }
-    let done = force_changes(net, push, blockers, t1_length);
-    if done.total() == 0 {
-        return Ok(false);
-    }
-    *budget = budget.saturating_sub(done.total());
-    counts.add(done);
-    net.validate()?;
-    Ok(true)
-}
-
 /// The topological changes of the blocking films and contacts (deduplicated), at most one per
 /// bubble, films first.
 fn force_changes(
@@ -752,17 +980,6 @@ fn force_changes(
         done = follow(net, push, |net| topology::change_contacts(net, &blockers.contacts, t1_length));
     }
     done
-}
-
-/// Run `change` on the network and carry the push offsets across it (a wrap or a topological
-/// change can move a bubble's first corner by a period), so that M is unchanged by it.
-fn follow<T>(net: &mut Network, push: &mut Option<PushConstraint>, change: impl FnOnce(&mut Network) -> T) -> T {
-    let before = push.as_ref().map(|c| moment::unwrapped_centroids_x(net, &c.offsets));
-    let out = change(net);
-    if let (Some(c), Some(before)) = (push.as_mut(), before) {
-        c.offsets = moment::follow_offsets(net, &before);
-    }
-    out
 }
 
 /// No film inverts, collapses or closes into a circle (the bubbles' areas are checked apart).

@@ -1,5 +1,5 @@
-//! The x-moment of a fundamental domain made of whole bubbles (REFERENCE section 6, "the push
-//! without an explicit line").
+//! The x-moment of a fundamental domain made of whole bubbles: the quantity the push fixes, so
+//! that no explicit line has to be drawn across the channel.
 //!
 //! Bubble `b` is unwrapped from its first corner (like [`Network::polygon`]) and shifted by
 //! `offsets[b] * lx` in x. `M = sum_b integral of x dA` over those regions. Per bubble, with the
