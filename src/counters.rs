@@ -80,7 +80,7 @@ pub struct StageCounters {
     /// Keeping the state to fall back to, and the predictor's extrapolation from earlier
     /// equilibria (with the history kept for it).
     pub predict: Timer,
-    /// Setting up the push: the raised target and the solver options.
+    /// Setting up the push: keeping the state to fall back to, the raised target.
     pub push: Timer,
     /// The relaxations, whole (Newton steps, analyses, topological changes, stages).
     pub relax: Timer,

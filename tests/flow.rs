@@ -358,3 +358,26 @@ fn bundled_obstacle_scenes_prepare() {
     }
     assert!(prepared >= 10, "scenes/ holds the paper's obstacles ({prepared} found)");
 }
+
+/// Every iteration says where its time went: the counters of the real step are filled, their
+/// parts fit in the iteration's wall time, and they go into `/solver` and back.
+#[test]
+fn iterations_carry_their_stage_times() {
+    use foamflow::recording::convert;
+    let spec = common::channel_flow(60, 5, Shape::Circle, 2.0, 5);
+    let (_, records) = run(&spec);
+    for r in &records {
+        let s = &r.stages;
+        assert!(s.relax.seconds() > 0.0 && s.evaluate.seconds() > 0.0 && s.line_search.seconds() > 0.0, "{s:?}");
+        assert!(s.forces.seconds() > 0.0 && s.seam.seconds() > 0.0 && s.predict.seconds() > 0.0, "{s:?}");
+        let newton = s.evaluate.seconds() + s.symbolic.seconds() + s.factorise.seconds() + s.solve.seconds();
+        assert!(newton + s.line_search.seconds() + s.topology.seconds() <= s.relax.seconds(), "{s:?}");
+        assert!(s.relax.seconds() + s.forces.seconds() + s.seam.seconds() <= r.seconds, "{s:?} in {} s", r.seconds);
+        let stats = convert::solver_stats(r);
+        let recorded = stats.stage_seconds.as_ref().expect("stage times recorded");
+        assert_eq!(recorded.relax, s.relax.seconds());
+        let back = convert::record_from(&stats, None).stages;
+        assert!((back.relax.seconds() - s.relax.seconds()).abs() < 1e-9);
+        assert!((back.factorise.seconds() - s.factorise.seconds()).abs() < 1e-9);
+    }
+}

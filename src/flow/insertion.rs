@@ -95,7 +95,11 @@ fn fit_targets(net: &mut Network, base: &[f64], hole: &Hole, obstacle: f64) {
 /// then the obstacle grows in steps to its final area, each relaxed with T1s. The final area is
 /// `a_r` times the mean bubble area left around it: `a_r * A / (N - 1 + a_r)` for a channel of
 /// area `A` and `N` bubbles before insertion. Returns the final pressures.
-pub(super) fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &SolverOptions) -> Result<Vec<f64>, FlowError> {
+pub(super) fn insert_obstacle(
+    net: &mut Network,
+    spec: &ObstacleSpec,
+    opts: &SolverOptions,
+) -> Result<Vec<f64>, FlowError> {
     let fail = |m: String| FlowError::Obstacle(m);
     if !(spec.area_ratio.is_finite() && spec.area_ratio > 0.0) {
         return Err(fail(format!("the area ratio must be positive, not {}", spec.area_ratio)));
@@ -112,64 +116,208 @@ pub(super) fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &Sol
     let Some((b0, corners)) = bubble_at(net, centre) else {
         return Err(fail(format!("no bubble contains the obstacle centre ({}, {})", centre.x, centre.y)));
     };
-    let sides = net.bubbles[b0].sides.clone();
-    if sides.iter().any(|s| matches!(s, Side::Contact { .. })) {
+    if net.bubbles[b0].sides.iter().any(|s| matches!(s, Side::Contact { .. })) {
         return Err(fail(format!(
             "the bubble at the obstacle centre ({}, {}) touches a wall: move the obstacle away from the walls",
             centre.x, centre.y
         )));
     }
-    // The first copy of the outline inside the bubble's polygon: the largest that fits (by
-    // bisection on its linear scale), shrunk by SMALL_COPY_MARGIN to keep clear of the corners.
-    // The obstacle centre can lie near the bubble's edge, where only a tiny copy fits, whose
-    // contacts are shorter than l_c and whose spokes nearly meet: then the copy starts at the
-    // polygon's centroid instead and moves to the obstacle centre while it grows.
-    let copy_at = |scale: f64, c: Vec2| final_outline.scaled(scale, centre).translated(c - centre);
-    let largest_copy = |c: Vec2| {
-        let samples = 64;
-        let fits = |scale: f64| {
-            let candidate = copy_at(scale, c);
-            let perimeter = candidate.perimeter();
-            (0..samples).all(|k| polygon_contains(&corners, candidate.point(perimeter * k as f64 / samples as f64)))
-                && corners.iter().all(|&q| !candidate.contains(q))
+    let mut growth = Growth {
+        final_outline,
+        final_area,
+        centre,
+        start_centre: centre,
+        start_area: 0.0,
+        base: Vec::new(),
+        hole: Hole { area: 0.0, shares: Vec::new() },
+    };
+    let (small, s_corner) = growth.first_copy(net, b0, &corners)?;
+    let b0_area = capture(net, b0, &corners, small, &s_corner)?;
+    growth.share_hole(net, b0_area);
+    growth.grow(net, spec.growth_steps, opts, nb)
+}
+
+/// The obstacle's growth from its first copy to its final outline.
+struct Growth {
+    final_outline: Outline,
+    final_area: f64,
+    /// The final outline's centroid, and where the first copy is centred (it moves to the
+    /// centroid while it grows).
+    centre: Vec2,
+    start_centre: Vec2,
+    /// The first copy's area.
+    start_area: f64,
+    /// The bubbles' targets at insertion (scaled to fill the channel at every step).
+    base: Vec<f64>,
+    hole: Hole,
+}
+
+impl Growth {
+    /// The final outline scaled by `scale` (linear) and centred at `c`.
+    fn copy_at(&self, scale: f64, c: Vec2) -> Outline {
+        self.final_outline.scaled(scale, self.centre).translated(c - self.centre)
+    }
+
+    /// The first copy of the outline inside the polygon `corners` of bubble `b0`: the largest
+    /// that fits (by bisection on its linear scale), shrunk by SMALL_COPY_MARGIN to keep clear
+    /// of the corners, with the places of the corners on it. The obstacle centre can lie near
+    /// the bubble's edge, where only a tiny copy fits, whose contacts are shorter than l_c and
+    /// whose spokes nearly meet: then the copy starts at the polygon's centroid instead and
+    /// moves to the obstacle centre while it grows.
+    fn first_copy(&mut self, net: &Network, b0: BubbleId, corners: &[Vec2]) -> Result<(Outline, Vec<f64>), FlowError> {
+        let fail = |m: String| FlowError::Obstacle(m);
+        let largest_copy = |c: Vec2| {
+            let samples = 64;
+            let fits = |scale: f64| {
+                let candidate = self.copy_at(scale, c);
+                let perimeter = candidate.perimeter();
+                (0..samples).all(|k| polygon_contains(corners, candidate.point(perimeter * k as f64 / samples as f64)))
+                    && corners.iter().all(|&q| !candidate.contains(q))
+            };
+            let (mut lo, mut hi) = (0.0, (net.area(b0) / self.final_area).sqrt());
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if fits(mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
         };
-        let (mut lo, mut hi) = (0.0, (net.area(b0) / final_area).sqrt());
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if fits(mid) {
-                lo = mid;
+        let centre = self.centre;
+        let (start_centre, largest) = [centre, polygon_centroid(corners)]
+            .into_iter()
+            .map(|c| (c, largest_copy(c)))
+            .fold((centre, 0.0), |best, c| if c.1 > best.1 { c } else { best });
+        if largest < 1e-6 {
+            return Err(fail("no copy of the outline fits inside the bubble at its centre".into()));
+        }
+        self.start_centre = start_centre;
+        let small = self.copy_at(SMALL_COPY_MARGIN * largest, start_centre);
+        // The corners' places on the outline must keep their counter-clockwise order.
+        let s_corner: Vec<f64> = corners.iter().map(|&q| small.project(q)).collect();
+        let n = s_corner.len();
+        let descents = (0..n).filter(|&k| s_corner[(k + 1) % n] <= s_corner[k]).count();
+        if descents != 1 {
+            return Err(fail(
+                "the captured bubble's corners do not project onto the outline in order: move the obstacle centre"
+                    .into(),
+            ));
+        }
+        Ok((small, s_corner))
+    }
+
+    /// The targets at insertion, and each bubble's share of the hole: its area now less its
+    /// scaled target with the whole hole (the captured bubble's target `b0_area`) filled, over
+    /// the hole (the shares add up to 1; the neighbours hold nearly all of it).
+    fn share_hole(&mut self, net: &Network, b0_area: f64) {
+        let base: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
+        let start_area = net.obstacle.as_ref().map_or(0.0, |o| o.area());
+        let mut hole = Hole { area: b0_area, shares: vec![0.0; base.len()] };
+        let left = hole.left(start_area);
+        let scale = (net.domain.area() - start_area - left) / base.iter().sum::<f64>();
+        if left > 0.0 {
+            hole.shares = (0..base.len()).map(|b| (net.area(b) - base[b] * scale) / left).collect();
+        }
+        (self.base, self.hole, self.start_area) = (base, hole, start_area);
+    }
+
+    /// Grow geometrically in area in `growth_steps` steps, each relaxed; a step that would
+    /// swallow a vertex or fails to relax is halved. Returns the final pressures (`nb`: the
+    /// bubbles before insertion, which bound the forced contact changes).
+    fn grow(
+        &self,
+        net: &mut Network,
+        growth_steps: usize,
+        opts: &SolverOptions,
+        nb: usize,
+    ) -> Result<Vec<f64>, FlowError> {
+        let fail = |m: String| FlowError::Obstacle(m);
+        let (final_area, start_area, centre, start_centre) =
+            (self.final_area, self.start_area, self.centre, self.start_centre);
+        let steps = growth_steps.max(1) as f64;
+        let (mut done, mut step) = (0.0f64, 1.0 / steps);
+        let mut area = start_area;
+        let mut pressures;
+        let relax_at = |net: &mut Network, area: f64| {
+            fit_targets(net, &self.base, &self.hole, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
+            relax(net, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
+        };
+        pressures = relax_at(net, area)?.pressures;
+        let mut forced_changes = 0;
+        while done < 1.0 {
+            let next = (done + step).min(1.0);
+            let next_area = if next >= 1.0 { final_area } else { start_area * (final_area / start_area).powf(next) };
+            let saved = net.clone();
+            let outline = if next >= 1.0 {
+                self.final_outline.clone()
             } else {
-                hi = mid;
+                self.copy_at((next_area / final_area).sqrt(), start_centre + (centre - start_centre) * next)
+            };
+            let grown = match set_obstacle(net, outline) {
+                Ok(()) => true,
+                Err(feet) if !feet.is_empty() => {
+                    // Films about to be swallowed at their foot: slide them on to the obstacle
+                    // (the contact change they would get on shrinking below l_c) and retry this
+                    // step.
+                    let changed = topology::change_films(net, &feet, opts.t1_length.max(1e-9));
+                    forced_changes += changed.total();
+                    if changed.total() > 0 && forced_changes <= 4 * nb && net.validate().is_ok() {
+                        relax_at(net, area)?;
+                        continue;
+                    }
+                    *net = saved.clone();
+                    false
+                }
+                Err(_) => false,
+            };
+            let relaxed = if grown { Some(relax_at(net, next_area)) } else { None };
+            match relaxed {
+                Some(Ok(report)) => {
+                    pressures = report.pressures;
+                    done = next;
+                    area = next_area;
+                }
+                other => {
+                    *net = saved;
+                    step *= 0.5;
+                    if step < 1.0 / (64.0 * steps) {
+                        return Err(match other {
+                            Some(Err(e)) => e,
+                            _ => fail(format!(
+                                "growing the obstacle beyond area {area:.6e} (target {final_area:.6e}) would swallow films"
+                            )),
+                        });
+                    }
+                }
             }
         }
-        lo
-    };
-    let (start_centre, largest) = [centre, polygon_centroid(&corners)]
-        .into_iter()
-        .map(|c| (c, largest_copy(c)))
-        .fold((centre, 0.0), |best, c| if c.1 > best.1 { c } else { best });
-    if largest < 1e-6 {
-        return Err(fail("no copy of the outline fits inside the bubble at its centre".into()));
+        Ok(pressures)
     }
-    let small = copy_at(SMALL_COPY_MARGIN * largest, start_centre);
-    // The corners' places on the outline must keep their counter-clockwise order.
-    let s_corner: Vec<f64> = corners.iter().map(|&q| small.project(q)).collect();
-    let n = s_corner.len();
-    let descents = (0..n).filter(|&k| s_corner[(k + 1) % n] <= s_corner[k]).count();
-    if descents != 1 {
-        return Err(fail(
-            "the captured bubble's corners do not project onto the outline in order: move the obstacle centre".into(),
-        ));
-    }
+}
+
+/// Bubble `b0` (whose polygon is `corners`) becomes the obstacle `small`: its corners move onto
+/// the outline at `s_corner`, its films go, and its neighbours' sides with it become obstacle
+/// contacts. Returns the captured bubble's target area.
+fn capture(
+    net: &mut Network,
+    b0: BubbleId,
+    corners: &[Vec2],
+    small: Outline,
+    s_corner: &[f64],
+) -> Result<f64, FlowError> {
+    let fail = |m: String| FlowError::Obstacle(m);
+    let sides = net.bubbles[b0].sides.clone();
     let b0_films: Vec<FilmId> = sides
         .iter()
         .map(|s| match s {
             Side::Film { film, .. } => *film,
-            Side::Contact { .. } => unreachable!("checked above"),
+            Side::Contact { .. } => unreachable!("checked by the caller"),
         })
         .collect();
     // Each corner's third film (the spoke), with its far end in the cell frame of the corners.
-    let mut spokes = Vec::with_capacity(n);
+    let mut spokes = Vec::with_capacity(s_corner.len());
     for (k, &side) in sides.iter().enumerate() {
         let u = net.side(side).from;
         let spoke = (0..net.films.len())
@@ -216,74 +364,7 @@ pub(super) fn insert_obstacle(net: &mut Network, spec: &ObstacleSpec, opts: &Sol
     }
     net.obstacle = Some(small);
     net.validate().map_err(|e| fail(format!("inserting the obstacle left an invalid network: {e}")))?;
-    let base: Vec<f64> = net.bubbles.iter().map(|b| b.target_area).collect();
-    // Each bubble's share of the hole: its area now less its scaled target with the whole hole
-    // filled, over the hole (the shares add up to 1; the neighbours hold nearly all of it).
-    let start_area = net.obstacle.as_ref().map_or(0.0, |o| o.area());
-    let mut hole = Hole { area: b0_area, shares: vec![0.0; base.len()] };
-    let left = hole.left(start_area);
-    let scale = (net.domain.area() - start_area - left) / base.iter().sum::<f64>();
-    if left > 0.0 {
-        hole.shares = (0..base.len()).map(|b| (net.area(b) - base[b] * scale) / left).collect();
-    }
-    // Grow geometrically in area; a step that would swallow a vertex or fails to relax is halved.
-    let steps = spec.growth_steps.max(1) as f64;
-    let (mut done, mut step) = (0.0f64, 1.0 / steps);
-    let mut area = start_area;
-    let mut pressures;
-    let relax_at = |net: &mut Network, area: f64| {
-        fit_targets(net, &base, &hole, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
-        relax(net, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
-    };
-    pressures = relax_at(net, area)?.pressures;
-    let mut forced_changes = 0;
-    while done < 1.0 {
-        let next = (done + step).min(1.0);
-        let next_area = if next >= 1.0 { final_area } else { start_area * (final_area / start_area).powf(next) };
-        let saved = net.clone();
-        let outline = if next >= 1.0 {
-            final_outline.clone()
-        } else {
-            copy_at((next_area / final_area).sqrt(), start_centre + (centre - start_centre) * next)
-        };
-        let grown = match set_obstacle(net, outline) {
-            Ok(()) => true,
-            Err(feet) if !feet.is_empty() => {
-                // Films about to be swallowed at their foot: slide them on to the obstacle (the
-                // contact change they would get on shrinking below l_c) and retry this step.
-                let changed = topology::change_films(net, &feet, opts.t1_length.max(1e-9));
-                forced_changes += changed.total();
-                if changed.total() > 0 && forced_changes <= 4 * nb && net.validate().is_ok() {
-                    relax_at(net, area)?;
-                    continue;
-                }
-                *net = saved.clone();
-                false
-            }
-            Err(_) => false,
-        };
-        let relaxed = if grown { Some(relax_at(net, next_area)) } else { None };
-        match relaxed {
-            Some(Ok(report)) => {
-                pressures = report.pressures;
-                done = next;
-                area = next_area;
-            }
-            other => {
-                *net = saved;
-                step *= 0.5;
-                if step < 1.0 / (64.0 * steps) {
-                    return Err(match other {
-                        Some(Err(e)) => e,
-                        _ => fail(format!(
-                            "growing the obstacle beyond area {area:.6e} (target {final_area:.6e}) would swallow films"
-                        )),
-                    });
-                }
-            }
-        }
-    }
-    Ok(pressures)
+    Ok(b0_area)
 }
 
 /// The obstacle must lie strictly inside the fundamental cell (and between the walls).
@@ -346,4 +427,3 @@ fn bubble_at(net: &Network, p: Vec2) -> Option<(BubbleId, Vec<Vec2>)> {
     }
     None
 }
-

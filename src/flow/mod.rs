@@ -201,6 +201,10 @@ impl Flow {
     /// relaxation fails (a stiff avalanche of T1s) is retried as two half pushes, then four, up
     /// to [`MAX_SPLIT`] pieces; if that fails too the foam is left at the previous iteration's
     /// equilibrium and the error names the iteration.
+    ///
+    /// The stages, each timed into the record's [`IterationRecord::stages`]: keep the state
+    /// (push), then per piece predict, push, relax with topology repair, re-base the seam
+    /// (`push_in_pieces`); then the equilibrium joins the history (predict), the forces.
     pub fn step(&mut self) -> Result<IterationRecord, FlowError> {
         let start = Instant::now();
         let iteration = self.iteration + 1;
@@ -299,7 +303,8 @@ impl Flow {
             match relaxed {
                 Ok(report) => break report,
                 Err(e @ SolverError::LineSearch { .. }) => {
-                    let event = if pinches < MAX_PINCHES { counters.pinch_off.time(|| self.pinch(&mut push)) } else { None };
+                    let event =
+                        if pinches < MAX_PINCHES { counters.pinch_off.time(|| self.pinch(&mut push)) } else { None };
                     let Some(event) = event else { return Err(e) };
                     pinches += 1;
                     changes.push(event);
@@ -446,13 +451,9 @@ impl Flow {
                 state.multipliers.len()
             ));
         }
-        if let Some(h) = state
-            .history
-            .iter()
-            .find(|h| {
-                h.multipliers.len() != h.net.bubbles.len() + 1 || !h.multipliers.values().iter().all(|x| x.is_finite())
-            })
-        {
+        if let Some(h) = state.history.iter().find(|h| {
+            h.multipliers.len() != h.net.bubbles.len() + 1 || !h.multipliers.values().iter().all(|x| x.is_finite())
+        }) {
             return bad(format!(
                 "an earlier equilibrium has {} multipliers for {} bubbles, or one is not finite",
                 h.multipliers.len(),

@@ -122,4 +122,3 @@ pub(super) fn predict(net: &mut Network, multipliers: &mut Multipliers, history:
         }
     }
 }
-

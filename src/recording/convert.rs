@@ -374,7 +374,10 @@ pub fn checkpoint(state: &FlowState) -> proto::Checkpoint {
         history: state
             .history
             .iter()
-            .map(|h| proto::PastEquilibrium { network: Some(network(&h.net)), multipliers: h.multipliers.values().to_vec() })
+            .map(|h| proto::PastEquilibrium {
+                network: Some(network(&h.net)),
+                multipliers: h.multipliers.values().to_vec(),
+            })
             .collect(),
     }
 }

@@ -274,7 +274,8 @@ pub fn same_payload(topic: &str, a: &[u8], b: &[u8]) -> bool {
     match topic {
         "/solver" => match (proto::SolverStats::decode(a), proto::SolverStats::decode(b)) {
             (Ok(x), Ok(y)) => {
-                let timeless = |s: proto::SolverStats| proto::SolverStats { wall_seconds: 0.0, stage_seconds: None, ..s };
+                let timeless =
+                    |s: proto::SolverStats| proto::SolverStats { wall_seconds: 0.0, stage_seconds: None, ..s };
                 timeless(x) == timeless(y)
             }
             _ => false,

@@ -555,8 +555,6 @@ impl Newton<'_> {
     /// is a chord step.
     fn direction(&mut self, t: &mut TopologySteps, r: Residuals, assembled: bool) -> Result<bool, SolverError> {
         let (force_residual, area_residual) = (r.force, r.area);
-        let steps = self.steps;
-        let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
         // Near convergence the last factorisation still describes the KKT matrix to the size
         // of the last step: one chord step with it (right-hand side: the Lagrangian's
         // gradient, dual part an increment of the multipliers) converges as fast as a Newton
@@ -583,93 +581,98 @@ impl Newton<'_> {
             }
             t.analysed = true;
         }
-        let Workspace { ev, grad, rhs, kkt: state, counters, .. } = &mut *self.ws;
-        let pat = state.kkt.as_mut().expect("analysed above");
-        let dofs = &t.dofs;
-        // Increment form: the right-hand side is the current residual, the solution the step
-        // and minus the change of the multipliers, so that the solve's relative error is
-        // relative to the residual (which the step removes), not to the gradient and the
-        // pressures themselves.
-        let fill_rhs = |rhs: &mut Vec<f64>| {
-            rhs.clear();
-            rhs.extend(grad.iter().map(|g| -g));
-            rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
-            if dofs.push.is_some() {
-                rhs.push(-ev.push_error);
-            }
-        };
-        fill_rhs(rhs);
-        // Near an equilibrium of an unchanged topology (a quasistatic iteration without
-        // T1s), the kept factorisation of an earlier matrix preconditions the solve with
-        // the new one: refinement sweeps against the new matrix replace the factorisation.
-        // It is accepted only while each solve cuts the error to PRECONDITIONED_RATE of what
-        // it was or less, i.e. while the old factor's inverse times the new matrix is close
-        // to the identity; then no eigenvalue of the matrices between the two crosses zero, and the
-        // new matrix has the old one's inertia, that of a minimum.
-        let mut preconditioned = false;
-        if !chord && state.factor_kept && force_residual < CHORD_FORCE && area_residual < CHORD_AREA {
-            counters.solve.start();
-            pat.scatter(&ev.values);
-            // What the step must remove of each residual for the next check to pass: a
-            // tenth of the tolerance, as a fraction of the residual now (at least
-            // INCREMENT_ACCURACY, at most PRECONDITIONED_ACCURACY).
-            let needed = |tolerance: f64, residual: f64| {
-                (0.1 * tolerance / residual).clamp(INCREMENT_ACCURACY, PRECONDITIONED_ACCURACY)
-            };
-            let accuracy = [needed(self.opts.force_tolerance, force_residual), needed(self.area_tolerance, area_residual)];
-            let solves = pat.solve_preconditioned(rhs, PRECONDITIONED_SWEEPS, accuracy, PRECONDITIONED_RATE);
-            preconditioned = solves.is_some();
-            if preconditioned {
-                t.fresh_factor = true;
-                // The factor ages with each iteration: once it needs this many solves, the
-                // next attempt would likely fail, so the next step factorises instead.
-                if solves.is_some_and(|k| k >= PRECONDITIONED_RENEW) {
-                    state.factor_kept = false;
-                }
-            } else {
-                state.factor_kept = false;
-                fill_rhs(rhs);
-            }
-            counters.solve.pause();
-            self.trace.line(steps, || format!("kept factorisation as preconditioner: {solves:?} solves"));
-        }
+        let Workspace { ev, grad, rhs, kkt: state, .. } = &mut *self.ws;
+        fill_rhs(rhs, grad, &t.dofs, ev);
+        let preconditioned = !chord
+            && state.factor_kept
+            && force_residual < CHORD_FORCE
+            && area_residual < CHORD_AREA
+            && self.precondition(t, r);
         if !chord && !preconditioned {
-            // Inertia control: shift the primal block until the factorisation shows a
-            // minimum; start each step from a tenth of the last shift that worked.
-            counters.factorise.start();
-            pat.scatter(&ev.values);
-            let scale = pat.primal_diagonal_scale();
-            let mut shift = if t.shift * 0.1 < 1e-10 * scale { 0.0 } else { t.shift * 0.1 };
-            let done = loop {
-                let wrong = match pat.factorise(shift) {
-                    Ok(wrong) => wrong,
-                    Err(e) => break Err(factorisation(e.to_string())),
-                };
-                if wrong > 0 {
-                    self.trace.line(steps, || format!("shift {shift:.3e} leaves {wrong} wrong pivots"));
-                }
-                if wrong == 0 {
-                    break Ok(());
-                }
-                shift = if shift == 0.0 { 1e-8 * scale } else { shift * 10.0 };
-                if shift > 1e8 * scale {
-                    break Err(factorisation(format!(
-                        "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
-                    )));
-                }
-            };
-            t.shift = shift;
-            counters.factorise.pause();
-            done?;
-            t.fresh_factor = true;
-            state.factor_kept = shift == 0.0;
+            self.factorise(t)?;
         }
         if !preconditioned {
+            let Workspace { rhs, kkt: state, counters, .. } = &mut *self.ws;
             counters.solve.start();
-            pat.solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
+            state.kkt.as_mut().expect("analysed above").solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
             counters.solve.pause();
         }
         Ok(chord)
+    }
+
+    /// Near an equilibrium of an unchanged topology (a quasistatic iteration without T1s), the
+    /// kept factorisation of an earlier matrix preconditions the solve with the new one:
+    /// refinement sweeps against the new matrix replace the factorisation. It is accepted only
+    /// while each solve cuts the error to PRECONDITIONED_RATE of what it was or less, i.e. while
+    /// the old factor's inverse times the new matrix is close to the identity; then no
+    /// eigenvalue of the matrices between the two crosses zero, and the new matrix has the old
+    /// one's inertia, that of a minimum. Whether it was accepted (else `ws.rhs` is filled again
+    /// for a factorisation).
+    fn precondition(&mut self, t: &mut TopologySteps, r: Residuals) -> bool {
+        let Workspace { ev, grad, rhs, kkt: state, counters, .. } = &mut *self.ws;
+        let pat = state.kkt.as_mut().expect("analysed above");
+        counters.solve.start();
+        pat.scatter(&ev.values);
+        // What the step must remove of each residual for the next check to pass: a tenth of
+        // the tolerance, as a fraction of the residual now (at least INCREMENT_ACCURACY, at most
+        // PRECONDITIONED_ACCURACY).
+        let needed = |tolerance: f64, residual: f64| {
+            (0.1 * tolerance / residual).clamp(INCREMENT_ACCURACY, PRECONDITIONED_ACCURACY)
+        };
+        let accuracy = [needed(self.opts.force_tolerance, r.force), needed(self.area_tolerance, r.area)];
+        let solves = pat.solve_preconditioned(rhs, PRECONDITIONED_SWEEPS, accuracy, PRECONDITIONED_RATE);
+        let preconditioned = solves.is_some();
+        if preconditioned {
+            t.fresh_factor = true;
+            // The factor ages with each iteration: once it needs this many solves, the next
+            // attempt would likely fail, so the next step factorises instead.
+            if solves.is_some_and(|k| k >= PRECONDITIONED_RENEW) {
+                state.factor_kept = false;
+            }
+        } else {
+            state.factor_kept = false;
+            fill_rhs(rhs, grad, &t.dofs, ev);
+        }
+        counters.solve.pause();
+        self.trace.line(self.steps, || format!("kept factorisation as preconditioner: {solves:?} solves"));
+        preconditioned
+    }
+
+    /// Factorise the KKT matrix with inertia control: shift the primal block until the
+    /// factorisation shows a minimum; start each step from a tenth of the last shift that worked.
+    fn factorise(&mut self, t: &mut TopologySteps) -> Result<(), SolverError> {
+        let steps = self.steps;
+        let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
+        let Workspace { ev, kkt: state, counters, .. } = &mut *self.ws;
+        let pat = state.kkt.as_mut().expect("analysed above");
+        counters.factorise.start();
+        pat.scatter(&ev.values);
+        let scale = pat.primal_diagonal_scale();
+        let mut shift = if t.shift * 0.1 < 1e-10 * scale { 0.0 } else { t.shift * 0.1 };
+        let done = loop {
+            let wrong = match pat.factorise(shift) {
+                Ok(wrong) => wrong,
+                Err(e) => break Err(factorisation(e.to_string())),
+            };
+            if wrong > 0 {
+                self.trace.line(steps, || format!("shift {shift:.3e} leaves {wrong} wrong pivots"));
+            }
+            if wrong == 0 {
+                break Ok(());
+            }
+            shift = if shift == 0.0 { 1e-8 * scale } else { shift * 10.0 };
+            if shift > 1e8 * scale {
+                break Err(factorisation(format!(
+                    "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
+                )));
+            }
+        };
+        t.shift = shift;
+        counters.factorise.pause();
+        done?;
+        t.fresh_factor = true;
+        state.factor_kept = shift == 0.0;
+        Ok(())
     }
 
     /// The symbolic analysis of the current KKT pattern. It survives topological changes and
@@ -692,8 +695,8 @@ impl Newton<'_> {
                 .update(dofs.n, dofs.n_primal, &ev.entries, state.ordering_reuses < ORDERING_REUSES)
                 .map_err(|e| factorisation(e.to_string()))?,
             None => {
-                let k =
-                    KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None).map_err(|e| factorisation(e.to_string()))?;
+                let k = KktPattern::new(dofs.n, dofs.n_primal, &ev.entries, None)
+                    .map_err(|e| factorisation(e.to_string()))?;
                 state.kkt = Some(k);
                 Reanalysis::Fresh
             }
@@ -823,6 +826,19 @@ impl Newton<'_> {
         self.ws.counters.topology.pause();
         valid?;
         Ok(changed)
+    }
+}
+
+/// The right-hand side of a Newton step in increment form: the current residual (the
+/// Lagrangian's gradient, then the constraints' errors), so that the solution is the step and
+/// minus the change of the multipliers, and the solve's relative error is relative to the
+/// residual (which the step removes), not to the gradient and the pressures themselves.
+fn fill_rhs(rhs: &mut Vec<f64>, grad: &[f64], dofs: &DofMap, ev: &Evaluation) {
+    rhs.clear();
+    rhs.extend(grad.iter().map(|g| -g));
+    rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
+    if dofs.push.is_some() {
+        rhs.push(-ev.push_error);
     }
 }
 
