@@ -29,7 +29,7 @@ fn run(spec: &FlowSpec) -> (Flow, Vec<IterationRecord>) {
         // solver evaluates it from the seam films and a constant kept while the topology is).
         let state = flow.state();
         let scale = flow.net.domain.lx * flow.net.bubbles.iter().map(|b| b.target_area).sum::<f64>();
-        let moment = foamflow::solver::moment::x_moment(&flow.net, &state.push.offsets);
+        let moment = foamflow::push::moment::x_moment(&flow.net, &state.push.offsets);
         let off = (moment - state.push.target).abs() / scale;
         assert!(off <= bound, "iteration {}: push moment off by {off:e} > {bound:e}", r.iteration);
         records.push(r);

@@ -7,8 +7,8 @@ use foamflow::diagnostics::residuals;
 use foamflow::flow::Flow;
 use foamflow::geometry::outline::Shape;
 use foamflow::network::{Anchor, Boundary, Network, Side};
+use foamflow::push::moment::{offsets_with_cut, x_moment};
 use foamflow::solver::dofs::{DofMap, Pin};
-use foamflow::solver::moment::{offsets_with_cut, x_moment};
 use foamflow::solver::{SolverOptions, relax};
 
 fn obstacle_vertices(net: &Network) -> usize {

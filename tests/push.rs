@@ -7,13 +7,14 @@ use foamflow::geometry::Vec2;
 use foamflow::geometry::arc::{length_derivatives, segment_area_derivatives};
 use foamflow::geometry::domain::{Domain, YBoundary};
 use foamflow::network::Network;
-use foamflow::solver::assemble::Evaluation;
-use foamflow::solver::dofs::{DofMap, Pin};
-use foamflow::solver::moment::{
+use foamflow::push::PushConstraint;
+use foamflow::push::moment::{
     default_offsets, film_period_jumps, follow_offsets, fundamental_domain_is_consistent, unwrapped_centroids_x,
     x_moment,
 };
-use foamflow::solver::{PushConstraint, SolverOptions, relax};
+use foamflow::solver::assemble::Evaluation;
+use foamflow::solver::dofs::{DofMap, Pin};
+use foamflow::solver::{SolverOptions, relax};
 use foamflow::topology;
 
 fn channel_spec(bubbles: usize, seed: u64) -> FoamSpec {

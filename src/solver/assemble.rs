@@ -37,13 +37,13 @@ pub struct Evaluation {
     /// gradients), for the obstacle vertices' curvature terms.
     pos_grad: Vec<crate::geometry::Vec2>,
     /// Storage of the push constraint's derivatives, reused between evaluations.
-    moment: super::moment::MomentDerivatives,
-    /// Per film `(D, E)` of [`super::moment::film_seam_weights`], and the push row's gradient.
+    moment: crate::push::moment::MomentDerivatives,
+    /// Per film `(D, E)` of [`crate::push::moment::film_seam_weights`], and the push row's gradient.
     seam: Vec<(f64, f64)>,
     push_vertex_grad: Vec<Vec2>,
     push_film_grad: Vec<f64>,
     /// `M - sum_f J_f`, constant while the topology and the offsets are (see
-    /// [`super::moment::film_seam_weights`]): with it the moment's value costs the seam films'
+    /// [`crate::push::moment::film_seam_weights`]): with it the moment's value costs the seam films'
     /// terms only, not a walk of every bubble. Set by the first seam evaluation after
     /// [`Evaluation::forget_push_constant_if_changed`].
     push_constant: Option<f64>,
@@ -98,7 +98,12 @@ impl Evaluation {
         let films = self.seam.iter().enumerate().filter(|(_, w)| **w != (0.0, 0.0));
         Some(films.fold(constant, |m, (fi, &w)| {
             let (chord, a) = (net.chord(fi), net.vertices[net.films[fi].ends[0]].pos);
-            m + super::moment::seam_term(a, chord, crate::geometry::arc::segment_area(chord, net.films[fi].phi), w)
+            m + crate::push::moment::seam_term(
+                a,
+                chord,
+                crate::geometry::arc::segment_area(chord, net.films[fi].phi),
+                w,
+            )
         }))
     }
 
@@ -179,7 +184,7 @@ impl Evaluation {
 
     /// [`Evaluation::evaluate`] with, when `push = Some((offsets, target))` (and `dofs.push` is
     /// set), the push constraint `M - target = 0` on the fundamental domain's x-moment
-    /// ([`super::moment::x_moment`]): its row, and its Hessian times `-mu` with
+    /// ([`crate::push::moment::x_moment`]): its row, and its Hessian times `-mu` with
     /// `mu = p[net.bubbles.len()]` its multiplier (like the area rows use `-p_b`).
     pub fn evaluate_with_push(&mut self, net: &Network, dofs: &DofMap, p: &[f64], push: Option<(&[i32], f64)>) {
         self.hessian = true;
@@ -221,7 +226,7 @@ impl Evaluation {
         // The push's derivatives come from the seam films alone (see `film_seam_weights`),
         // folded into the films' own blocks, unless the seam reaches the obstacle.
         let seam_push = match (dofs.push, push) {
-            (Some(_), Some((offsets, _))) => super::moment::film_seam_weights(net, offsets, &mut self.seam),
+            (Some(_), Some((offsets, _))) => crate::push::moment::film_seam_weights(net, offsets, &mut self.seam),
             _ => false,
         };
         let mu = if seam_push { p[net.bubbles.len()] } else { 0.0 };
@@ -266,7 +271,7 @@ impl Evaluation {
             if seam_push && self.seam[fi] != (0.0, 0.0) {
                 let (d, e) = self.seam[fi];
                 let pa = net.vertices[a].pos;
-                seam_sum += super::moment::seam_term(pa, chord, seg.value, (d, e));
+                seam_sum += crate::push::moment::seam_term(pa, chord, seg.value, (d, e));
                 let g_a = Vec2::new(d * chord.y, 0.0);
                 let g_c = Vec2::new(d * (0.5 * chord.y + seg.grad[0]), d * (pa.x + 0.5 * chord.x + seg.grad[1]) + e);
                 self.push_vertex_grad[a] += g_a - g_c;
@@ -401,7 +406,8 @@ impl Evaluation {
         seam_sum: f64,
     ) {
         let nb = net.bubbles.len();
-        let constant = *self.push_constant.get_or_insert_with(|| super::moment::x_moment(net, offsets) - seam_sum);
+        let constant =
+            *self.push_constant.get_or_insert_with(|| crate::push::moment::x_moment(net, offsets) - seam_sum);
         self.push_error = constant + seam_sum - target;
         for v in 0..net.vertices.len() {
             let g = self.push_vertex_grad[v];
@@ -420,7 +426,7 @@ impl Evaluation {
         let nb = net.bubbles.len();
         let mu = p[nb];
         let mut d = std::mem::take(&mut self.moment);
-        super::moment::x_moment_derivatives_into(net, offsets, &mut d);
+        crate::push::moment::x_moment_derivatives_into(net, offsets, &mut d);
         self.push_error = d.value - target;
         for (v, &g) in d.vertex_grad.iter().enumerate() {
             self.add_jac(dofs, p, nb, v, g);
