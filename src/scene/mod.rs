@@ -12,6 +12,10 @@
 //!
 //! The JSON schema in `schemas/scene.schema.json` is generated from these types
 //! ([`json_schema`]); doc comments become its descriptions.
+//!
+//! This file holds the TOML types, their defaults and the loading; `validate` the checks and
+//! their messages, `convert` what a scene gives the rest of foamflow (specs and options).
+
 mod convert;
 mod validate;
 

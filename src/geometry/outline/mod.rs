@@ -11,6 +11,9 @@
 //!   (right-continuous); position and tangent are continuous, the curvature jumps.
 //! - Areas of partial arcs use `r^2 (sigma - sin sigma) / 2` with a series below |sigma| = 1, so
 //!   short contacts keep all their digits.
+//!
+//! This file holds the validated chain and what is read off it (areas, points, the inside test);
+//! `piece` one segment or arc, `contact` the contact integrals, `shapes` the shapes catalogue.
 
 mod contact;
 mod piece;

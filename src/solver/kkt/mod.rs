@@ -37,6 +37,10 @@
 //! m negative pivots) exactly when H is positive definite on the null space of J. faer's LDL^T
 //! (no pivoting, fill-reducing order) gives D, whose signs are that inertia (Sylvester); when it
 //! is wrong, the caller shifts H and refactorises (see `solver::relax`).
+//!
+//! This file holds the type and its values; `symbolic` the pattern, ordering and analysis (and
+//! what a T1 keeps of them), `numeric` the factorisation and inertia, `solve` the solves.
+
 mod numeric;
 mod solve;
 mod symbolic;
