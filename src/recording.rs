@@ -1,6 +1,6 @@
-//! Recording runs as protobuf messages in MCAP files (`proto/` is the schema, `proto/README.md`
-//! the topics): the writer ([`writer::Recorder`]), the reader ([`reader::Recording`], which also
-//! reads files cut short), and the conversions between the simulation's state and the messages
+//! Recording runs as protobuf messages in MCAP files. The format (schema, topics, reader) is the
+//! `foamproto` crate; here are foamflow's writer ([`writer::Recorder`]), the recording of a run
+//! ([`session`]), and the conversions between the simulation's state and the messages
 //! ([`convert`]).
 pub mod convert;
 pub mod proto;
@@ -10,25 +10,10 @@ pub mod writer;
 
 use std::path::PathBuf;
 
-/// The FileDescriptorSet of every `.proto` file of the schema (dependencies included, no source
-/// info): the schema data of every channel.
-pub const DESCRIPTORS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/foamflow_descriptors.bin"));
+pub use foamproto::{DESCRIPTORS, schema_name};
 
 /// The topic of the run's description, always written first.
-pub const RUN_TOPIC: &str = "/run";
-
-/// The fully qualified message name of a topic's schema.
-pub fn schema_name(topic: &str) -> Option<&'static str> {
-    Some(match topic {
-        "/run" => "foamflow.v1.RunInfo",
-        "/frame" => "foamflow.v1.Frame",
-        "/forces" => "foamflow.v1.Forces",
-        "/solver" => "foamflow.v1.SolverStats",
-        "/events" => "foamflow.v1.TopologyEvents",
-        "/checkpoint" => "foamflow.v1.Checkpoint",
-        _ => return None,
-    })
-}
+pub const RUN_TOPIC: &str = foamproto::topics::RUN;
 
 /// Why a recording cannot be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -43,4 +28,17 @@ pub enum RecordingError {
     },
     #[error("the recording `{}`: {reason}", path.display())]
     Format { path: PathBuf, reason: String },
+}
+
+impl From<foamproto::reader::ReadError> for RecordingError {
+    fn from(e: foamproto::reader::ReadError) -> RecordingError {
+        use foamproto::reader::ReadError;
+        match e {
+            ReadError::Io { path, source } => RecordingError::Io { path, source },
+            ReadError::NotMcap { path } => RecordingError::Format {
+                path,
+                reason: "not an MCAP file (it does not start with the MCAP magic bytes)".into(),
+            },
+        }
+    }
 }

@@ -312,6 +312,12 @@ impl<W: Sink> WritingThread<W> {
         if let Err(e) = result {
             self.error = Some(e);
             self.failed.store(true, Ordering::Relaxed);
+            // After a failed write, mcap 0.25's writer may be left without its stream, and its
+            // drop (which writes the summary) would then panic: the file is broken anyway, so
+            // the writer is let go without its drop (its buffers and file handle are leaked).
+            if let Some(mcap) = self.mcap.take() {
+                std::mem::forget(mcap);
+            }
         }
     }
 

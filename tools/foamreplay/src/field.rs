@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::colormap::diverging;
 use crate::geometry::{area_centroid, bbox, clip_polygon};
-use crate::reader::{self, McapFile, ReadStatus, Series};
+use crate::series::{self, McapFile, ReadStatus, Series};
 
 pub struct Grid {
     pub nx: usize,
@@ -114,7 +114,7 @@ pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
     let mut grid = Grid::new(options.nx, ny, [0.0, cell.length, 0.0, cell.period_y]);
     let (mut first, mut last) = (u32::MAX, 0);
     let mut pieces = Vec::new();
-    let status = reader::for_each_frame(file, |frame| {
+    let status = series::for_each_frame(file, |frame| {
         // A `relax` recording has one frame, the relaxed foam at iteration 0: averaged.
         if frame.iteration <= transient && run.command != "relax" {
             return Ok(());
@@ -145,7 +145,7 @@ pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
         bail!(
             "{}: no frame after the transient (iteration {transient}) could be read ({})",
             file.path.display(),
-            reader::describe(&status, "frames")
+            series::describe(&status, "frames")
         );
     }
     let means = grid.means();

@@ -3,7 +3,7 @@
 //! unwrapped along each bubble so that a bubble crossing the periodic boundary is one polygon;
 //! `periodic_copies` gives the images needed to fill the fundamental cell.
 
-use crate::proto::{BoundaryKind, Network, Obstacle, outline_piece};
+use foamproto::v1::{BoundaryKind, Network, Obstacle, outline_piece};
 
 pub type P = [f64; 2];
 

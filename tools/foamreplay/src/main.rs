@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
 use foamreplay::field::{FieldOptions, field};
-use foamreplay::reader::{self, McapFile, Series};
+use foamreplay::series::{self, McapFile, Series};
 use foamreplay::stats::Report;
 use foamreplay::view::{self, Options, Target};
 
@@ -100,9 +100,9 @@ fn refuse_overwrite(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-fn warn_incomplete(status: &reader::ReadStatus, file: &Path, what: &str) {
+fn warn_incomplete(status: &series::ReadStatus, file: &Path, what: &str) {
     if !status.complete() {
-        eprintln!("warning: {}: {}", file.display(), reader::describe(status, what));
+        eprintln!("warning: {}: {}", file.display(), series::describe(status, what));
     }
 }
 

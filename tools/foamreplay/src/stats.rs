@@ -9,8 +9,8 @@ use serde::Serialize;
 
 pub use foamstats::Stat;
 
-use crate::proto::{Forces, SolverStats};
-use crate::reader::Series;
+use foamproto::v1::{Forces, SolverStats};
+use crate::series::Series;
 
 /// Median and largest value of a per-iteration quantity.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -133,7 +133,7 @@ fn check_finite(iteration: u32, quantity: &str, value: f64) -> Result<()> {
     Ok(())
 }
 
-fn vec2(v: &Option<crate::proto::Vec2>) -> (f64, f64) {
+fn vec2(v: &Option<foamproto::v1::Vec2>) -> (f64, f64) {
     v.map(|v| (v.x, v.y)).unwrap_or((0.0, 0.0))
 }
 
@@ -220,7 +220,7 @@ impl Report {
         if n < 2 {
             bail!(
                 "{file}: {n} push iteration(s) with solver statistics could be read; at least 2 are needed to average ({})",
-                crate::reader::describe(&series.status, "all topics")
+                crate::series::describe(&series.status, "all topics")
             );
         }
         let requested = transient.unwrap_or(run.transient);

@@ -17,8 +17,8 @@ use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, TimeColumn};
 
 use crate::colormap::diverging;
 use crate::geometry::{Cell, Outline, P, area_centroid};
-use crate::proto::{EventKind, Frame, RunInfo};
-use crate::reader::{self, McapFile, ReadStatus, Series};
+use foamproto::v1::{EventKind, Frame, RunInfo};
+use crate::series::{self, McapFile, ReadStatus, Series};
 
 pub const TIMELINE: &str = "iteration";
 
@@ -151,7 +151,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     let mut samples = Vec::new();
     let series = Series::read_with(file, |index, data| {
         if index.is_multiple_of(10) {
-            let frame: Frame = reader::decode(data, "Frame")?;
+            let frame: Frame = series::decode(data, "Frame")?;
             if let Some(b) = &frame.bubbles {
                 let m = b.pressure.iter().sum::<f64>() / b.pressure.len().max(1) as f64;
                 samples.extend(b.pressure.iter().map(|p| (p - m).abs()).filter(|p| p.is_finite()));
@@ -185,7 +185,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     let mut frames = 0usize;
     let mut index = 0usize;
     let step = options.frame_step.max(1);
-    let frames_status = reader::for_each_frame(file, |frame| {
+    let frames_status = series::for_each_frame(file, |frame| {
         index += 1;
         if !(index - 1).is_multiple_of(step) {
             return Ok(());
@@ -321,8 +321,8 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
     let f = &series.forces;
     if !f.is_empty() {
         let its: Vec<i64> = f.iter().map(|m| m.iteration as i64).collect();
-        let v = |g: &dyn Fn(&crate::proto::Forces) -> f64| f.iter().map(g).collect::<Vec<f64>>();
-        let xy = |v: &Option<crate::proto::Vec2>| v.map(|v| (v.x, v.y)).unwrap_or_default();
+        let v = |g: &dyn Fn(&foamproto::v1::Forces) -> f64| f.iter().map(g).collect::<Vec<f64>>();
+        let xy = |v: &Option<foamproto::v1::Vec2>| v.map(|v| (v.x, v.y)).unwrap_or_default();
         scalar_column(rec, "plots/forces/network_drag", "network drag", &its, v(&|m| xy(&m.network).0))?;
         scalar_column(rec, "plots/forces/network_lift", "network lift", &its, v(&|m| xy(&m.network).1))?;
         scalar_column(rec, "plots/forces/pressure_drag", "pressure drag", &its, v(&|m| xy(&m.pressure_exact).0))?;
@@ -387,7 +387,7 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
     let s = &series.solver;
     if !s.is_empty() {
         let its: Vec<i64> = s.iter().map(|m| m.iteration as i64).collect();
-        let v = |g: &dyn Fn(&crate::proto::SolverStats) -> f64| s.iter().map(g).collect::<Vec<f64>>();
+        let v = |g: &dyn Fn(&foamproto::v1::SolverStats) -> f64| s.iter().map(g).collect::<Vec<f64>>();
         let log10 = |x: f64| if x > 0.0 && x.is_finite() { x.log10() } else { -20.0 };
         scalar_column(rec, "plots/solver/newton_steps", "Newton steps", &its, v(&|m| m.newton_steps as f64))?;
         scalar_column(rec, "plots/solver/t1", "T1s", &its, v(&|m| m.t1 as f64))?;
@@ -404,7 +404,7 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
         scalar_column(rec, "plots/time/wall_seconds", "wall seconds", &its, v(&|m| m.wall_seconds))?;
 
         // Markers of each iteration's topological changes (none: an empty row clears them).
-        let by_iteration: std::collections::HashMap<u32, &crate::proto::TopologyEvents> =
+        let by_iteration: std::collections::HashMap<u32, &foamproto::v1::TopologyEvents> =
             series.events.iter().map(|e| (e.iteration, e)).collect();
         let (mut positions, mut colors, mut lengths) = (Vec::new(), Vec::new(), Vec::new());
         for m in s {

@@ -12,7 +12,7 @@ use std::sync::OnceLock;
 
 use common::*;
 use foamreplay::geometry::Cell;
-use foamreplay::reader::{McapFile, for_each_frame};
+use foamreplay::series::{McapFile, for_each_frame};
 use serde_json::Value;
 
 struct Recorded {
@@ -283,7 +283,7 @@ fn headless_screenshot_shows_the_films_where_they_are() {
 
     // The last frame's films, mapped by the walls onto the screenshot.
     let file = McapFile::open(&rec.mcap).unwrap();
-    let series = foamreplay::reader::Series::read(&file).unwrap();
+    let series = foamreplay::series::Series::read(&file).unwrap();
     let (cell, periodic_y): (Cell, bool) = foamreplay::view::cell_of(series.run()).unwrap();
     let mut last = None;
     for_each_frame(&file, |f| {
@@ -361,7 +361,7 @@ fn field_of_a_real_run_has_no_gaps_but_the_obstacle() {
     let csv = std::fs::read_to_string(prefix.with_extension("csv")).unwrap();
     assert!(!csv.contains("NaN") && !csv.contains("inf"));
     let file = McapFile::open(&rec.mcap).unwrap();
-    let series = foamreplay::reader::Series::read(&file).unwrap();
+    let series = foamreplay::series::Series::read(&file).unwrap();
     let ob = series.run().obstacle.as_ref().unwrap();
     let c = ob.centre.unwrap();
     let radius = (ob.area / std::f64::consts::PI).sqrt();
@@ -445,7 +445,7 @@ fn analysis_scripts_draw_the_figures() {
 fn bubble_polygons_have_the_recorded_areas() {
     let Some(rec) = small() else { return };
     let file = McapFile::open(&rec.mcap).unwrap();
-    let series = foamreplay::reader::Series::read(&file).unwrap();
+    let series = foamreplay::series::Series::read(&file).unwrap();
     let (cell, _) = foamreplay::view::cell_of(series.run()).unwrap();
     let length = cell.length;
     let mut frames = 0;

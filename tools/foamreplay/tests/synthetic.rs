@@ -123,7 +123,7 @@ fn check_report(r: &Value, s: &Synthetic, transient: u32, last: u32) {
     let in_histogram: u64 = a["sizes"].as_array().unwrap().iter().map(|p| p[1].as_u64().unwrap()).sum();
     assert_eq!(in_histogram as usize, sizes.len());
     // Solver: median and worst over the push iterations read.
-    let push: Vec<&foamreplay::proto::SolverStats> =
+    let push: Vec<&foamproto::v1::SolverStats> =
         s.solver.iter().filter(|m| m.iteration >= 1 && m.iteration <= last).collect();
     let worst = push.iter().map(|m| m.newton_steps).max().unwrap();
     assert_eq!(r["solver"]["newton_steps"]["worst"].as_f64().unwrap(), worst as f64);

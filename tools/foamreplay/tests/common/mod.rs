@@ -7,7 +7,7 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use foamreplay::proto::*;
+use foamproto::v1::*;
 use prost::Message;
 
 /// A channel 1 long and 1 wide with two bubbles: A on x in [0, 0.5], B on x in [0.5, 1], split by

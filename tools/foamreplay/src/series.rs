@@ -1,14 +1,15 @@
-//! Reading a foamflow MCAP file: every message in the order written, by topic, decoded with the
-//! generated types. A truncated or corrupt file is read up to the last message that could be read;
-//! what stopped the reading is reported, never a panic.
+//! A foamflow recording as the statistics, the viewer and the field use it, read with
+//! foamproto's reader: every message in file order, by topic, decoded with the generated types,
+//! each topic in increasing iterations. A truncated or corrupt file is read up to the last message
+//! that could be read; what stopped the reading is reported, never a panic.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use foamproto::reader::Reader;
+use foamproto::topics;
+use foamproto::v1::{Forces, Frame, RunInfo, SolverStats, TopologyEvents};
 use prost::Message;
-
-use crate::proto::{Forces, Frame, RunInfo, SolverStats, TopologyEvents};
-use crate::topics;
 
 /// How far the reading got.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
@@ -18,7 +19,7 @@ pub struct ReadStatus {
     /// Messages read (all topics).
     pub messages: usize,
     /// Why the reading stopped before the end of the data, if it did (truncated or corrupt file,
-    /// an undecodable message). `None`: the whole data section was read.
+    /// an undecodable message). `None`: the whole file was read.
     pub problem: Option<String>,
 }
 
@@ -28,105 +29,47 @@ impl ReadStatus {
     }
 }
 
-/// The file's bytes, with its name for messages.
+/// A recording file, checked to open as MCAP; every pass over it reads it again from the disk.
 pub struct McapFile {
     pub path: PathBuf,
-    pub bytes: Vec<u8>,
 }
 
 impl McapFile {
     pub fn open(path: &Path) -> Result<McapFile> {
-        let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        if !bytes.starts_with(mcap::MAGIC) {
-            bail!("{} is not an MCAP file (it does not start with the MCAP magic bytes)", path.display());
-        }
-        Ok(McapFile { path: path.to_path_buf(), bytes })
+        Reader::open(path)?;
+        Ok(McapFile { path: path.to_path_buf() })
     }
 
     /// Calls `f(topic, log_time, data)` for every message in file order, until the data ends, the
     /// file stops making sense, or `f` fails (its error becomes the reported problem, with the
     /// message's place). Returns how far it got.
     pub fn scan(&self, mut f: impl FnMut(&str, u64, &[u8]) -> Result<()>) -> ReadStatus {
-        let mut status = ReadStatus { file_bytes: self.bytes.len() as u64, ..Default::default() };
-        let options = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
-        let mut stream =
-            match catch_reader_panic(|| mcap::read::RawMessageStream::new_with_options(&self.bytes, options))
-                .map_err(|e| format!("the MCAP reader failed: {e}"))
-                .and_then(|r| r.map_err(|e| e.to_string()))
-            {
-                Ok(stream) => stream,
-                Err(e) => {
-                    status.problem = Some(format!("cannot read the MCAP data: {e}"));
-                    return status;
-                }
-            };
-        loop {
-            let next = catch_reader_panic(|| stream.next());
-            let message = match next {
-                Err(what) => {
-                    status.problem = Some(format!(
-                        "the file is malformed after message {} (the MCAP reader failed: {what})",
-                        status.messages
-                    ));
-                    break;
-                }
-                Ok(None) => break,
-                Ok(Some(Ok(message))) => message,
-                Ok(Some(Err(e))) => {
-                    status.problem =
-                        Some(format!("the file is truncated or corrupt after message {}: {e}", status.messages));
-                    break;
-                }
-            };
-            let Some(channel) = stream.get_channel(message.header.channel_id) else {
-                status.problem = Some(format!(
-                    "message {} refers to an unknown channel {}",
-                    status.messages + 1,
-                    message.header.channel_id
-                ));
-                break;
-            };
-            if let Err(e) = f(&channel.topic, message.header.log_time, &message.data) {
+        let mut status = ReadStatus::default();
+        let mut reader = match Reader::open(&self.path) {
+            Ok(r) => r,
+            Err(e) => {
+                status.problem = Some(format!("{:#}", anyhow::Error::from(e)));
+                return status;
+            }
+        };
+        status.file_bytes = reader.file_bytes();
+        for m in reader.by_ref() {
+            if let Err(e) = f(&m.topic, m.log_time, &m.data) {
                 status.problem = Some(format!(
                     "message {} (topic {}, log_time {} ns): {e:#}",
                     status.messages + 1,
-                    channel.topic,
-                    message.header.log_time
+                    m.topic,
+                    m.log_time
                 ));
-                break;
+                return status;
             }
             status.messages += 1;
         }
+        if let Some(cut) = reader.cut() {
+            status.problem = Some(format!("after message {}: {cut}", status.messages));
+        }
         status
     }
-}
-
-thread_local! {
-    static IN_READER: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Runs `f` (a step of the mcap crate's reader), turning a panic of it on malformed input into an
-/// error, without the panic message on stderr (other panics are reported as usual).
-fn catch_reader_panic<T>(f: impl FnOnce() -> T) -> Result<T, String> {
-    static HOOK: std::sync::Once = std::sync::Once::new();
-    HOOK.call_once(|| {
-        let default = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            if !IN_READER.with(|r| r.get()) {
-                default(info);
-            }
-        }));
-    });
-    IN_READER.with(|r| r.set(true));
-    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
-    IN_READER.with(|r| r.set(false));
-    result.map_err(|payload| {
-        payload
-            .downcast_ref::<String>()
-            .cloned()
-            .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
-            .unwrap_or_else(|| "an internal error".into())
-    })
 }
 
 /// Decodes one message, naming its type in the error.
