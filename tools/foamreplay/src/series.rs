@@ -66,7 +66,7 @@ impl McapFile {
             status.messages += 1;
         }
         if let Some(cut) = reader.cut() {
-            status.problem = Some(format!("after message {}: {cut}", status.messages));
+            status.problem = Some(cut.to_string());
         }
         status
     }
