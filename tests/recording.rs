@@ -121,9 +121,11 @@ fn a_run_records_every_topic_as_the_scene_asks() {
     }
     assert!(solver.iter().map(|s| s.t1 + s.foot_on + s.foot_off).sum::<u32>() > 0, "the test run has some changes");
     // The scene, attached and in the metadata; the end metadata says the run is complete.
-    assert!(rec.attachments.iter().any(|a| a.name == "scene.toml"
-        && a.media_type == "application/toml"
-        && a.data == SCENE.as_bytes()));
+    assert!(
+        rec.attachments
+            .iter()
+            .any(|a| a.name == "scene.toml" && a.media_type == "application/toml" && a.data == SCENE.as_bytes())
+    );
     assert_eq!(rec.metadata("foamflow").unwrap()["seed"], "1");
     assert_eq!(rec.metadata("foamflow").unwrap()["scene_toml"], SCENE);
     let end = rec.metadata("foamflow.end").unwrap();

@@ -52,7 +52,10 @@ enum Payload {
 }
 
 enum Command {
-    Write { header: mcap::records::MessageHeader, payload: Payload },
+    Write {
+        header: mcap::records::MessageHeader,
+        payload: Payload,
+    },
     /// Push the current chunk to the file and answer.
     Flush(mpsc::SyncSender<Result<(), RecordingError>>),
     /// The end metadata, summary and index; close the file and answer.
@@ -119,20 +122,21 @@ impl Recorder {
         mcap.write_metadata(&mcap::records::Metadata { name: "foamflow".into(), metadata: header.metadata.clone() })
             .map_err(|e| mcap_error(path, e))?;
         mcap.attach(&mcap::Attachment {
-                log_time: 0,
-                create_time: now_ns(),
-                name: "scene.toml".into(),
-                media_type: "application/toml".into(),
-                data: std::borrow::Cow::Borrowed(header.scene_toml.as_bytes()),
-            })
-            .map_err(|e| mcap_error(path, e))?;
+            log_time: 0,
+            create_time: now_ns(),
+            name: "scene.toml".into(),
+            media_type: "application/toml".into(),
+            data: std::borrow::Cow::Borrowed(header.scene_toml.as_bytes()),
+        })
+        .map_err(|e| mcap_error(path, e))?;
         for &topic in &header.topics {
             let schema = schema_name(topic).ok_or_else(|| RecordingError::Format {
                 path: path.to_path_buf(),
                 reason: format!("unknown topic `{topic}`"),
             })?;
             let schema_id = mcap.add_schema(schema, "protobuf", DESCRIPTORS).map_err(|e| mcap_error(path, e))?;
-            let id = mcap.add_channel(schema_id, topic, "protobuf", &BTreeMap::new()).map_err(|e| mcap_error(path, e))?;
+            let id =
+                mcap.add_channel(schema_id, topic, "protobuf", &BTreeMap::new()).map_err(|e| mcap_error(path, e))?;
             channels.insert(topic.to_string(), Channel { id, sequence: 0 });
         }
         let (commands, queue) = mpsc::sync_channel(QUEUE);

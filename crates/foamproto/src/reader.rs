@@ -44,7 +44,9 @@ pub enum Cut {
     Unclosed,
     #[error("a damaged length: a record of {len} bytes, more than the limit of {limit}")]
     TooLarge { len: u64, limit: usize },
-    #[error("a chunk fails its CRC check (stored {stored:#010x}, computed {computed:#010x}): its messages are not used")]
+    #[error(
+        "a chunk fails its CRC check (stored {stored:#010x}, computed {computed:#010x}): its messages are not used"
+    )]
     ChunkCrc { stored: u32, computed: u32 },
     #[error("the file is damaged: {0}")]
     Damaged(String),
@@ -385,7 +387,8 @@ impl State {
         // (Times, uncompressed size and CRC, the compression string, the compressed size.)
         let header_len = 8 + 8 + 8 + 4 + (4 + header.compression.len()) + 8;
         let records_end = header_len + data.len();
-        let record = body.get(..records_end).ok_or_else(|| Cut::Damaged("a chunk shorter than its header says".into()))?;
+        let record =
+            body.get(..records_end).ok_or_else(|| Cut::Damaged("a chunk shorter than its header says".into()))?;
         let options = LinearReaderOptions::default()
             .with_skip_start_magic(true)
             .with_skip_end_magic(true)
@@ -442,10 +445,9 @@ fn apply(
         Item::Channel(c) => {
             let schema = match c.schema_id {
                 0 => Schema { name: String::new(), encoding: String::new(), data: Vec::new() },
-                id => schemas
-                    .get(&id)
-                    .cloned()
-                    .ok_or_else(|| Cut::Damaged(format!("the channel `{}` refers to the unknown schema {id}", c.topic)))?,
+                id => schemas.get(&id).cloned().ok_or_else(|| {
+                    Cut::Damaged(format!("the channel `{}` refers to the unknown schema {id}", c.topic))
+                })?,
             };
             channels.insert(
                 c.id,
@@ -507,7 +509,11 @@ fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), Cut> {
         op::ATTACHMENT => f.skip(16) && f.string() && f.string() && f.bytes64() && f.skip(4),
         _ => true,
     };
-    if fits { Ok(()) } else { Err(Cut::Damaged(format!("a record of opcode {opcode:#04x} has a length beyond its end"))) }
+    if fits {
+        Ok(())
+    } else {
+        Err(Cut::Damaged(format!("a record of opcode {opcode:#04x} has a length beyond its end")))
+    }
 }
 
 /// A cursor over a record's fields that only checks lengths.

@@ -9,8 +9,8 @@ use serde::Serialize;
 
 pub use foamstats::Stat;
 
-use foamproto::v1::{Forces, SolverStats};
 use crate::series::Series;
+use foamproto::v1::{Forces, SolverStats};
 
 /// Median and largest value of a per-iteration quantity.
 #[derive(Clone, Debug, PartialEq, Serialize)]

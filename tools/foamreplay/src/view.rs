@@ -17,8 +17,8 @@ use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, TimeColumn};
 
 use crate::colormap::diverging;
 use crate::geometry::{Cell, Outline, P, area_centroid};
-use foamproto::v1::{EventKind, Frame, RunInfo};
 use crate::series::{self, McapFile, ReadStatus, Series};
+use foamproto::v1::{EventKind, Frame, RunInfo};
 
 pub const TIMELINE: &str = "iteration";
 
