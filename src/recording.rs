@@ -33,7 +33,7 @@ pub fn schema_name(topic: &str) -> Option<&'static str> {
 /// Why a recording cannot be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
-    #[error("`{}` exists; use --force to overwrite it", .0.display())]
+    #[error("{}", crate::output::exists_message(.0))]
     Exists(PathBuf),
     #[error("cannot write or read the recording `{}`", path.display())]
     Io {

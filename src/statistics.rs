@@ -134,6 +134,12 @@ pub fn check_record(record: &IterationRecord) -> Result<(), StatisticsError> {
     }
 }
 
+/// The transient to leave out of the averages: the scene's, or half the iterations done when too
+/// few were done to average anything after it (a short `--iterations`, or a run stopped early).
+pub fn effective_transient(transient: usize, done: usize) -> usize {
+    if done >= transient.saturating_add(2) { transient } else { done / 2 }
+}
+
 /// Values of an optional quantity over `records`: all present or all absent (else an error
 /// naming the first record without it).
 fn optional_series<T: Copy>(
@@ -259,6 +265,16 @@ mod tests {
     use super::*;
     use crate::forces::ObstacleForces;
     use crate::topology::PassCounts;
+
+    #[test]
+    fn short_runs_average_their_second_half() {
+        assert_eq!(effective_transient(600, 1500), 600);
+        assert_eq!(effective_transient(600, 602), 600);
+        assert_eq!(effective_transient(600, 601), 300);
+        assert_eq!(effective_transient(20, 5), 2);
+        assert_eq!(effective_transient(0, 1), 0);
+        assert_eq!(effective_transient(usize::MAX, 3), 1);
+    }
 
     fn record(iteration: usize, drag: f64, lift: f64) -> IterationRecord {
         IterationRecord {

@@ -1,5 +1,6 @@
 //! What a run writes when: the `/run` message, then per iteration `/solver`, `/forces`,
-//! `/events`, `/frame` (when due) and `/checkpoint` (when due), and the end metadata. Only what
+//! `/events`, `/frame` (when due) and `/checkpoint` (when due), and the end metadata. A
+//! relaxation (`relax -o`) writes the same header, `/run` and end metadata around iteration 0. Only what
 //! is recorded is computed (no frame is built on an iteration without one).
 use super::reader::StoredMessage;
 use super::writer::{Header, Recorder, log_time, now_ns};
@@ -183,9 +184,18 @@ impl RunRecorder {
     }
 
     fn frame(&mut self, flow: &Flow) -> Result<(), RecordingError> {
-        let i = flow.iteration();
+        self.frame_of(flow.iteration(), &flow.net, || flow.pressures())
+    }
+
+    /// The frame of iteration `i` (unless it has one), its pressures computed only if recorded.
+    fn frame_of(
+        &mut self,
+        i: usize,
+        net: &crate::network::Network,
+        pressures: impl FnOnce() -> Vec<f64>,
+    ) -> Result<(), RecordingError> {
         if self.rec.has(Topic::Frame.name()) && self.last_frame != Some(i) {
-            let frame = convert::frame(i, &flow.net, &flow.pressures());
+            let frame = convert::frame(i, net, &pressures());
             self.put(Topic::Frame.name(), i, frame)?;
             self.last_frame = Some(i);
         }
@@ -211,6 +221,28 @@ impl RunRecorder {
 
     fn write_iteration(&mut self, flow: &Flow, r: &IterationRecord) -> Result<(), RecordingError> {
         let i = r.iteration;
+        self.write_record(r)?;
+        if i.is_multiple_of(self.frame_every) {
+            self.frame(flow)?;
+        }
+        if i.is_multiple_of(self.checkpoint_every) {
+            self.checkpoint(flow)?;
+        }
+        Ok(())
+    }
+
+    /// A relaxation without a flow (`relax -o`): its record and the relaxed foam's frame, as
+    /// iteration `r.iteration`.
+    pub fn relaxed(&mut self, r: &IterationRecord, net: &crate::network::Network, pressures: &[f64]) -> Result<(), RecordingError> {
+        let t = std::time::Instant::now();
+        let done = self.write_record(r).and_then(|()| self.frame_of(r.iteration, net, || pressures.to_vec()));
+        self.busy += t.elapsed();
+        done
+    }
+
+    /// The messages of an iteration's record: `/solver`, `/forces`, `/events`.
+    fn write_record(&mut self, r: &IterationRecord) -> Result<(), RecordingError> {
+        let i = r.iteration;
         if self.rec.has(Topic::Solver.name()) {
             self.put(Topic::Solver.name(), i, convert::solver_stats(r))?;
         }
@@ -223,12 +255,6 @@ impl RunRecorder {
             && let Some(e) = convert::events(i, &r.topology.events)
         {
             self.put(Topic::Events.name(), i, e)?;
-        }
-        if i.is_multiple_of(self.frame_every) {
-            self.frame(flow)?;
-        }
-        if i.is_multiple_of(self.checkpoint_every) {
-            self.checkpoint(flow)?;
         }
         Ok(())
     }
@@ -243,6 +269,19 @@ impl RunRecorder {
     ) -> Result<std::time::Duration, RecordingError> {
         let t = std::time::Instant::now();
         self.frame(flow)?;
+        self.busy += t.elapsed();
+        self.close(flow.iteration(), ending, requested)
+    }
+
+    /// The end metadata (`iterations_done` of `requested`, how the run ended), the summary and
+    /// index; the time spent recording in all.
+    pub fn close(
+        self,
+        iterations_done: usize,
+        ending: &Ending,
+        requested: usize,
+    ) -> Result<std::time::Duration, RecordingError> {
+        let t = std::time::Instant::now();
         let (status, message) = match ending {
             Ending::Complete => ("complete", String::new()),
             Ending::Interrupted(m) => ("interrupted", m.clone()),
@@ -250,7 +289,7 @@ impl RunRecorder {
         };
         let mut end = BTreeMap::from([
             ("status".to_string(), status.to_string()),
-            ("iterations_done".to_string(), flow.iteration().to_string()),
+            ("iterations_done".to_string(), iterations_done.to_string()),
             ("iterations_requested".to_string(), requested.to_string()),
         ]);
         if !message.is_empty() {

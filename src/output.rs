@@ -1,0 +1,124 @@
+//! How the commands write their output files: an existing file is refused unless forced, and a
+//! file is made under a temporary name in its own directory and renamed into place, so that no
+//! half-written file is ever left under the name the user asked for.
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Why an output file cannot be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{}", exists_message(.0))]
+    Exists(PathBuf),
+    #[error("`{}` is not a file name", .0.display())]
+    NotAFileName(PathBuf),
+    #[error("cannot create the temporary file `{}`", .0.display())]
+    CreateTemporary(PathBuf, #[source] std::io::Error),
+    #[error("cannot write `{}`", .0.display())]
+    Write(PathBuf, #[source] std::io::Error),
+    #[error("cannot rename `{}`", .0.display())]
+    Rename(PathBuf, #[source] std::io::Error),
+    #[error("cannot rename `{}` to `{}`", .0.display(), .1.display())]
+    Replace(PathBuf, PathBuf, #[source] std::io::Error),
+}
+
+/// The message for an output file that exists and may not be overwritten.
+pub fn exists_message(path: &Path) -> String {
+    format!("`{}` exists; use --force to overwrite it", path.display())
+}
+
+/// Refuse an existing `path` unless `force`: checked early, before a long computation (the file
+/// is created without clobbering later all the same).
+pub fn refuse_existing(path: &Path, force: bool) -> Result<(), OutputError> {
+    if !force && path.exists() { Err(OutputError::Exists(path.to_path_buf())) } else { Ok(()) }
+}
+
+/// The default output of a command on a scene: the scene file's stem (or `embedded_stem` for an
+/// embedded scene) with `extension`, in the current directory.
+pub fn default_name(scene: Option<&Path>, embedded_stem: &str, extension: &str) -> PathBuf {
+    let mut name = scene.and_then(|p| p.file_stem()).map(|s| s.to_os_string()).unwrap_or_else(|| embedded_stem.into());
+    name.push(".");
+    name.push(extension);
+    PathBuf::from(name)
+}
+
+/// The temporary file for `path` in the same directory (so that a rename puts it in place):
+/// `.<name>.<purpose>-<process id>`.
+pub fn temporary_path(path: &Path, purpose: &str) -> Result<PathBuf, OutputError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let file_name = path.file_name().ok_or_else(|| OutputError::NotAFileName(path.to_path_buf()))?;
+    let mut name = std::ffi::OsString::from(".");
+    name.push(file_name);
+    name.push(format!(".{purpose}-{}", std::process::id()));
+    Ok(dir.join(name))
+}
+
+/// Write `bytes` to `path` through a temporary file renamed into place. Without `force` an
+/// existing `path` is an error (checked atomically where the file system has hard links).
+pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), OutputError> {
+    let tmp = temporary_path(path, "tmp")?;
+    let result = (|| {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .map_err(|e| OutputError::CreateTemporary(tmp.clone(), e))?;
+        f.write_all(bytes).and_then(|()| f.sync_all()).map_err(|e| OutputError::Write(tmp.clone(), e))?;
+        drop(f);
+        if force {
+            return std::fs::rename(&tmp, path).map_err(|e| OutputError::Rename(tmp.clone(), e));
+        }
+        // No clobbering: a hard link fails if `path` exists (also if it appeared meanwhile).
+        match std::fs::hard_link(&tmp, path) {
+            Ok(()) => {
+                let _ = std::fs::remove_file(&tmp);
+                Ok(())
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(OutputError::Exists(path.to_path_buf())),
+            Err(_) if path.exists() => Err(OutputError::Exists(path.to_path_buf())),
+            // No hard links on this file system: fall back to a rename.
+            Err(_) => std::fs::rename(&tmp, path).map_err(|e| OutputError::Rename(tmp.clone(), e)),
+        }
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Put the finished temporary file `tmp` in place of `path`.
+pub fn replace(tmp: &Path, path: &Path) -> Result<(), OutputError> {
+    std::fs::rename(tmp, path).map_err(|e| OutputError::Replace(tmp.to_path_buf(), path.to_path_buf(), e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_follow_the_scene_and_stay_beside_the_file() {
+        assert_eq!(default_name(Some(Path::new("scenes/small-flow.toml")), "circle", "mcap"), Path::new("small-flow.mcap"));
+        assert_eq!(default_name(None, "default", "fe"), Path::new("default.fe"));
+        let pid = std::process::id();
+        assert_eq!(temporary_path(Path::new("a/b.mcap"), "resume").unwrap(), Path::new(&format!("a/.b.mcap.resume-{pid}")));
+        assert_eq!(temporary_path(Path::new("b.fe"), "tmp").unwrap(), Path::new(&format!("./.b.fe.tmp-{pid}")));
+    }
+
+    #[test]
+    fn an_existing_file_is_kept_without_force() {
+        let dir = std::env::temp_dir().join(format!("foamflow-output-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.txt");
+        write_new(&path, b"one", false).unwrap();
+        let e = write_new(&path, b"two", false).unwrap_err();
+        assert_eq!(e.to_string(), format!("`{}` exists; use --force to overwrite it", path.display()));
+        assert!(refuse_existing(&path, false).is_err() && refuse_existing(&path, true).is_ok());
+        assert_eq!(std::fs::read(&path).unwrap(), b"one");
+        write_new(&path, b"two", true).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file is left");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
