@@ -275,7 +275,10 @@ fn finish(json: bool, run: Run, done: Iterated) -> Result<ExitCode> {
     match (failure, interrupted, summary_error) {
         (Some(e), _, _) => {
             if let Some(path) = &recording {
-                eprintln!("the recording is closed; `foamflow resume {}` retries from its last checkpoint", path.display());
+                eprintln!(
+                    "the recording is closed; `foamflow resume {}` retries from its last checkpoint",
+                    path.display()
+                );
             }
             Err(e.into())
         }
@@ -317,20 +320,16 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
     progress.clear();
     let mismatches = run.take_mismatches();
     if let Some(first) = mismatches.first() {
-        eprintln!(
-            "warning: {} regenerated messages differ from the recorded ones (first: {first})",
-            mismatches.len()
-        );
+        eprintln!("warning: {} regenerated messages differ from the recorded ones (first: {first})", mismatches.len());
     }
     let iteration = run.flow.iteration();
     let code = finish(json, run, done);
     // The resumed file replaces the original only if it has everything the original had.
     match resumption.settle(iteration)? {
         Settled::Replaced => eprintln!("`{}` now holds the resumed run", file.display()),
-        Settled::Unchanged => eprintln!(
-            "`{}` is unchanged (the resumed run stopped before reaching iteration {reached})",
-            file.display()
-        ),
+        Settled::Unchanged => {
+            eprintln!("`{}` is unchanged (the resumed run stopped before reaching iteration {reached})", file.display())
+        }
         Settled::Nothing => {}
     }
     code

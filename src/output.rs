@@ -99,10 +99,16 @@ mod tests {
 
     #[test]
     fn names_follow_the_scene_and_stay_beside_the_file() {
-        assert_eq!(default_name(Some(Path::new("scenes/small-flow.toml")), "circle", "mcap"), Path::new("small-flow.mcap"));
+        assert_eq!(
+            default_name(Some(Path::new("scenes/small-flow.toml")), "circle", "mcap"),
+            Path::new("small-flow.mcap")
+        );
         assert_eq!(default_name(None, "default", "fe"), Path::new("default.fe"));
         let pid = std::process::id();
-        assert_eq!(temporary_path(Path::new("a/b.mcap"), "resume").unwrap(), Path::new(&format!("a/.b.mcap.resume-{pid}")));
+        assert_eq!(
+            temporary_path(Path::new("a/b.mcap"), "resume").unwrap(),
+            Path::new(&format!("a/.b.mcap.resume-{pid}"))
+        );
         assert_eq!(temporary_path(Path::new("b.fe"), "tmp").unwrap(), Path::new(&format!("./.b.fe.tmp-{pid}")));
     }
 

@@ -233,7 +233,12 @@ impl RunRecorder {
 
     /// A relaxation without a flow (`relax -o`): its record and the relaxed foam's frame, as
     /// iteration `r.iteration`.
-    pub fn relaxed(&mut self, r: &IterationRecord, net: &crate::network::Network, pressures: &[f64]) -> Result<(), RecordingError> {
+    pub fn relaxed(
+        &mut self,
+        r: &IterationRecord,
+        net: &crate::network::Network,
+        pressures: &[f64],
+    ) -> Result<(), RecordingError> {
         let t = std::time::Instant::now();
         let done = self.write_record(r).and_then(|()| self.frame_of(r.iteration, net, || pressures.to_vec()));
         self.busy += t.elapsed();

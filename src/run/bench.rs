@@ -1,7 +1,7 @@
 //! `foamflow bench`: the default scene's relaxation from its Voronoi state, and one Newton step
 //! by stage for channels of the paper's bubble size.
-use super::report::BenchReport;
 use super::relax::relax_scene;
+use super::report::BenchReport;
 use super::{Embedded, RunError, load_scene};
 use crate::generate;
 use crate::solver::timing::{self, StepTimes};

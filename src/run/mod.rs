@@ -236,7 +236,11 @@ impl Run {
     /// Prepare the flow of a scene, for `iterations` instead of the scene's `run.iterations`
     /// if given, and start its recording if `record` says where. An existing recording without
     /// `force` is refused before the preparation.
-    pub fn prepare(source: &SceneSource, iterations: Option<usize>, record: Option<&RecordTo>) -> Result<Run, RunError> {
+    pub fn prepare(
+        source: &SceneSource,
+        iterations: Option<usize>,
+        record: Option<&RecordTo>,
+    ) -> Result<Run, RunError> {
         if let Some(r) = record {
             output::refuse_existing(&r.path, r.force)?;
         }

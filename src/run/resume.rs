@@ -64,11 +64,19 @@ pub fn records_from(rec: &Recording, upto: usize, with_obstacle: bool) -> Result
     Ok((out.len() == upto).then_some(out))
 }
 
-impl Resumed {
-    /// Read the recording `file` of `foamflow run`, prepare its flow, restore its last checkpoint
-    /// and start the new recording beside it; to `iterations` in all if given, else to the
-    /// recorded run's number.
-    pub fn open(file: &Path, iterations: Option<usize>) -> Result<Resumed, RunError> {
+/// A recorded run, as far as it got, and its last checkpoint.
+struct Recorded {
+    old: Recording,
+    info: proto::RunInfo,
+    scene: Scene,
+    /// The last iteration the file holds.
+    reached: usize,
+    checkpoint: proto::Checkpoint,
+}
+
+impl Recorded {
+    /// Read the recording `file` of `foamflow run` and find its last checkpoint.
+    fn read(file: &Path) -> Result<Recorded, RunError> {
         use prost::Message;
         let old = Recording::read(file)?;
         let format = |reason: String| RunError::Resume { file: file.to_path_buf(), reason };
@@ -88,10 +96,27 @@ impl Resumed {
         let Some(checkpoint) = checkpoints.into_iter().rfind(|c| c.iteration as usize <= reached) else {
             return Err(format("it has no checkpoint (record the `checkpoint` topic to be able to resume)".into()));
         };
+        Ok(Recorded { old, info, scene, reached, checkpoint })
+    }
+
+    /// Whether the file holds a run that ended complete.
+    fn complete(&self) -> bool {
+        self.old.complete
+            && self.old.metadata("foamflow.end").is_some_and(|m| m.get("status").is_some_and(|s| s == "complete"))
+    }
+}
+
+impl Resumed {
+    /// Read the recording `file` of `foamflow run`, prepare its flow, restore its last checkpoint
+    /// and start the new recording beside it; to `iterations` in all if given, else to the
+    /// recorded run's number.
+    pub fn open(file: &Path, iterations: Option<usize>) -> Result<Resumed, RunError> {
+        let recorded = Recorded::read(file)?;
+        let recorded_complete = recorded.complete();
+        let Recorded { old, info, scene, reached, checkpoint } = recorded;
+        let format = |reason: String| RunError::Resume { file: file.to_path_buf(), reason };
         let requested = iterations.unwrap_or(info.iterations as usize);
-        let complete = old.complete
-            && old.metadata("foamflow.end").is_some_and(|m| m.get("status").is_some_and(|s| s == "complete"));
-        if complete && reached >= requested {
+        if recorded_complete && reached >= requested {
             return Err(RunError::NothingToResume { file: file.to_path_buf(), reached });
         }
         if requested < reached {
