@@ -438,6 +438,34 @@ mod tests {
         assert_eq!(no_panic("x", || 3).unwrap(), 3);
     }
 
+    /// Asks to stop after the first iteration it sees.
+    struct StopAfterOne(Stop, usize);
+
+    impl Observer for StopAfterOne {
+        fn iteration(&mut self, _record: &IterationRecord) {
+            self.1 += 1;
+            self.0.request(signal_hook::consts::SIGTERM);
+        }
+    }
+
+    #[test]
+    fn a_run_stops_when_asked_and_reports_what_it_did() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small-flow.toml");
+        let source = load_scene(Some(&path), Embedded::Flow).unwrap();
+        let stop = Stop::new();
+        let mut observer = StopAfterOne(stop.clone(), 0);
+        let (outcome, records) = run_scene(&source, Some(3), None, &mut observer, &stop).unwrap();
+        assert_eq!((observer.1, records.len(), outcome.report.iterations_done), (1, 1, 1));
+        assert_eq!(outcome.report.iterations_requested, 3);
+        assert!(outcome.failure.is_none());
+        let (sig, message) = outcome.interrupted.unwrap();
+        assert_eq!(
+            (sig, message.as_str()),
+            (signal_hook::consts::SIGTERM, "interrupted by SIGTERM after iteration 1 of 3")
+        );
+        assert!(outcome.report.summary.is_none() && outcome.summary_error.is_some());
+    }
+
     #[test]
     fn the_embedded_scenes_keep_their_names() {
         let flow = load_scene(None, Embedded::Flow).unwrap();
