@@ -1,5 +1,5 @@
 //! Topological changes: T1 neighbour swaps, and contact changes (foot on, foot off) at walls and
-//! at the obstacle (REFERENCE section 6). On the obstacle, "along the boundary" is the outline's
+//! at the obstacle (docs/physics.md, "Topological changes"). On the obstacle, "along the boundary" is the outline's
 //! tangent and positions are set through the arc length.
 //!
 //! Every change is local: it edits the side cycles of the four bubbles around the film and the

@@ -1,4 +1,4 @@
-//! The push constraint in the solver (REFERENCE section 6, "the push without an explicit line"):
+//! The push constraint in the solver (docs/physics.md, "The push without an explicit line"):
 //! a constraint on the x-moment of a fundamental domain, with its multiplier.
 mod common;
 

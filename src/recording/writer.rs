@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 
-/// log_time of an iteration: one iteration is one second (see `proto/README.md`).
+/// log_time of an iteration: one iteration is one second (see docs/recording.md, "Time and metadata").
 pub fn log_time(iteration: usize) -> u64 {
     iteration as u64 * 1_000_000_000
 }

@@ -501,12 +501,13 @@ impl Topic {
 
     /// The MCAP topic name, e.g. `/frame`.
     pub fn name(self) -> &'static str {
+        use foamproto::topics;
         match self {
-            Topic::Frame => "/frame",
-            Topic::Forces => "/forces",
-            Topic::Solver => "/solver",
-            Topic::Events => "/events",
-            Topic::Checkpoint => "/checkpoint",
+            Topic::Frame => topics::FRAME,
+            Topic::Forces => topics::FORCES,
+            Topic::Solver => topics::SOLVER,
+            Topic::Events => topics::EVENTS,
+            Topic::Checkpoint => topics::CHECKPOINT,
         }
     }
 }

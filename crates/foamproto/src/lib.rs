@@ -18,7 +18,7 @@ pub const PACKAGE: &str = "foamflow.v1";
 /// info): the schema data of every channel.
 pub const DESCRIPTORS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/foamflow_descriptors.bin"));
 
-/// The topics of a recording (`proto/README.md` says what each holds).
+/// The topics of a recording (docs/recording.md, "Topics", says what each holds).
 pub mod topics {
     /// The run's description, always written first.
     pub const RUN: &str = "/run";
