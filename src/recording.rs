@@ -3,17 +3,10 @@
 //! ([`session`]), and the conversions between the simulation's state and the messages
 //! ([`convert`]).
 pub mod convert;
-pub mod proto;
-pub mod reader;
 pub mod session;
 pub mod writer;
 
 use std::path::PathBuf;
-
-pub use foamproto::{DESCRIPTORS, schema_name};
-
-/// The topic of the run's description, always written first.
-pub const RUN_TOPIC: &str = foamproto::topics::RUN;
 
 /// Why a recording cannot be written or read.
 #[derive(Debug, thiserror::Error)]

@@ -2,11 +2,12 @@
 //! through `tools/read_mcap.py`), determinism, files cut short, resume, garbage, SIGINT, and the
 //! refusal to overwrite. Small foams (100 bubbles, tens of iterations) keep this quick.
 use foamflow::flow::{Flow, FlowState};
-use foamflow::recording::reader::{Recording, StoredMessage};
+use foamflow::recording::convert;
 use foamflow::recording::session::same_payload;
 use foamflow::recording::writer::{Header, Recorder};
-use foamflow::recording::{convert, proto};
 use foamflow::scene::Scene;
+use foamproto::reader::{Recording, StoredMessage};
+use foamproto::v1 as proto;
 use prost::Message;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -304,7 +305,7 @@ fn every_channel_decodes_from_the_embedded_descriptors_alone() {
         }
     }
     let frame = rec.topic("/frame").last().unwrap();
-    let desc = prost_reflect::DescriptorPool::decode(foamflow::recording::DESCRIPTORS)
+    let desc = prost_reflect::DescriptorPool::decode(foamproto::DESCRIPTORS)
         .unwrap()
         .get_message_by_name("foamflow.v1.Frame")
         .unwrap();

@@ -1,5 +1,4 @@
 //! The simulation's state as recording messages, and back (a checkpoint's network for resume).
-use super::proto;
 use crate::counters::{StageCounters, Timer};
 use crate::flow::{Equilibrium, FlowState, IterationRecord};
 use crate::geometry::Vec2;
@@ -8,6 +7,7 @@ use crate::geometry::outline::{Outline, Piece};
 use crate::network::{Anchor, Boundary, Bubble, Film, Network, Side, Vertex};
 use crate::push::{Multipliers, PushConstraint};
 use crate::topology::{ChangeEvent, ChangeKind};
+use foamproto::v1 as proto;
 
 /// Why a message cannot be turned back into a state.
 #[derive(Debug, thiserror::Error)]

@@ -2,11 +2,13 @@
 //! `/events`, `/frame` (when due) and `/checkpoint` (when due), and the end metadata. A
 //! relaxation (`relax -o`) writes the same header, `/run` and end metadata around iteration 0. Only what
 //! is recorded is computed (no frame is built on an iteration without one).
-use super::reader::StoredMessage;
 use super::writer::{Header, Recorder, log_time, now_ns};
-use super::{RUN_TOPIC, RecordingError, convert, proto};
+use super::{RecordingError, convert};
 use crate::flow::{Flow, IterationRecord};
 use crate::scene::{Recording as Settings, Scene, Topic};
+use foamproto::reader::StoredMessage;
+use foamproto::topics::RUN as RUN_TOPIC;
+use foamproto::v1 as proto;
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 

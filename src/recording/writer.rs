@@ -6,7 +6,8 @@
 //! (built, not yet encoded) and goes on. Flushes (at checkpoints) and the end wait for the thread,
 //! so what they promise holds as before: everything handed over before a flush is in the file when
 //! it returns.
-use super::{DESCRIPTORS, RecordingError, schema_name};
+use super::RecordingError;
+use foamproto::{DESCRIPTORS, schema_name};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -416,11 +417,11 @@ mod tests {
                 char::from_digit((state % 16) as u32, 16).unwrap()
             })
             .collect();
-        let big = crate::recording::proto::RunInfo { scene_toml: noise, ..Default::default() };
+        let big = foamproto::v1::RunInfo { scene_toml: noise, ..Default::default() };
         rec.write("/run", 0, big).unwrap();
         let e = rec.flush().unwrap_err();
         assert!(matches!(&e, RecordingError::Io { path: p, .. } if p == path), "{e:?}");
-        assert!(rec.write("/solver", 1, crate::recording::proto::SolverStats::default()).is_err());
+        assert!(rec.write("/solver", 1, foamproto::v1::SolverStats::default()).is_err());
         assert!(rec.flush().is_err());
         assert!(rec.finish(BTreeMap::new()).is_err());
     }

@@ -4,11 +4,11 @@ use super::{RelaxSummary, RunError, SceneSource};
 use crate::diagnostics;
 use crate::evolver::{self, ExportOptions};
 use crate::flow::IterationRecord;
+use crate::generate;
 use crate::network::Network;
 use crate::recording::session::{self, Ending, RunInfoParts, RunRecorder};
 use crate::scene::{Scene, Topic};
 use crate::solver::{self, RelaxReport};
-use crate::{generate, recording};
 use std::path::Path;
 use std::time::Instant;
 
@@ -90,7 +90,7 @@ fn relaxation_record(report: &RelaxReport, seconds: f64) -> IterationRecord {
 pub fn record(path: &Path, force: bool, source: &SceneSource, foam: &RelaxedFoam) -> Result<(), RunError> {
     let scene = &source.scene;
     let settings = scene.recording_settings();
-    let mut topics = vec![recording::RUN_TOPIC];
+    let mut topics = vec![foamproto::topics::RUN];
     topics
         .extend([Topic::Frame, Topic::Solver, Topic::Events].into_iter().filter(|t| settings.has(*t)).map(Topic::name));
     let info = session::run_info(&RunInfoParts {

@@ -4,11 +4,13 @@
 use super::{Run, RunError, prepare_flow};
 use crate::flow::IterationRecord;
 use crate::output;
-use crate::recording::reader::Recording;
 use crate::recording::session::RunRecorder;
-use crate::recording::{self, convert, proto, writer};
+use crate::recording::{RecordingError, convert, writer};
 use crate::scene::{Scene, Topic};
 use crate::statistics;
+use foamproto::Recording;
+use foamproto::topics::RUN as RUN_TOPIC;
+use foamproto::v1 as proto;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -52,8 +54,9 @@ pub fn records_from(rec: &Recording, upto: usize, with_obstacle: bool) -> Result
     if !rec.topics().contains(&solver_topic) || (with_obstacle && !rec.topics().contains(&forces_topic)) {
         return Ok(None);
     }
-    let solver: Vec<proto::SolverStats> = rec.decode(solver_topic)?;
-    let forces: Vec<proto::Forces> = if with_obstacle { rec.decode(forces_topic)? } else { vec![] };
+    let solver: Vec<proto::SolverStats> = rec.decode(solver_topic).map_err(|e| e.to_string())?;
+    let forces: Vec<proto::Forces> =
+        if with_obstacle { rec.decode(forces_topic).map_err(|e| e.to_string())? } else { vec![] };
     let by_iteration: std::collections::HashMap<u32, &proto::Forces> =
         forces.iter().map(|f| (f.iteration, f)).collect();
     let out: Vec<IterationRecord> = solver
@@ -78,21 +81,20 @@ impl Recorded {
     /// Read the recording `file` of `foamflow run` and find its last checkpoint.
     fn read(file: &Path) -> Result<Recorded, RunError> {
         use prost::Message;
-        let old = Recording::read(file)?;
+        let old = Recording::read(file).map_err(RecordingError::from)?;
         let format = |reason: String| RunError::Resume { file: file.to_path_buf(), reason };
-        let run_message = old
-            .topic(recording::RUN_TOPIC)
-            .next()
-            .ok_or_else(|| format(format!("it has no `{}` message", recording::RUN_TOPIC)))?;
+        let run_message =
+            old.topic(RUN_TOPIC).next().ok_or_else(|| format(format!("it has no `{}` message", RUN_TOPIC)))?;
         let info = proto::RunInfo::decode(&run_message.data[..])
-            .map_err(|e| format(format!("its `{}` message: {e}", recording::RUN_TOPIC)))?;
+            .map_err(|e| format(format!("its `{}` message: {e}", RUN_TOPIC)))?;
         if info.command != "run" {
             return Err(format(format!("it records `foamflow {}`, not a run", info.command)));
         }
         let scene = Scene::from_toml_str(&info.scene_toml, &info.scene_name)
             .map_err(|source| RunError::ResumeScene { file: file.to_path_buf(), source })?;
         let reached = old.messages.iter().map(|m| m.iteration()).max().unwrap_or(0);
-        let checkpoints: Vec<proto::Checkpoint> = old.decode(Topic::Checkpoint.name()).map_err(format)?;
+        let checkpoints: Vec<proto::Checkpoint> =
+            old.decode(Topic::Checkpoint.name()).map_err(|e| format(e.to_string()))?;
         let Some(checkpoint) = checkpoints.into_iter().rfind(|c| c.iteration as usize <= reached) else {
             return Err(format("it has no checkpoint (record the `checkpoint` topic to be able to resume)".into()));
         };
