@@ -792,18 +792,24 @@ impl Newton<'_> {
             } else {
                 PassCounts::default()
             };
-            let changed = done.total() > 0;
-            let valid = if changed {
-                self.counts.add(done);
-                self.net.validate()
-            } else {
-                Ok(())
-            };
-            self.ws.counters.topology.pause();
-            valid?;
-            return Ok(changed);
+            return self.count_changes(done);
         }
         Ok(false)
+    }
+
+    /// Count the changes of a topology stage (timed since `counters.topology.start()`) and check
+    /// the network they left: whether any was made.
+    fn count_changes(&mut self, done: PassCounts) -> Result<bool, SolverError> {
+        let changed = done.total() > 0;
+        let valid = if changed {
+            self.counts.add(done);
+            self.net.validate()
+        } else {
+            Ok(())
+        };
+        self.ws.counters.topology.pause();
+        valid?;
+        Ok(changed)
     }
 
     /// The forced changes of a blocked step ([`force_changes`]) while the budget lasts (forced
@@ -815,17 +821,8 @@ impl Newton<'_> {
         }
         self.ws.counters.topology.start();
         let done = force_changes(self.net, self.push, blockers, self.opts.t1_length);
-        let changed = done.total() > 0;
-        let valid = if changed {
-            self.forced_budget = self.forced_budget.saturating_sub(done.total());
-            self.counts.add(done);
-            self.net.validate()
-        } else {
-            Ok(())
-        };
-        self.ws.counters.topology.pause();
-        valid?;
-        Ok(changed)
+        self.forced_budget = self.forced_budget.saturating_sub(done.total());
+        self.count_changes(done)
     }
 }
 
