@@ -649,8 +649,12 @@ impl Newton<'_> {
         pat.scatter(&ev.values);
         let scale = pat.primal_diagonal_scale();
         let mut shift = if t.shift * 0.1 < 1e-10 * scale { 0.0 } else { t.shift * 0.1 };
+        // Timed per numeric factorisation (a shifted retry is one more), so that the counter's
+        // mean is the cost of one factorisation.
         let done = loop {
-            let wrong = match pat.factorise(shift) {
+            let factorised = pat.factorise(shift);
+            counters.factorise.pause();
+            let wrong = match factorised {
                 Ok(wrong) => wrong,
                 Err(e) => break Err(factorisation(e.to_string())),
             };
@@ -666,9 +670,9 @@ impl Newton<'_> {
                     "no shift makes the KKT inertia that of a minimum ({wrong} wrong pivots)"
                 )));
             }
+            counters.factorise.start();
         };
         t.shift = shift;
-        counters.factorise.pause();
         done?;
         t.fresh_factor = true;
         state.factor_kept = shift == 0.0;
