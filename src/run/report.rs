@@ -261,8 +261,9 @@ impl BenchReport {
         }
         writeln!(
             out,
-            "(ms, medians of {}; step = evaluate + factorise + solve + one line-search trial; T1: the \
-             shortest swappable films, covered = the symbolic factorisation is kept)",
+            "(ms, medians of {} real first Newton steps from the Voronoi state, read from the stage counters; \
+             step = evaluate + factorise + solve + line search; T1: the shortest swappable films, each \
+             followed by a real step; covered = the symbolic factorisation is kept)",
             self.repeats
         )
     }
