@@ -597,3 +597,52 @@ fn interrupt(signal: &str, status: i32) {
     assert_eq!(rec.topic("/solver").count(), done);
     assert_eq!(rec.topic("/frame").last().unwrap().iteration(), done, "a frame of the last iteration");
 }
+
+/// Every force in `/forces` follows from the `/frame` of the same iteration alone: the network
+/// and the pressures it records. A rounded square, since on a circle the paper's pressure force
+/// does not see a uniform offset of the pressures (its chord normals close up), while on other
+/// shapes the solver's pressures (last bubble at 0) and the frame's (mean zero, after the seam
+/// re-basing) would give paper forces 1e-5 apart. The frame stores every double as computed and
+/// the forces are summed in the same order, so they agree to a few ulps: 1e-12 of the largest
+/// force with margin.
+#[test]
+fn the_forces_follow_from_the_recorded_frame() {
+    let scene = SCENE
+        .replace("{ kind = \"circle\" }", "{ kind = \"rounded_square\", corner_fraction = 0.125 }")
+        .replace("iterations = 24", "iterations = 12")
+        .replace("frame_every = 3", "frame_every = 1");
+    let dir = fresh_dir("forces-from-frame", &scene);
+    succeeds(&dir, &["run", "s.toml", "--quiet"]);
+    let rec = Recording::read(&dir.join("s.mcap")).unwrap();
+    let flow = Flow::prepare(&Scene::from_toml_str(&scene, "s.toml").unwrap().flow_spec()).unwrap();
+    let frames = rec.decode::<proto::Frame>("/frame").unwrap();
+    let forces = rec.decode::<proto::Forces>("/forces").unwrap();
+    assert_eq!(forces.len(), 12);
+    for f in &forces {
+        let frame = frames.iter().find(|x| x.iteration == f.iteration).expect("a frame every iteration");
+        let net = convert::network_from(
+            frame.network.as_ref().unwrap(),
+            flow.net.domain,
+            flow.net.gamma,
+            flow.net.obstacle.clone(),
+        )
+        .unwrap();
+        let pressures = &frame.bubbles.as_ref().unwrap().pressure;
+        let again = foamflow::forces::network_obstacle_forces(&net, pressures).unwrap();
+        let pair = |p: &Option<proto::Vec2>| p.as_ref().map(|v| [v.x, v.y]).unwrap();
+        let scale = 1e-12 * f.drag.abs().max(f.drag_paper.abs()).max(1.0);
+        let close = |a: f64, b: f64, what: &str| {
+            assert!((a - b).abs() <= scale, "iteration {}: {what} {a:e} recorded, {b:e} from the frame", f.iteration)
+        };
+        for (what, recorded, computed) in [
+            ("network", pair(&f.network), again.network),
+            ("paper pressure", pair(&f.pressure_paper), again.pressure_paper),
+            ("exact pressure", pair(&f.pressure_exact), again.pressure_exact),
+        ] {
+            close(recorded[0], computed[0], what);
+            close(recorded[1], computed[1], what);
+        }
+        close(f.drag_paper, again.drag_paper, "paper drag");
+        close(f.torque, again.torque, "torque");
+    }
+}

@@ -231,7 +231,10 @@ impl Flow {
         counters.predict.time(|| self.remember(saved, pieces));
         self.iteration = iteration;
         self.forget_analysis_at_checkpoint();
-        let forces = counters.forces.time(|| network_obstacle_forces(&self.net, &pushed.report.pressures));
+        // From the pressures a frame records (after the seam re-basing, mean zero), so that the
+        // forces of `/forces` follow from `/frame` alone: the solver's own pressures differ by a
+        // uniform offset that moves the paper's pressure force on a non-circular obstacle.
+        let forces = counters.forces.time(|| network_obstacle_forces(&self.net, &self.pressures()));
         Ok(self.record(pushed, pieces, forces, start, counters))
     }
 
