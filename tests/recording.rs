@@ -646,3 +646,50 @@ fn the_forces_follow_from_the_recorded_frame() {
         close(f.torque, again.torque, "torque");
     }
 }
+
+/// Laplace's law holds on every recorded film, the seam's films with the push pressure jump:
+/// `gamma kappa = p_left - p_right + K J` (`Frame.seam_periods`). Equilibria are converged to
+/// Laplace residuals of about 1e-12 of the largest pressure; the bound 1e-8 leaves margin while a
+/// missing or wrongly signed jump (J is about 0.1 of the largest pressure here) fails by far.
+#[test]
+fn laplaces_law_holds_on_every_film_with_the_seam_jump() {
+    let scene = SCENE.replace("iterations = 24", "iterations = 12").replace("frame_every = 3", "frame_every = 1");
+    let dir = fresh_dir("seam-films", &scene);
+    succeeds(&dir, &["run", "s.toml", "--quiet"]);
+    let rec = Recording::read(&dir.join("s.mcap")).unwrap();
+    let flow = Flow::prepare(&Scene::from_toml_str(&scene, "s.toml").unwrap().flow_spec()).unwrap();
+    let solver = rec.decode::<proto::SolverStats>("/solver").unwrap();
+    let frames = rec.decode::<proto::Frame>("/frame").unwrap();
+    let mut seam_films = 0;
+    for frame in frames.iter().filter(|f| f.iteration > 0) {
+        let jump = solver.iter().find(|s| s.iteration == frame.iteration).unwrap().push_pressure_jump;
+        let net = convert::network_from(
+            frame.network.as_ref().unwrap(),
+            flow.net.domain,
+            flow.net.gamma,
+            flow.net.obstacle.clone(),
+        )
+        .unwrap();
+        let p = &frame.bubbles.as_ref().unwrap().pressure;
+        assert_eq!(frame.seam_periods.len(), net.films.len());
+        let pmax = p.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(jump.abs() > 1e-3 * pmax, "iteration {}: a jump to test ({jump:e})", frame.iteration);
+        assert!(frame.seam_periods.iter().all(|k| k.abs() <= 1), "a film crosses the seam at most once");
+        for (f, film) in net.films.iter().enumerate() {
+            let k = frame.seam_periods[f] as f64;
+            let kappa = foamflow::geometry::arc::curvature(net.chord(f), film.phi);
+            let [left, right] = film.bubbles;
+            let residual = net.gamma * kappa - (p[left] - p[right] + k * jump);
+            assert!(
+                residual.abs() <= 1e-8 * pmax,
+                "iteration {}, film {f} (seam periods {k}): Laplace residual {residual:e}",
+                frame.iteration
+            );
+            if k != 0.0 {
+                seam_films += 1;
+                assert!((net.gamma * kappa - (p[left] - p[right])).abs() > 1e-4 * pmax, "the jump matters");
+            }
+        }
+    }
+    assert!(seam_films >= 12, "every frame has seam films ({seam_films})");
+}

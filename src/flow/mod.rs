@@ -418,6 +418,12 @@ impl Flow {
         p.iter().map(|x| x - mean).collect()
     }
 
+    /// Per film, the periods by which the push's seam separates its two sides (0 off the seam):
+    /// see [`PushConstraint::seam_periods`].
+    pub fn seam_periods(&self) -> Vec<i32> {
+        self.push.seam_periods(&self.net)
+    }
+
     /// The state a checkpoint records (see [`FlowState`]).
     pub fn state(&self) -> FlowState {
         FlowState {

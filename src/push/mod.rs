@@ -9,7 +9,7 @@
 //! ([`Multipliers::carry`]). The solver's assembly evaluates the constraint through [`moment`].
 pub mod moment;
 
-use crate::network::{BubbleId, Network};
+use crate::network::{BubbleId, Network, Side};
 
 /// The push constraint `x_moment(net, offsets) = target` ([`moment::x_moment`]). It fixes the
 /// rigid x translation of the foam (a shift dx changes M by A_total dx), so the x pin is dropped.
@@ -54,6 +54,29 @@ impl PushConstraint {
                 moves.push(SeamMove { bubble: b, dx: periods as f64 * lx });
             }
         }
+    }
+
+    /// Per film, the periods `K` by which its image in the x-moment of its left bubble
+    /// (`bubbles[0]`, which runs it forward) lies right of its image in its right bubble's: 0
+    /// inside the fundamental domain, nonzero on the seam. Moving such a film moves area between
+    /// images `K lx` apart, so the push's multiplier enters its Laplace law:
+    /// `gamma kappa = p_left - p_right + K J` with `J = lx mu` the push pressure jump.
+    pub fn seam_periods(&self, net: &Network) -> Vec<i32> {
+        let mut image = vec![[0i32; 2]; net.films.len()];
+        for (b, bubble) in net.bubbles.iter().enumerate() {
+            let mut offset = [0, 0];
+            for &side in &bubble.sides {
+                let d = net.side(side);
+                let next = crate::geometry::domain::add(offset, d.shift);
+                if let Side::Film { film, reversed } = side {
+                    // The period of the film's start vertex in this bubble's unwrapping.
+                    let start = if reversed { next[0] } else { offset[0] };
+                    image[film][usize::from(reversed)] = start + self.offsets[b];
+                }
+                offset = next;
+            }
+        }
+        image.iter().map(|[left, right]| left - right).collect()
     }
 }
 

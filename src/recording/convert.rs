@@ -223,6 +223,8 @@ pub fn frame(iteration: usize, net: &Network, pressures: &[f64]) -> proto::Frame
         network: Some(network(net)),
         bubbles: Some(bubbles),
         energy: net.energy(),
+        // A flow's seam is the push's, not the network's: the recording session adds it.
+        seam_periods: Vec::new(),
     }
 }
 

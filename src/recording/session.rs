@@ -186,18 +186,19 @@ impl RunRecorder {
     }
 
     fn frame(&mut self, flow: &Flow) -> Result<(), RecordingError> {
-        self.frame_of(flow.iteration(), &flow.net, || flow.pressures())
+        self.frame_of(flow.iteration(), &flow.net, || (flow.pressures(), flow.seam_periods()))
     }
 
-    /// The frame of iteration `i` (unless it has one), its pressures computed only if recorded.
+    /// The frame of iteration `i` (unless it has one), its pressures and seam computed only if recorded.
     fn frame_of(
         &mut self,
         i: usize,
         net: &crate::network::Network,
-        pressures: impl FnOnce() -> Vec<f64>,
+        pressures_and_seam: impl FnOnce() -> (Vec<f64>, Vec<i32>),
     ) -> Result<(), RecordingError> {
         if self.rec.has(Topic::Frame.name()) && self.last_frame != Some(i) {
-            let frame = convert::frame(i, net, &pressures());
+            let (pressures, seam_periods) = pressures_and_seam();
+            let frame = proto::Frame { seam_periods, ..convert::frame(i, net, &pressures) };
             self.put(Topic::Frame.name(), i, frame)?;
             self.last_frame = Some(i);
         }
@@ -242,7 +243,8 @@ impl RunRecorder {
         pressures: &[f64],
     ) -> Result<(), RecordingError> {
         let t = std::time::Instant::now();
-        let done = self.write_record(r).and_then(|()| self.frame_of(r.iteration, net, || pressures.to_vec()));
+        let done =
+            self.write_record(r).and_then(|()| self.frame_of(r.iteration, net, || (pressures.to_vec(), Vec::new())));
         self.busy += t.elapsed();
         done
     }

@@ -152,7 +152,13 @@ pub fn synthetic(iterations: u32, transient: u32, frame_every: u32) -> Synthetic
         }
         if i % frame_every == 0 || i == iterations {
             let (network, bubbles) = two_bubbles(0.2 * (noise(i as u64, 15) - 0.5), [-0.1, 0.1]);
-            frames.push(Frame { iteration: i, network: Some(network), bubbles: Some(bubbles), energy: 2.0 });
+            frames.push(Frame {
+                iteration: i,
+                network: Some(network),
+                bubbles: Some(bubbles),
+                energy: 2.0,
+                seam_periods: vec![],
+            });
         }
     }
     Synthetic { run, forces, solver, events, frames }
