@@ -162,3 +162,27 @@ fn side_chord(net: &Network, b: usize, k: usize) -> foamflow::geometry::Vec2 {
     let d = net.side(net.bubbles[b].sides[k]);
     net.vertices[d.to].pos + net.domain.offset(d.shift) - net.vertices[d.from].pos
 }
+
+/// With T1s disabled (`t1_length = 0`) a foam whose relaxation needs one cannot be simulated in
+/// the model: the error names the film that must vanish (its bubbles, its place, its length),
+/// instead of a line search that merely fails. The paper's Voronoi foam needs T1s to relax.
+#[test]
+fn without_t1s_a_film_that_must_vanish_is_named() {
+    let scene = foamflow::scene::Scene::default_scene();
+    let mut net = voronoi_foam(&scene.foam_spec()).unwrap();
+    let opts = SolverOptions { t1_length: 0.0, ..scene.solver_options() };
+    let err = relax(&mut net, &opts).unwrap_err();
+    let foamflow::solver::SolverError::FilmMustVanish { film, bubbles, position, length, .. } = err else {
+        panic!("expected a film that must vanish, got: {err}");
+    };
+    assert_eq!(net.films[film].bubbles, bubbles);
+    let mean = (0..net.films.len()).map(|f| net.chord(f).norm()).sum::<f64>() / net.films.len() as f64;
+    assert!(length < 1e-6 * mean && (net.chord(film).norm() - length).abs() <= 1e-15, "{length:e}");
+    let a = net.vertices[net.films[film].ends[0]].pos;
+    assert!((position - a).norm() <= length, "the position is the film's");
+    let message = err.to_string();
+    assert!(
+        message.contains("t1_length = 0") && message.contains(&format!("film {film} between bubbles")),
+        "{message}"
+    );
+}

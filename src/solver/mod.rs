@@ -13,6 +13,7 @@ pub mod timing;
 pub use crate::push::{Multipliers, PushConstraint, moment};
 
 use crate::counters::StageCounters;
+use crate::geometry::Vec2;
 use crate::network::{Anchor, Boundary, FilmId, Network, Side};
 use crate::push::follow;
 use crate::topology::{self, PassCounts};
@@ -96,6 +97,13 @@ pub enum SolverError {
     Invalid(#[from] crate::network::InvalidNetwork),
     #[error("the line search cannot find an acceptable step (Newton step {step}): {reason}")]
     LineSearch { step: usize, reason: String },
+    #[error(
+        "film {film} between bubbles {} and {} at ({:.6}, {:.6}) must vanish (its length is down to \
+         {length:.3e}), but T1s are disabled (topology.t1_length = 0): the model cannot continue \
+         without a T1 (Newton step {step})",
+        bubbles[0], bubbles[1], position.x, position.y
+    )]
+    FilmMustVanish { step: usize, film: FilmId, bubbles: [crate::network::BubbleId; 2], position: Vec2, length: f64 },
     #[error("a non-finite number appeared at Newton step {step}")]
     NotFinite { step: usize },
     #[error("sparse factorisation failed at Newton step {step}: {reason}")]
@@ -466,6 +474,13 @@ impl Newton<'_> {
                 if self.forced(&mut search.blockers)? {
                     self.trace.line(steps, || "line search blocked; topological changes instead".into());
                     return Ok(None);
+                }
+                // Without T1s a film squeezed to nothing stalls the steps until none is found:
+                // that is the model's limit, not the solver's, so say which film.
+                if !(self.opts.t1_length > 0.0)
+                    && let Some(e) = vanishing_film(self.net, steps)
+                {
+                    return Err(e);
                 }
                 return Err(SolverError::LineSearch {
                     step: steps,
@@ -997,6 +1012,20 @@ fn force_changes(
         done = follow(net, push, |net| topology::change_contacts(net, &blockers.contacts, t1_length));
     }
     done
+}
+
+/// The shortest film, if it is far shorter than the films around (below 1e-6 of their mean length):
+/// the film that a relaxation without T1s cannot get past.
+fn vanishing_film(net: &Network, step: usize) -> Option<SolverError> {
+    let lengths: Vec<f64> = (0..net.films.len()).map(|f| net.chord(f).norm()).collect();
+    let mean = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
+    let (film, &length) = lengths.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1))?;
+    if !(length < 1e-6 * mean) {
+        return None;
+    }
+    let f = &net.films[film];
+    let position = net.vertices[f.ends[0]].pos + 0.5 * net.chord(film);
+    Some(SolverError::FilmMustVanish { step, film, bubbles: f.bubbles, position, length })
 }
 
 /// No film inverts, collapses or closes into a circle (the bubbles' areas are checked apart).
