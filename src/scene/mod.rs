@@ -42,6 +42,14 @@ pub const DEFAULT_FLOW_SCENE_NAME: &str = "<embedded circle scene>";
 /// Most bubbles a scene may ask for (a guard against typos that would exhaust memory).
 pub const MAX_BUBBLES: usize = 1_000_000;
 
+/// Most Lloyd steps of a generated foam: each is a Delaunay triangulation of every bubble, and
+/// the cells stop changing measurably after a few tens (the paper's foam uses 2).
+pub const MAX_LLOYD_STEPS: usize = 100;
+
+/// Most growth steps of the obstacle: each is a relaxation of the whole foam, and the bundled
+/// scenes grow in 10 (a step is halved by itself where it would swallow films).
+pub const MAX_GROWTH_STEPS: usize = 1000;
+
 /// A foamflow scene: the channel, the foam that fills it and how to relax it.
 ///
 /// Lengths are in the scene's length unit (the paper's channel has length 1), areas in its

@@ -1,6 +1,6 @@
 //! The checks of a parsed scene: every impossible value, named by its key path, with the reason.
 
-use super::{Areas, MAX_BUBBLES, Obstacle, ObstacleShape, Scene};
+use super::{Areas, MAX_BUBBLES, MAX_GROWTH_STEPS, MAX_LLOYD_STEPS, Obstacle, ObstacleShape, Scene};
 use crate::geometry::outline;
 use std::fmt;
 
@@ -55,6 +55,9 @@ impl Scene {
             c.fail("foam.bubbles", foam.bubbles, "need at least 2 bubbles");
         } else if foam.bubbles > MAX_BUBBLES {
             c.fail("foam.bubbles", foam.bubbles, &format!("at most {MAX_BUBBLES} bubbles are supported"));
+        }
+        if foam.lloyd_steps > MAX_LLOYD_STEPS {
+            c.fail("foam.lloyd_steps", foam.lloyd_steps, &format!("at most {MAX_LLOYD_STEPS} Lloyd steps"));
         }
         c.positive("foam.gamma", foam.gamma);
         match foam.areas {
@@ -182,6 +185,8 @@ impl Scene {
         }
         if obstacle.growth_steps < 1 {
             c.fail("obstacle.growth_steps", obstacle.growth_steps, "need at least 1 growth step");
+        } else if obstacle.growth_steps > MAX_GROWTH_STEPS {
+            c.fail("obstacle.growth_steps", obstacle.growth_steps, &format!("at most {MAX_GROWTH_STEPS} growth steps"));
         }
         if !channel_ok || c.problems.len() > before {
             return;
@@ -297,6 +302,7 @@ mod tests {
             ("[channel]\nlength = nan\nwidth = 0.8\n[foam]\nbubbles = 3\n".into(), "channel.length = NaN:"),
             ("[channel]\nlength = inf\nwidth = 0.8\n[foam]\nbubbles = 3\n".into(), "channel.length = inf:"),
             (format!("{MINIMAL}gamma = 0\n"), "foam.gamma = 0:"),
+            (format!("{MINIMAL}lloyd_steps = 1000000000\n"), "foam.lloyd_steps = 1000000000: at most 100 Lloyd steps"),
             (format!("{MINIMAL}bubbles = 2000000\n").replace("bubbles = 30\n", ""), "foam.bubbles = 2000000:"),
             (format!("{MINIMAL}areas = {{ kind = \"polydisperse\", spread = -0.1 }}\n"), "foam.areas.spread = -0.1:"),
             (
@@ -342,6 +348,10 @@ mod tests {
                 "obstacle.incidence_degrees = NaN:",
             ),
             (obstacle(&format!("{circle}\narea_ratio = 1\ngrowth_steps = 0")), "obstacle.growth_steps = 0:"),
+            (
+                obstacle(&format!("{circle}\narea_ratio = 1\ngrowth_steps = 1000000000")),
+                "obstacle.growth_steps = 1000000000: at most 1000 growth steps",
+            ),
             (
                 obstacle("shape = { kind = \"rounded_square\", corner_fraction = 0.5 }\narea_ratio = 1"),
                 "obstacle.shape.corner_fraction = 0.5:",
