@@ -77,8 +77,7 @@ impl Serialize for Timer {
 /// relaxation (`evaluate` .. `line_search`, `topology`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct StageCounters {
-    /// Keeping the state to fall back to, and the predictor's extrapolation from earlier
-    /// equilibria (with the history kept for it).
+    /// The predictor's extrapolation from earlier equilibria, and keeping the history for it.
     pub predict: Timer,
     /// Setting up the push: keeping the state to fall back to, the raised target.
     pub push: Timer,
@@ -112,29 +111,6 @@ impl StageCounters {
             a.add(b);
         }
     }
-
-    /// The stages with their names, in the order of an iteration.
-    pub fn named(&self) -> [(&'static str, &Timer); 12] {
-        let t = self.timers();
-        let names = Self::NAMES;
-        std::array::from_fn(|i| (names[i], t[i]))
-    }
-
-    /// Names of the stages, in the order of [`StageCounters::named`].
-    pub const NAMES: [&'static str; 12] = [
-        "predict",
-        "push",
-        "relax",
-        "evaluate",
-        "symbolic",
-        "factorise",
-        "solve",
-        "line_search",
-        "topology",
-        "pinch_off",
-        "seam",
-        "forces",
-    ];
 
     fn timers(&self) -> [&Timer; 12] {
         [
@@ -187,6 +163,6 @@ mod tests {
         let mut a = StageCounters { forces: t, ..Default::default() };
         a.add(&StageCounters { forces: Timer::from_seconds(1.0), ..Default::default() });
         assert!((a.forces.seconds() - 1.0 - t.seconds()).abs() < 1e-9);
-        assert_eq!(a.named()[11].0, "forces");
+        assert_eq!(a.forces.count(), t.count());
     }
 }

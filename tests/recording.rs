@@ -598,35 +598,40 @@ fn interrupt(signal: &str, status: i32) {
     assert_eq!(rec.topic("/frame").last().unwrap().iteration(), done, "a frame of the last iteration");
 }
 
+/// 12 iterations of `scene` (a variant of [`SCENE`]) recorded with a frame every iteration,
+/// and the prepared flow of the same scene (its channel, gamma and obstacle outline).
+fn recorded_with_every_frame(name: &str, scene: &str) -> (Recording, Flow) {
+    let scene = scene.replace("iterations = 24", "iterations = 12").replace("frame_every = 3", "frame_every = 1");
+    let dir = fresh_dir(name, &scene);
+    succeeds(&dir, &["run", "s.toml", "--quiet"]);
+    let rec = Recording::read(&dir.join("s.mcap")).unwrap();
+    let flow = Flow::prepare(&Scene::from_toml_str(&scene, "s.toml").unwrap().flow_spec()).unwrap();
+    (rec, flow)
+}
+
+/// The network a frame records, in the channel and with the obstacle of `flow`.
+fn frame_network(frame: &proto::Frame, flow: &Flow) -> foamflow::network::Network {
+    convert::network_from(frame.network.as_ref().unwrap(), flow.net.domain, flow.net.gamma, flow.net.obstacle.clone())
+        .unwrap()
+}
+
 /// Every force in `/forces` follows from the `/frame` of the same iteration alone: the network
 /// and the pressures it records. A rounded square, since on a circle the paper's pressure force
 /// does not see a uniform offset of the pressures (its chord normals close up), while on other
 /// shapes the solver's pressures (last bubble at 0) and the frame's (mean zero, after the seam
-/// re-basing) would give paper forces 1e-5 apart. The frame stores every double as computed and
+/// re-basing) would give paper forces up to 4e-5 apart. The frame stores every double as computed and
 /// the forces are summed in the same order, so they agree to a few ulps: 1e-12 of the largest
 /// force with margin.
 #[test]
 fn the_forces_follow_from_the_recorded_frame() {
-    let scene = SCENE
-        .replace("{ kind = \"circle\" }", "{ kind = \"rounded_square\", corner_fraction = 0.125 }")
-        .replace("iterations = 24", "iterations = 12")
-        .replace("frame_every = 3", "frame_every = 1");
-    let dir = fresh_dir("forces-from-frame", &scene);
-    succeeds(&dir, &["run", "s.toml", "--quiet"]);
-    let rec = Recording::read(&dir.join("s.mcap")).unwrap();
-    let flow = Flow::prepare(&Scene::from_toml_str(&scene, "s.toml").unwrap().flow_spec()).unwrap();
+    let scene = SCENE.replace("{ kind = \"circle\" }", "{ kind = \"rounded_square\", corner_fraction = 0.125 }");
+    let (rec, flow) = recorded_with_every_frame("forces-from-frame", &scene);
     let frames = rec.decode::<proto::Frame>("/frame").unwrap();
     let forces = rec.decode::<proto::Forces>("/forces").unwrap();
     assert_eq!(forces.len(), 12);
     for f in &forces {
         let frame = frames.iter().find(|x| x.iteration == f.iteration).expect("a frame every iteration");
-        let net = convert::network_from(
-            frame.network.as_ref().unwrap(),
-            flow.net.domain,
-            flow.net.gamma,
-            flow.net.obstacle.clone(),
-        )
-        .unwrap();
+        let net = frame_network(frame, &flow);
         let pressures = &frame.bubbles.as_ref().unwrap().pressure;
         let again = foamflow::forces::network_obstacle_forces(&net, pressures).unwrap();
         let pair = |p: &Option<proto::Vec2>| p.as_ref().map(|v| [v.x, v.y]).unwrap();
@@ -653,23 +658,13 @@ fn the_forces_follow_from_the_recorded_frame() {
 /// missing or wrongly signed jump (J is about 0.1 of the largest pressure here) fails by far.
 #[test]
 fn laplaces_law_holds_on_every_film_with_the_seam_jump() {
-    let scene = SCENE.replace("iterations = 24", "iterations = 12").replace("frame_every = 3", "frame_every = 1");
-    let dir = fresh_dir("seam-films", &scene);
-    succeeds(&dir, &["run", "s.toml", "--quiet"]);
-    let rec = Recording::read(&dir.join("s.mcap")).unwrap();
-    let flow = Flow::prepare(&Scene::from_toml_str(&scene, "s.toml").unwrap().flow_spec()).unwrap();
+    let (rec, flow) = recorded_with_every_frame("seam-films", SCENE);
     let solver = rec.decode::<proto::SolverStats>("/solver").unwrap();
     let frames = rec.decode::<proto::Frame>("/frame").unwrap();
     let mut seam_films = 0;
     for frame in frames.iter().filter(|f| f.iteration > 0) {
         let jump = solver.iter().find(|s| s.iteration == frame.iteration).unwrap().push_pressure_jump;
-        let net = convert::network_from(
-            frame.network.as_ref().unwrap(),
-            flow.net.domain,
-            flow.net.gamma,
-            flow.net.obstacle.clone(),
-        )
-        .unwrap();
+        let net = frame_network(frame, &flow);
         let p = &frame.bubbles.as_ref().unwrap().pressure;
         assert_eq!(frame.seam_periods.len(), net.films.len());
         let pmax = p.iter().fold(0.0f64, |m, x| m.max(x.abs()));

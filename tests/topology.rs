@@ -178,8 +178,10 @@ fn without_t1s_a_film_that_must_vanish_is_named() {
     assert_eq!(net.films[film].bubbles, bubbles);
     let mean = (0..net.films.len()).map(|f| net.chord(f).norm()).sum::<f64>() / net.films.len() as f64;
     assert!(length < 1e-6 * mean && (net.chord(film).norm() - length).abs() <= 1e-15, "{length:e}");
-    let a = net.vertices[net.films[film].ends[0]].pos;
-    assert!((position - a).norm() <= length, "the position is the film's");
+    let [start, end] = net.films[film].ends;
+    let end_image = net.vertices[end].pos + net.domain.offset(net.films[film].shift);
+    let midpoint = 0.5 * (net.vertices[start].pos + end_image);
+    assert!((position - midpoint).norm() <= 1e-12, "the position is the film's midpoint: {position:?}, {midpoint:?}");
     let message = err.to_string();
     assert!(
         message.contains("t1_length = 0") && message.contains(&format!("film {film} between bubbles")),

@@ -101,11 +101,6 @@ pub struct Multipliers {
 }
 
 impl Multipliers {
-    /// The multipliers of an unpushed relaxation.
-    pub fn pressures_only(pressures: Vec<f64>) -> Multipliers {
-        Multipliers { values: pressures, pushed: false }
-    }
-
     /// Pressures, then the push multiplier.
     pub fn with_push(mut pressures: Vec<f64>, mu: f64) -> Multipliers {
         pressures.push(mu);
@@ -132,11 +127,6 @@ impl Multipliers {
 
     pub fn is_empty(&self) -> bool {
         self.values.is_empty()
-    }
-
-    /// Whether the last value is the push multiplier.
-    pub fn is_pushed(&self) -> bool {
-        self.pushed
     }
 
     /// Number of bubbles (pressures).
