@@ -89,6 +89,16 @@ pub struct ChangeEvent {
     pub boundary: Option<Boundary>,
 }
 
+impl ChangeEvent {
+    /// The sorted ids of the bubbles concerned: a change and the one that undoes it (T1 back,
+    /// foot on after foot off) have the same set.
+    pub fn bubble_set(&self) -> Vec<u64> {
+        let mut ids = self.bubbles.clone();
+        ids.sort_unstable();
+        ids
+    }
+}
+
 /// What one pass (or a relaxation, an iteration) did: the changes in the order they were made,
 /// and their counts by kind. Changes are only added through [`PassCounts::push`], so the counts
 /// are always those of `events`.
@@ -143,6 +153,13 @@ enum Short {
 /// One pass of topological changes: every film or boundary contact shorter than `t1_length`,
 /// shortest first, at most one change per bubble per pass.
 pub fn t1_pass(net: &mut Network, t1_length: f64) -> PassCounts {
+    t1_pass_except(net, t1_length, &[])
+}
+
+/// [`t1_pass`] without the changes among the bubbles of `frozen` (each a sorted list of bubble
+/// ids, as [`ChangeEvent::bubble_set`] gives): the changes that a relaxation has seen flip back
+/// and forth.
+pub fn t1_pass_except(net: &mut Network, t1_length: f64, frozen: &[Vec<u64>]) -> PassCounts {
     let mut short: Vec<(f64, Short)> =
         (0..net.films.len()).map(|f| (net.film_length(f), Short::Film(f))).filter(|&(l, _)| l < t1_length).collect();
     for (bi, b) in net.bubbles.iter().enumerate() {
@@ -155,14 +172,14 @@ pub fn t1_pass(net: &mut Network, t1_length: f64) -> PassCounts {
             }
         }
     }
-    apply_pass(net, short, t1_length)
+    apply_pass(net, short, t1_length, frozen)
 }
 
 /// Change the given films (T1, or foot-on at a boundary), shortest first, at most one change per
 /// bubble: used when a Newton step would turn these films inside out.
 pub fn change_films(net: &mut Network, films: &[FilmId], t1_length: f64) -> PassCounts {
     let items = films.iter().map(|&f| (net.film_length(f), Short::Film(f))).collect();
-    apply_pass(net, items, t1_length)
+    apply_pass(net, items, t1_length, &[])
 }
 
 /// Change the given boundary contacts (bubble, side index: foot off), shortest first, at most one
@@ -174,10 +191,10 @@ pub fn change_contacts(net: &mut Network, contacts: &[(BubbleId, usize)], t1_len
             (side_chord(net, net.bubbles[bubble].sides[side]).norm(), Short::Contact { bubble, side })
         })
         .collect();
-    apply_pass(net, items, t1_length)
+    apply_pass(net, items, t1_length, &[])
 }
 
-fn apply_pass(net: &mut Network, mut short: Vec<(f64, Short)>, t1_length: f64) -> PassCounts {
+fn apply_pass(net: &mut Network, mut short: Vec<(f64, Short)>, t1_length: f64, frozen: &[Vec<u64>]) -> PassCounts {
     let mut counts = PassCounts::default();
     if short.is_empty() {
         return counts;
@@ -193,6 +210,9 @@ fn apply_pass(net: &mut Network, mut short: Vec<(f64, Short)>, t1_length: f64) -
         if bubbles.iter().any(|&b| touched[b]) {
             continue;
         }
+        if !frozen.is_empty() && frozen.contains(&bubble_set(net, &bubbles)) {
+            continue;
+        }
         for b in bubbles {
             touched[b] = true;
         }
@@ -205,17 +225,34 @@ fn apply_pass(net: &mut Network, mut short: Vec<(f64, Short)>, t1_length: f64) -
         Change::FootOn(p) => (1, usize::MAX - p.g),
         _ => (0, 0),
     });
-    for change in plans {
+    for k in 0..plans.len() {
         // Recorded before the change, while the plan's film or contact is still there.
-        let event = change.event(net);
-        match change {
-            Change::T1(t) => apply_t1(net, &t, new_length),
-            Change::FootOn(t) => apply_foot_on(net, &t, new_length),
-            Change::FootOff(t) => apply_foot_off(net, &t, new_length),
+        let event = plans[k].event(net);
+        match &plans[k] {
+            Change::T1(t) => apply_t1(net, t, new_length),
+            Change::FootOn(t) => {
+                // The removal moves the last film into the removed one's place: rename it in
+                // the plans still to come.
+                let (removed, last) = (t.g, net.films.len() - 1);
+                apply_foot_on(net, t, new_length);
+                for later in &mut plans[k + 1..] {
+                    if let Change::FootOn(p) = later {
+                        p.rename_film(last, removed);
+                    }
+                }
+            }
+            Change::FootOff(t) => apply_foot_off(net, t, new_length),
         }
         counts.push(event);
     }
     counts
+}
+
+/// The sorted ids of `bubbles`: what a change and the change undoing it have in common.
+fn bubble_set(net: &Network, bubbles: &[BubbleId]) -> Vec<u64> {
+    let mut ids: Vec<u64> = bubbles.iter().map(|&b| net.bubbles[b].id).collect();
+    ids.sort_unstable();
+    ids
 }
 
 fn plan_change(net: &Network, item: Short) -> Option<Change> {
@@ -387,6 +424,17 @@ pub struct FootOnPlan {
     t: BubbleId,
     a: FilmId,
     b: FilmId,
+}
+
+impl FootOnPlan {
+    /// The plan after film `from` became film `to`.
+    fn rename_film(&mut self, from: FilmId, to: FilmId) {
+        for f in [&mut self.g, &mut self.a, &mut self.b] {
+            if *f == from {
+                *f = to;
+            }
+        }
+    }
 }
 
 pub fn plan_foot_on(net: &Network, g: FilmId) -> Option<FootOnPlan> {

@@ -640,3 +640,23 @@ fn bundled_scenes_relax() {
         assert_equilibrium_area(&net, &r, 1e-12 * (mean / smallest).max(1.0), &what);
     }
 }
+
+/// A tolerance below the round-off of the evaluation cannot be met: the relaxation stops as
+/// stagnated once its full Newton steps stop halving the residuals, a few steps after reaching
+/// the floor, not at its step limit, and with the floor it reached.
+#[test]
+fn an_unreachable_tolerance_stops_as_stagnated_near_its_floor() {
+    let mut net = voronoi_foam(&spec(Domain::walls(1.0, 0.8), 60, 3)).unwrap();
+    let opts = SolverOptions { force_tolerance: 1e-20, ..SolverOptions::default() };
+    match relax(&mut net, &opts) {
+        Err(foamflow::solver::SolverError::Stagnated { step, stale, force_residual, area_residual, .. }) => {
+            eprintln!(
+                "stagnated at Newton step {step} ({stale} stale), force {force_residual:.1e}, area {area_residual:.1e}"
+            );
+            assert!(step < 100, "stagnation found only at Newton step {step}");
+            // The floor reached is the round-off of a converged foam.
+            assert!(force_residual < 1e-11 && area_residual < 1e-12, "{force_residual:e} {area_residual:e}");
+        }
+        other => panic!("expected the stagnation error, got {:?}", other.map(|r| r.newton_steps)),
+    }
+}

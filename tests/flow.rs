@@ -177,11 +177,11 @@ fn blunt_and_large_obstacles_drag_more() {
     assert!(large.mean - 3.0 * large.stderr > small.mean + 3.0 * small.stderr);
 }
 
-/// Stiff and extreme scenes: each either completes its iterations or stops with an error that
-/// says what failed, and in both cases the foam is a valid equilibrium with finite numbers (the
-/// failed iteration is rolled back).
+/// Stiff scenes on a small foam (the full suite is scenes/extreme, tests/extreme.rs): each
+/// completes every iteration with finite outputs, the momentum balance at round-off, a valid
+/// network and no crossed films.
 #[test]
-fn stiff_scenes_complete_or_stop_cleanly() {
+fn stiff_scenes_complete() {
     let base = || common::channel_flow(150, 7, Shape::Circle, 4.0, 25);
     let with_obstacle = |spec: FlowSpec, f: &dyn Fn(&mut ObstacleSpec)| {
         let mut spec = spec;
@@ -208,36 +208,18 @@ fn stiff_scenes_complete_or_stop_cleanly() {
         ),
     ];
     for (name, spec) in cases {
-        let mut flow = match Flow::prepare(&spec) {
-            Ok(f) => f,
-            Err(e) => {
-                let msg = e.to_string();
-                eprintln!("{name}: stopped while preparing: {msg}");
-                assert!(msg.contains("obstacle") || msg.contains("relax"), "{name}: unhelpful error {msg:?}");
-                continue;
-            }
-        };
-        let mut done = 0;
+        let mut flow = Flow::prepare(&spec).unwrap_or_else(|e| panic!("{name}: cannot prepare: {e}"));
         for _ in 0..spec.iterations {
-            match flow.step() {
-                Ok(r) => {
-                    let f = r.forces.unwrap();
-                    for x in [f.drag, f.lift, f.torque, r.energy, r.push_pressure_jump] {
-                        assert!(x.is_finite(), "{name}: iteration {}: non-finite output", r.iteration);
-                    }
-                    assert!(r.momentum_residual.unwrap().abs() < 1e-8, "{name}: iteration {}", r.iteration);
-                    done += 1;
-                }
-                Err(e) => {
-                    eprintln!("{name}: stopped at iteration {}: {e}", flow.iteration() + 1);
-                    assert!(e.to_string().contains("iteration"), "{name}: {e}");
-                    break;
-                }
+            let r = flow.step().unwrap_or_else(|e| panic!("{name}: iteration {}: {e}", flow.iteration() + 1));
+            let f = r.forces.unwrap();
+            for x in [f.drag, f.lift, f.torque, r.energy, r.push_pressure_jump] {
+                assert!(x.is_finite(), "{name}: iteration {}: non-finite output", r.iteration);
             }
+            assert!(r.momentum_residual.unwrap().abs() < 1e-8, "{name}: iteration {}", r.iteration);
             flow.net.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
         }
+        assert_eq!(flow.iteration(), spec.iterations, "{name}");
         assert_eq!(films_cross(&flow.net), None, "{name}: crossed films");
-        eprintln!("{name}: {done} of {} iterations", spec.iterations);
     }
 }
 

@@ -7,9 +7,12 @@ use crate::geometry::arc;
 use crate::geometry::domain::Domain;
 use crate::geometry::outline::{self, Outline};
 use crate::network::{Anchor, Boundary, BubbleId, FilmId, Network, Side, Vertex};
-use crate::solver::{SolverOptions, relax};
+use crate::solver::{RelaxReport, SolverError, SolverOptions, relax};
 use crate::topology;
 
+/// Times one growth step may slide feet on and retry before it is halved instead: the relaxation
+/// after a slide can slide them off again.
+const FOOT_RETRIES: usize = 3;
 /// The first copy of the obstacle is this fraction (linear) of the largest that fits in the
 /// captured bubble.
 const SMALL_COPY_MARGIN: f64 = 0.8;
@@ -56,6 +59,7 @@ fn set_obstacle(net: &mut Network, outline: Outline) -> Result<(), Vec<FilmId>> 
 /// The captured bubble's area while the obstacle is smaller than it: its neighbours keep the
 /// wedge of it each gained at insertion and give it back as the obstacle grows over it, so that
 /// no bubble has to change its area suddenly when the obstacle is put in.
+#[derive(Clone)]
 struct Hole {
     /// Target area of the captured bubble.
     area: f64,
@@ -68,6 +72,28 @@ impl Hole {
     /// What is left of the hole around an obstacle of area `obstacle`.
     fn left(&self, obstacle: f64) -> f64 {
         (self.area - obstacle).max(0.0)
+    }
+}
+
+/// What the bubbles' targets during growth are made of: their targets at insertion (scaled to
+/// fill the channel at every step) and their shares of the hole.
+#[derive(Clone)]
+struct GrowthTargets {
+    base: Vec<f64>,
+    hole: Hole,
+}
+
+impl GrowthTargets {
+    /// After the pinch-off of `parent` into itself and the last bubble `new`: the two share the
+    /// parent's base target and hole share in proportion to the targets the pinch-off gave them.
+    fn split(&mut self, net: &Network, parent: BubbleId, new: BubbleId) {
+        let (tp, tn) = (net.bubbles[parent].target_area, net.bubbles[new].target_area);
+        let fraction = tn / (tp + tn);
+        for values in [&mut self.base, &mut self.hole.shares] {
+            let moved = values[parent] * fraction;
+            values[parent] -= moved;
+            values.push(moved);
+        }
     }
 }
 
@@ -128,8 +154,7 @@ pub(super) fn insert_obstacle(
         centre,
         start_centre: centre,
         start_area: 0.0,
-        base: Vec::new(),
-        hole: Hole { area: 0.0, shares: Vec::new() },
+        targets: GrowthTargets { base: Vec::new(), hole: Hole { area: 0.0, shares: Vec::new() } },
     };
     let (small, s_corner) = growth.first_copy(net, b0, &corners)?;
     let b0_area = capture(net, b0, &corners, small, &s_corner)?;
@@ -147,9 +172,7 @@ struct Growth {
     start_centre: Vec2,
     /// The first copy's area.
     start_area: f64,
-    /// The bubbles' targets at insertion (scaled to fill the channel at every step).
-    base: Vec<f64>,
-    hole: Hole,
+    targets: GrowthTargets,
 }
 
 impl Growth {
@@ -220,14 +243,15 @@ impl Growth {
         if left > 0.0 {
             hole.shares = (0..base.len()).map(|b| (net.area(b) - base[b] * scale) / left).collect();
         }
-        (self.base, self.hole, self.start_area) = (base, hole, start_area);
+        (self.targets, self.start_area) = (GrowthTargets { base, hole }, start_area);
     }
 
     /// Grow geometrically in area in `growth_steps` steps, each relaxed; a step that would
-    /// swallow a vertex or fails to relax is halved. Returns the final pressures (`nb`: the
+    /// swallow a vertex or fails to relax is halved (at most six times in a row), and doubles
+    /// back after each step that succeeds. Returns the final pressures (`nb`: the
     /// bubbles before insertion, which bound the forced contact changes).
     fn grow(
-        &self,
+        &mut self,
         net: &mut Network,
         growth_steps: usize,
         opts: &SolverOptions,
@@ -240,16 +264,15 @@ impl Growth {
         let (mut done, mut step) = (0.0f64, 1.0 / steps);
         let mut area = start_area;
         let mut pressures;
-        let relax_at = |net: &mut Network, area: f64| {
-            fit_targets(net, &self.base, &self.hole, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
-            relax(net, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
+        let relax_at = |net: &mut Network, targets: &mut GrowthTargets, area: f64| {
+            relax_grown(net, targets, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
         };
-        pressures = relax_at(net, area)?.pressures;
-        let mut forced_changes = 0;
+        pressures = relax_at(net, &mut self.targets, area)?.pressures;
+        let (mut forced_changes, mut retries) = (0, 0);
         while done < 1.0 {
             let next = (done + step).min(1.0);
             let next_area = if next >= 1.0 { final_area } else { start_area * (final_area / start_area).powf(next) };
-            let saved = net.clone();
+            let saved = (net.clone(), self.targets.clone());
             let outline = if next >= 1.0 {
                 self.final_outline.clone()
             } else {
@@ -263,25 +286,31 @@ impl Growth {
                     // step.
                     let changed = topology::change_films(net, &feet, opts.t1_length.max(1e-9));
                     forced_changes += changed.total();
-                    if changed.total() > 0 && forced_changes <= 4 * nb && net.validate().is_ok() {
-                        relax_at(net, area)?;
+                    retries += 1;
+                    let room = forced_changes <= 4 * nb && retries <= FOOT_RETRIES;
+                    if changed.total() > 0 && room && net.validate().is_ok() {
+                        relax_at(net, &mut self.targets, area)?;
                         continue;
                     }
-                    *net = saved.clone();
+                    (*net, self.targets) = saved.clone();
                     false
                 }
                 Err(_) => false,
             };
-            let relaxed = if grown { Some(relax_at(net, next_area)) } else { None };
+            let relaxed = if grown { Some(relax_at(net, &mut self.targets, next_area)) } else { None };
             match relaxed {
                 Some(Ok(report)) => {
                     pressures = report.pressures;
                     done = next;
                     area = next_area;
+                    // A step halved at a hard place grows back once past it.
+                    step = (2.0 * step).min(1.0 / steps);
+                    retries = 0;
                 }
                 other => {
-                    *net = saved;
+                    (*net, self.targets) = saved;
                     step *= 0.5;
+                    retries = 0;
                     if step < 1.0 / (64.0 * steps) {
                         return Err(match other {
                             Some(Err(e)) => e,
@@ -294,6 +323,36 @@ impl Growth {
             }
         }
         Ok(pressures)
+    }
+}
+
+/// Relax at the current obstacle with the targets of `targets`. A relaxation whose line search is
+/// blocked where the grown outline presses a film against a thin bubble is retried after that
+/// bubble's pinch-off (as in the flow, at most [`super::MAX_PINCHES`] per growth step).
+fn relax_grown(
+    net: &mut Network,
+    targets: &mut GrowthTargets,
+    opts: &SolverOptions,
+) -> Result<RelaxReport, SolverError> {
+    let l_c = opts.t1_length.max(1e-9);
+    let mut pinches = 0;
+    loop {
+        fit_targets(net, &targets.base, &targets.hole, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
+        match relax(net, opts) {
+            Err(e @ SolverError::LineSearch { .. }) => {
+                let pinched = (pinches < super::MAX_PINCHES)
+                    .then(|| {
+                        topology::pinch::pinch_candidates(net, l_c)
+                            .iter()
+                            .find_map(|c| topology::pinch::pinch_off(net, c, topology::NEW_FILM_FACTOR * l_c))
+                    })
+                    .flatten();
+                let Some(done) = pinched else { return Err(e) };
+                targets.split(net, done.parent, done.new);
+                pinches += 1;
+            }
+            other => return other,
+        }
     }
 }
 

@@ -28,7 +28,7 @@ use std::time::Instant;
 /// Most pieces a push is split into when its relaxation fails (see [`Flow::step`]).
 pub const MAX_SPLIT: usize = 8;
 /// Most pinch-offs in one relaxation.
-const MAX_PINCHES: usize = 4;
+pub(super) const MAX_PINCHES: usize = 4;
 
 /// The obstacle: its shape, size, place and orientation, and how it is grown.
 #[derive(Clone, Debug, PartialEq)]
@@ -91,6 +91,9 @@ pub struct IterationRecord {
     pub energy: f64,
     pub force_residual: f64,
     pub area_residual: f64,
+    /// Whether the last relaxation accepted its areas at their round-off floor (above the
+    /// tolerance, see [`crate::solver::RelaxReport::area_at_floor`]).
+    pub area_at_floor: bool,
     /// Wall-clock seconds of the iteration.
     pub seconds: f64,
     /// Where those seconds went, by stage (of every attempt, when the push was split).
@@ -394,6 +397,7 @@ impl Flow {
             energy: report.energy,
             force_residual: report.force_residual,
             area_residual: report.area_residual,
+            area_at_floor: report.area_at_floor,
             seconds: start.elapsed().as_secs_f64(),
             stages,
         }

@@ -280,6 +280,7 @@ pub fn record_from(s: &proto::SolverStats, f: Option<&proto::Forces>) -> Iterati
         energy: s.energy,
         force_residual: s.force_residual,
         area_residual: s.area_residual,
+        area_at_floor: s.area_at_floor,
         seconds: s.wall_seconds,
         stages: s.stage_seconds.as_ref().map(stages_from).unwrap_or_default(),
     }
@@ -331,6 +332,7 @@ pub fn solver_stats(r: &IterationRecord) -> proto::SolverStats {
         pieces: r.pieces as u32,
         force_residual: r.force_residual,
         area_residual: r.area_residual,
+        area_at_floor: r.area_at_floor,
         energy: r.energy,
         t1: t.t1 as u32,
         foot_on: t.foot_on as u32,

@@ -80,6 +80,7 @@ fn relaxation_record(report: &RelaxReport, seconds: f64) -> IterationRecord {
         energy: report.energy,
         force_residual: report.force_residual,
         area_residual: report.area_residual,
+        area_at_floor: report.area_at_floor,
         seconds,
         stages: report.counters.clone(),
     }

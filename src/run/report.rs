@@ -300,6 +300,7 @@ mod tests {
             energy: 45.1,
             force_residual: 1e-11,
             area_residual: 1e-14,
+            area_at_floor: false,
             seconds: 0.04,
             stages: Default::default(),
         }

@@ -64,9 +64,14 @@ pub struct RelaxReport {
     pub pressures: Vec<f64>,
     /// Largest |gradient of the Lagrangian| component at the end (units of gamma).
     pub force_residual: f64,
-    /// Largest |area - target| / target at the end (and, with a push, |M - target| / (lx A_total)),
-    /// the last bubble's (whose constraint is implied by the others) divided by sqrt(bubbles).
+    /// Largest |area - target| / target at the end (and, with a push, |M - target| / (lx A_total));
+    /// the last bubble's constraint is implied by the others, so its error is that of the total
+    /// area and counts relative to the total area.
     pub area_residual: f64,
+    /// Whether the area residual stopped improving above the tolerance, at the round-off floor of
+    /// the solve (within [`ROUNDOFF_MARGIN`] times the tolerance), and was accepted there:
+    /// `area_residual` is then that floor.
+    pub area_at_floor: bool,
     /// The push constraint's multiplier mu (`dE / d target`), when pushed.
     pub push_multiplier: Option<f64>,
     /// `lx * mu`: the jump of the physical pressure across the seam, when pushed. A film with
@@ -104,6 +109,20 @@ pub enum SolverError {
         bubbles[0], bubbles[1], position.x, position.y
     )]
     FilmMustVanish { step: usize, film: FilmId, bubbles: [crate::network::BubbleId; 2], position: Vec2, length: f64 },
+    #[error(
+        "the residuals stopped improving at force {force_residual:.3e} and area {area_residual:.3e} \
+         (tolerances {force_tolerance:.1e} and {area_tolerance:.1e}) over {stale} full Newton steps in a row \
+         (Newton step {step}): the round-off floor of this foam lies above the tolerances (raise \
+         solver.force_tolerance or solver.area_tolerance)"
+    )]
+    Stagnated {
+        step: usize,
+        stale: usize,
+        force_residual: f64,
+        area_residual: f64,
+        force_tolerance: f64,
+        area_tolerance: f64,
+    },
     #[error("a non-finite number appeared at Newton step {step}")]
     NotFinite { step: usize },
     #[error("sparse factorisation failed at Newton step {step}: {reason}")]
@@ -127,7 +146,17 @@ pub const STAGE_AREA_STEP: f64 = 1.0;
 /// Steps without halving the area residual after which it counts as round-off...
 const STALE_STEPS: usize = 3;
 /// ...if it is within this factor of the area tolerance.
-const ROUNDOFF_MARGIN: f64 = 10.0;
+pub const ROUNDOFF_MARGIN: f64 = 10.0;
+/// Full Newton steps in a row within one topology that do not halve the residuals (relative to
+/// their tolerances) after which a relaxation stops as stagnated: Newton's full steps converge
+/// quadratically, so so many without progress mean the residuals are the round-off of the
+/// evaluation, which more steps cannot remove.
+const STAGNATION_STEPS: usize = 8;
+/// Changes among the same bubbles within one relaxation after which they are made no more in it:
+/// a change, its undoing and the change again mean the element flips at the T1 length (a contact
+/// with a thin obstacle, say) instead of settling; the element is then left shorter than the T1
+/// length until the next relaxation.
+const FLIP_LIMIT: usize = 3;
 /// How many topologies in a row may reuse one fill-reducing order.
 const ORDERING_REUSES: usize = 8;
 /// Below these residuals (force, relative area) a Newton step reuses the last factorisation
@@ -349,6 +378,10 @@ struct TopologySteps {
     /// Whether the evaluation holds the accepted line-search trial's evaluation of the current
     /// state (no KKT entries): the next step starts from it, and only a factorisation needs more.
     at_trial: bool,
+    /// The smallest residual ratio (largest of force and area over their tolerances) after a
+    /// step, and the full steps in a row since it last halved.
+    best_ratio: f64,
+    stale_full_steps: usize,
 }
 
 /// How a line search ended.
@@ -381,12 +414,14 @@ fn newton(
         nb,
         pin: Pin { x: free && push.is_none(), y: free && net.domain.is_periodic_y() },
         moment_scale: net.domain.lx * net.bubbles.iter().map(|b| b.target_area).sum::<f64>(),
+        total_target: net.bubbles.iter().map(|b| b.target_area).sum::<f64>(),
         area_tolerance: opts.area_tolerance.max(area_floor(net)),
         max_steps,
         steps: 0,
         counts: PassCounts::default(),
         best_area: f64::INFINITY,
         stale: 0,
+        at_floor: false,
         // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of
         // films can swap back and forth for ever.
         forced_budget: 16 + net.films.len() / 4,
@@ -414,6 +449,8 @@ struct Newton<'a> {
     nb: usize,
     pin: Pin,
     moment_scale: f64,
+    /// Sum of the target areas.
+    total_target: f64,
     area_tolerance: f64,
     max_steps: usize,
     steps: usize,
@@ -421,6 +458,8 @@ struct Newton<'a> {
     /// Best area residual so far, and the steps since it last halved.
     best_area: f64,
     stale: usize,
+    /// Whether the last convergence test accepted the areas at their round-off floor.
+    at_floor: bool,
     forced_budget: usize,
 }
 
@@ -436,7 +475,10 @@ impl Newton<'_> {
             merit_weight: 0.0,
             shift: 0.0,
             at_trial: false,
+            best_ratio: f64::INFINITY,
+            stale_full_steps: 0,
         };
+        let mut alpha_last = 0.0;
         self.ws.ev.forget_push_constant_if_changed(self.net, self.push.as_ref().map(|c| &c.offsets[..]));
         loop {
             if !t.at_trial {
@@ -449,6 +491,9 @@ impl Newton<'_> {
             let r = self.residuals(&t.dofs)?;
             if self.converged(r) {
                 return Ok(Some(self.report(r)));
+            }
+            if t.at_trial {
+                self.progress(&mut t, r, alpha_last)?;
             }
             if self.steps >= self.max_steps {
                 return Err(SolverError::NoConvergence {
@@ -492,6 +537,7 @@ impl Newton<'_> {
             }
             t.at_trial = true;
             let alpha = search.alpha;
+            alpha_last = alpha;
             if let Some(line) = &search.base_trace {
                 let kind = if chord { " (chord)" } else { "" };
                 let (force_residual, area_residual, shift) = (r.force, r.area, t.shift);
@@ -515,13 +561,16 @@ impl Newton<'_> {
         let (net, ev, nb) = (&*self.net, &self.ws.ev, self.nb);
         ev.lagrangian_gradient(self.p, &mut self.ws.grad);
         let force_residual = force_residual(net, dofs, &self.ws.grad);
-        // The dropped bubble's area is implied by all the others, so its error collects the
-        // round-off of every area sum: it is held to the tolerance times sqrt(number of
-        // bubbles) (independent roundings add in quadrature).
+        // The dropped bubble's area is implied by all the others: its error is that of the total
+        // area, the round-off of a sum of every bubble's area (which, measured, grows with the
+        // number of bubbles faster than in quadrature), so it counts relative to the total area.
         let relative = |b: usize| ev.area_error[b].abs() / net.bubbles[b].target_area;
         let area_residual =
             (0..nb.saturating_sub(1)).fold((ev.push_error / self.moment_scale).abs(), |m, b| m.max(relative(b)));
-        let area_residual = if nb > 0 { area_residual.max(relative(nb - 1) / (nb as f64).sqrt()) } else { 0.0 };
+        let area_residual = match nb {
+            0 => 0.0,
+            _ => area_residual.max(ev.area_error[nb - 1].abs() / self.total_target),
+        };
         if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
             return Err(SolverError::NotFinite { step: self.steps });
         }
@@ -538,9 +587,40 @@ impl Newton<'_> {
         } else {
             self.stale += 1;
         }
-        let areas_done = r.area <= self.area_tolerance
-            || (self.stale >= STALE_STEPS && r.area <= ROUNDOFF_MARGIN * self.area_tolerance);
-        r.force <= self.opts.force_tolerance && areas_done
+        let within = r.area <= self.area_tolerance;
+        self.at_floor = !within && self.stale >= STALE_STEPS && r.area <= ROUNDOFF_MARGIN * self.area_tolerance;
+        r.force <= self.opts.force_tolerance && (within || self.at_floor)
+    }
+
+    /// Count the Newton steps in a row near a minimum (full steps, unshifted Hessian, residuals
+    /// below those of chord steps) that do not halve the topology's best residuals so far (`r`,
+    /// after the step of length `alpha`): the stagnation error once they reach
+    /// [`STAGNATION_STEPS`].
+    fn progress(&mut self, t: &mut TopologySteps, r: Residuals, alpha: f64) -> Result<(), SolverError> {
+        let ratio = (r.force / self.opts.force_tolerance).max(r.area / self.area_tolerance);
+        let near = alpha == 1.0 && t.shift == 0.0 && r.force < CHORD_FORCE && r.area < CHORD_AREA;
+        if !near {
+            t.best_ratio = t.best_ratio.min(ratio);
+            t.stale_full_steps = 0;
+            return Ok(());
+        }
+        if ratio < 0.5 * t.best_ratio {
+            t.best_ratio = ratio;
+            t.stale_full_steps = 0;
+            return Ok(());
+        }
+        t.stale_full_steps += 1;
+        if t.stale_full_steps < STAGNATION_STEPS {
+            return Ok(());
+        }
+        Err(SolverError::Stagnated {
+            step: self.steps,
+            stale: t.stale_full_steps,
+            force_residual: r.force,
+            area_residual: r.area,
+            force_tolerance: self.opts.force_tolerance,
+            area_tolerance: self.area_tolerance,
+        })
     }
 
     /// The report of a converged relaxation (the network wrapped into the cell).
@@ -557,6 +637,7 @@ impl Newton<'_> {
             pressures,
             force_residual: r.force,
             area_residual: r.area,
+            area_at_floor: self.at_floor,
             push_multiplier: mu,
             push_pressure_jump: mu.map(|m| self.net.domain.lx * m),
             push_offsets: self.push.as_ref().map(|c| c.offsets.clone()),
@@ -807,13 +888,34 @@ impl Newton<'_> {
         if t1_length > 0.0 {
             self.ws.counters.topology.start();
             let done = if has_short_sides(self.net, t1_length) {
-                follow(self.net, self.push, |net| topology::t1_pass(net, t1_length))
+                let frozen = self.flipping();
+                follow(self.net, self.push, |net| topology::t1_pass_except(net, t1_length, &frozen))
             } else {
                 PassCounts::default()
             };
+            if !done.events.is_empty() {
+                self.trace.line(steps, || {
+                    let events: Vec<String> = done
+                        .events
+                        .iter()
+                        .map(|e| format!("{:?} {:?} at {:.4?}", e.kind, e.bubbles, e.position))
+                        .collect();
+                    format!("changes of short films and contacts: {}", events.join("; "))
+                });
+            }
             return self.count_changes(done);
         }
         Ok(false)
+    }
+
+    /// The bubble sets whose changes this relaxation has made [`FLIP_LIMIT`] times.
+    fn flipping(&self) -> Vec<Vec<u64>> {
+        let mut sets: Vec<Vec<u64>> = self.counts.events.iter().map(|e| e.bubble_set()).collect();
+        sets.sort_unstable();
+        let mut frozen: Vec<Vec<u64>> =
+            sets.chunk_by(|a, b| a == b).filter(|run| run.len() >= FLIP_LIMIT).map(|run| run[0].clone()).collect();
+        frozen.dedup();
+        frozen
     }
 
     /// Count the changes of a topology stage (timed since `counters.topology.start()`) and check
