@@ -5,6 +5,7 @@
 // Checks like `!(x > 0.0)` are meant to catch NaN too; they stay as written.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod check;
 pub mod counters;
 pub mod diagnostics;
 pub mod evolver;

@@ -2,6 +2,7 @@
 //! reports and errors, and the exit codes. The work is done by the library's [`foamflow::run`].
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use foamflow::check::{Options as CheckOptions, Thresholds};
 use foamflow::flow::IterationRecord;
 use foamflow::output;
 use foamflow::run::resume::{Resumed, Settled};
@@ -39,6 +40,9 @@ enum Command {
         /// Overwrite the recording if it exists.
         #[arg(long, requires = "output")]
         force: bool,
+        /// Check the recording afterwards (`foamflow check`); fail if it falls short.
+        #[arg(long, requires = "output")]
+        check: bool,
     },
     /// Generate the scene's foam, relax it and write it as a Surface Evolver datafile (each film
     /// as straight segments through its arc; walls as constraints; periodicity as the torus
@@ -81,8 +85,11 @@ enum Command {
         #[arg(long)]
         force: bool,
         /// Record nothing.
-        #[arg(long, conflicts_with_all = ["output", "force"])]
+        #[arg(long, conflicts_with_all = ["output", "force", "check"])]
         no_record: bool,
+        /// Check the recording after the run (`foamflow check`); fail if it falls short.
+        #[arg(long)]
+        check: bool,
     },
     /// Continue a recorded run that stopped (interrupted, killed, failed) from its last
     /// checkpoint: the file then holds the same messages as an uninterrupted run. The new file is
@@ -100,6 +107,22 @@ enum Command {
         /// No progress bar on stderr.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Verify a recording from its geometry alone, independently of the solver: Plateau's angles,
+    /// Laplace's law, bubble and total areas, energy, forces on the obstacle, momentum balance,
+    /// topology, finite numbers (docs/check.md). Exit status 0: all holds; 1: something falls
+    /// short (printed: check, iteration, element, value, threshold); 2: the file cannot be read.
+    Check {
+        /// The recording (MCAP) of `foamflow run` or `foamflow relax -o`.
+        file: PathBuf,
+        /// Print the report as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        /// Check every K-th recorded frame (the last frame is always checked).
+        #[arg(long, value_name = "K", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        every: u64,
+        #[command(flatten)]
+        thresholds: ThresholdArgs,
     },
     /// Print the JSON schema of scene files (the content of schemas/scene.schema.json).
     Schema,
@@ -119,6 +142,80 @@ enum Command {
     },
 }
 
+/// The tolerances of `foamflow check` (docs/check.md says why each default holds).
+#[derive(clap::Args, Debug, Clone, Copy)]
+struct ThresholdArgs {
+    /// Largest deviation from 120 degrees (free vertices) and 90 degrees (walls, obstacle), radians.
+    #[arg(long, value_name = "RAD", default_value_t = Thresholds::default().angle)]
+    angle_tol: f64,
+    /// Largest Laplace residual |gamma kappa - (p_left - p_right + K J)|, relative to gamma / R
+    /// (R: the radius of the mean bubble area).
+    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().laplace)]
+    laplace_tol: f64,
+    /// Largest relative area error against the target.
+    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().area)]
+    area_tol: f64,
+    /// Largest relative difference from the recorded areas, and of the total area.
+    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().area_recorded)]
+    recorded_area_tol: f64,
+    /// Largest relative difference from the recorded energy.
+    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().energy)]
+    energy_tol: f64,
+    /// Largest difference from the recorded forces, relative to the force scale.
+    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().forces)]
+    forces_tol: f64,
+    /// Largest momentum balance residual |width * J - drag|, in units of gamma.
+    #[arg(long, value_name = "GAMMA", default_value_t = Thresholds::default().momentum)]
+    momentum_tol: f64,
+    /// Largest distance of a boundary vertex from its boundary, relative to the channel length.
+    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().boundary)]
+    boundary_tol: f64,
+}
+
+impl ThresholdArgs {
+    fn thresholds(self) -> Thresholds {
+        Thresholds {
+            angle: self.angle_tol,
+            laplace: self.laplace_tol,
+            area: self.area_tol,
+            area_recorded: self.recorded_area_tol,
+            energy: self.energy_tol,
+            forces: self.forces_tol,
+            momentum: self.momentum_tol,
+            boundary: self.boundary_tol,
+        }
+    }
+}
+
+/// `foamflow check`: the report on stdout; exit 0 if everything holds, 1 if not, 2 if the file
+/// cannot be read (the error on stderr).
+fn check(file: &Path, json: bool, every: u64, thresholds: Thresholds) -> Result<ExitCode> {
+    let options = CheckOptions { thresholds, every: usize::try_from(every).context("--every is too large")? };
+    match foamflow::check::check_file(file, &options) {
+        Ok(report) => {
+            print_report(json, &report, |out| report.write_text(out))?;
+            Ok(if report.pass { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+        }
+        Err(e) => {
+            print_error(&anyhow::Error::new(e));
+            Ok(ExitCode::from(2))
+        }
+    }
+}
+
+/// `--check` after a recorded run: the check's report on stderr if it falls short, and an error.
+fn check_after(path: &Path) -> Result<()> {
+    let report = foamflow::check::check_file(path, &CheckOptions::default())
+        .with_context(|| format!("cannot check the recording `{}`", path.display()))?;
+    if report.pass {
+        eprintln!("checked {}: every check holds ({} frames)", path.display(), report.frames_checked);
+        return Ok(());
+    }
+    let mut err = std::io::stderr().lock();
+    report.write_text(&mut err).context("cannot write the check's report")?;
+    anyhow::bail!("the recording `{}` fails `foamflow check` (report above)", path.display())
+}
+
 /// Print a report on stdout: as one JSON object, or as text.
 fn print_report<R: Serialize>(
     json: bool,
@@ -135,7 +232,7 @@ fn print_report<R: Serialize>(
     out.flush().context("cannot write the report")
 }
 
-fn relax(scene_path: Option<PathBuf>, json: bool, output: Option<PathBuf>, force: bool) -> Result<()> {
+fn relax(scene_path: Option<PathBuf>, json: bool, output: Option<PathBuf>, force: bool, check: bool) -> Result<()> {
     if let Some(path) = &output {
         output::refuse_existing(path, force)?;
     }
@@ -145,7 +242,11 @@ fn relax(scene_path: Option<PathBuf>, json: bool, output: Option<PathBuf>, force
     if let Some(path) = &output {
         relax::record(path, force, &source, &foam)?;
     }
-    print_report(json, &summary, |out| summary.write_text(out))
+    print_report(json, &summary, |out| summary.write_text(out))?;
+    match &output {
+        Some(path) if check => check_after(path),
+        _ => Ok(()),
+    }
 }
 
 fn export_evolver(scene_path: Option<PathBuf>, output: Option<PathBuf>, segments: u32, force: bool) -> Result<()> {
@@ -242,6 +343,7 @@ fn run_flow(
     iterations: Option<u64>,
     quiet: bool,
     output: Option<Output>,
+    check: bool,
 ) -> Result<ExitCode> {
     let source = run::load_scene(scene_path.as_deref(), Embedded::Flow)?;
     let record = output.map(|o| RecordTo {
@@ -254,7 +356,12 @@ fn run_flow(
     let mut run = Run::prepare(&source, iterations, record.as_ref()).inspect_err(|_| progress.clear())?;
     let done = run.iterate(&mut progress, &stop);
     progress.clear();
-    finish(json, run, done)
+    let recording = run.recording().map(Path::to_path_buf);
+    let code = finish(json, run, done)?;
+    match recording {
+        Some(path) if check && code == ExitCode::SUCCESS => check_after(&path).map(|()| code),
+        _ => Ok(code),
+    }
 }
 
 /// Print the report of a run (or of a resumed one), close its recording, and tell how it
@@ -338,11 +445,12 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     let done = |r: Result<()>| r.map(|()| ExitCode::SUCCESS);
     match cli.command {
-        Command::Relax { scene, json, output, force } => done(relax(scene, json, output, force)),
-        Command::Run { scene, json, iterations, quiet, output, force, no_record } => {
+        Command::Relax { scene, json, output, force, check } => done(relax(scene, json, output, force, check)),
+        Command::Run { scene, json, iterations, quiet, output, force, no_record, check } => {
             let output = (!no_record).then_some(Output { path: output, force });
-            run_flow(scene, json, iterations, quiet, output)
+            run_flow(scene, json, iterations, quiet, output, check)
         }
+        Command::Check { file, json, every, thresholds } => check(&file, json, every, thresholds.thresholds()),
         Command::Resume { file, iterations, json, quiet } => resume(&file, iterations, json, quiet),
         Command::ExportEvolver { scene, output, segments, force } => {
             done(export_evolver(scene, output, segments, force))
@@ -364,12 +472,17 @@ fn main() -> ExitCode {
     match dispatch(cli) {
         Ok(code) => code,
         Err(err) => {
-            let messages = run::messages(err.as_ref());
-            eprintln!("error: {}", messages[0]);
-            for cause in &messages[1..] {
-                eprintln!("  caused by: {cause}");
-            }
+            print_error(&err);
             ExitCode::FAILURE
         }
+    }
+}
+
+/// `error: ...` and its causes on stderr.
+fn print_error(err: &anyhow::Error) {
+    let messages = run::messages(err.as_ref());
+    eprintln!("error: {}", messages[0]);
+    for cause in &messages[1..] {
+        eprintln!("  caused by: {cause}");
     }
 }
