@@ -148,8 +148,8 @@ struct ThresholdArgs {
     /// Largest deviation from 120 degrees (free vertices) and 90 degrees (walls, obstacle), radians.
     #[arg(long, value_name = "RAD", default_value_t = Thresholds::default().angle)]
     angle_tol: f64,
-    /// Largest Laplace residual |gamma kappa - (p_left - p_right + K J)|, relative to gamma / R
-    /// (R: the radius of the mean bubble area).
+    /// Largest Laplace residual |gamma kappa - (p_left - p_right + K J)|, relative to gamma / d
+    /// (d: the film's chord).
     #[arg(long, value_name = "REL", default_value_t = Thresholds::default().laplace)]
     laplace_tol: f64,
     /// Largest relative area error against the target.

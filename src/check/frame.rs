@@ -488,8 +488,6 @@ pub(crate) fn check_frame(
     // Laplace on every film: gamma kappa = p_left - p_right + K J.
     let jump = solver.map(|s| s.push_pressure_jump).or(forces.map(|f| f.push_pressure_jump));
     let jump = jump.or((iteration == 0).then_some(0.0));
-    let mean_area = net.bubble_target_area.iter().sum::<f64>() / nb.max(1) as f64;
-    let radius = (mean_area / std::f64::consts::PI).sqrt();
     let p = &bubbles.pressure;
     let mut skipped_seam = 0;
     for k in (0..nf).filter(|&k| usable[k]) {
@@ -504,7 +502,8 @@ pub(crate) fn check_frame(
         };
         let (left, right) = (net.film_left[k] as usize, net.film_right[k] as usize);
         let r = gamma * g::curvature(chords[k], net.film_phi[k]) - (p[left] - p[right] + kj);
-        checks.laplace.value(iteration, || format!("film {k}"), r.abs() * radius / gamma);
+        // In units of gamma / chord: the solver's stopping criterion bounds exactly this.
+        checks.laplace.value(iteration, || format!("film {k}"), r.abs() * g::norm(chords[k]) / gamma);
     }
     if skipped_seam > 0 {
         notes.push(format!(

@@ -50,13 +50,12 @@ pub struct Thresholds {
     /// Deviation from 120 degrees at free vertices and from 90 degrees at walls and the obstacle,
     /// radians.
     pub angle: f64,
-    /// `|gamma kappa - (p_left - p_right + K J)|` relative to `gamma / R`, R the radius of a
-    /// circle of the mean bubble area.
+    /// `|gamma kappa - (p_left - p_right + K J)|` relative to `gamma / d`, d the film's chord.
     pub laplace: f64,
     /// Relative area error against the target, `|A - target| / target`.
     pub area: f64,
-    /// Recomputed against recorded areas, relative to the target, and the total area relative
-    /// to the domain's.
+    /// Recomputed against recorded areas, relative to the target; the total area relative to the
+    /// channel's.
     pub area_recorded: f64,
     /// Recomputed energy against the recorded one, relative.
     pub energy: f64,
@@ -73,12 +72,12 @@ pub struct Thresholds {
 impl Default for Thresholds {
     fn default() -> Self {
         Thresholds {
-            angle: 1e-7,
-            laplace: 1e-7,
+            angle: 1e-8,
+            laplace: 1e-8,
             area: 1e-10,
-            area_recorded: 1e-11,
+            area_recorded: 1e-12,
             energy: 1e-12,
-            forces: 1e-10,
+            forces: 1e-12,
             momentum: 1e-8,
             boundary: 1e-12,
         }
@@ -224,7 +223,7 @@ impl Checks {
             angle_obstacle: Check::new("angle-obstacle", "deviation from 90 degrees at the obstacle (rad)", t.angle),
             laplace: Check::new(
                 "laplace",
-                "|gamma kappa - (p_left - p_right + K J)| per film, relative to gamma / R (R: radius of the mean bubble area)",
+                "|gamma kappa - (p_left - p_right + K J)| per film, relative to gamma / chord",
                 t.laplace,
             ),
             area_target: Check::new("area-target", "|area - target| / target per bubble", t.area),
@@ -315,7 +314,7 @@ impl Report {
             writeln!(out, "{:<15} {:>10.3e} {:>10.1e}  {verdict:<4}  {at}", c.name, c.worst, c.threshold)?;
         }
         for c in self.checks.iter().filter(|c| !c.pass) {
-            writeln!(out, "{} fails {} times ({}):", c.name, c.failures, c.measures)?;
+            writeln!(out, "{}: {} values beyond the threshold ({}):", c.name, c.failures, c.measures)?;
             for v in &c.violations {
                 let detail = if v.detail.is_empty() { String::new() } else { format!(": {}", v.detail) };
                 writeln!(

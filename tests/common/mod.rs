@@ -1,6 +1,7 @@
 //! Fixtures and checks shared by the integration tests (each test crate uses a part of them).
 #![allow(dead_code)]
 pub mod fixtures;
+pub mod recordings;
 
 use foamflow::flow::{FlowSpec, ObstacleSpec};
 use foamflow::generate::{AreaDistribution, FoamSpec};

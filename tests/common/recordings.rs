@@ -1,0 +1,74 @@
+//! Recordings in tests: `foamflow check` on every recording a test makes, and re-writing a
+//! recording with some of its messages altered (to see that the check catches the defect).
+use foamproto::reader::{Recording, StoredMessage};
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// `foamflow check FILE ARGS`, as a user runs it.
+pub fn check(path: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .arg("check")
+        .arg(path)
+        .args(args)
+        .output()
+        .expect("cannot run foamflow check")
+}
+
+/// The recording at `path` passes `foamflow check` (every law, area, force and the topology,
+/// recomputed from its geometry alone).
+pub fn assert_recording_checks(path: &Path) {
+    let out = check(path, &[]);
+    assert!(
+        out.status.success(),
+        "`foamflow check {}` fails (exit {:?}):\n{}{}",
+        path.display(),
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Write `dst` with the messages of `src`, each passed through `edit` first (which may change
+/// it, or return `false` to leave it out): same channels, schemas, encodings, metadata and
+/// attachments, zstd chunks, as foamflow writes.
+pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&mut StoredMessage) -> bool) {
+    let rec = Recording::read(src).unwrap();
+    assert!(rec.complete, "{} is not complete", src.display());
+    let file = std::io::BufWriter::new(std::fs::File::create(dst).unwrap());
+    let mut w =
+        mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("").create(file).unwrap();
+    for (name, metadata) in &rec.metadata {
+        w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: metadata.clone() }).unwrap();
+    }
+    for a in &rec.attachments {
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: a.name.clone(),
+            media_type: a.media_type.clone(),
+            data: Cow::Borrowed(&a.data),
+        })
+        .unwrap();
+    }
+    let mut channels = BTreeMap::new();
+    for c in rec.channels.values() {
+        let schema = w.add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data).unwrap();
+        let id = w.add_channel(schema, &c.topic, &c.message_encoding, &BTreeMap::new()).unwrap();
+        channels.insert(c.topic.clone(), id);
+    }
+    for mut m in rec.messages {
+        if !edit(&mut m) {
+            continue;
+        }
+        let header = mcap::records::MessageHeader {
+            channel_id: channels[&m.topic],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        w.write_to_known_channel(&header, &m.data).unwrap();
+    }
+    w.finish().unwrap();
+}
