@@ -235,3 +235,23 @@ fn a_relaxed_recording_passes_and_relax_checks_it() {
     assert!(stderr.contains("every check holds"), "{stderr}");
     assert_recording_checks(&path);
 }
+
+/// Bytes flipped anywhere in a recording: the check reads it without a panic, and anything it
+/// cannot read whole is exit 2 (a flip inside a message's payload may also decode to a wrong
+/// value: exit 1, or 0 if that value is not checked, such as a wall-clock time).
+#[test]
+fn damaged_files_never_panic_the_check() {
+    let bytes = std::fs::read(base()).unwrap();
+    let path = dir().join("damaged.mcap");
+    let n = 40;
+    for k in 0..n {
+        let at = 8 + (bytes.len() - 9) * k / n;
+        let mut damaged = bytes.clone();
+        damaged[at] ^= 1 << (k % 8);
+        std::fs::write(&path, &damaged).unwrap();
+        match foamflow::check::check_file(&path, &Default::default()) {
+            Ok(report) => assert!(report.frames > 0, "flip at {at}"),
+            Err(e) => assert!(!e.to_string().is_empty()),
+        }
+    }
+}

@@ -1,6 +1,9 @@
 //! Recordings: round trip, independent readers (prost-reflect here, the Python `mcap` library
 //! through `tools/read_mcap.py`), determinism, files cut short, resume, garbage, SIGINT, and the
 //! refusal to overwrite. Small foams (100 bubbles, tens of iterations) keep this quick.
+mod common;
+
+use common::recordings::assert_recording_checks;
 use foamflow::flow::{Flow, FlowState};
 use foamflow::recording::convert;
 use foamflow::recording::session::same_payload;
@@ -51,6 +54,7 @@ fn recorded(name: &str) -> (PathBuf, Recording) {
     let dir = fresh_dir(name, SCENE);
     succeeds(&dir, &["run", "s.toml", "--quiet"]);
     let path = dir.join("s.mcap");
+    assert_recording_checks(&path);
     let rec = Recording::read(&path).unwrap();
     (path, rec)
 }
@@ -139,6 +143,7 @@ fn topics_and_intervals_follow_the_scene_and_a_scene_without_obstacle_has_no_for
         + "[run]\niterations = 6\ntransient = 2\n[recording]\ntopics = [\"solver\", \"frame\", \"forces\"]\nframe_every = 4\n";
     let dir = fresh_dir("no-obstacle", &scene);
     succeeds(&dir, &["run", "s.toml", "--quiet", "-o", "x.mcap"]);
+    assert_recording_checks(&dir.join("x.mcap"));
     let rec = Recording::read(&dir.join("x.mcap")).unwrap();
     // `forces` is asked for but there is no obstacle: no channel. Canonical order.
     assert_eq!(rec.topics(), ["/run", "/frame", "/solver"]);
@@ -325,6 +330,7 @@ fn the_same_scene_gives_the_same_messages() {
     // The wall-clock fields differ or not, but nothing else does: a different seed does differ.
     let dir = fresh_dir("determinism-c", &SCENE.replace("seed = 1", "seed = 2"));
     succeeds(&dir, &["run", "s.toml", "--quiet", "--iterations", "3"]);
+    assert_recording_checks(&dir.join("s.mcap"));
     let c = Recording::read(&dir.join("s.mcap")).unwrap();
     assert!(!same_payload("/frame", &a.topic("/frame").next().unwrap().data, &c.topic("/frame").next().unwrap().data));
 }
@@ -387,6 +393,7 @@ fn the_python_reader_decodes_a_real_run() {
     // A relax recording too.
     let dir = path.parent().unwrap();
     succeeds(dir, &["relax", "s.toml", "-o", "relaxed.mcap"]);
+    assert_recording_checks(&dir.join("relaxed.mcap"));
     let (v, code) = python_read(&dir.join("relaxed.mcap"));
     assert_eq!(code, 0, "{v}");
     assert_eq!(v["topics"]["/frame"]["count"], 1, "{v}");
@@ -440,6 +447,7 @@ fn a_cut_file_reads_to_its_last_chunk_and_resumes_to_the_whole_run() {
             continue;
         }
         succeeds(&dir, &["resume", name, "--quiet"]);
+        assert_recording_checks(&file);
         let back = Recording::read(&file).unwrap();
         assert!(back.complete);
         assert_same_messages(&back.messages, &full.messages, &format!("resumed from a cut at {at}"));
@@ -486,6 +494,8 @@ fn a_complete_run_is_not_resumed_unless_extended() {
     };
     assert_eq!(summary(&resumed), summary(&whole));
     assert_eq!(summary(&whole)["iterations"], 30);
+    assert_recording_checks(&path);
+    assert_recording_checks(&dir.join("thirty.mcap"));
     let a = Recording::read(&path).unwrap();
     let b = Recording::read(&dir.join("thirty.mcap")).unwrap();
     assert_same_messages(&a.messages, &b.messages, "extended vs uninterrupted");
@@ -497,6 +507,8 @@ fn a_complete_run_is_not_resumed_unless_extended() {
     assert_eq!(ten.topic("/frame").last().unwrap().iteration(), 10);
     succeeds(&dir, &["resume", "ten.mcap", "--iterations", "24", "--quiet"]);
     succeeds(&dir, &["run", "s.toml", "-o", "whole.mcap", "--quiet"]);
+    assert_recording_checks(&dir.join("ten.mcap"));
+    assert_recording_checks(&dir.join("whole.mcap"));
     let extended = Recording::read(&dir.join("ten.mcap")).unwrap();
     let whole = Recording::read(&dir.join("whole.mcap")).unwrap();
     assert_same_messages(&extended.messages, &whole.messages, "10 extended to 24 vs 24");
@@ -524,6 +536,7 @@ fn garbage_is_a_clear_error() {
     assert!(e.contains("missing.mcap"), "{e}");
     // A recording of `relax` is no run.
     succeeds(&dir, &["relax", "s.toml", "-o", "relaxed.mcap"]);
+    assert_recording_checks(&dir.join("relaxed.mcap"));
     let e = fails(&dir, &["resume", "relaxed.mcap"]);
     assert!(e.contains("not a run"), "{e}");
 }
@@ -542,6 +555,7 @@ fn an_existing_recording_is_not_overwritten_without_force() {
     // --force overwrites; --no-record writes nothing.
     succeeds(&dir, &["run", "s.toml", "--quiet", "--iterations", "4", "--force"]);
     assert!(Recording::read(&dir.join("s.mcap")).unwrap().complete);
+    assert_recording_checks(&dir.join("s.mcap"));
     std::fs::remove_file(dir.join("s.mcap")).unwrap();
     succeeds(&dir, &["run", "s.toml", "--quiet", "--iterations", "4", "--no-record"]);
     assert!(!dir.join("s.mcap").exists());
@@ -596,6 +610,7 @@ fn interrupt(signal: &str, status: i32) {
     assert_eq!(rec.metadata("foamflow.end").unwrap()["status"], "interrupted");
     assert_eq!(rec.topic("/solver").count(), done);
     assert_eq!(rec.topic("/frame").last().unwrap().iteration(), done, "a frame of the last iteration");
+    assert_recording_checks(&path);
 }
 
 /// 12 iterations of `scene` (a variant of [`SCENE`]) recorded with a frame every iteration,
@@ -604,6 +619,7 @@ fn recorded_with_every_frame(name: &str, scene: &str) -> (Recording, Flow) {
     let scene = scene.replace("iterations = 24", "iterations = 12").replace("frame_every = 3", "frame_every = 1");
     let dir = fresh_dir(name, &scene);
     succeeds(&dir, &["run", "s.toml", "--quiet"]);
+    assert_recording_checks(&dir.join("s.mcap"));
     let rec = Recording::read(&dir.join("s.mcap")).unwrap();
     let flow = Flow::prepare(&Scene::from_toml_str(&scene, "s.toml").unwrap().flow_spec()).unwrap();
     (rec, flow)
