@@ -255,3 +255,25 @@ fn damaged_files_never_panic_the_check() {
         }
     }
 }
+
+/// A pushed recording without `seam_periods` (made before they were recorded) still passes:
+/// each film takes the seam period that fits it, and a note says so. The seam is really there:
+/// taking every period as 0 instead fails Laplace's law on the seam films.
+#[test]
+fn a_recording_without_seam_periods_passes_with_a_note() {
+    let path = dir().join("no-seam.mcap");
+    rewrite(base(), &path, |m| {
+        if m.topic == "/frame" {
+            let mut f: proto::Frame = m.decode().unwrap();
+            f.seam_periods.clear();
+            m.data = f.encode_to_vec();
+        }
+        true
+    });
+    let (v, code) = json_report(&path, &[]);
+    assert_eq!(code, 0, "{v}");
+    assert!(v["notes"].as_array().unwrap().iter().any(|n| n.as_str().unwrap().contains("seam_periods")), "{v}");
+    let zeros = altered("zero-seam.mcap", |f| f.seam_periods.iter_mut().for_each(|k| *k = 0), |_| {});
+    let (v, code) = json_report(&zeros, &[]);
+    assert_eq!((code, failing(&v)), (1, vec!["laplace".to_string()]), "{v}");
+}

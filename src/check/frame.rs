@@ -15,6 +15,8 @@ pub(crate) struct Context {
     centre: P,
     /// Whether the file records `/forces` (runs with an obstacle).
     forces_topic: bool,
+    /// A `run` (pushed: its frames have a seam), not a `relax`.
+    pushed: bool,
 }
 
 impl Context {
@@ -26,7 +28,16 @@ impl Context {
         };
         let centre = info.obstacle.as_ref().and_then(|o| o.centre).map_or([0.0; 2], |c| [c.x, c.y]);
         let forces_topic = info.recording.as_ref().is_some_and(|r| r.topics.iter().any(|t| t == "/forces"));
-        Ok(Context { lx: d.length, height: d.width, periodic_y: d.periodic_y, gamma: info.gamma, outline, centre, forces_topic })
+        Ok(Context {
+            lx: d.length,
+            height: d.width,
+            periodic_y: d.periodic_y,
+            gamma: info.gamma,
+            outline,
+            centre,
+            forces_topic,
+            pushed: info.command == "run",
+        })
     }
 
     /// The image offset of a periodic shift (no y period between walls).
@@ -489,21 +500,44 @@ pub(crate) fn check_frame(
     let jump = solver.map(|s| s.push_pressure_jump).or(forces.map(|f| f.push_pressure_jump));
     let jump = jump.or((iteration == 0).then_some(0.0));
     let p = &bubbles.pressure;
+    // A pushed frame without seam periods (recorded before they were): the seam films are not
+    // known, so each film takes the period (-1, 0 or 1) that fits it best, and a note says so.
+    let unknown_seam = ctx.pushed && seam.is_empty() && nf > 0 && jump.is_some_and(|j| j != 0.0);
+    if unknown_seam {
+        notes.push(
+            "pushed frames without seam_periods (an older recording): Laplace's law takes, per film, the seam period -1, 0 or 1 that fits best"
+                .into(),
+        );
+    }
     let mut skipped_seam = 0;
     for k in (0..nf).filter(|&k| usable[k]) {
-        let periods = seam.get(k).copied().unwrap_or(0);
-        let kj = match (periods, jump) {
-            (0, _) => 0.0,
-            (periods, Some(j)) => periods as f64 * j,
-            (_, None) => {
-                skipped_seam += 1;
-                continue;
-            }
+        let periods: &[i32] = match seam.get(k) {
+            _ if unknown_seam => &[-1, 0, 1],
+            Some(p) => std::slice::from_ref(p),
+            None => &[0],
         };
         let (left, right) = (net.film_left[k] as usize, net.film_right[k] as usize);
-        let r = gamma * g::curvature(chords[k], net.film_phi[k]) - (p[left] - p[right] + kj);
+        let tension = gamma * g::curvature(chords[k], net.film_phi[k]);
+        let mut residual = f64::INFINITY;
+        for &periods in periods {
+            let kj = match (periods, jump) {
+                (0, _) => 0.0,
+                (periods, Some(j)) => periods as f64 * j,
+                (_, None) => continue,
+            };
+            let r = (tension - (p[left] - p[right] + kj)).abs();
+            // A NaN must stay one (min would drop it).
+            residual = if r.is_nan() { r } else { residual.min(r) };
+            if residual.is_nan() {
+                break;
+            }
+        }
+        if residual == f64::INFINITY {
+            skipped_seam += 1;
+            continue;
+        }
         // In units of gamma / chord: the solver's stopping criterion bounds exactly this.
-        checks.laplace.value(iteration, || format!("film {k}"), r.abs() * g::norm(chords[k]) / gamma);
+        checks.laplace.value(iteration, || format!("film {k}"), residual * g::norm(chords[k]) / gamma);
     }
     if skipped_seam > 0 {
         notes.push(format!(
