@@ -47,8 +47,9 @@ fn base() -> &'static Path {
 /// The JSON report of `foamflow check FILE --json`, and the exit status.
 fn json_report(path: &Path, args: &[&str]) -> (serde_json::Value, i32) {
     let out = check(path, &[&["--json"], args].concat());
-    let v = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{e}: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)));
+    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!("{e}: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+    });
     (v, out.status.code().unwrap())
 }
 
@@ -177,7 +178,8 @@ fn an_altered_force_fails_the_forces_check_only() {
     assert_eq!(code, 1, "{v}");
     assert_eq!(failing(&v), vec!["forces".to_string()]);
     let forces = v["checks"].as_array().unwrap().iter().find(|c| c["name"] == "forces").unwrap();
-    let elements: Vec<&str> = forces["violations"].as_array().unwrap().iter().map(|x| x["element"].as_str().unwrap()).collect();
+    let elements: Vec<&str> =
+        forces["violations"].as_array().unwrap().iter().map(|x| x["element"].as_str().unwrap()).collect();
     assert!(elements.contains(&"lift"), "{elements:?}");
 }
 

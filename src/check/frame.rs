@@ -23,7 +23,9 @@ impl Context {
     pub fn new(info: &proto::RunInfo, path: &Path) -> Result<Context, CheckError> {
         let d = info.domain.as_ref().ok_or_else(|| CheckError::NoDomain { path: path.to_path_buf() })?;
         let outline = match &info.obstacle {
-            Some(o) => Some(Outline::new(o).map_err(|source| CheckError::Outline { path: path.to_path_buf(), source })?),
+            Some(o) => {
+                Some(Outline::new(o).map_err(|source| CheckError::Outline { path: path.to_path_buf(), source })?)
+            }
             None => None,
         };
         let centre = info.obstacle.as_ref().and_then(|o| o.centre).map_or([0.0; 2], |c| [c.x, c.y]);
@@ -148,7 +150,13 @@ pub(crate) fn check_forces_message(
 
 /// The structure of a frame: array lengths, indices, side counts. `false` if the geometry
 /// cannot be computed (then only these violations are reported for the frame).
-fn structure_usable(iteration: u64, net: &proto::Network, b: &proto::Bubbles, seam: &[i32], checks: &mut Checks) -> bool {
+fn structure_usable(
+    iteration: u64,
+    net: &proto::Network,
+    b: &proto::Bubbles,
+    seam: &[i32],
+    checks: &mut Checks,
+) -> bool {
     let mut problems = Vec::new();
     let mut bad = |what: String| problems.push(what);
     let mut report = |problems: Vec<String>| {
@@ -307,8 +315,7 @@ pub(crate) fn check_frame(
 
     // Vertices: in the cell, on their boundary.
     let l = ctx.lx;
-    for v in 0..nv {
-        let [x, y] = pos[v];
+    for (v, &[x, y]) in pos.iter().enumerate() {
         let in_y = if ctx.periodic_y { (0.0..ctx.height).contains(&y) } else { (0.0..=ctx.height).contains(&y) };
         if !((0.0..l).contains(&x) && in_y) {
             checks.topology.violation(iteration, format!("vertex {v}"), format!("at ({x}, {y}), outside the cell"));
@@ -322,10 +329,18 @@ pub(crate) fn check_frame(
                 }
                 let wall = if kind(v) == proto::VertexKind::WallBottom { 0.0 } else { ctx.height };
                 checks.boundary.value(iteration, || format!("vertex {v} (wall)"), (y - wall).abs() / l);
-                checks.boundary.value(iteration, || format!("vertex {v} (wall coordinate)"), (coordinate - x).abs() / l);
+                checks.boundary.value(
+                    iteration,
+                    || format!("vertex {v} (wall coordinate)"),
+                    (coordinate - x).abs() / l,
+                );
             }
             proto::VertexKind::Obstacle => match &ctx.outline {
-                None => checks.topology.violation(iteration, format!("vertex {v}"), "an obstacle vertex without obstacle".into()),
+                None => checks.topology.violation(
+                    iteration,
+                    format!("vertex {v}"),
+                    "an obstacle vertex without obstacle".into(),
+                ),
                 Some(o) => {
                     if !(coordinate >= 0.0 && coordinate < o.perimeter()) {
                         checks.topology.violation(
@@ -334,7 +349,7 @@ pub(crate) fn check_frame(
                             format!("arc length {coordinate} outside [0, {})", o.perimeter()),
                         );
                     }
-                    let d = g::norm(g::sub(o.point(coordinate), pos[v]));
+                    let d = g::norm(g::sub(o.point(coordinate), [x, y]));
                     checks.boundary.value(iteration, || format!("vertex {v} (obstacle)"), d / l);
                 }
             },
@@ -429,7 +444,10 @@ pub(crate) fn check_frame(
                     checks.topology.violation(
                         iteration,
                         format!("bubble {b}"),
-                        format!("runs film {k} {}, but its {side} bubble is {owner}", if forward { "forward" } else { "backward" }),
+                        format!(
+                            "runs film {k} {}, but its {side} bubble is {owner}",
+                            if forward { "forward" } else { "backward" }
+                        ),
                     );
                 }
                 seen[k][usize::from(!forward)] += 1;
@@ -438,7 +456,12 @@ pub(crate) fn check_frame(
                 cycle.push(if forward {
                     Directed { from: s, to: e, shift, kind: SideKind::Film { film: k, forward } }
                 } else {
-                    Directed { from: e, to: s, shift: [-shift[0], -shift[1]], kind: SideKind::Film { film: k, forward } }
+                    Directed {
+                        from: e,
+                        to: s,
+                        shift: [-shift[0], -shift[1]],
+                        kind: SideKind::Film { film: k, forward },
+                    }
                 });
             }
         }
@@ -453,7 +476,12 @@ pub(crate) fn check_frame(
                 checks.topology.violation(
                     iteration,
                     format!("bubble {b}"),
-                    format!("side {i} ends at vertex {}, side {} starts at vertex {}", d.to, (i + 1) % cycle.len(), next.from),
+                    format!(
+                        "side {i} ends at vertex {}, side {} starts at vertex {}",
+                        d.to,
+                        (i + 1) % cycle.len(),
+                        next.from
+                    ),
                 );
             }
             net_shift = [net_shift[0] + d.shift[0], net_shift[1] + d.shift[1]];

@@ -113,9 +113,17 @@ pub fn end_tangents(chord: P, phi: f64) -> (P, P) {
 /// One piece of the recorded outline.
 #[derive(Clone, Copy, Debug)]
 enum Piece {
-    Segment { from: P, to: P },
+    Segment {
+        from: P,
+        to: P,
+    },
     /// `centre + radius (cos a, sin a)`, a from `start` to `start + sweep`.
-    Arc { centre: P, radius: f64, start: f64, sweep: f64 },
+    Arc {
+        centre: P,
+        radius: f64,
+        start: f64,
+        sweep: f64,
+    },
 }
 
 impl Piece {
@@ -242,7 +250,9 @@ impl Outline {
     /// Largest gap between one piece's end and the next one's start (the chain must close).
     pub fn closure_gap(&self) -> f64 {
         let n = self.pieces.len();
-        (0..n).map(|i| norm(sub(self.pieces[i].end_point(), self.pieces[(i + 1) % n].start_point()))).fold(0.0, f64::max)
+        (0..n)
+            .map(|i| norm(sub(self.pieces[i].end_point(), self.pieces[(i + 1) % n].start_point())))
+            .fold(0.0, f64::max)
     }
 
     /// Enclosed area: a fan of triangles from the first point plus, on arcs, the circular
@@ -337,7 +347,7 @@ pub fn plateau_deviation(t: [P; 3]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use foamproto::v1::{OutlinePiece, Vec2, outline_piece::Arc};
+    use foamproto::v1::{OutlinePiece, Vec2, outline_piece::Arc, outline_piece::Segment};
 
     fn circle(r: f64, c: P, start: f64) -> Outline {
         let piece = OutlinePiece {
@@ -355,7 +365,8 @@ mod tests {
     fn series_agree_with_closed_forms_where_both_are_accurate() {
         for x in [0.3f64, 0.49, 0.5, 0.9, 0.99] {
             assert!((sinc(x) - x.sin() / x).abs() < 1e-15);
-            assert!((x_minus_sin(x) - (x - x.sin())).abs() < 1e-15 * x.powi(3) / x.powi(2).max(0.1));
+            // The closed form errs by about eps * x (cancellation), the series by less.
+            assert!((x_minus_sin(x) - (x - x.sin())).abs() < 4.0 * f64::EPSILON * x);
         }
         // Tiny angles: the leading terms.
         assert_eq!(sinc(1e-9), 1.0);
@@ -394,6 +405,43 @@ mod tests {
         // Across the start point.
         assert!((o.stretch_area(PI - 0.1, 0.1) - o.stretch_area(0.5, 0.7)).abs() < 1e-15);
         assert!((o.nearest(add(p, scale(n, 0.1))) - s).abs() < 1e-14);
+    }
+
+    /// A stadium: a bottom segment from (0, 0) to (l, 0), a half circle of radius r up to (l, 2r),
+    /// the top segment back to (0, 2r), a half circle down to the start.
+    fn stadium(l: f64, r: f64) -> Outline {
+        let v = |x: f64, y: f64| Some(Vec2 { x, y });
+        let seg = |a, b| OutlinePiece { piece: Some(outline_piece::Piece::Segment(Segment { from: a, to: b })) };
+        let arc = |c, start| OutlinePiece {
+            piece: Some(outline_piece::Piece::Arc(Arc { centre: c, radius: r, start_angle: start, sweep: PI })),
+        };
+        let pieces = vec![
+            seg(v(0.0, 0.0), v(l, 0.0)),
+            arc(v(l, r), -PI / 2.0),
+            seg(v(l, 2.0 * r), v(0.0, 2.0 * r)),
+            arc(v(0.0, r), PI / 2.0),
+        ];
+        Outline::new(&Obstacle { outline: pieces, ..Default::default() }).unwrap()
+    }
+
+    #[test]
+    fn stadium_outline_across_segments_and_arcs() {
+        let (l, r) = (2.0, 0.5);
+        let o = stadium(l, r);
+        assert!(o.closure_gap() < 1e-15);
+        assert!((o.perimeter() - (2.0 * l + TAU * r)).abs() < 1e-14);
+        assert!((o.area() - (2.0 * r * l + PI * r * r)).abs() < 1e-14);
+        // Along the bottom segment: no area; over the right half circle: half a disc; from the
+        // middle of the bottom to the middle of the top: half the stadium.
+        assert!(o.stretch_area(0.2, 1.5).abs() < 1e-15);
+        assert!((o.stretch_area(l, l + PI * r) - PI * r * r / 2.0).abs() < 1e-14);
+        let half = o.stretch_area(l / 2.0, l + PI * r + l / 2.0);
+        assert!((half - o.area() / 2.0).abs() < 1e-14, "{half}");
+        // Normals: down on the bottom, right at the right end; nearest points.
+        assert!(norm(sub(o.normal(1.0), [0.0, -1.0])) < 1e-15);
+        assert!(norm(sub(o.normal(l + PI * r / 2.0), [1.0, 0.0])) < 1e-15);
+        assert!((o.nearest([1.0, -0.3]) - 1.0).abs() < 1e-15);
+        assert!((o.nearest([l + 2.0, r]) - (l + PI * r / 2.0)).abs() < 1e-14);
     }
 
     #[test]

@@ -227,11 +227,7 @@ impl Checks {
                 t.laplace,
             ),
             area_target: Check::new("area-target", "|area - target| / target per bubble", t.area),
-            area_recorded: Check::new(
-                "area-recorded",
-                "|area - recorded area| / target per bubble",
-                t.area_recorded,
-            ),
+            area_recorded: Check::new("area-recorded", "|area - recorded area| / target per bubble", t.area_recorded),
             area_total: Check::new(
                 "area-total",
                 "|sum of areas - (channel area - obstacle area)| / channel area",
@@ -406,8 +402,8 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
                 let Some(ctx) = &context else { return Err(CheckError::NoRunInfo { path: path.to_path_buf() }) };
                 let same = |t: Option<u64>| t == Some(m.log_time);
                 let p = Pending {
-                    solver: solver.clone().filter(|_| same(solver_time)),
-                    forces: forces.clone().filter(|_| same(forces_time)),
+                    solver: solver.filter(|_| same(solver_time)),
+                    forces: forces.filter(|_| same(forces_time)),
                     frame: m,
                 };
                 frames += 1;

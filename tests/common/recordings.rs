@@ -37,8 +37,7 @@ pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&mut StoredMessage) 
     let rec = Recording::read(src).unwrap();
     assert!(rec.complete, "{} is not complete", src.display());
     let file = std::io::BufWriter::new(std::fs::File::create(dst).unwrap());
-    let mut w =
-        mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("").create(file).unwrap();
+    let mut w = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("").create(file).unwrap();
     for (name, metadata) in &rec.metadata {
         w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: metadata.clone() }).unwrap();
     }
