@@ -427,7 +427,8 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
     if frames == 0 {
         return Err(CheckError::NoFrames { path: path.to_path_buf() });
     }
-    notes.dedup();
+    let mut seen = std::collections::HashSet::new();
+    notes.retain(|n| seen.insert(n.clone()));
     let checks = checks.into_vec();
     let pass = checks.iter().all(|c| c.pass);
     Ok(Report {
