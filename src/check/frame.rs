@@ -90,6 +90,35 @@ pub(crate) fn check_solver(iteration: u64, s: &proto::SolverStats, checks: &mut 
     finite(checks, iteration, "/solver", &values);
 }
 
+/// A `/events` message: finite positions, and as many events of each kind as its iteration's
+/// `/solver` message counts.
+pub(crate) fn check_events(
+    iteration: u64,
+    e: &proto::TopologyEvents,
+    solver: Option<&proto::SolverStats>,
+    checks: &mut Checks,
+) {
+    let positions: Vec<f64> = e.events.iter().flat_map(|e| vec2(e.position)).collect();
+    finite(checks, iteration, "/events positions", &positions);
+    let Some(s) = solver else { return };
+    let count = |k: proto::EventKind| e.events.iter().filter(|x| x.kind == k as i32).count() as u64;
+    let kinds = [
+        ("t1", proto::EventKind::T1, s.t1),
+        ("foot_on", proto::EventKind::FootOn, s.foot_on),
+        ("foot_off", proto::EventKind::FootOff, s.foot_off),
+        ("pinch_off", proto::EventKind::PinchOff, s.pinch_off),
+    ];
+    for (name, kind, counted) in kinds {
+        if count(kind) != counted as u64 {
+            checks.topology.violation(
+                iteration,
+                "/events".into(),
+                format!("{} {name} events, /solver counts {counted}", count(kind)),
+            );
+        }
+    }
+}
+
 fn vec2(v: Option<proto::Vec2>) -> P {
     v.map_or([f64::NAN; 2], |v| [v.x, v.y])
 }
@@ -624,7 +653,12 @@ pub(crate) fn check_frame(
     }
 
     // Forces on the obstacle, from the frame alone.
-    let Some(o) = &ctx.outline else { return };
+    let Some(o) = &ctx.outline else {
+        if forces.is_some() {
+            checks.forces.violation(iteration, "/forces".into(), "forces recorded without obstacle".into());
+        }
+        return;
+    };
     let Some(f) = forces else {
         if iteration > 0 && ctx.forces_topic {
             checks.forces.violation(iteration, "/forces".into(), "no /forces message for this frame".into());

@@ -398,6 +398,11 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
                 forces = Some(f);
                 forces_time = Some(m.log_time);
             }
+            topics::EVENTS => {
+                let e: proto::TopologyEvents = m.decode().map_err(err)?;
+                let s = solver.filter(|_| solver_time == Some(m.log_time));
+                frame::check_events(m.iteration() as u64, &e, s.as_ref(), &mut checks);
+            }
             topics::FRAME => {
                 let Some(ctx) = &context else { return Err(CheckError::NoRunInfo { path: path.to_path_buf() }) };
                 let same = |t: Option<u64>| t == Some(m.log_time);
