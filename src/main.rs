@@ -146,44 +146,61 @@ enum Command {
 #[derive(clap::Args, Debug, Clone, Copy)]
 struct ThresholdArgs {
     /// Largest deviation from 120 degrees (free vertices) and 90 degrees (walls, obstacle), radians.
-    #[arg(long, value_name = "RAD", default_value_t = Thresholds::default().angle)]
-    angle_tol: f64,
+    #[arg(long, value_name = "RAD", default_value_t = Tol(Thresholds::default().angle))]
+    angle_tol: Tol,
     /// Largest Laplace residual |gamma kappa - (p_left - p_right + K J)|, relative to gamma / d
     /// (d: the film's chord).
-    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().laplace)]
-    laplace_tol: f64,
+    #[arg(long, value_name = "REL", default_value_t = Tol(Thresholds::default().laplace))]
+    laplace_tol: Tol,
     /// Largest relative area error against the target.
-    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().area)]
-    area_tol: f64,
+    #[arg(long, value_name = "REL", default_value_t = Tol(Thresholds::default().area))]
+    area_tol: Tol,
     /// Largest relative difference from the recorded areas, and of the total area.
-    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().area_recorded)]
-    recorded_area_tol: f64,
+    #[arg(long, value_name = "REL", default_value_t = Tol(Thresholds::default().area_recorded))]
+    recorded_area_tol: Tol,
     /// Largest relative difference from the recorded energy.
-    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().energy)]
-    energy_tol: f64,
+    #[arg(long, value_name = "REL", default_value_t = Tol(Thresholds::default().energy))]
+    energy_tol: Tol,
     /// Largest difference from the recorded forces, relative to the force scale.
-    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().forces)]
-    forces_tol: f64,
+    #[arg(long, value_name = "REL", default_value_t = Tol(Thresholds::default().forces))]
+    forces_tol: Tol,
     /// Largest momentum balance residual |width * J - drag|, in units of gamma.
-    #[arg(long, value_name = "GAMMA", default_value_t = Thresholds::default().momentum)]
-    momentum_tol: f64,
+    #[arg(long, value_name = "GAMMA", default_value_t = Tol(Thresholds::default().momentum))]
+    momentum_tol: Tol,
     /// Largest distance of a boundary vertex from its boundary, relative to the channel length.
-    #[arg(long, value_name = "REL", default_value_t = Thresholds::default().boundary)]
-    boundary_tol: f64,
+    #[arg(long, value_name = "REL", default_value_t = Tol(Thresholds::default().boundary))]
+    boundary_tol: Tol,
 }
 
 impl ThresholdArgs {
     fn thresholds(self) -> Thresholds {
         Thresholds {
-            angle: self.angle_tol,
-            laplace: self.laplace_tol,
-            area: self.area_tol,
-            area_recorded: self.recorded_area_tol,
-            energy: self.energy_tol,
-            forces: self.forces_tol,
-            momentum: self.momentum_tol,
-            boundary: self.boundary_tol,
+            angle: self.angle_tol.0,
+            laplace: self.laplace_tol.0,
+            area: self.area_tol.0,
+            area_recorded: self.recorded_area_tol.0,
+            energy: self.energy_tol.0,
+            forces: self.forces_tol.0,
+            momentum: self.momentum_tol.0,
+            boundary: self.boundary_tol.0,
         }
+    }
+}
+
+/// A tolerance on the command line: shown in `--help` as `1e-8`, not `0.00000001`.
+#[derive(Clone, Copy, Debug)]
+struct Tol(f64);
+
+impl std::fmt::Display for Tol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:e}", self.0)
+    }
+}
+
+impl std::str::FromStr for Tol {
+    type Err = std::num::ParseFloatError;
+    fn from_str(s: &str) -> Result<Tol, Self::Err> {
+        s.parse().map(Tol)
     }
 }
 
