@@ -279,3 +279,31 @@ fn a_recording_without_seam_periods_passes_with_a_note() {
     let (v, code) = json_report(&zeros, &[]);
     assert_eq!((code, failing(&v)), (1, vec!["laplace".to_string()]), "{v}");
 }
+
+/// A film given another left bubble fails the topology (naming the film's bubble); an obstacle
+/// vertex's arc length moved off its position fails the boundary check.
+#[test]
+fn structural_and_boundary_defects_are_caught() {
+    let frame = last_frame();
+    let net = frame.network.as_ref().unwrap();
+    let other = (net.film_left[0] + 1) % net.bubble_id.len() as u32;
+    let path = altered("left.mcap", |f| f.network.as_mut().unwrap().film_left[0] = other, |_| {});
+    let (v, code) = json_report(&path, &[]);
+    assert_eq!(code, 1, "{v}");
+    assert!(failing(&v).contains(&"topology".to_string()), "{v}");
+    let topology = v["checks"].as_array().unwrap().iter().find(|c| c["name"] == "topology").unwrap();
+    assert!(
+        topology["violations"].as_array().unwrap().iter().any(|x| x["detail"].as_str().unwrap().contains("film 0")),
+        "{topology}"
+    );
+
+    let obstacle = proto::VertexKind::Obstacle as i32;
+    let w = net.vertex_kind.iter().position(|&k| k == obstacle).unwrap();
+    let path =
+        altered("off-outline.mcap", |f| f.network.as_mut().unwrap().vertex_boundary_coordinate[w] += 1e-9, |_| {});
+    let (v, code) = json_report(&path, &[]);
+    assert_eq!(code, 1, "{v}");
+    assert!(failing(&v).contains(&"boundary".to_string()), "{v}");
+    let boundary = v["checks"].as_array().unwrap().iter().find(|c| c["name"] == "boundary").unwrap();
+    assert_eq!(boundary["at"]["element"], format!("vertex {w} (obstacle)"));
+}
