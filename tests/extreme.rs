@@ -1,13 +1,15 @@
 //! The stability suite: every scene of `scenes/extreme/` (written by `tools/extreme_scenes.py`),
 //! run as a user runs it (`foamflow run SCENE -o FILE.mcap`), must meet the pass criterion in its
-//! header: complete its iterations with every recorded residual within the solver's tolerances
-//! and the momentum balance at round-off (or, where its header says so, stop with the error it
-//! names, the iterations before it recorded). The length-scale cases must agree with the unit
-//! scale to round-off.
+//! header: complete its iterations with every recorded residual within the solver's tolerances,
+//! the momentum balance at round-off and `foamflow check` passing on its recording (or, where its
+//! header says so, stop with the error it names, the iterations before it recorded and checked).
+//! The length-scale cases must agree with the unit scale to round-off.
 //!
 //! In CI the iterations are cut ([`CI_ITERATIONS`]); with `FOAMFLOW_EXTREME_FULL=1` every scene
 //! runs as written (the benchmark of docs/stability.md). Each group writes its table to
 //! `<target>/tmp/extreme-<group>.md` (CI prints them).
+mod common;
+
 use foamproto::v1::{Forces, SolverStats};
 use foamproto::{Recording, topics};
 use std::fmt::Write as _;
@@ -118,6 +120,8 @@ fn run(scene: &Path) -> Outcome {
     assert!(force <= FORCE_TOLERANCE, "{name}: force residual {force:e}");
     assert!(area <= AREA_LIMIT, "{name}: area residual {area:e}");
     assert!(momentum <= MOMENTUM_LIMIT, "{name}: momentum residual {momentum:e}");
+    // And independently of the solver's residuals, from the recorded geometry alone.
+    common::recordings::assert_recording_checks(&recording);
     Outcome { name, iterations: done, requested, force, area, momentum, seconds, recording }
 }
 

@@ -152,11 +152,12 @@ pub const ROUNDOFF_MARGIN: f64 = 10.0;
 /// quadratically, so so many without progress mean the residuals are the round-off of the
 /// evaluation, which more steps cannot remove.
 const STAGNATION_STEPS: usize = 8;
-/// Changes among the same bubbles within one relaxation after which they are made no more in it:
-/// a change, its undoing and the change again mean the element flips at the T1 length (a contact
-/// with a thin obstacle, say) instead of settling; the element is then left shorter than the T1
-/// length until the next relaxation.
-const FLIP_LIMIT: usize = 3;
+/// Changes among the same bubbles by one relaxation's passes after which its passes make them no
+/// more: an element changed back and forth so often flips at the T1 length (a contact with a thin
+/// obstacle, say) instead of settling, and is left shorter than the T1 length until the next
+/// relaxation. A lower limit stops T1s that a foam far from equilibrium undoes and redoes a few
+/// times while it settles (the jittered brick foam of tests/evolver_crosscheck.rs).
+const FLIP_LIMIT: usize = 8;
 /// How many topologies in a row may reuse one fill-reducing order.
 const ORDERING_REUSES: usize = 8;
 /// Below these residuals (force, relative area) a Newton step reuses the last factorisation
@@ -422,6 +423,7 @@ fn newton(
         best_area: f64::INFINITY,
         stale: 0,
         at_floor: false,
+        pass_sets: Vec::new(),
         // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of
         // films can swap back and forth for ever.
         forced_budget: 16 + net.films.len() / 4,
@@ -460,6 +462,9 @@ struct Newton<'a> {
     stale: usize,
     /// Whether the last convergence test accepted the areas at their round-off floor.
     at_floor: bool,
+    /// The bubble sets of the changes made by the passes over short films and contacts (not the
+    /// forced ones), in order.
+    pass_sets: Vec<Vec<u64>>,
     forced_budget: usize,
 }
 
@@ -893,6 +898,7 @@ impl Newton<'_> {
             } else {
                 PassCounts::default()
             };
+            self.pass_sets.extend(done.events.iter().map(|e| e.bubble_set()));
             if !done.events.is_empty() {
                 self.trace.line(steps, || {
                     let events: Vec<String> = done
@@ -908,14 +914,12 @@ impl Newton<'_> {
         Ok(false)
     }
 
-    /// The bubble sets whose changes this relaxation has made [`FLIP_LIMIT`] times.
+    /// The bubble sets whose changes this relaxation's passes have made [`FLIP_LIMIT`] times
+    /// (forced changes, of films a step would invert, have their own bound).
     fn flipping(&self) -> Vec<Vec<u64>> {
-        let mut sets: Vec<Vec<u64>> = self.counts.events.iter().map(|e| e.bubble_set()).collect();
+        let mut sets = self.pass_sets.clone();
         sets.sort_unstable();
-        let mut frozen: Vec<Vec<u64>> =
-            sets.chunk_by(|a, b| a == b).filter(|run| run.len() >= FLIP_LIMIT).map(|run| run[0].clone()).collect();
-        frozen.dedup();
-        frozen
+        sets.chunk_by(|a, b| a == b).filter(|run| run.len() >= FLIP_LIMIT).map(|run| run[0].clone()).collect()
     }
 
     /// Count the changes of a topology stage (timed since `counters.topology.start()`) and check

@@ -33,7 +33,8 @@ fn record(name: &str, scene: &str) -> Option<Recorded> {
     std::fs::write(&toml, scene).unwrap();
     let mcap = dir.join(format!("{name}.mcap"));
     let out = Command::new(&bin)
-        .args(["run", toml.to_str().unwrap(), "-o", mcap.to_str().unwrap(), "--force", "--json", "--quiet"])
+        // `--check`: the recording passes `foamflow check` before anything replays it.
+        .args(["run", toml.to_str().unwrap(), "-o", mcap.to_str().unwrap(), "--force", "--json", "--quiet", "--check"])
         .output()
         .unwrap();
     let (stdout, stderr) = text(&out);

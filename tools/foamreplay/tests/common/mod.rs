@@ -136,6 +136,7 @@ pub fn synthetic(iterations: u32, transient: u32, frame_every: u32) -> Synthetic
             wall_seconds: 0.01 + 0.01 * noise(i as u64, 14),
             push_pressure_jump: nd + pd,
             stage_seconds: None,
+            area_at_floor: false,
         });
         if t1 > 0 {
             events.push(TopologyEvents {
