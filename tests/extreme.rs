@@ -125,63 +125,73 @@ fn run(scene: &Path) -> Outcome {
     Outcome { name, iterations: done, requested, force, area, momentum, seconds, recording }
 }
 
-/// Run the scenes starting with `prefix` and write their table.
-fn suite(prefix: &str) -> Vec<Outcome> {
-    let outcomes: Vec<Outcome> = scenes(prefix).iter().map(|s| run(s)).collect();
+/// Run the scenes whose names start with one of `prefixes` and write their table as
+/// `extreme-<group>.md` (a case that falls short is a row saying why); then fail if any did.
+fn suite(group: &str, prefixes: &[&str]) -> Vec<Outcome> {
     let mut table = String::from(
         "| case | iterations | force residual | area residual | momentum residual | time (s) |\n| --- | --- | --- | --- | --- | --- |\n",
     );
-    for o in &outcomes {
-        writeln!(
-            table,
-            "| {} | {} of {} | {:.1e} | {:.1e} | {:.1e} | {:.1} |",
-            o.name, o.iterations, o.requested, o.force, o.area, o.momentum, o.seconds
-        )
-        .unwrap();
+    let (mut outcomes, mut failures) = (Vec::new(), Vec::new());
+    for scene in prefixes.iter().flat_map(|p| scenes(p)) {
+        match std::panic::catch_unwind(|| run(&scene)) {
+            Ok(o) => {
+                writeln!(
+                    table,
+                    "| {} | {} of {} | {:.1e} | {:.1e} | {:.1e} | {:.1} |",
+                    o.name, o.iterations, o.requested, o.force, o.area, o.momentum, o.seconds
+                )
+                .unwrap();
+                outcomes.push(o);
+            }
+            Err(payload) => {
+                let why = payload
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_default();
+                let name = scene.file_stem().unwrap().to_string_lossy().to_string();
+                let first = why.lines().find(|l| l.contains("caused by")).unwrap_or(why.lines().next().unwrap_or(""));
+                writeln!(table, "| {name} | fails: {} | | | | |", first.trim().replace('|', "/")).unwrap();
+                failures.push(format!("{name}: {why}"));
+            }
+        }
     }
-    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("extreme-{}.md", prefix.trim_end_matches('-')));
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("extreme-{group}.md"));
     std::fs::write(&path, &table).unwrap();
     eprintln!("{table}");
+    assert!(failures.is_empty(), "{} case(s) fall short:\n{}", failures.len(), failures.join("\n"));
     outcomes
 }
 
 #[test]
 fn every_ellipse_inserts_and_flows_at_every_incidence() {
-    suite("insert-ellipse-");
+    suite("ellipses", &["insert-ellipse-"]);
 }
 
 #[test]
 fn every_aerofoil_inserts_and_flows_at_every_incidence() {
-    suite("insert-symmetric-");
-    suite("insert-asymmetric-");
-    suite("insert-flat-");
+    suite("aerofoils", &["insert-symmetric-", "insert-asymmetric-", "insert-flat-"]);
 }
 
 #[test]
 fn every_other_shape_inserts_and_flows() {
-    for prefix in ["insert-rounded-", "insert-sharp-", "insert-diamond", "insert-horizontal-", "insert-vertical-"] {
-        suite(prefix);
-    }
-    suite("insert-triangle-");
-    suite("insert-crescent");
+    let shapes = ["insert-rounded-", "insert-sharp-", "insert-diamond", "insert-horizontal-", "insert-vertical-"];
+    suite("other-shapes", &[&shapes[..], &["insert-triangle-", "insert-crescent"]].concat());
 }
 
 #[test]
 fn off_centre_obstacles_and_extreme_area_ratios_flow() {
-    suite("position-");
-    suite("area-ratio-");
+    suite("positions-and-area-ratios", &["position-", "area-ratio-"]);
 }
 
 #[test]
 fn extreme_foams_and_settings_flow() {
-    for prefix in ["polydisperse-", "bidisperse-", "nearly-", "t1-length-", "area-step-", "bubbles-"] {
-        suite(prefix);
-    }
+    suite("foams-and-settings", &["polydisperse-", "bidisperse-", "nearly-", "t1-length-", "area-step-", "bubbles-"]);
 }
 
 #[test]
 fn without_t1s_the_run_stops_at_the_film_that_must_vanish() {
-    let outcomes = suite("t1-disabled");
+    let outcomes = suite("t1-disabled", &["t1-disabled"]);
     let rec = Recording::read(&outcomes[0].recording).unwrap();
     // The iterations before the failure are kept: the recording is complete and ends with them.
     let solver: Vec<SolverStats> = rec.decode(topics::SOLVER).unwrap();
@@ -194,7 +204,7 @@ fn without_t1s_the_run_stops_at_the_film_that_must_vanish() {
 /// tolerance on each), about 1e-9 of the drag.
 #[test]
 fn the_results_do_not_depend_on_the_length_unit() {
-    let outcomes = suite("scale-");
+    let outcomes = suite("scales", &["scale-"]);
     let forces =
         |o: &Outcome| -> Vec<Forces> { Recording::read(&o.recording).unwrap().decode(topics::FORCES).unwrap() };
     let unit = outcomes.iter().find(|o| o.name == "scale-1").expect("scale-1");
