@@ -29,6 +29,11 @@ const AREA_LIMIT: f64 = 1e-9;
 /// over the films that cross a section of the channel, a few hundred of 1e-10 at most.
 const MOMENTUM_LIMIT: f64 = 1e-7;
 
+/// Iterations over which the scale cases must agree: round-off decides at some point a T1 or its
+/// order differently at another scale (measured: after 240 iterations at scale 1e-3), and from
+/// there the paths differ as two foams do.
+const SCALE_ITERATIONS: usize = 100;
+
 fn full() -> bool {
     std::env::var_os("FOAMFLOW_EXTREME_FULL").is_some()
 }
@@ -198,10 +203,10 @@ fn without_t1s_the_run_stops_at_the_film_that_must_vanish() {
     assert_eq!(solver.last().unwrap().iteration as usize, outcomes[0].iterations);
 }
 
-/// The scale cases' drag, lift and torque, iteration by iteration, equal the unit scale's:
-/// forces are tension units, independent of the length unit. The tolerance is round-off in the
-/// coordinates (1e-16 relative) amplified by the conditioning of the equilibria (a 1e-10 force
-/// tolerance on each), about 1e-9 of the drag.
+/// The scale cases' drag, lift and the paper's drag, iteration by iteration over a short run
+/// ([`SCALE_ITERATIONS`]), equal the unit scale's: forces are tension units, independent of the
+/// length unit. The tolerance is round-off in the coordinates (1e-16 relative) amplified by the
+/// conditioning of the equilibria (a 1e-10 force tolerance on each), about 1e-9 of the drag.
 #[test]
 fn the_results_do_not_depend_on_the_length_unit() {
     let outcomes = suite("scales", &["scale-"]);
@@ -212,7 +217,7 @@ fn the_results_do_not_depend_on_the_length_unit() {
     for o in outcomes.iter().filter(|o| o.name != "scale-1") {
         let scaled = forces(o);
         assert_eq!(scaled.len(), reference.len(), "{}", o.name);
-        for (a, b) in scaled.iter().zip(&reference) {
+        for (a, b) in scaled.iter().zip(&reference).take(SCALE_ITERATIONS) {
             let scale = b.drag.abs().max(1.0);
             for (what, x, y) in
                 [("drag", a.drag, b.drag), ("lift", a.lift, b.lift), ("drag_paper", a.drag_paper, b.drag_paper)]

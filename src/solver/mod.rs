@@ -886,7 +886,6 @@ impl Newton<'_> {
     fn topology_changes(&mut self, alpha: f64, blockers: &mut Blockers) -> Result<bool, SolverError> {
         let steps = self.steps;
         if alpha < INVERSION_STALL && self.forced(blockers)? {
-            self.trace.line(steps, || "changes of films the step would invert".into());
             return Ok(true);
         }
         let t1_length = self.opts.t1_length;
@@ -899,16 +898,7 @@ impl Newton<'_> {
                 PassCounts::default()
             };
             self.pass_sets.extend(done.events.iter().map(|e| e.bubble_set()));
-            if !done.events.is_empty() {
-                self.trace.line(steps, || {
-                    let events: Vec<String> = done
-                        .events
-                        .iter()
-                        .map(|e| format!("{:?} {:?} at {:.4?}", e.kind, e.bubbles, e.position))
-                        .collect();
-                    format!("changes of short films and contacts: {}", events.join("; "))
-                });
-            }
+            self.trace_changes(steps, "changes of short films and contacts", &done);
             return self.count_changes(done);
         }
         Ok(false)
@@ -947,7 +937,20 @@ impl Newton<'_> {
         self.ws.counters.topology.start();
         let done = force_changes(self.net, self.push, blockers, self.opts.t1_length);
         self.forced_budget = self.forced_budget.saturating_sub(done.total());
+        self.trace_changes(self.steps, "changes of films the step would invert", &done);
         self.count_changes(done)
+    }
+
+    /// The trace line of topological changes: kind, bubbles (ids) and place of each.
+    fn trace_changes(&self, step: usize, what: &str, done: &PassCounts) {
+        if done.events.is_empty() {
+            return;
+        }
+        self.trace.line(step, || {
+            let events: Vec<String> =
+                done.events.iter().map(|e| format!("{:?} {:?} at {:.4?}", e.kind, e.bubbles, e.position)).collect();
+            format!("{what}: {}", events.join("; "))
+        });
     }
 }
 
