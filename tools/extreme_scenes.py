@@ -46,6 +46,15 @@ def main():
         for inc in incidences:
             scene(f"insert-ellipse-{aspect:g}-{inc:03d}", f"insertion of an ellipse of aspect {aspect:g} at {inc} degrees",
                   shape=f'{{ kind = "ellipse", aspect = {float(aspect)!r}, tolerance = 1e-4 }}', incidence=float(inc))
+    # Foams where the growth once failed: an element flipping at l_c at a tiny first copy's tip (seed
+    # 3), a film in the way of the last steps (seed 2).
+    for aspect, inc, seed, why in ((8, 90, 3, "contacts of a tiny first copy flipping at l_c"),
+                                   (8, 60, 3, "contacts of a tiny first copy flipping at l_c"),
+                                   (6, 45, 2, "a film pressed against the outline in the way of the growth")):
+        scene(f"insert-ellipse-{aspect}-{inc:03d}-seed-{seed}",
+              f"insertion of an ellipse of aspect {aspect} at {inc} degrees into foam {seed}: {why}",
+              shape=f'{{ kind = "ellipse", aspect = {float(aspect)!r}, tolerance = 1e-4 }}', incidence=float(inc),
+              seed=seed)
     aerofoils = {
         "symmetric-aerofoil": '{ kind = "symmetric_aerofoil", r1 = 1.0, r2 = 0.5, l = 3.4 }',
         "asymmetric-aerofoil": '{ kind = "asymmetric_aerofoil", r1 = 3.0, r2 = 0.75, theta1_degrees = 30.0 }',

@@ -268,7 +268,8 @@ impl Growth {
             relax_grown(net, targets, opts).map_err(|source| FlowError::Growth { area, target: final_area, source })
         };
         pressures = relax_at(net, &mut self.targets, area)?.pressures;
-        let (mut forced_changes, mut retries) = (0, 0);
+        let (mut forced_changes, mut retries, mut pinches) = (0, 0, 0);
+        let l_c = opts.t1_length.max(1e-9);
         while done < 1.0 {
             let next = (done + step).min(1.0);
             let next_area = if next >= 1.0 { final_area } else { start_area * (final_area / start_area).powf(next) };
@@ -295,6 +296,13 @@ impl Growth {
                     (*net, self.targets) = saved.clone();
                     false
                 }
+                // A film in the way, pressed against the outline: cut the bubble it presses (at
+                // most MAX_PINCHES times per step) and retry the step.
+                Err(_) if pinches < super::MAX_PINCHES && pinch_pressed(net, &mut self.targets, l_c) => {
+                    pinches += 1;
+                    relax_at(net, &mut self.targets, area)?;
+                    continue;
+                }
                 Err(_) => false,
             };
             let relaxed = if grown { Some(relax_at(net, &mut self.targets, next_area)) } else { None };
@@ -305,12 +313,12 @@ impl Growth {
                     area = next_area;
                     // A step halved at a hard place grows back once past it.
                     step = (2.0 * step).min(1.0 / steps);
-                    retries = 0;
+                    (retries, pinches) = (0, 0);
                 }
                 other => {
                     (*net, self.targets) = saved;
                     step *= 0.5;
-                    retries = 0;
+                    (retries, pinches) = (0, 0);
                     if step < 1.0 / (64.0 * steps) {
                         return Err(match other {
                             Some(Err(e)) => e,
@@ -340,20 +348,25 @@ fn relax_grown(
         fit_targets(net, &targets.base, &targets.hole, net.obstacle.as_ref().map_or(0.0, |o| o.area()));
         match relax(net, opts) {
             Err(e @ SolverError::LineSearch { .. }) => {
-                let pinched = (pinches < super::MAX_PINCHES)
-                    .then(|| {
-                        topology::pinch::pinch_candidates(net, l_c)
-                            .iter()
-                            .find_map(|c| topology::pinch::pinch_off(net, c, topology::NEW_FILM_FACTOR * l_c))
-                    })
-                    .flatten();
-                let Some(done) = pinched else { return Err(e) };
-                targets.split(net, done.parent, done.new);
+                if !(pinches < super::MAX_PINCHES && pinch_pressed(net, targets, l_c)) {
+                    return Err(e);
+                }
                 pinches += 1;
             }
             other => return other,
         }
     }
+}
+
+/// Cut the bubble that a film within `l_c` of the outline presses against the obstacle (the
+/// closest such film), sharing its growth targets between the two parts: whether one was cut.
+fn pinch_pressed(net: &mut Network, targets: &mut GrowthTargets, l_c: f64) -> bool {
+    let candidates = topology::pinch::pinch_candidates(net, l_c);
+    let pinched = candidates.iter().find_map(|c| topology::pinch::pinch_off(net, c, topology::NEW_FILM_FACTOR * l_c));
+    if let Some(done) = &pinched {
+        targets.split(net, done.parent, done.new);
+    }
+    pinched.is_some()
 }
 
 /// Bubble `b0` (whose polygon is `corners`) becomes the obstacle `small`: its corners move onto
