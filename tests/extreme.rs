@@ -26,8 +26,9 @@ const FORCE_TOLERANCE: f64 = 1e-10;
 /// a relaxation that did not converge exceeds it.
 const AREA_LIMIT: f64 = 1e-9;
 /// Momentum balance `W J - drag` (tension units): at equilibrium it is the force residual summed
-/// over the films that cross a section of the channel, a few hundred of 1e-10 at most.
-const MOMENTUM_LIMIT: f64 = 1e-7;
+/// over the films that cross a section of the channel, a few tens of 1e-10 at most (`foamflow
+/// check`'s default too).
+const MOMENTUM_LIMIT: f64 = 1e-8;
 
 /// Iterations over which the scale cases must agree: round-off decides at some point a T1 or its
 /// order differently at another scale (measured: after 240 iterations at scale 1e-3), and from

@@ -907,6 +907,10 @@ impl Newton<'_> {
     /// The bubble sets whose changes this relaxation's passes have made [`FLIP_LIMIT`] times
     /// (forced changes, of films a step would invert, have their own bound).
     fn flipping(&self) -> Vec<Vec<u64>> {
+        // Nothing to sort (and no allocation) until some set can have reached the limit.
+        if self.pass_sets.len() < FLIP_LIMIT {
+            return Vec::new();
+        }
         let mut sets = self.pass_sets.clone();
         sets.sort_unstable();
         sets.chunk_by(|a, b| a == b).filter(|run| run.len() >= FLIP_LIMIT).map(|run| run[0].clone()).collect()
