@@ -15,6 +15,11 @@ use crate::geometry::arc::{self, cross};
 use crate::geometry::domain::{self, Domain, Shift, Wall};
 use crate::geometry::outline::Outline;
 
+/// Intervals into which a film is cut when testing it against the obstacle
+/// ([`Network::film_enters_obstacle`]): a film crossing a part thinner than its length over this
+/// is seen.
+pub const OBSTACLE_SAMPLES: usize = 32;
+
 pub type VertexId = usize;
 pub type FilmId = usize;
 pub type BubbleId = usize;
@@ -177,6 +182,57 @@ impl Network {
     pub fn chord(&self, film: FilmId) -> Vec2 {
         let f = &self.films[film];
         self.vertices[f.ends[1]].pos + self.domain.offset(f.shift) - self.vertices[f.ends[0]].pos
+    }
+
+    /// Whether an interior point of film `film`, of [`OBSTACLE_SAMPLES`] equally spaced along its
+    /// arc, lies inside the obstacle. Its midpoint alone is not enough: a film can cross a thin
+    /// part (an aspect-8 ellipse away from its tip) with its ends and midpoint outside, and a
+    /// later change that moves its midpoint in leaves a state no step can leave. The arc lies
+    /// within its sagitta of the chord, so films whose box so widened misses the obstacle's are
+    /// not sampled.
+    pub fn film_enters_obstacle(&self, film: FilmId) -> bool {
+        let Some(outline) = &self.obstacle else { return false };
+        let (chord, phi) = (self.chord(film), self.films[film].phi);
+        let a = self.vertices[self.films[film].ends[0]].pos;
+        let b = a + chord;
+        // Sagitta c/2 tan(phi/2), for any |phi| < pi; beyond pi/2 the arc leaves the chord's
+        // ends by up to its radius, so the radius bounds it there.
+        let half = 0.5 * chord.norm();
+        let reach = if phi.abs() <= std::f64::consts::FRAC_PI_2 {
+            half * (0.5 * phi.abs()).tan()
+        } else {
+            half / phi.sin().abs()
+        };
+        let (lo, hi) = outline.bounds();
+        if a.x.min(b.x) - reach > hi.x
+            || a.x.max(b.x) + reach < lo.x
+            || a.y.min(b.y) - reach > hi.y
+            || a.y.max(b.y) + reach < lo.y
+        {
+            return false;
+        }
+        (1..OBSTACLE_SAMPLES)
+            .any(|k| outline.contains(a + arc::point_at(chord, phi, k as f64 / OBSTACLE_SAMPLES as f64)))
+    }
+
+    /// Give a film that runs into the obstacle the least-bent arc that keeps it clear (straight
+    /// first, then half-angles of 0.05 to 1.5 rad either way): whether one was found (else the
+    /// film is left as it was). A film that a change starts straight, from a vertex near a curved
+    /// outline to one on it, can cut into it, a state no step can leave.
+    pub fn bend_clear_of_obstacle(&mut self, film: FilmId) -> bool {
+        if !self.film_enters_obstacle(film) {
+            return true;
+        }
+        let phi = self.films[film].phi;
+        let tries = std::iter::once(0.0).chain((1..=30).flat_map(|k| [0.05 * k as f64, -0.05 * k as f64]));
+        for candidate in tries {
+            self.films[film].phi = candidate;
+            if !self.film_enters_obstacle(film) {
+                return true;
+            }
+        }
+        self.films[film].phi = phi;
+        false
     }
 
     pub fn film_length(&self, film: FilmId) -> f64 {

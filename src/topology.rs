@@ -8,7 +8,7 @@
 pub mod pinch;
 
 use crate::geometry::Vec2;
-use crate::geometry::arc::{cross, point_at, rotate};
+use crate::geometry::arc::{cross, rotate};
 use crate::network::{Anchor, Boundary, BubbleId, FilmId, Network, Side, Vertex, VertexId};
 
 /// The film created by a T1 is this many times the T1 threshold, so it cannot flip straight back.
@@ -476,15 +476,10 @@ pub fn plan_foot_on(net: &Network, g: FilmId) -> Option<FootOnPlan> {
 /// contact, of length `new_length`.
 /// A film that now ends on the obstacle keeps the arc it had to its free end; at a tip of high
 /// curvature that arc can cut into the outline, a state no step can leave (the line search
-/// refuses every film inside the obstacle): such a film starts straight instead, and the
-/// relaxation after the change bends it again.
+/// refuses every film inside the obstacle): such a film starts straight instead, or as little
+/// bent as keeps it clear, and the relaxation after the change bends it again.
 fn straighten_if_inside(net: &mut Network, film: FilmId) {
-    let Some(outline) = &net.obstacle else { return };
-    let start = net.vertices[net.films[film].ends[0]].pos;
-    let mid = start + point_at(net.chord(film), net.films[film].phi, 0.5);
-    if outline.contains(mid) {
-        net.films[film].phi = 0.0;
-    }
+    net.bend_clear_of_obstacle(film);
 }
 
 pub fn apply_foot_on(net: &mut Network, t: &FootOnPlan, new_length: f64) {

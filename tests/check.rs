@@ -307,3 +307,27 @@ fn structural_and_boundary_defects_are_caught() {
     let boundary = v["checks"].as_array().unwrap().iter().find(|c| c["name"] == "boundary").unwrap();
     assert_eq!(boundary["at"]["element"], format!("vertex {w} (obstacle)"));
 }
+
+/// A film at the obstacle bent so far (phi = 2, its tangent at the foot turned 115 degrees from
+/// the outline's outward normal) that it runs into the obstacle is caught by `obstacle-clear`;
+/// and the coverage reports what the recording has (nothing there fails).
+#[test]
+fn a_film_bent_into_the_obstacle_fails_obstacle_clear() {
+    let frame = last_frame();
+    let net = frame.network.as_ref().unwrap();
+    let obstacle = proto::VertexKind::Obstacle as i32;
+    let k = (0..net.film_start.len()).find(|&k| net.vertex_kind[net.film_start[k] as usize] == obstacle).unwrap();
+    let path = altered("into-obstacle.mcap", |f| f.network.as_mut().unwrap().film_phi[k] = 2.0, |_| {});
+    let (v, code) = json_report(&path, &[]);
+    assert_eq!(code, 1, "{v}");
+    assert!(failing(&v).contains(&"obstacle-clear".to_string()), "{:?}", failing(&v));
+    let clear = v["checks"].as_array().unwrap().iter().find(|c| c["name"] == "obstacle-clear").unwrap();
+    assert_eq!(clear["violations"][0]["element"], format!("film {k}"), "{clear}");
+    // The unaltered recording: clear, and its coverage is that of a 100-bubble foam round a circle.
+    let (v, _) = json_report(base(), &[]);
+    let c = &v["coverage"];
+    assert!(c["fewest_sides_wall"].as_u64().unwrap() >= 3 && c["fewest_sides_obstacle"].as_u64().unwrap() >= 3, "{c}");
+    let largest = c["largest_half_angle"].as_f64().unwrap();
+    assert!(largest > 0.0 && largest < std::f64::consts::FRAC_PI_2, "{c}");
+    assert!(c["smallest_half_angle"].as_f64().unwrap() <= largest, "{c}");
+}

@@ -596,10 +596,10 @@ fn curved_foam(dom: Domain, seed: u64) -> (Network, Vec<f64>) {
     net.validate().unwrap();
     let pscale = net.gamma / (dom.area() / net.bubbles.len() as f64).sqrt();
     let mut p: Vec<f64> = (0..net.bubbles.len()).map(|_| pscale * (rng.random::<f64>() - 0.5)).collect();
-    // The last bubble's constraint is the dropped redundant one (DofMap): `jacobian` and
+    // The dropped bubble's constraint is the redundant one (DofMap): `jacobian` and
     // `lagrangian_gradient` omit it while the Hessian terms use all of `p`, so the two agree only
-    // with p[last] = 0 -- which is what relax always passes (its multiplier is never updated).
-    *p.last_mut().unwrap() = 0.0;
+    // with its p = 0 -- which is what relax always passes (its multiplier is never updated).
+    p[foamflow::solver::dofs::dropped_bubble(&net).unwrap()] = 0.0;
     (net, p)
 }
 
@@ -659,4 +659,35 @@ fn an_unreachable_tolerance_stops_as_stagnated_near_its_floor() {
         }
         other => panic!("expected the stagnation error, got {:?}", other.map(|r| r.newton_steps)),
     }
+}
+
+/// The dropped area constraint (implied by the others) takes the round-off of the total area: in
+/// a bidisperse foam of ratio 20 (0.95 of the bubbles large) whose last bubble is small, it falls
+/// on a large bubble, and every bubble ends within the solver's area tolerance of its own target
+/// (1e-13 relative, with its round-off margin of 10; a small dropped bubble was 1.7e-12 off).
+#[test]
+fn the_implied_area_constraint_is_a_large_bubbles() {
+    use foamflow::solver::dofs::dropped_bubble;
+    let mut small_last = 0;
+    for seed in 1..=4 {
+        let spec = FoamSpec {
+            domain: Domain::walls(1.0, 0.8),
+            bubbles: 725,
+            seed,
+            lloyd_steps: 2,
+            areas: AreaDistribution::Bidisperse { ratio: 20.0, large_fraction: 0.95 },
+            gamma: 1.0,
+        };
+        let mut net = voronoi_foam(&spec).unwrap();
+        relax(&mut net, &SolverOptions::default()).unwrap();
+        let d = dropped_bubble(&net).unwrap();
+        let largest = net.bubbles.iter().map(|b| b.target_area).fold(0.0, f64::max);
+        small_last += usize::from(net.bubbles.last().unwrap().target_area < 0.5 * largest);
+        assert!(net.bubbles[d].target_area >= 0.5 * largest, "seed {seed}: dropped bubble {d}");
+        for (b, bubble) in net.bubbles.iter().enumerate() {
+            let err = (net.area(b) - bubble.target_area).abs() / bubble.target_area;
+            assert!(err <= 1e-12, "seed {seed}: bubble {b} off its area by {err:e}");
+        }
+    }
+    assert!(small_last > 0, "no foam whose last bubble is small: the case is not exercised");
 }

@@ -3,7 +3,9 @@
 //! header: complete its iterations with every recorded residual within the solver's tolerances,
 //! the momentum balance at round-off and `foamflow check` passing on its recording (or, where its
 //! header says so, stop with the error it names, the iterations before it recorded and checked).
-//! The length-scale cases must agree with the unit scale to round-off.
+//! The length-scale cases must agree with the unit scale to round-off. A scene with a `# Covers:`
+//! line must reach the shapes it names (fewest-sided bubbles, most and least curved films, from
+//! `foamflow check`'s coverage) and runs as written.
 //!
 //! In CI the iterations are cut ([`CI_ITERATIONS`]); with `FOAMFLOW_EXTREME_FULL=1` every scene
 //! runs as written (the benchmark of docs/stability.md). Each group writes its table to
@@ -65,6 +67,39 @@ fn expected_error(scene: &Path) -> Option<String> {
     Some(after.split('"').nth(1).expect("the expected error in double quotes").to_string())
 }
 
+/// The `# Covers:` claims of a scene: what its recording must reach, as (what, value) pairs.
+fn covers(scene: &Path) -> Vec<(String, f64)> {
+    let text = std::fs::read_to_string(scene).unwrap();
+    let Some(line) = text.lines().find_map(|l| l.strip_prefix("# Covers: ")) else { return Vec::new() };
+    line.split(',')
+        .map(|claim| {
+            let (what, value) = claim.trim().rsplit_once(' ').expect("a claim is `what value`");
+            (what.to_string(), value.parse().unwrap_or_else(|e| panic!("{}: claim {claim:?}: {e}", scene.display())))
+        })
+        .collect()
+}
+
+/// Check a recording's coverage (`foamflow check --json`) against the claims:
+/// `wall-sides n` / `obstacle-sides n`: a bubble of n sides (3 or 4) touching a wall / the
+/// obstacle in some frame; `half-angle x`: a film with `|phi| >= x`; `straight x`: one with
+/// `|phi| <= x`.
+fn assert_covers(name: &str, c: &serde_json::Value, claims: &[(String, f64)]) {
+    for (what, value) in claims {
+        let count = |key: &str| {
+            let slot = *value as usize - 3;
+            c[key][slot].as_u64().unwrap_or_else(|| panic!("{name}: {what} {value}: coverage {c}"))
+        };
+        let holds = match what.as_str() {
+            "wall-sides" => count("sided_wall") > 0,
+            "obstacle-sides" => count("sided_obstacle") > 0,
+            "half-angle" => c["largest_half_angle"].as_f64().unwrap() >= *value,
+            "straight" => c["smallest_half_angle"].as_f64().unwrap() <= *value,
+            other => panic!("{name}: unknown claim {other:?}"),
+        };
+        assert!(holds, "{name}: does not reach `{what} {value}`; coverage {c}");
+    }
+}
+
 fn scene_iterations(scene: &Path) -> usize {
     let table: toml::Table = toml::from_str(&std::fs::read_to_string(scene).unwrap()).unwrap();
     table["run"]["iterations"].as_integer().unwrap() as usize
@@ -80,13 +115,17 @@ struct Outcome {
     momentum: f64,
     seconds: f64,
     recording: PathBuf,
+    /// `foamflow check`'s coverage of the recording.
+    coverage: serde_json::Value,
 }
 
 /// Run `scene` as a user does and check it against its pass criterion.
 fn run(scene: &Path) -> Outcome {
     let name = scene.file_stem().unwrap().to_string_lossy().to_string();
     let expected = expected_error(scene);
-    let requested = if full() || expected.is_some() { scene_iterations(scene) } else { CI_ITERATIONS };
+    let claims = covers(scene);
+    let as_written = full() || expected.is_some() || !claims.is_empty();
+    let requested = if as_written { scene_iterations(scene) } else { CI_ITERATIONS };
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("extreme");
     std::fs::create_dir_all(&dir).unwrap();
     let recording = dir.join(format!("{name}.mcap"));
@@ -127,24 +166,36 @@ fn run(scene: &Path) -> Outcome {
     assert!(area <= AREA_LIMIT, "{name}: area residual {area:e}");
     assert!(momentum <= MOMENTUM_LIMIT, "{name}: momentum residual {momentum:e}");
     // And independently of the solver's residuals, from the recorded geometry alone.
-    common::recordings::assert_recording_checks(&recording);
-    Outcome { name, iterations: done, requested, force, area, momentum, seconds, recording }
+    let report = common::recordings::checked_report(&recording);
+    let coverage = report["coverage"].clone();
+    assert_covers(&name, &coverage, &claims);
+    Outcome { name, iterations: done, requested, force, area, momentum, seconds, recording, coverage }
 }
 
 /// Run the scenes whose names start with one of `prefixes` and write their table as
 /// `extreme-<group>.md` (a case that falls short is a row saying why); then fail if any did.
 fn suite(group: &str, prefixes: &[&str]) -> Vec<Outcome> {
     let mut table = String::from(
-        "| case | iterations | force residual | area residual | momentum residual | time (s) |\n| --- | --- | --- | --- | --- | --- |\n",
+        "| case | iterations | force residual | area residual | momentum residual | fewest sides at wall / obstacle | largest abs(phi) | time (s) |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     let (mut outcomes, mut failures) = (Vec::new(), Vec::new());
     for scene in prefixes.iter().flat_map(|p| scenes(p)) {
         match std::panic::catch_unwind(|| run(&scene)) {
             Ok(o) => {
+                let fewest = |key: &str| o.coverage[key].as_u64().map_or("-".to_string(), |n| n.to_string());
                 writeln!(
                     table,
-                    "| {} | {} of {} | {:.1e} | {:.1e} | {:.1e} | {:.1} |",
-                    o.name, o.iterations, o.requested, o.force, o.area, o.momentum, o.seconds
+                    "| {} | {} of {} | {:.1e} | {:.1e} | {:.1e} | {} / {} | {:.2} | {:.1} |",
+                    o.name,
+                    o.iterations,
+                    o.requested,
+                    o.force,
+                    o.area,
+                    o.momentum,
+                    fewest("fewest_sides_wall"),
+                    fewest("fewest_sides_obstacle"),
+                    o.coverage["largest_half_angle"].as_f64().unwrap_or(0.0),
+                    o.seconds
                 )
                 .unwrap();
                 outcomes.push(o);
@@ -157,7 +208,7 @@ fn suite(group: &str, prefixes: &[&str]) -> Vec<Outcome> {
                     .unwrap_or_default();
                 let name = scene.file_stem().unwrap().to_string_lossy().to_string();
                 let first = why.lines().find(|l| l.contains("caused by")).unwrap_or(why.lines().next().unwrap_or(""));
-                writeln!(table, "| {name} | fails: {} | | | | |", first.trim().replace('|', "/")).unwrap();
+                writeln!(table, "| {name} | fails: {} | | | | | | |", first.trim().replace('|', "/")).unwrap();
                 failures.push(format!("{name}: {why}"));
             }
         }
@@ -193,6 +244,13 @@ fn off_centre_obstacles_and_extreme_area_ratios_flow() {
 #[test]
 fn extreme_foams_and_settings_flow() {
     suite("foams-and-settings", &["polydisperse-", "bidisperse-", "nearly-", "t1-length-", "area-step-", "bubbles-"]);
+}
+
+/// Three- and four-sided bubbles at the walls and the obstacle, and strongly curved films: each
+/// case reaches what its `# Covers:` line claims (and runs as written in CI).
+#[test]
+fn small_bubbles_round_a_thin_tip_reach_the_fewest_sides_and_the_most_curved_films() {
+    suite("shapes", &["shapes-"]);
 }
 
 #[test]

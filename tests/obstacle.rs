@@ -74,7 +74,7 @@ fn obstacle_derivatives_match_finite_differences() {
     let pscale = net.gamma / (net.domain.area() / nb as f64).sqrt();
     let mut p: Vec<f64> = (0..=nb).map(|_| pscale * (rng.random::<f64>() - 0.5)).collect();
     // The dropped bubble's multiplier is 0 in the solver (see DofMap).
-    p[nb - 1] = 0.0;
+    p[foamflow::solver::dofs::dropped_bubble(&net).unwrap()] = 0.0;
     let offsets = offsets_with_cut(&net, 0.0);
     let target = x_moment(&net, &offsets) + 1e-4;
     let dofs = DofMap::with_push(&net, Pin::default(), true);
@@ -156,4 +156,36 @@ fn one_pass_energy_and_areas_agree() {
         // solver's area tolerance (1e-13 of the target).
         assert!((a - direct).abs() <= 1e-14 * net.bubbles[b].target_area, "bubble {b}: {a} vs {direct}");
     }
+}
+
+/// A film across the thin part of an ellipse of aspect 8, with its ends and its midpoint outside,
+/// enters the obstacle (the line search must refuse it: a later change that moved its midpoint in
+/// would leave a state no step can leave); the same film beyond the tip does not.
+#[test]
+fn a_film_across_a_thin_ellipse_enters_it_though_its_midpoint_is_outside() {
+    let spec = common::channel_flow(120, 2, Shape::Ellipse { aspect: 8.0, tolerance: 1e-4 }, 4.0, 1);
+    let mut net = Flow::prepare(&spec).unwrap().net;
+    let outline = net.obstacle.clone().unwrap();
+    let (lo, hi) = outline.bounds();
+    let (centre, a, b) = ((lo + hi) * 0.5, 0.5 * (hi.x - lo.x), 0.5 * (hi.y - lo.y));
+    // A free film (both ends free, distinct vertices).
+    let film = (0..net.films.len())
+        .find(|&f| {
+            let e = net.films[f].ends;
+            e[0] != e[1] && e.iter().all(|&v| net.vertices[v].anchor == Anchor::Free)
+        })
+        .unwrap();
+    let [u, v] = net.films[film].ends;
+    let mut place = |x: f64, y0: f64, y1: f64| {
+        net.films[film].shift = [0, 0];
+        net.films[film].phi = 0.0;
+        net.vertices[u].pos = centre + foamflow::geometry::Vec2::new(x, y0);
+        net.vertices[v].pos = centre + foamflow::geometry::Vec2::new(x, y1);
+        let mid = (net.vertices[u].pos + net.vertices[v].pos) * 0.5;
+        (net.film_enters_obstacle(film), outline.contains(mid))
+    };
+    // At 0.6 a from the centre the body spans +-0.8 b; the chord runs from -3 b to 1.2 b.
+    assert_eq!(place(0.6 * a, -3.0 * b, 1.2 * b), (true, false));
+    // Beyond the tip it passes clear.
+    assert_eq!(place(1.2 * a, -3.0 * b, 1.2 * b), (false, false));
 }

@@ -186,7 +186,8 @@ fn push_row_and_hessian_match_finite_differences() {
     let target = x_moment(&net, &off) - 0.01;
     let nb = net.bubbles.len();
     let mut p: Vec<f64> = (0..nb).map(|b| 0.3 * ((b % 5) as f64 - 2.0)).collect();
-    p[nb - 1] = 0.0;
+    // The dropped bubble's multiplier is 0 in the solver (see DofMap).
+    p[foamflow::solver::dofs::dropped_bubble(&net).unwrap()] = 0.0;
     p.push(0.7); // mu
     let dofs = DofMap::with_push(&net, Pin { x: false, y: false }, true);
     let (n, np) = (dofs.n, dofs.n_primal);

@@ -219,7 +219,8 @@ fn every_message_reads_back_as_written() {
 fn a_full_disk_is_an_error_naming_the_file() {
     let full = Path::new("/dev/full");
     if !full.exists() {
-        eprintln!("no /dev/full here");
+        assert!(!common::under_ci(), "no /dev/full here, and under CI no test may skip");
+        eprintln!("SKIPPED: no /dev/full here");
         return;
     }
     let header = Header { metadata: Default::default(), scene_toml: SCENE, topics: vec!["/run", "/solver"] };
@@ -348,14 +349,14 @@ fn cut_offsets(len: usize, count: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Whether the Python reader can run here; under CI=true its absence is a failure.
+/// Whether the Python reader can run here; under CI its absence is a failure.
 fn python_available(what: &str) -> bool {
     let ok = Command::new("python3")
         .args(["-c", "import mcap, mcap_protobuf.decoder"])
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        if std::env::var("CI").is_ok_and(|v| v == "true") {
+        if common::under_ci() {
             panic!(
                 "{what}: python3 with `mcap` and `mcap-protobuf-support` is missing (pip install -r tools/requirements.txt)"
             );

@@ -22,9 +22,12 @@ D_B = math.sqrt(4 * A_B / math.pi)  # bubble diameter of the base foam
 
 def scene(name, what, *, shape='{ kind = "circle" }', area_ratio=10.0, incidence=0.0, centre=None,
           length=LENGTH, width=WIDTH, bubbles=BUBBLES, seed=1, lloyd=2, areas='{ kind = "monodisperse" }',
-          gamma=1.0, t1=1e-3, area_step=5e-4, iterations=300, transient=100, passes=PASS):
-    lines = [f"# Stability suite: {what}", f"# Pass: {passes}.",
-             "# Written by tools/extreme_scenes.py; run by tests/extreme.rs (docs/stability.md).", ""]
+          gamma=1.0, t1=1e-3, area_step=5e-4, iterations=300, transient=100, passes=PASS, covers=None):
+    lines = [f"# Stability suite: {what}", f"# Pass: {passes}."]
+    if covers:
+        # Shapes the recording must reach (`foamflow check`'s coverage); such a scene runs as written in CI.
+        lines += [f"# Covers: {covers}"]
+    lines += ["# Written by tools/extreme_scenes.py; run by tests/extreme.rs (docs/stability.md).", ""]
     lines += ["[channel]", f"length = {length!r}", f"width = {width!r}", 'y_boundary = "walls"', ""]
     lines += ["[foam]", f"bubbles = {bubbles}", f"seed = {seed}", f"lloyd_steps = {lloyd}", f"gamma = {gamma!r}",
               f"areas = {areas}", ""]
@@ -99,15 +102,33 @@ def main():
         scene(f"area-ratio-{a_r:g}", f"a circle of area ratio {a_r:g}", area_ratio=a_r)
     # Foams.
     for spread in (0.5, 1.0):
-        scene(f"polydisperse-{spread:g}", f"a polydisperse foam of spread {spread:g} (three- and four-sided bubbles at "
-              "walls and obstacle)", areas=f'{{ kind = "polydisperse", spread = {spread!r} }}')
+        scene(f"polydisperse-{spread:g}", f"a polydisperse foam of spread {spread:g} (four-sided bubbles at the walls)",
+              areas=f'{{ kind = "polydisperse", spread = {spread!r} }}', covers="wall-sides 4")
     for ratio, fraction in ((10.0, 0.5), (20.0, 0.5), (20.0, 0.9)):
         scene(f"bidisperse-{ratio:g}-{fraction:g}",
               f"a bidisperse foam of area ratio {ratio:g}, {fraction:g} of the bubbles large (small bubbles between large "
-              "ones: films close to semicircles)",
+              "ones)",
               areas=f'{{ kind = "bidisperse", ratio = {ratio!r}, large_fraction = {fraction!r} }}')
+    # The dropped area constraint (implied by the others) once fell on a small bubble, 2e-10 off its area.
+    scene("bidisperse-20-0.95-ellipse-8", "a bidisperse foam of area ratio 20, 0.95 of the bubbles large, whose last "
+          "bubble is small, around an ellipse of aspect 8",
+          areas='{ kind = "bidisperse", ratio = 20.0, large_fraction = 0.95 }',
+          shape='{ kind = "ellipse", aspect = 8.0, tolerance = 1e-4 }')
+    # Small bubbles carried round the tips of a thin ellipse: three- and four-sided bubbles at the walls and
+    # the obstacle, and the most curved films the model has (a three-sided bubble wrapping a tip; bubbles
+    # keep three sides or more, so the exact semicircle of a one-film bubble on a wall does not occur). In
+    # foam 4 a film once crossed the thin body with its ends and midpoint outside (a_r 1 and 3).
+    small = '{ kind = "bidisperse", ratio = 20.0, large_fraction = 0.5 }'
+    ellipse8 = '{ kind = "ellipse", aspect = 8.0, tolerance = 1e-4 }'
+    scene("shapes-small-bubbles-at-a-thin-tip", "small bubbles (bidisperse, ratio 20, half large) carried round the "
+          "tips of an ellipse of aspect 8", areas=small, shape=ellipse8,
+          covers="wall-sides 3, wall-sides 4, obstacle-sides 3, obstacle-sides 4, half-angle 0.9")
+    for a_r in (1.0, 3.0):
+        scene(f"shapes-small-bubbles-at-a-thin-tip-{a_r:g}-seed-4", f"the same around an ellipse of area ratio {a_r:g} "
+              "in foam 4 (a film once crossed the thin body)", areas=small, shape=ellipse8, area_ratio=a_r, seed=4,
+              covers="wall-sides 3, wall-sides 4, obstacle-sides 4")
     scene("nearly-straight-films", "a foam smoothed by 100 Lloyd steps (nearly hexagonal: nearly straight films)",
-          lloyd=100)
+          lloyd=100, covers="straight 1e-6")
     # The T1 length, in bubble diameters.
     for frac in (1e-6, 1e-4, 1e-2):
         scene(f"t1-length-{frac:g}-db", f"l_c = {frac:g} bubble diameters", t1=float(f"{frac * D_B:.3g}"))

@@ -4,6 +4,9 @@ use super::{CheckError, Checks};
 use foamproto::v1 as proto;
 use std::path::Path;
 
+/// Intervals into which a film is cut to test it against the obstacle (twice the solver's).
+const FILM_SAMPLES: usize = 64;
+
 /// What every frame of a recording is checked against: the channel, the tension, the obstacle.
 pub(crate) struct Context {
     lx: f64,
@@ -13,6 +16,8 @@ pub(crate) struct Context {
     gamma: f64,
     outline: Option<Outline>,
     centre: P,
+    /// A radius about `centre` that the outline lies within.
+    outline_reach: f64,
     /// Whether the file records `/forces` (runs with an obstacle).
     forces_topic: bool,
     /// A `run` (pushed: its frames have a seam), not a `relax`.
@@ -29,6 +34,7 @@ impl Context {
             None => None,
         };
         let centre = info.obstacle.as_ref().and_then(|o| o.centre).map_or([0.0; 2], |c| [c.x, c.y]);
+        let outline_reach = outline.as_ref().map_or(0.0, |o| o.reach(centre));
         let forces_topic = info.recording.as_ref().is_some_and(|r| r.topics.iter().any(|t| t == "/forces"));
         Ok(Context {
             lx: d.length,
@@ -37,6 +43,7 @@ impl Context {
             gamma: info.gamma,
             outline,
             centre,
+            outline_reach,
             forces_topic,
             pushed: info.command == "run",
         })
@@ -650,6 +657,41 @@ pub(crate) fn check_frame(
     checks.energy.value(iteration, || "Frame.energy".into(), (energy - frame.energy).abs() / energy);
     if let Some(s) = solver {
         checks.energy.value(iteration, || "SolverStats.energy".into(), (energy - s.energy).abs() / energy);
+    }
+
+    // No film enters the obstacle: points along every film that comes within reach of it (each
+    // periodic image), against the recorded outline.
+    if let Some(o) = &ctx.outline {
+        let (c, reach) = (ctx.centre, ctx.outline_reach);
+        let ny = if ctx.periodic_y { 1 } else { 0 };
+        for k in (0..nf).filter(|&k| usable[k]) {
+            let (chord, phi) = (chords[k], net.film_phi[k]);
+            // The arc lies within half its chord plus its sagitta (at most its radius) of the
+            // chord's midpoint.
+            let half = 0.5 * g::norm(chord);
+            let bulge = if phi.abs() <= std::f64::consts::FRAC_PI_2 {
+                half * (0.5 * phi).tan().abs()
+            } else {
+                half / phi.sin().abs()
+            };
+            for (i, j) in (-1..=1).flat_map(|i| (-ny..=ny).map(move |j| (i, j))) {
+                let start = g::add(pos[net.film_start[k] as usize], ctx.offset(i, j));
+                let mid = g::add(start, g::scale(chord, 0.5));
+                if g::norm(g::sub(mid, c)) > reach + half + bulge {
+                    continue;
+                }
+                // The film lies within `half + bulge` of its chord's midpoint: when the outline
+                // is farther than that from a midpoint outside it, the film cannot enter.
+                let s_mid = o.nearest(mid);
+                if o.depth(mid) == 0.0 && g::norm(g::sub(o.point(s_mid), mid)) > half + bulge {
+                    continue;
+                }
+                let depth = (1..FILM_SAMPLES)
+                    .map(|n| o.depth(g::add(start, g::film_point(chord, phi, n as f64 / FILM_SAMPLES as f64))))
+                    .fold(0.0, f64::max);
+                checks.obstacle_clear.value(iteration, || format!("film {k}"), depth / ctx.lx);
+            }
+        }
     }
 
     // Forces on the obstacle, from the frame alone.

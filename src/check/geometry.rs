@@ -110,6 +110,26 @@ pub fn end_tangents(chord: P, phi: f64) -> (P, P) {
     (rotate(u, -phi), scale(rotate(u, phi), -1.0))
 }
 
+/// The point of a film at angle fraction `t` in [0, 1], relative to its start: with the centre
+/// angle `theta` running from `-phi` to `phi`, the chord's midpoint plus `d/2 sin(theta)/sin(phi)`
+/// along the chord and `d/2 (cos(theta) - cos(phi))/sin(phi)` to its right, the difference of
+/// cosines written as the product `2 sin((phi + theta)/2) sin((phi - theta)/2)`, which does not
+/// cancel at small angles (a straight film for phi = 0, the limit of both).
+pub fn film_point(chord: P, phi: f64, t: f64) -> P {
+    let d = norm(chord);
+    let u = scale(chord, 1.0 / d);
+    let right = [u[1], -u[0]];
+    let x = 2.0 * t - 1.0;
+    let (along, across) = if phi == 0.0 {
+        (0.5 * d * x, 0.0)
+    } else {
+        let theta = phi * x;
+        let across = d * (0.5 * (phi + theta)).sin() * (0.5 * (phi - theta)).sin() / phi.sin();
+        (0.5 * d * theta.sin() / phi.sin(), across)
+    };
+    add(scale(chord, 0.5), add(scale(u, along), scale(right, across)))
+}
+
 /// One piece of the recorded outline.
 #[derive(Clone, Copy, Debug)]
 enum Piece {
@@ -183,6 +203,8 @@ pub struct Outline {
     pieces: Vec<Piece>,
     /// Arc length at the start of each piece, then the perimeter.
     starts: Vec<f64>,
+    /// The middle point of each piece (by arc length).
+    middles: Vec<P>,
 }
 
 impl Outline {
@@ -220,7 +242,8 @@ impl Outline {
             s += p.length();
         }
         starts.push(s);
-        Ok(Outline { pieces, starts })
+        let middles = pieces.iter().map(|p| p.at(0.5 * p.length()).0).collect();
+        Ok(Outline { pieces, starts, middles })
     }
 
     pub fn perimeter(&self) -> f64 {
@@ -245,6 +268,26 @@ impl Outline {
         let (i, t) = self.locate(s);
         let u = self.pieces[i].at(t).1;
         [u[1], -u[0]]
+    }
+
+    /// How deep `p` lies inside the outline: the distance to its nearest point when `p` is on the
+    /// inner side of the outward normal there, else 0.
+    pub fn depth(&self, p: P) -> f64 {
+        let s = self.nearest(p);
+        let d = dot(sub(p, self.point(s)), self.normal(s));
+        if d < 0.0 { norm(sub(p, self.point(s))) } else { 0.0 }
+    }
+
+    /// A radius about `c` that the whole outline lies within (a segment's farther end, an arc's
+    /// centre distance plus its radius).
+    pub fn reach(&self, c: P) -> f64 {
+        self.pieces
+            .iter()
+            .map(|p| match *p {
+                Piece::Segment { from, to } => norm(sub(from, c)).max(norm(sub(to, c))),
+                Piece::Arc { centre, radius, .. } => norm(sub(centre, c)) + radius,
+            })
+            .fold(0.0, f64::max)
     }
 
     /// Largest gap between one piece's end and the next one's start (the chain must close).
@@ -304,16 +347,22 @@ impl Outline {
     /// Arc length of the point of the outline nearest `p` (per piece exactly: a segment's
     /// clamped projection, an arc's radial point if it lies on the arc, or its ends).
     pub fn nearest(&self, p: P) -> f64 {
+        let n = self.pieces.len();
+        let far2 = |i: usize| {
+            let d = sub(self.middles[i], p);
+            d[0] * d[0] + d[1] * d[1]
+        };
         let mut best = (f64::INFINITY, 0.0);
-        for (i, piece) in self.pieces.iter().enumerate() {
-            let l = piece.length();
+        let consider_piece = |i: usize, best: &mut (f64, f64)| {
+            let piece = self.pieces[i];
+            let l = self.starts[i + 1] - self.starts[i];
             let mut consider = |t: f64| {
                 let d = norm(sub(piece.at(t).0, p));
                 if d < best.0 {
-                    best = (d, self.starts[i] + t);
+                    *best = (d, self.starts[i] + t);
                 }
             };
-            match *piece {
+            match piece {
                 Piece::Segment { from, to } => {
                     let e = sub(to, from);
                     consider((dot(sub(p, from), e) / norm(e)).clamp(0.0, l));
@@ -329,6 +378,17 @@ impl Outline {
                         }
                     }
                 }
+            }
+        };
+        // The piece whose middle is nearest first; then every point of a piece lies within half
+        // its length of its middle, so a piece whose middle is farther than the best distance
+        // so far plus that half cannot hold a nearer point and is skipped.
+        let first = (0..n).min_by(|&a, &b| far2(a).total_cmp(&far2(b))).unwrap_or(0);
+        consider_piece(first, &mut best);
+        for i in (0..n).filter(|&i| i != first) {
+            let r = best.0 + 0.5 * (self.starts[i + 1] - self.starts[i]);
+            if far2(i) <= r * r {
+                consider_piece(i, &mut best);
             }
         }
         best.1.rem_euclid(self.perimeter())
@@ -442,6 +502,27 @@ mod tests {
         assert!(norm(sub(o.normal(l + PI * r / 2.0), [1.0, 0.0])) < 1e-15);
         assert!((o.nearest([1.0, -0.3]) - 1.0).abs() < 1e-15);
         assert!((o.nearest([l + 2.0, r]) - (l + PI * r / 2.0)).abs() < 1e-14);
+    }
+
+    #[test]
+    fn film_points_lie_on_the_arc_and_depths_inside_a_stadium() {
+        // The half circle of radius 1 bulging right of (0,0) -> (2,0): centre (1, 0).
+        for t in [0.0, 0.1, 0.5, 0.77, 1.0] {
+            let q = film_point([2.0, 0.0], PI / 2.0, t);
+            assert!((norm(sub(q, [1.0, 0.0])) - 1.0).abs() < 1e-15, "{t}: {q:?}");
+        }
+        assert!(norm(sub(film_point([2.0, 0.0], PI / 2.0, 0.5), [1.0, -1.0])) < 1e-15);
+        // Straight, and tiny angles keep their sagitta (d phi (1 - x^2) / 4, x = 2t - 1).
+        assert!(norm(sub(film_point([2.0, 4.0], 0.0, 0.25), [0.5, 1.0])) < 1e-15);
+        let q = film_point([1.0, 0.0], 1e-9, 0.3);
+        assert!((q[1] + 0.25e-9 * 0.84).abs() < 1e-24 && (q[0] - 0.3).abs() < 1e-15, "{q:?}");
+        let o = stadium(2.0, 0.5);
+        assert!((o.depth([1.0, 0.2]) - 0.2).abs() < 1e-15);
+        assert!((o.depth([2.3, 0.5]) - 0.2).abs() < 1e-15);
+        assert_eq!(o.depth([1.0, -0.2]), 0.0);
+        assert_eq!(o.depth([3.0, 0.5]), 0.0);
+        // Every point lies within the reach about the centre.
+        assert!((o.reach([1.0, 0.5]) - 1.5).abs() < 1e-15);
     }
 
     #[test]

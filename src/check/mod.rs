@@ -5,9 +5,12 @@
 //! recorded residuals are never used. The formulas are written afresh in [`geometry`] from
 //! docs/physics.md and the proto comments, so that a defect in the solver's geometry cannot hide
 //! itself. What is checked, the tolerances and why they hold: docs/check.md.
+pub mod coverage;
 pub mod geometry;
 
 mod frame;
+
+pub use coverage::Coverage;
 
 use foamproto::v1 as proto;
 use foamproto::{Reader, topics};
@@ -64,8 +67,9 @@ pub struct Thresholds {
     pub forces: f64,
     /// Momentum balance `|width * J - drag|` in units of gamma.
     pub momentum: f64,
-    /// Boundary vertices off their boundary (wall, outline point at their arc length), and the
-    /// outline's closure and recorded perimeter and area, relative to the channel length.
+    /// Boundary vertices off their boundary (wall, outline point at their arc length), the
+    /// outline's closure and recorded perimeter and area, and film points inside the obstacle,
+    /// relative to the channel length.
     pub boundary: f64,
 }
 
@@ -196,6 +200,7 @@ pub(crate) struct Checks {
     pub finite: Check,
     pub topology: Check,
     pub boundary: Check,
+    pub obstacle_clear: Check,
     pub angle_free: Check,
     pub angle_wall: Check,
     pub angle_obstacle: Check,
@@ -216,6 +221,11 @@ impl Checks {
             boundary: Check::new(
                 "boundary",
                 "distance of boundary vertices from their boundary, outline closure, recorded perimeter and area (relative to the channel length)",
+                t.boundary,
+            ),
+            obstacle_clear: Check::new(
+                "obstacle-clear",
+                "depth inside the obstacle of points along the films (63 per film), relative to the channel length",
                 t.boundary,
             ),
             angle_free: Check::new("angle-free", "deviation from 120 degrees at free vertices (rad)", t.angle),
@@ -248,6 +258,7 @@ impl Checks {
             self.finite,
             self.topology,
             self.boundary,
+            self.obstacle_clear,
             self.angle_free,
             self.angle_wall,
             self.angle_obstacle,
@@ -279,6 +290,8 @@ pub struct Report {
     pub forces_messages: u64,
     pub thresholds: Thresholds,
     pub checks: Vec<Check>,
+    /// What the frames checked exercise (never fails).
+    pub coverage: Coverage,
     /// What could not be checked, and why.
     pub notes: Vec<String>,
     pub pass: bool,
@@ -323,6 +336,7 @@ impl Report {
                 writeln!(out, "  ... and {} more", c.failures - c.violations.len() as u64)?;
             }
         }
+        writeln!(out, "coverage: {}", self.coverage.summary())?;
         for n in &self.notes {
             writeln!(out, "note: {n}")?;
         }
@@ -358,6 +372,7 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
     let mut forces_time = None;
     let mut pending: Option<Pending> = None;
     let mut notes = Vec::new();
+    let mut coverage = Coverage::default();
     let (mut frames, mut checked, mut forces_messages) = (0u64, 0u64, 0u64);
     let (mut first, mut last, mut bubbles) = (None, 0u64, 0usize);
     let err = |source| CheckError::Decode { path: path.to_path_buf(), source };
@@ -372,6 +387,7 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
         last = iteration;
         checked += 1;
         frame::check_frame(context, iteration, &f, p.solver.as_ref(), p.forces.as_ref(), checks, notes);
+        coverage.observe(iteration, net);
         Ok(())
     };
     for m in reader.by_ref() {
@@ -447,6 +463,7 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
         forces_messages,
         thresholds: options.thresholds,
         checks,
+        coverage,
         notes,
         pass,
     })

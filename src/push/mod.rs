@@ -134,7 +134,7 @@ impl Multipliers {
         self.values.len() - (self.pushed && !self.values.is_empty()) as usize
     }
 
-    /// One pressure per bubble (the solver's: the last bubble's is the reference).
+    /// One pressure per bubble (the solver's: the dropped bubble's, `solver::dofs::dropped_bubble`, is the reference).
     pub fn pressures(&self) -> &[f64] {
         &self.values[..self.bubbles()]
     }

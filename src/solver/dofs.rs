@@ -18,6 +18,23 @@ pub struct VertexDofs {
     pub dirs: [Vec2; 2],
 }
 
+/// The bubble whose area constraint is dropped (it is implied by the others, the available area
+/// being fixed) and whose pressure is the reference, 0. Its area error is that of the total, the
+/// round-off of a sum over every bubble, so it must not be a small bubble: in a bidisperse foam
+/// of ratio 20 a small dropped bubble was off by 2e-10 of its area. It is the last bubble, unless
+/// its target is below half the largest: then the (last) largest. Keeping the last wherever the
+/// sizes are alike keeps the results of monodisperse foams bit for bit.
+pub fn dropped_bubble(net: &Network) -> Option<usize> {
+    let last = net.bubbles.len().checked_sub(1)?;
+    let mut largest = last;
+    for (b, bubble) in net.bubbles.iter().enumerate() {
+        if bubble.target_area > net.bubbles[largest].target_area {
+            largest = b;
+        }
+    }
+    Some(if net.bubbles[last].target_area < 0.5 * net.bubbles[largest].target_area { largest } else { last })
+}
+
 /// Which rigid translations of the whole foam must be removed.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Pin {
@@ -78,7 +95,14 @@ impl DofMap {
         next += net.films.len();
         let n_primal = next;
         let nb = net.bubbles.len();
-        let dual = (0..nb).map(|b| if b + 1 < nb { Some(n_primal + b) } else { None }).collect();
+        let dropped = dropped_bubble(net);
+        let dual = (0..nb)
+            .map(|b| match dropped {
+                Some(d) if b == d => None,
+                Some(d) if b > d => Some(n_primal + b - 1),
+                _ => Some(n_primal + b),
+            })
+            .collect();
         let mut n = n_primal + nb.saturating_sub(1);
         let push = push.then(|| {
             n += 1;

@@ -65,7 +65,7 @@ pub struct RelaxReport {
     /// Largest |gradient of the Lagrangian| component at the end (units of gamma).
     pub force_residual: f64,
     /// Largest |area - target| / target at the end (and, with a push, |M - target| / (lx A_total));
-    /// the last bubble's constraint is implied by the others, so its error is that of the total
+    /// the dropped bubble's constraint is implied by the others, so its error is that of the total
     /// area and counts relative to the total area.
     pub area_residual: f64,
     /// Whether the area residual stopped improving above the tolerance, at the round-off floor of
@@ -293,10 +293,11 @@ fn relax_in_stages(
         Some(m) if m.len() == n_mult && m.values().iter().all(|x| x.is_finite()) => m.values().to_vec(),
         _ => vec![0.0; n_mult],
     };
-    // Pressures are defined up to a constant, but the solver's are those with the last (dropped)
+    // Pressures are defined up to a constant, but the solver's are those with the dropped
     // bubble at 0: its constraint row is absent, so any other choice would show up as a force.
-    if let Some(&last) = p[..net.bubbles.len()].last() {
-        p[..net.bubbles.len()].iter_mut().for_each(|x| *x -= last);
+    if let Some(d) = dofs::dropped_bubble(net) {
+        let reference = p[d];
+        p[..net.bubbles.len()].iter_mut().for_each(|x| *x -= reference);
     }
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
@@ -569,13 +570,11 @@ impl Newton<'_> {
         // The dropped bubble's area is implied by all the others: its error is that of the total
         // area, the round-off of a sum of every bubble's area (which, measured, grows with the
         // number of bubbles faster than in quadrature), so it counts relative to the total area.
-        let relative = |b: usize| ev.area_error[b].abs() / net.bubbles[b].target_area;
-        let area_residual =
-            (0..nb.saturating_sub(1)).fold((ev.push_error / self.moment_scale).abs(), |m, b| m.max(relative(b)));
-        let area_residual = match nb {
-            0 => 0.0,
-            _ => area_residual.max(ev.area_error[nb - 1].abs() / self.total_target),
+        let relative = |b: usize| match dofs.dual[b] {
+            Some(_) => ev.area_error[b].abs() / net.bubbles[b].target_area,
+            None => ev.area_error[b].abs() / self.total_target,
         };
+        let area_residual = (0..nb).fold((ev.push_error / self.moment_scale).abs(), |m, b| m.max(relative(b)));
         if !(force_residual.is_finite() && area_residual.is_finite() && ev.energy.is_finite()) {
             return Err(SolverError::NotFinite { step: self.steps });
         }
@@ -1046,8 +1045,9 @@ impl Blockers {
 }
 
 /// No boundary contact passes through zero length or shrinks below [`CHORD_SHRINK_LIMIT`] of its
-/// length in one step, and no free vertex or film midpoint enters the obstacle. What blocks the
-/// step and could change topology instead is noted: contacts shorter than `short` that would
+/// length in one step, and no free vertex or point of a film (sampled:
+/// [`Network::film_enters_obstacle`]) enters the obstacle. What blocks the step and could change
+/// topology instead is noted: contacts shorter than `short` that would
 /// pass through zero, and films shorter than `short` at a vertex (or of a film) entering the
 /// obstacle.
 fn contacts_are_safe(net: &Network, base: &State, short: f64, blockers: &mut Blockers) -> bool {
@@ -1096,9 +1096,8 @@ fn contacts_are_safe(net: &Network, base: &State, short: f64, blockers: &mut Blo
         (base.pos[f.ends[1]] + net.domain.offset(f.shift) - base.pos[f.ends[0]]).norm() < short
     };
     for (fi, f) in net.films.iter().enumerate() {
-        let mid = net.vertices[f.ends[0]].pos + crate::geometry::arc::point_at(net.chord(fi), f.phi, 0.5);
         let at_inside = f.ends.iter().any(|v| inside.contains(v));
-        if at_inside || (near(mid) && outline.contains(mid)) {
+        if at_inside || net.film_enters_obstacle(fi) {
             safe = false;
             if film_is_short(fi) {
                 blockers.films.push(fi);

@@ -79,7 +79,13 @@ pub struct Pinched {
 pub fn pinch_off(net: &mut Network, c: &PinchCandidate, new_length: f64) -> Option<Pinched> {
     let before = net.clone();
     let done = try_pinch_off(net, c, new_length);
-    let Some((parent, new)) = done.filter(|_| net.validate().is_ok()) else {
+    // The cut film and the new one start straight; along a curved outline such a chord can cut
+    // into the obstacle, a state no step can leave: they bend clear of it, or there is no pinch.
+    let clear = |net: &mut Network| {
+        let g = net.films.len() - 1;
+        net.bend_clear_of_obstacle(c.film) && net.bend_clear_of_obstacle(g)
+    };
+    let Some((parent, new)) = done.filter(|_| net.validate().is_ok() && clear(net)) else {
         *net = before;
         return None;
     };

@@ -153,13 +153,19 @@ pub fn derivatives_vs_finite_differences(
     worst
 }
 
+/// Whether the tests run under CI: `CI` set to anything but empty, `0` or `false` (CI services
+/// set `CI=true` or `CI=1`; `.ci/run` exports `CI=true`). Under CI no test may skip.
+pub fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && !v.eq_ignore_ascii_case("false"))
+}
+
 /// For tests that need Evolver: `true` if it is available; otherwise prints a notice and returns
-/// `false` (skip), except under `CI=true`, where a missing binary panics (the test fails).
+/// `false` (skip), except under CI ([`under_ci`]), where a missing binary panics (the test fails).
 pub fn evolver_available_or_skip(test: &str) -> bool {
     if foamflow::evolver::evolver_binary().is_some() {
         return true;
     }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
+    if under_ci() {
         panic!("{test}: Surface Evolver (`evolver`) not found and CI=true: install evolver-nox or set EVOLVER");
     }
     eprintln!("SKIPPED {test}: Surface Evolver (`evolver`) not found; install evolver-nox or set EVOLVER");

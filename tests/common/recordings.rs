@@ -19,7 +19,12 @@ pub fn check(path: &Path, args: &[&str]) -> Output {
 /// The recording at `path` passes `foamflow check` (every law, area, force and the topology,
 /// recomputed from its geometry alone).
 pub fn assert_recording_checks(path: &Path) {
-    let out = check(path, &[]);
+    checked_report(path);
+}
+
+/// [`assert_recording_checks`], returning the report (`foamflow check --json`).
+pub fn checked_report(path: &Path) -> serde_json::Value {
+    let out = check(path, &["--json"]);
     assert!(
         out.status.success(),
         "`foamflow check {}` fails (exit {:?}):\n{}{}",
@@ -28,6 +33,7 @@ pub fn assert_recording_checks(path: &Path) {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
+    serde_json::from_slice(&out.stdout).expect("the report of `foamflow check --json`")
 }
 
 /// Write `dst` with the messages of `src`, each passed through `edit` first (which may change

@@ -308,7 +308,11 @@ mod tests {
     #[test]
     fn vector_builds_match_the_portable_ones_bit_for_bit() {
         if !has_avx2() {
-            eprintln!("no AVX2 here: nothing to compare");
+            // The only backing of "the same results on any x86-64 processor": under CI (`CI` set
+            // to anything but empty, 0 or false) it must run.
+            let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && !v.eq_ignore_ascii_case("false"));
+            assert!(!ci, "no AVX2 here: the bit-for-bit comparison cannot run, and under CI no test may skip");
+            eprintln!("SKIPPED: no AVX2 here, nothing to compare");
             return;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(12);

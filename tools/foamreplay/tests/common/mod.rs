@@ -223,12 +223,13 @@ pub fn text(o: &Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-/// Under CI (CI=true) a missing tool fails the test; elsewhere the test is skipped with a notice.
+/// Under CI (`CI` set to anything but empty, `0` or `false`; `.ci/run` exports `CI=true`) a
+/// missing tool fails the test; elsewhere the test is skipped with a notice.
 pub fn require(what: &str, found: bool) -> bool {
     if found {
         return true;
     }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
+    if std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && !v.eq_ignore_ascii_case("false")) {
         panic!("{what} is required under CI=true but is missing");
     }
     eprintln!("SKIPPED: {what} is missing (install it to run this test; under CI=true it is required)");
