@@ -1,6 +1,8 @@
 //! How the commands write their output files: an existing file is refused unless forced, and a
 //! file is made under a temporary name in its own directory and renamed into place, so that no
-//! half-written file is ever left under the name the user asked for.
+//! half-written file is ever left under the name the user asked for. Nothing but a regular file
+//! is ever replaced, forced or not (not a symbolic link, a device such as `/dev/null`, a
+//! directory or a pipe).
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -9,6 +11,8 @@ use std::path::{Path, PathBuf};
 pub enum OutputError {
     #[error("{}", exists_message(.0))]
     Exists(PathBuf),
+    #[error("`{}` exists and is {}, not a regular file: it is never replaced, even with --force", .0.display(), .1)]
+    NotRegular(PathBuf, &'static str),
     #[error("`{}` is not a file name", .0.display())]
     NotAFileName(PathBuf),
     #[error("cannot create the temporary file `{}`", .0.display())]
@@ -26,10 +30,39 @@ pub fn exists_message(path: &Path) -> String {
     format!("`{}` exists; use --force to overwrite it", path.display())
 }
 
-/// Refuse an existing `path` unless `force`: checked early, before a long computation (the file
-/// is created without clobbering later all the same).
+/// Refuse an existing `path` unless `force`, and anything at `path` that is not a regular file
+/// even with `force`: checked early, before a long computation (the file is created without
+/// clobbering later all the same).
 pub fn refuse_existing(path: &Path, force: bool) -> Result<(), OutputError> {
-    if !force && path.exists() { Err(OutputError::Exists(path.to_path_buf())) } else { Ok(()) }
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if !m.file_type().is_file() => Err(OutputError::NotRegular(path.to_path_buf(), kind(&m.file_type()))),
+        Ok(_) if !force => Err(OutputError::Exists(path.to_path_buf())),
+        _ => Ok(()),
+    }
+}
+
+/// What a file that is not a regular file is, for the message.
+fn kind(t: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_block_device() || t.is_char_device() {
+            return "a device";
+        }
+        if t.is_fifo() {
+            return "a named pipe";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file"
+    }
 }
 
 /// The default output of a command on a scene: the scene file's stem (or `embedded_stem` for an
@@ -58,6 +91,7 @@ pub fn temporary_path(path: &Path, purpose: &str) -> Result<PathBuf, OutputError
 /// Write `bytes` to `path` through a temporary file renamed into place. Without `force` an
 /// existing `path` is an error (checked atomically where the file system has hard links).
 pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), OutputError> {
+    refuse_existing(path, force)?;
     let tmp = temporary_path(path, "tmp")?;
     let result = (|| {
         let mut f = std::fs::OpenOptions::new()
@@ -90,6 +124,7 @@ pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), OutputErr
 
 /// Put the finished temporary file `tmp` in place of `path`.
 pub fn replace(tmp: &Path, path: &Path) -> Result<(), OutputError> {
+    refuse_existing(path, true)?;
     std::fs::rename(tmp, path).map_err(|e| OutputError::Replace(tmp.to_path_buf(), path.to_path_buf(), e))
 }
 

@@ -13,6 +13,8 @@ use std::path::PathBuf;
 pub enum RecordingError {
     #[error("{}", crate::output::exists_message(.0))]
     Exists(PathBuf),
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     #[error("cannot write or read the recording `{}`", path.display())]
     Io {
         path: PathBuf,

@@ -339,3 +339,32 @@ fn run_without_obstacle_has_no_forces() {
     assert_eq!(v["summary"]["averaged"].as_u64(), Some(3));
     assert!(v["summary"]["push_pressure_jump"]["mean"].as_f64().is_some_and(f64::is_finite));
 }
+
+/// No output replaces anything but a regular file, forced or not: `-o` a symbolic link (of
+/// `relax`, `run` and `export-evolver`) or a directory is refused with a message saying what is
+/// there, and the link's target is untouched.
+#[cfg(unix)]
+#[test]
+fn outputs_never_replace_links_devices_or_directories() {
+    let dir = fresh_dir("cli-not-regular");
+    let target = dir.join("precious.txt");
+    std::fs::write(&target, "keep me").unwrap();
+    let link = dir.join("link.out");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let (scene, link_s) = (small_scene(), link.to_str().unwrap().to_string());
+    let scene = scene.to_str().unwrap();
+    for args in [
+        vec!["relax", scene, "-o", &link_s, "--force"],
+        vec!["run", scene, "--iterations", "1", "--quiet", "-o", &link_s, "--force"],
+        vec!["export-evolver", scene, "-o", &link_s, "--force"],
+    ] {
+        let stderr = fails(&args);
+        assert!(stderr.contains("is a symbolic link, not a regular file"), "{args:?}: {stderr}");
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "{args:?}");
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep me", "{args:?}");
+    }
+    let sub = dir.join("a-directory");
+    std::fs::create_dir_all(&sub).unwrap();
+    let stderr = fails(&["export-evolver", scene, "-o", sub.to_str().unwrap(), "--force"]);
+    assert!(stderr.contains("is a directory, not a regular file"), "{stderr}");
+}

@@ -92,6 +92,11 @@ impl Recorder {
     /// scene attachment, one schema and channel per topic.
     pub fn create(path: &Path, force: bool, header: &Header) -> Result<Recorder, RecordingError> {
         let io = |source| RecordingError::Io { path: path.to_path_buf(), source };
+        // Never through a symbolic link or into a device, forced or not.
+        crate::output::refuse_existing(path, force).map_err(|e| match e {
+            crate::output::OutputError::Exists(p) => RecordingError::Exists(p),
+            e => RecordingError::Output(e),
+        })?;
         let mut open = std::fs::OpenOptions::new();
         open.write(true);
         if force {
