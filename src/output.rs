@@ -13,6 +13,14 @@ pub enum OutputError {
     Exists(PathBuf),
     #[error("`{}` exists and is {}, not a regular file: it is never replaced, even with --force", .0.display(), .1)]
     NotRegular(PathBuf, &'static str),
+    #[error(
+        "`{}` is being written by another process (it holds the lock `{}`): wait for it to end, or write elsewhere",
+        .0.display(),
+        .1.display()
+    )]
+    Busy(PathBuf, PathBuf),
+    #[error("cannot lock `{}`", .0.display())]
+    Lock(PathBuf, #[source] std::io::Error),
     #[error("`{}` is not a file name", .0.display())]
     NotAFileName(PathBuf),
     #[error("cannot create the temporary file `{}`", .0.display())]
@@ -91,6 +99,7 @@ pub fn temporary_path(path: &Path, purpose: &str) -> Result<PathBuf, OutputError
 /// Write `bytes` to `path` through a temporary file renamed into place. Without `force` an
 /// existing `path` is an error (checked atomically where the file system has hard links).
 pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), OutputError> {
+    let _lock = OutputLock::acquire(path)?;
     refuse_existing(path, force)?;
     let tmp = temporary_path(path, "tmp")?;
     let result = (|| {
@@ -120,6 +129,74 @@ pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), OutputErr
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// An exclusive hold on an output's name for the life of its writer: the advisory lock of
+/// `.<name>.lock` beside it, so that a second `run`, `relax`, `resume` or export to the same name
+/// is refused rather than both writing one file. The lock file goes when the hold ends (it is
+/// removed before it is unlocked; a process that opened it meanwhile sees that it is no longer
+/// the file at that name and tries again).
+#[derive(Debug)]
+pub struct OutputLock {
+    path: PathBuf,
+    _file: std::fs::File,
+}
+
+/// Attempts at taking a lock whose file a finishing holder removes meanwhile.
+const LOCK_ATTEMPTS: usize = 8;
+
+impl OutputLock {
+    pub fn acquire(output: &Path) -> Result<OutputLock, OutputError> {
+        let mut name = std::ffi::OsString::from(".");
+        name.push(output.file_name().ok_or_else(|| OutputError::NotAFileName(output.to_path_buf()))?);
+        name.push(".lock");
+        let path = output.with_file_name(name);
+        let lock_error = |e| OutputError::Lock(path.clone(), e);
+        for _ in 0..LOCK_ATTEMPTS {
+            let file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .map_err(lock_error)?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    return Err(OutputError::Busy(output.to_path_buf(), path));
+                }
+                Err(std::fs::TryLockError::Error(e)) => return Err(lock_error(e)),
+            }
+            if same_file(&file, &path) {
+                return Ok(OutputLock { path, _file: file });
+            }
+        }
+        Err(OutputError::Busy(output.to_path_buf(), path))
+    }
+}
+
+impl Drop for OutputLock {
+    fn drop(&mut self) {
+        // Removed while still locked; the file closes (and unlocks) after this.
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether the open `file` is the one now at `path`.
+fn same_file(file: &std::fs::File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (file.metadata(), std::fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (file, path);
+        true
+    }
 }
 
 /// Put the finished temporary file `tmp` in place of `path`.

@@ -368,3 +368,72 @@ fn outputs_never_replace_links_devices_or_directories() {
     let stderr = fails(&["export-evolver", scene, "-o", sub.to_str().unwrap(), "--force"]);
     assert!(stderr.contains("is a directory, not a regular file"), "{stderr}");
 }
+
+/// One writer per output name: while a run writes a recording, a second run to the same name
+/// (even with `--force`) and a resume of it are refused, naming the lock; the first run completes
+/// with a recording that checks, and its lock file goes with it.
+#[test]
+fn a_second_writer_of_a_recording_is_refused() {
+    let dir = fresh_dir("cli-lock");
+    let rec = dir.join("busy.mcap");
+    let lock = dir.join(".busy.mcap.lock");
+    let rec_s = rec.to_str().unwrap().to_string();
+    let mut first = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .args(["run", "--iterations", "150", "--quiet", "-o", &rec_s])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("cannot run foamflow");
+    // The lock is taken before the preparation.
+    let start = std::time::Instant::now();
+    while !lock.exists() && start.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(lock.exists(), "no lock file beside the recording");
+    let second = fails(&["run", "--iterations", "2", "--quiet", "-o", &rec_s, "--force"]);
+    assert!(second.contains("is being written by another process") && second.contains(".busy.mcap.lock"), "{second}");
+    let resumed = fails(&["resume", &rec_s]);
+    assert!(resumed.contains("is being written by another process"), "{resumed}");
+    assert!(first.wait().unwrap().success(), "the first run fails");
+    assert!(!lock.exists(), "the lock file outlives its writer");
+    common::recordings::assert_recording_checks(&rec);
+}
+
+/// Ctrl-C while a long preparation runs (20,000 bubbles, about 110 s) stops it, saying so, with
+/// exit status 130 and nothing written; the preparation is not waited for (the wait below only
+/// guards against a hang).
+#[cfg(unix)]
+#[test]
+fn sigint_during_the_preparation_stops_it() {
+    let dir = fresh_dir("cli-sigint-prepare");
+    let rec = dir.join("never.mcap");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/extreme/bubbles-20000.toml");
+    let child = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .args(["run", scene.to_str().unwrap(), "--quiet", "-o", rec.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("cannot run foamflow");
+    // The preparation has begun once the output's lock is held.
+    let lock = dir.join(".never.mcap.lock");
+    let start = std::time::Instant::now();
+    while !lock.exists() && start.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || tx.send(child.wait_with_output()).unwrap());
+    let out = match rx.recv_timeout(std::time::Duration::from_secs(60)) {
+        Ok(out) => out.unwrap(),
+        Err(_) => {
+            let _ = Command::new("kill").args(["-KILL", &pid]).status();
+            panic!("SIGINT did not stop the preparation");
+        }
+    };
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("stopped by SIGINT while preparing the flow: nothing was written"), "{stderr}");
+    assert!(!rec.exists(), "a recording was written");
+}

@@ -221,13 +221,15 @@ pub struct Run {
     recorder: Option<RunRecorder>,
     /// The recording as the user knows it (a resume writes a temporary file renamed to it).
     recording: Option<PathBuf>,
+    /// The hold on the recording's name while this run writes it.
+    _lock: Option<output::OutputLock>,
     start: Instant,
     prepare_seconds: f64,
 }
 
 /// Prepare the flow of `spec` (foam, relaxation, obstacle growth).
 fn prepare_flow(spec: &FlowSpec, name: &str) -> Result<Flow, RunError> {
-    no_panic("preparing the flow", || Flow::prepare(spec))
+    signal::exit_on_signal_during("preparing the flow", || no_panic("preparing the flow", || Flow::prepare(spec)))
         .and_then(|r| Ok(r?))
         .map_err(|e| RunError::Prepare { scene: name.to_string(), source: Box::new(e) })
 }
@@ -241,6 +243,7 @@ impl Run {
         iterations: Option<usize>,
         record: Option<&RecordTo>,
     ) -> Result<Run, RunError> {
+        let lock = record.map(|r| output::OutputLock::acquire(&r.path)).transpose()?;
         if let Some(r) = record {
             output::refuse_existing(&r.path, r.force)?;
         }
@@ -280,6 +283,7 @@ impl Run {
             transient_requested,
             recorder,
             recording: record.map(|r| r.path.clone()),
+            _lock: lock,
             prepare_seconds: start.elapsed().as_secs_f64(),
             start,
             flow,

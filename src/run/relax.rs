@@ -89,6 +89,7 @@ fn relaxation_record(report: &RelaxReport, seconds: f64) -> IterationRecord {
 /// The recording of `relax -o`: `/run`, then at iteration 0 the relaxation's `/solver` and
 /// `/events` and the relaxed foam's `/frame`, as the scene's `[recording]` chooses.
 pub fn record(path: &Path, force: bool, source: &SceneSource, foam: &RelaxedFoam) -> Result<(), RunError> {
+    let _lock = crate::output::OutputLock::acquire(path)?;
     let scene = &source.scene;
     let settings = scene.recording_settings();
     let mut topics = vec![foamproto::topics::RUN];

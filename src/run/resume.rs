@@ -113,6 +113,8 @@ impl Resumed {
     /// and start the new recording beside it; to `iterations` in all if given, else to the
     /// recorded run's number.
     pub fn open(file: &Path, iterations: Option<usize>) -> Result<Resumed, RunError> {
+        // A run still writing the file (or another resume of it) holds its name.
+        let lock = output::OutputLock::acquire(file)?;
         let recorded = Recorded::read(file)?;
         let recorded_complete = recorded.complete();
         let Recorded { old, info, scene, reached, checkpoint } = recorded;
@@ -157,6 +159,7 @@ impl Resumed {
             spec,
             recorder: Some(rec),
             recording: Some(file.to_path_buf()),
+            _lock: Some(lock),
             prepare_seconds: start.elapsed().as_secs_f64(),
             start,
         };
