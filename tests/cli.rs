@@ -437,3 +437,49 @@ fn sigint_during_the_preparation_stops_it() {
     assert!(stderr.contains("stopped by SIGINT while preparing the flow: nothing was written"), "{stderr}");
     assert!(!rec.exists(), "a recording was written");
 }
+
+/// Every bounded key one past its limit is refused before any work, with a message naming the
+/// key, the value and the limit; so is a scene file too large to be one (or without end).
+#[test]
+fn every_bound_one_past_its_limit_is_refused() {
+    let obstacle = |shape: &str, growth: &str| {
+        format!("{SMALL}[obstacle]\nshape = {shape}\narea_ratio = 2.0\n{growth}[run]\niterations = 2\ntransient = 0\n")
+    };
+    let cases = [
+        ("bubbles", SMALL.replace("bubbles = 30", "bubbles = 200001"), "foam.bubbles = 200001: at most 200000 bubbles"),
+        ("lloyd", format!("{SMALL}lloyd_steps = 101\n"), "foam.lloyd_steps = 101: at most 100 Lloyd steps"),
+        (
+            "spread",
+            format!("{SMALL}areas = {{ kind = \"polydisperse\", spread = 2.01 }}\n"),
+            "foam.areas.spread = 2.01: must be between 0 and 2",
+        ),
+        (
+            "ratio",
+            format!("{SMALL}areas = {{ kind = \"bidisperse\", ratio = 101.0, large_fraction = 0.5 }}\n"),
+            "foam.areas.ratio = 101: must be between 1 and 100",
+        ),
+        (
+            "tolerance",
+            obstacle("{ kind = \"ellipse\", aspect = 2.0, tolerance = 1e-9 }", ""),
+            "obstacle.shape.tolerance = 0.000000001: must be between 1e-8 and 0.1",
+        ),
+        (
+            "growth",
+            obstacle("{ kind = \"circle\" }", "growth_steps = 1001\n"),
+            "obstacle.growth_steps = 1001: at most 1000 growth steps",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let path = scene_file(&format!("bound-{name}.toml"), &text);
+        let e = relax_fails(&path, false);
+        assert!(e.contains(expected), "{name}: {e}");
+    }
+    let big = scene_file("bound-size.toml", &format!("{SMALL}{}", "# padding\n".repeat(110_000)));
+    let e = relax_fails(&big, false);
+    assert!(e.contains("is larger than 1048576 bytes"), "{e}");
+    #[cfg(unix)]
+    {
+        let e = relax_fails(Path::new("/dev/zero"), false);
+        assert!(e.contains("`/dev/zero` is larger than 1048576 bytes"), "{e}");
+    }
+}

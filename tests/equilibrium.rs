@@ -691,3 +691,23 @@ fn the_implied_area_constraint_is_a_large_bubbles() {
     }
     assert!(small_last > 0, "no foam whose last bubble is small: the case is not exercised");
 }
+
+/// A start whose areas cannot be brought to their targets in stages (targets 1e7 apart, far
+/// beyond what a scene may ask) ends with an error saying so, after a bounded number of stages,
+/// rather than staging for ever.
+#[test]
+fn an_unreachable_staging_ends_with_an_error() {
+    let mut net = voronoi_foam(&spec(Domain::walls(0.3, 0.24), 30, 1)).unwrap();
+    let total: f64 = net.bubbles.iter().map(|b| b.target_area).sum();
+    let weights: Vec<f64> = (0..net.bubbles.len()).map(|b| if b % 2 == 0 { 1e7 } else { 1.0 }).collect();
+    let sum: f64 = weights.iter().sum();
+    for (b, w) in net.bubbles.iter_mut().zip(&weights) {
+        b.target_area = total * w / sum;
+    }
+    match relax(&mut net, &SolverOptions::default()) {
+        Err(foamflow::solver::SolverError::Staging { stages, worst }) => {
+            assert!(stages <= 64 && worst > 1.0, "{stages} stages, worst {worst:e}");
+        }
+        other => panic!("expected an error about the staging, got {other:?}"),
+    }
+}

@@ -159,8 +159,7 @@ pub struct SceneSource {
 pub fn load_scene(path: Option<&Path>, embedded: Embedded) -> Result<SceneSource, SceneError> {
     match path {
         Some(path) => {
-            let text =
-                std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
+            let text = crate::scene::read_scene_file(path)?;
             let name = path.display().to_string();
             let scene = Scene::from_toml_str(&text, &name)?;
             Ok(SceneSource { scene, recorded_name: name.clone(), name, text })

@@ -39,8 +39,24 @@ pub const DEFAULT_FLOW_SCENE_TOML: &str = include_str!("../../scenes/circle.toml
 /// Source name of the embedded default flow scene in messages.
 pub const DEFAULT_FLOW_SCENE_NAME: &str = "<embedded circle scene>";
 
-/// Most bubbles a scene may ask for (a guard against typos that would exhaust memory).
-pub const MAX_BUBBLES: usize = 1_000_000;
+/// Most bubbles a scene may ask for: one Newton step at 100,000 bubbles holds 2.5 GB
+/// (docs/benchmarks.md), so this keeps a run within about 5 GB of this machine's 23 GB; a million
+/// took 4.5 GB and had not prepared after 45 s.
+pub const MAX_BUBBLES: usize = 200_000;
+
+/// Widest polydisperse spread (relative standard deviation of the log-normal areas): up to 2 the
+/// 725-bubble foam relaxes from its Voronoi cells; at 3 and beyond it does not (measured).
+pub const MAX_SPREAD: f64 = 2.0;
+
+/// Largest bidisperse area ratio: up to 100 the 725-bubble foam relaxes; at 200 it does not.
+pub const MAX_AREA_RATIO: f64 = 100.0;
+
+/// Finest and coarsest ellipse tolerance (largest distance of the arcs from the exact ellipse,
+/// relative to its semi-major axis): finer takes arcs without end (1e-300 took 17 s).
+pub const ELLIPSE_TOLERANCE: [f64; 2] = [1e-8, 1e-1];
+
+/// Largest scene file read (a scene is a few kB; a file of keys of 50 MB used 1.3 GB).
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
 /// Most Lloyd steps of a generated foam: each is a Delaunay triangulation of every bubble, and
 /// the cells stop changing measurably after a few tens (the paper's foam uses 2).
@@ -134,9 +150,9 @@ fn default_gamma() -> f64 {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Foam {
-    /// Number of bubbles. Required; at least 2 and at most 1000000. The paper: 725 (about 22
+    /// Number of bubbles. Required; at least 2 and at most 200000. The paper: 725 (about 22
     /// across the channel).
-    #[schemars(range(min = 2, max = 1_000_000))]
+    #[schemars(range(min = 2, max = 200_000))]
     pub bubbles: usize,
     /// Seed of the random generator that places the Voronoi points; the same seed gives the same
     /// foam. Default: 1.
@@ -586,6 +602,21 @@ pub enum SceneError {
     },
     #[error("scene `{source_name}`: {}", problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; "))]
     Invalid { source_name: String, problems: Vec<Problem> },
+    #[error("scene file `{}` is larger than {limit} bytes: not a scene (a scene is a few kB)", path.display())]
+    TooLarge { path: PathBuf, limit: u64 },
+}
+
+/// The text of the scene file at `path`, read up to [`MAX_SCENE_BYTES`] (a larger file, or one
+/// without end such as `/dev/zero`, is an error).
+pub fn read_scene_file(path: &Path) -> Result<String, SceneError> {
+    use std::io::Read;
+    let io = |source| SceneError::Io { path: path.to_path_buf(), source };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path).map_err(io)?.take(MAX_SCENE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_SCENE_BYTES {
+        return Err(SceneError::TooLarge { path: path.to_path_buf(), limit: MAX_SCENE_BYTES });
+    }
+    String::from_utf8(bytes).map_err(|e| io(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
 }
 
 /// 1-based line and column (in characters) of a byte offset.
@@ -632,8 +663,7 @@ impl Scene {
     /// Read, parse and check a scene file.
     pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
-        let text =
-            std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
+        let text = read_scene_file(path)?;
         Scene::from_toml_str(&text, &path.display().to_string())
     }
 

@@ -1,6 +1,9 @@
 //! The checks of a parsed scene: every impossible value, named by its key path, with the reason.
 
-use super::{Areas, MAX_BUBBLES, MAX_GROWTH_STEPS, MAX_LLOYD_STEPS, Obstacle, ObstacleShape, Scene};
+use super::{
+    Areas, ELLIPSE_TOLERANCE, MAX_AREA_RATIO, MAX_BUBBLES, MAX_GROWTH_STEPS, MAX_LLOYD_STEPS, MAX_SPREAD, Obstacle,
+    ObstacleShape, Scene,
+};
 use crate::geometry::outline;
 use std::fmt;
 
@@ -41,6 +44,14 @@ impl Checker {
             self.fail(key, x, &format!("must be a finite number at least {min}"));
         }
     }
+
+    fn between(&mut self, key: &str, x: f64, min: f64, max: f64) {
+        // Plain digits for ordinary limits, exponents for tiny ones.
+        let show = |v: f64| if v == 0.0 || v.abs() >= 1e-3 { v.to_string() } else { format!("{v:e}") };
+        if !(x >= min && x <= max) {
+            self.fail(key, x, &format!("must be between {} and {}", show(min), show(max)));
+        }
+    }
 }
 
 impl Scene {
@@ -62,9 +73,9 @@ impl Scene {
         c.positive("foam.gamma", foam.gamma);
         match foam.areas {
             Areas::Monodisperse {} => {}
-            Areas::Polydisperse { spread } => c.at_least("foam.areas.spread", spread, 0.0),
+            Areas::Polydisperse { spread } => c.between("foam.areas.spread", spread, 0.0, MAX_SPREAD),
             Areas::Bidisperse { ratio, large_fraction } => {
-                c.at_least("foam.areas.ratio", ratio, 1.0);
+                c.between("foam.areas.ratio", ratio, 1.0, MAX_AREA_RATIO);
                 if !(large_fraction > 0.0 && large_fraction < 1.0) {
                     c.fail("foam.areas.large_fraction", large_fraction, "must be strictly between 0 and 1");
                 }
@@ -166,7 +177,7 @@ impl Scene {
             }
             ObstacleShape::Ellipse { aspect, tolerance } => {
                 c.at_least("obstacle.shape.aspect", *aspect, 1.0);
-                c.positive("obstacle.shape.tolerance", *tolerance);
+                c.between("obstacle.shape.tolerance", *tolerance, ELLIPSE_TOLERANCE[0], ELLIPSE_TOLERANCE[1]);
             }
             ObstacleShape::Custom { pieces } => {
                 if pieces.is_empty() {

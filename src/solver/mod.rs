@@ -125,6 +125,12 @@ pub enum SolverError {
     },
     #[error("a non-finite number appeared at Newton step {step}")]
     NotFinite { step: usize },
+    #[error(
+        "the starting areas are too far from their targets: after {stages} stages of relaxation towards \
+         them a bubble is still off its target by {worst:.3e} of it (each stage moves the targets by at \
+         most {STAGE_AREA_STEP} of a target)"
+    )]
+    Staging { stages: usize, worst: f64 },
     #[error("sparse factorisation failed at Newton step {step}: {reason}")]
     Factorisation { step: usize, reason: String },
 }
@@ -143,6 +149,10 @@ const INVERSION_STALL: f64 = 1.0 / 16.0;
 const ARMIJO: f64 = 1e-4;
 /// Largest relative change of any target area within one stage of a relaxation (see [`relax`]).
 pub const STAGE_AREA_STEP: f64 = 1.0;
+/// Most stages of a staged relaxation; a stage that does not halve the worst relative area error
+/// ends it too (neither happens for foams the scene limits allow: the widest, spread 2, takes a
+/// handful).
+const MAX_STAGES: usize = 64;
 /// Steps without halving the area residual after which it counts as round-off...
 const STALE_STEPS: usize = 3;
 /// ...if it is within this factor of the area tolerance.
@@ -302,11 +312,22 @@ fn relax_in_stages(
     let mut steps = 0usize;
     let mut counts = PassCounts::default();
     let stage_opts = SolverOptions { force_tolerance: 1e-6, area_tolerance: 1e-9, ..opts.clone() };
-    loop {
+    let with_stage_steps = |e: SolverError, steps: usize| match e {
+        SolverError::NoConvergence { steps: s, force_residual, area_residual } => {
+            SolverError::NoConvergence { steps: s + steps, force_residual, area_residual }
+        }
+        other => other,
+    };
+    let mut last_worst = f64::INFINITY;
+    for stages in 0.. {
         let worst = areas.iter().zip(&targets).map(|(a, t)| (t - a).abs() / t).fold(0.0f64, f64::max);
         if worst <= STAGE_AREA_STEP {
             break;
         }
+        if stages >= MAX_STAGES || !(worst < 0.5 * last_worst) {
+            return Err(SolverError::Staging { stages, worst });
+        }
+        last_worst = worst;
         let s = STAGE_AREA_STEP / worst;
         for ((bubble, &a), &target) in net.bubbles.iter_mut().zip(&areas).zip(&targets) {
             bubble.target_area = a + s * (target - a);
@@ -315,19 +336,14 @@ fn relax_in_stages(
         for (b, t) in net.bubbles.iter_mut().zip(&targets) {
             b.target_area = *t;
         }
-        let stage = stage?;
+        let stage = stage.map_err(|e| with_stage_steps(e, steps))?;
         steps += stage.newton_steps;
         counts.add(stage.topology);
         areas.clear();
         areas.extend((0..net.bubbles.len()).map(|b| net.area(b)));
     }
-    let mut report =
-        newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps), ws).map_err(|e| match e {
-            SolverError::NoConvergence { steps: s, force_residual, area_residual } => {
-                SolverError::NoConvergence { steps: s + steps, force_residual, area_residual }
-            }
-            other => other,
-        })?;
+    let mut report = newton(net, opts, &mut p, &mut push, opts.max_newton_steps.saturating_sub(steps), ws)
+        .map_err(|e| with_stage_steps(e, steps))?;
     report.newton_steps += steps;
     report.topology.add(counts);
     Ok(report)

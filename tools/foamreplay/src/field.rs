@@ -99,6 +99,11 @@ pub struct FieldResult {
     pub last: u32,
 }
 
+/// Most cells of a map (16 bytes each: 64 MB) and most pixels of its picture (3 bytes each:
+/// 192 MB): `--nx 10000 --pixels 64` once used 1.15 GB and produced nothing in 40 s.
+pub const MAX_CELLS: usize = 4_000_000;
+pub const MAX_PIXELS: usize = 64_000_000;
+
 pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
     let series = Series::read(file)?;
     let run = series.run().clone();
@@ -110,6 +115,17 @@ pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
     let ny = options.ny.unwrap_or(((options.nx as f64) * cell.period_y / cell.length).round().max(1.0) as usize);
     if ny == 0 || ny > 10_000 {
         bail!("--ny must be between 1 and 10000 (got {ny})");
+    }
+    let cells = options.nx * ny;
+    if cells > MAX_CELLS {
+        bail!("--nx {} by --ny {ny} is {cells} cells, more than the {MAX_CELLS} a map may have", options.nx);
+    }
+    let pixels = cells.saturating_mul(options.pixels * options.pixels);
+    if pixels > MAX_PIXELS {
+        bail!(
+            "the picture of {cells} cells at --pixels {} would have {pixels} pixels, more than {MAX_PIXELS}: lower --nx or --pixels",
+            options.pixels
+        );
     }
     let mut grid = Grid::new(options.nx, ny, [0.0, cell.length, 0.0, cell.period_y]);
     let (mut first, mut last) = (u32::MAX, 0);

@@ -271,13 +271,19 @@ fn bad_files_give_clear_errors() {
     assert!(stderr.contains("iteration 20") && stderr.contains("drag") && !stdout.contains("NaN"), "{stderr}");
 }
 
+/// The synthetic run of 60 iterations written to `<scratch>/<name>/run.mcap`: the directory, the
+/// file and the output prefix `out` in it.
+fn field_input(name: &str) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let dir = scratch(name);
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&synthetic(60, 10, 2))).unwrap();
+    let prefix = dir.join("out");
+    (dir, path, prefix)
+}
+
 #[test]
 fn field_averages_pressures_over_covered_area() {
-    let s = synthetic(60, 10, 2);
-    let dir = scratch("field");
-    let path = dir.join("run.mcap");
-    std::fs::write(&path, write_mcap(&s)).unwrap();
-    let prefix = dir.join("out");
+    let (dir, path, prefix) = field_input("field");
     let out = foamreplay()
         .args(["field", path.to_str().unwrap(), "--nx", "20", "-o", prefix.to_str().unwrap()])
         .output()
@@ -397,4 +403,24 @@ fn connect_to_no_viewer_gives_up_with_a_clear_error() {
     let stderr = text(&out).1;
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains(&url) && stderr.contains("is it running?"), "{stderr}");
+}
+
+/// A map or picture beyond its bound is refused at once, naming the options and the limit.
+#[test]
+fn field_refuses_maps_beyond_its_bounds() {
+    let (dir, path, prefix) = field_input("field-bounds");
+    for (args, expected) in [
+        (vec!["--nx", "10000", "--ny", "500"], "is 5000000 cells, more than the 4000000"),
+        (vec!["--nx", "2000", "--pixels", "64"], "more than 64000000: lower --nx or --pixels"),
+    ] {
+        let out = foamreplay()
+            .args(["field", path.to_str().unwrap(), "-o", prefix.to_str().unwrap()])
+            .args(&args)
+            .output()
+            .unwrap();
+        let (_, stderr) = text(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!dir.join("out.csv").exists() && !dir.join("out.png").exists(), "{args:?}: an output was written");
+    }
 }
