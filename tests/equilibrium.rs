@@ -705,8 +705,8 @@ fn an_unreachable_staging_ends_with_an_error() {
         b.target_area = total * w / sum;
     }
     match relax(&mut net, &SolverOptions::default()) {
-        Err(foamflow::solver::SolverError::Staging { stages, worst }) => {
-            assert!(stages <= 64 && worst > 1.0, "{stages} stages, worst {worst:e}");
+        Err(foamflow::solver::SolverError::Staging { stages, steps, worst }) => {
+            assert!(stages <= 1000 && steps <= 500 && worst > 1.0, "{stages} stages, {steps} steps, worst {worst:e}");
         }
         other => panic!("expected an error about the staging, got {other:?}"),
     }

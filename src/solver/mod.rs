@@ -127,10 +127,10 @@ pub enum SolverError {
     NotFinite { step: usize },
     #[error(
         "the starting areas are too far from their targets: after {stages} stages of relaxation towards \
-         them a bubble is still off its target by {worst:.3e} of it (each stage moves the targets by at \
-         most {STAGE_AREA_STEP} of a target)"
+         them ({steps} Newton steps) a bubble is still off its target by {worst:.3e} of it (each stage \
+         moves the targets by at most {STAGE_AREA_STEP} of a target)"
     )]
-    Staging { stages: usize, worst: f64 },
+    Staging { stages: usize, steps: usize, worst: f64 },
     #[error("sparse factorisation failed at Newton step {step}: {reason}")]
     Factorisation { step: usize, reason: String },
 }
@@ -149,10 +149,11 @@ const INVERSION_STALL: f64 = 1.0 / 16.0;
 const ARMIJO: f64 = 1e-4;
 /// Largest relative change of any target area within one stage of a relaxation (see [`relax`]).
 pub const STAGE_AREA_STEP: f64 = 1.0;
-/// Most stages of a staged relaxation; a stage that does not halve the worst relative area error
-/// ends it too (neither happens for foams the scene limits allow: the widest, spread 2, takes a
-/// handful).
-const MAX_STAGES: usize = 64;
+/// Most stages of a staged relaxation. Each stage moves the targets by at most
+/// [`STAGE_AREA_STEP`] of a target, so the worst relative error falls by about that much per
+/// stage; one that falls by less than half of it, or a relaxation that has used its Newton steps,
+/// ends the staging too (a bidisperse foam of ratio 100 starts about 20 off and takes about 20).
+const MAX_STAGES: usize = 1000;
 /// Steps without halving the area residual after which it counts as round-off...
 const STALE_STEPS: usize = 3;
 /// ...if it is within this factor of the area tolerance.
@@ -324,8 +325,9 @@ fn relax_in_stages(
         if worst <= STAGE_AREA_STEP {
             break;
         }
-        if stages >= MAX_STAGES || !(worst < 0.5 * last_worst) {
-            return Err(SolverError::Staging { stages, worst });
+        let stalled = !(worst <= last_worst - 0.5 * STAGE_AREA_STEP);
+        if stages >= MAX_STAGES || steps >= opts.max_newton_steps || stalled {
+            return Err(SolverError::Staging { stages, steps, worst });
         }
         last_worst = worst;
         let s = STAGE_AREA_STEP / worst;
