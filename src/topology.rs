@@ -474,14 +474,6 @@ pub fn plan_foot_on(net: &Network, g: FilmId) -> Option<FootOnPlan> {
 /// The foot of `g` slides onto the boundary: `v` and `g` go, `a` and `b` end on the boundary
 /// either side of the old foot (`a` on L's side), and the boundary between them becomes T's
 /// contact, of length `new_length`.
-/// A film that now ends on the obstacle keeps the arc it had to its free end; at a tip of high
-/// curvature that arc can cut into the outline, a state no step can leave (the line search
-/// refuses every film inside the obstacle): such a film starts straight instead, or as little
-/// bent as keeps it clear, and the relaxation after the change bends it again.
-fn straighten_if_inside(net: &mut Network, film: FilmId) {
-    net.bend_clear_of_obstacle(film);
-}
-
 pub fn apply_foot_on(net: &mut Network, t: &FootOnPlan, new_length: f64) {
     let anchor = net.vertices[t.w].anchor;
     let boundary = anchor.boundary().expect("planned on a boundary");
@@ -513,8 +505,12 @@ pub fn apply_foot_on(net: &mut Network, t: &FootOnPlan, new_length: f64) {
     reattach(net, t.a, t.v, t.w, far_a);
     reattach(net, t.b, t.v, t.v, far_b);
     if matches!(anchor, Anchor::Obstacle { .. }) {
-        straighten_if_inside(net, t.a);
-        straighten_if_inside(net, t.b);
+        // A film that now ends on the obstacle keeps the arc it had to its free end; at a tip of
+        // high curvature that arc can cut into the outline, a state no step can leave (the line
+        // search refuses every film inside the obstacle): it starts straight instead, or as
+        // little bent as keeps it clear, and the relaxation after the change bends it again.
+        net.bend_clear_of_obstacle(t.a);
+        net.bend_clear_of_obstacle(t.b);
     }
     // L's contact started at w: it still does (w moved within its frame). R's contact ended at
     // w: it now ends at v, placed in w's frame, so its shift is unchanged.

@@ -682,8 +682,8 @@ pub(crate) fn check_frame(
                 }
                 // The film lies within `half + bulge` of its chord's midpoint: when the outline
                 // is farther than that from a midpoint outside it, the film cannot enter.
-                let s_mid = o.nearest(mid);
-                if o.depth(mid) == 0.0 && g::norm(g::sub(o.point(s_mid), mid)) > half + bulge {
+                let (depth, distance) = o.depth_and_distance(mid);
+                if depth == 0.0 && distance > half + bulge {
                     continue;
                 }
                 let depth = (1..FILM_SAMPLES)

@@ -273,9 +273,15 @@ impl Outline {
     /// How deep `p` lies inside the outline: the distance to its nearest point when `p` is on the
     /// inner side of the outward normal there, else 0.
     pub fn depth(&self, p: P) -> f64 {
+        self.depth_and_distance(p).0
+    }
+
+    /// [`Outline::depth`] and the distance of `p` to the outline, from one nearest-point search.
+    pub fn depth_and_distance(&self, p: P) -> (f64, f64) {
         let s = self.nearest(p);
-        let d = dot(sub(p, self.point(s)), self.normal(s));
-        if d < 0.0 { norm(sub(p, self.point(s))) } else { 0.0 }
+        let q = self.point(s);
+        let distance = norm(sub(p, q));
+        (if dot(sub(p, q), self.normal(s)) < 0.0 { distance } else { 0.0 }, distance)
     }
 
     /// A radius about `c` that the whole outline lies within (a segment's farther end, an arc's
