@@ -14,7 +14,8 @@ pub mod forces;
 pub mod generate;
 pub mod geometry;
 pub mod network;
-pub mod output;
+/// Output files (shared with foamreplay): see the crate's documentation.
+pub use foamfiles as output;
 pub mod push;
 pub mod recording;
 pub mod run;

@@ -100,9 +100,16 @@ fn relax_small_scene_json() {
     for key in ["energy_per_bubble", "pressure_min", "pressure_max", "generation_seconds", "relaxation_seconds"] {
         assert!(v[key].as_f64().is_some_and(f64::is_finite), "{key}: {}", v[key]);
     }
-    for key in ["vertex_angle", "wall_angle", "laplace", "area"] {
-        assert!(v["residuals"][key].as_f64().is_some_and(f64::is_finite), "residuals.{key}: {}", v["residuals"][key]);
+    // At equilibrium to the solver's default tolerances (force 1e-10 in units of gamma, area
+    // 1e-13 relative): an angle is off by about the force residual over gamma, the Laplace
+    // residual (relative to the largest pressure) by about the force residual over a film's
+    // chord and pressure; each bound leaves a factor of 10 or more.
+    for (key, bound) in [("vertex_angle", 1e-9), ("wall_angle", 1e-9), ("laplace", 1e-8), ("area", 1e-12)] {
+        let r = v["residuals"][key].as_f64().unwrap_or(f64::NAN);
+        assert!(r.abs() <= bound, "residuals.{key}: {r:e} beyond {bound:e}");
     }
+    assert!(v["force_residual"].as_f64().is_some_and(|r| r <= 1e-10), "{}", v["force_residual"]);
+    assert!(v["area_residual"].as_f64().is_some_and(|r| r <= 1e-13), "{}", v["area_residual"]);
     assert!(v["newton_steps"].as_u64().is_some() && v["t1_count"].as_u64().is_some());
 
     // The text report too.
@@ -164,8 +171,9 @@ fn export_evolver_writes_refuses_to_overwrite_and_evolver_loads_it() {
     assert!(!out.status.success() && stderr.contains("x.fe") && !stderr.contains("panicked"), "{stderr}");
     assert!(!missing.exists());
 
-    // Evolver loads the file: one body per bubble, the energy of the 3-chord polygons (within the
-    // chord error of foamflow's arc energy, far below 1%).
+    // Evolver loads the file: one body per bubble, and the energy of the 3-chord polygons that
+    // foamflow exports, to round-off (1e-13 relative: Evolver sums the same chord lengths), which
+    // lies below foamflow's arc energy by the chord error.
     if !common::evolver_available_or_skip("export_evolver (Evolver loads the datafile)") {
         return;
     }
@@ -181,8 +189,14 @@ fn export_evolver_writes_refuses_to_overwrite_and_evolver_loads_it() {
     assert_eq!(reps.len(), 1, "{log}");
     assert_eq!(reps[0].areas.len(), 30);
     assert!(reps[0].areas.iter().all(|a| *a > 0.0), "{:?}", reps[0].areas);
-    let rel = (reps[0].energy - ours).abs() / ours;
-    assert!(rel < 1e-2, "Evolver energy {} vs foamflow {ours}", reps[0].energy);
+    let source = foamflow::run::load_scene(Some(&small_scene()), foamflow::run::Embedded::Default).unwrap();
+    let foam = foamflow::run::relax::relax_scene(&source.scene, &source.name).unwrap();
+    // The command prints 13 significant digits of the same relaxation.
+    assert!((foam.report.energy - ours).abs() <= 1e-12 * ours, "library {} vs command {ours}", foam.report.energy);
+    let polygons = foamflow::evolver::polygonal_energy(&foam.net, 3);
+    let e = reps[0].energy;
+    assert!((e - polygons).abs() <= 1e-13 * polygons, "Evolver energy {e} vs the exported polygons' {polygons}");
+    assert!(polygons < ours && ours - polygons < 1e-2 * ours, "chord error: polygons {polygons}, arcs {ours}");
 }
 
 #[test]
@@ -307,7 +321,9 @@ fn run_small_flow_json_has_the_fields() {
         assert_eq!(s["forces"][q]["count"].as_u64(), Some(3));
     }
     assert!(s["forces"]["drag"]["mean"].as_f64().unwrap() > 0.0, "the foam pushes the obstacle downstream");
-    assert!(s["momentum"]["max_abs"].as_f64().is_some_and(f64::is_finite), "{}", s["momentum"]);
+    // The momentum balance (docs/physics.md) holds to round-off: about 1e-15 on this foam, far
+    // below the force tolerance of 1e-10 that bounds it.
+    assert!(s["momentum"]["max_abs"].as_f64().is_some_and(|m| m <= 1e-10), "{}", s["momentum"]);
     for key in ["t1", "foot_on", "foot_off"] {
         assert!(s["topology"][key].as_u64().is_some(), "topology.{key}");
     }

@@ -562,6 +562,42 @@ fn an_existing_recording_is_not_overwritten_without_force() {
     assert!(!dir.join("s.mcap").exists());
 }
 
+/// Recording changes nothing of the run: the report of a recorded run equals that of a
+/// `--no-record` one (wall times aside), and the recorded forces are the report's.
+#[test]
+fn a_recorded_run_reports_what_an_unrecorded_one_does() {
+    let dir = fresh_dir("no-record", SCENE);
+    fn without_times(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.retain(|k, _| !k.contains("seconds"));
+                m.values_mut().for_each(without_times);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(without_times),
+            _ => {}
+        }
+    }
+    let report = |args: &[&str]| {
+        let out = succeeds(&dir, &[&["run", "s.toml", "--quiet", "--json"], args].concat());
+        let mut v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        without_times(&mut v);
+        v
+    };
+    let recorded = report(&["-o", "r.mcap"]);
+    let unrecorded = report(&["--no-record"]);
+    assert_eq!(recorded, unrecorded);
+    assert!(!dir.join("s.mcap").exists());
+    // The recorded drags after the transient average to the report's mean (the same sum).
+    let rec = Recording::read(&dir.join("r.mcap")).unwrap();
+    let forces: Vec<proto::Forces> = rec.decode("/forces").unwrap();
+    let transient = recorded["summary"]["transient"].as_u64().unwrap() as u32;
+    let drags: Vec<f64> = forces.iter().filter(|f| f.iteration > transient).map(|f| f.drag).collect();
+    assert_eq!(drags.len() as u64, recorded["summary"]["averaged"].as_u64().unwrap());
+    let mean = drags.iter().sum::<f64>() / drags.len() as f64;
+    let reported = recorded["summary"]["forces"]["drag"]["mean"].as_f64().unwrap();
+    assert!((mean - reported).abs() <= 1e-14 * reported.abs(), "recorded {mean} vs reported {reported}");
+}
+
 /// SIGINT (or SIGTERM) sent to the real binary during a run: it stops after the current
 /// iteration, says so, exits with 128 + the signal, and leaves a complete, indexed file.
 #[test]

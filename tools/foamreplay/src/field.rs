@@ -5,7 +5,6 @@
 //! a diverging colour map (the paper's figure 6a/6b).
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 
@@ -208,22 +207,23 @@ impl FieldResult {
         (w as u32, h as u32, rgb)
     }
 
-    pub fn write_png(&self, path: &Path, pixels: usize) -> Result<()> {
+    /// The map as an 8-bit RGB PNG, `pixels` pixels per cell.
+    pub fn png(&self, pixels: usize) -> Result<Vec<u8>> {
         let (w, h, rgb) = self.to_rgb(pixels);
-        write_png(path, w, h, &rgb)
+        png_bytes(w, h, &rgb)
     }
 }
 
-/// Writes an 8-bit RGB PNG.
-pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
-    let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+/// Encodes an 8-bit RGB PNG.
+pub fn png_bytes(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, w, h);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().with_context(|| format!("cannot write {}", path.display()))?;
-    writer.write_image_data(rgb).with_context(|| format!("cannot write {}", path.display()))?;
-    writer.finish().with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    let mut writer = encoder.write_header().context("cannot encode the PNG")?;
+    writer.write_image_data(rgb).context("cannot encode the PNG")?;
+    writer.finish().context("cannot encode the PNG")?;
+    Ok(bytes)
 }
 
 #[cfg(test)]

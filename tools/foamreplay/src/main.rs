@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 
 use foamreplay::field::{FieldOptions, field};
@@ -93,13 +93,6 @@ fn main() -> ExitCode {
     }
 }
 
-fn refuse_overwrite(path: &Path, force: bool) -> Result<()> {
-    if path.exists() && !force {
-        bail!("{} exists; use --force to overwrite it", path.display());
-    }
-    Ok(())
-}
-
 fn warn_incomplete(status: &series::ReadStatus, file: &Path, what: &str) {
     if !status.complete() {
         eprintln!("warning: {}: {}", file.display(), series::describe(status, what));
@@ -112,10 +105,17 @@ fn run(cli: Cli) -> Result<()> {
             if frame_step == 0 {
                 bail!("--frame-step must be at least 1");
             }
-            let target = match (save, connect) {
+            // A save is written under a temporary name beside the output and put in place once
+            // the viewer's stream has been flushed, holding the output's name meanwhile.
+            let mut saving = None;
+            let target = match (&save, connect) {
                 (Some(path), _) => {
-                    refuse_overwrite(&path, force)?;
-                    Target::Save(path)
+                    let lock = foamfiles::OutputLock::acquire(path)?;
+                    foamfiles::refuse_existing(path, force)?;
+                    let tmp = foamfiles::Temporary::new(path, "tmp")?;
+                    let target = Target::Save(tmp.path().to_path_buf());
+                    saving = Some((lock, tmp));
+                    target
                 }
                 (None, Some(url)) => Target::Connect(url),
                 (None, None) => Target::Spawn,
@@ -123,6 +123,9 @@ fn run(cli: Cli) -> Result<()> {
             let mcap = McapFile::open(&file)?;
             let start = std::time::Instant::now();
             let sent = view::view(&mcap, &Options { target, frame_step })?;
+            if let (Some(path), Some((_lock, tmp))) = (&save, saving) {
+                tmp.place(path, force)?;
+            }
             warn_incomplete(&sent.series_status, &file, "all topics");
             if sent.frames_status != sent.series_status {
                 warn_incomplete(&sent.frames_status, &file, "frames");
@@ -163,14 +166,15 @@ fn run(cli: Cli) -> Result<()> {
             });
             let csv_path = PathBuf::from(format!("{}.csv", prefix.display()));
             let png_path = PathBuf::from(format!("{}.png", prefix.display()));
-            refuse_overwrite(&csv_path, force)?;
-            refuse_overwrite(&png_path, force)?;
+            // Checked before the averaging, and again as each file is written.
+            foamfiles::refuse_existing(&csv_path, force)?;
+            foamfiles::refuse_existing(&png_path, force)?;
             let mcap = McapFile::open(&file)?;
             let result = field(&mcap, &FieldOptions { transient, nx, ny, pixels })?;
             warn_incomplete(&result.status, &file, "frames");
-            std::fs::write(&csv_path, result.to_csv())
-                .with_context(|| format!("cannot write {}", csv_path.display()))?;
-            result.write_png(&png_path, pixels)?;
+            let png = result.png(pixels)?;
+            foamfiles::write_new(&csv_path, result.to_csv().as_bytes(), force)?;
+            foamfiles::write_new(&png_path, &png, force)?;
             eprintln!(
                 "averaged {} frames (iterations {}..={}, after the transient {}) on a {}x{} grid; colour scale +-{:.4}; wrote {} and {}",
                 result.grid.frames,

@@ -424,3 +424,55 @@ fn field_refuses_maps_beyond_its_bounds() {
         assert!(!dir.join("out.csv").exists() && !dir.join("out.png").exists(), "{args:?}: an output was written");
     }
 }
+
+/// `field` and `view --save` write as foamflow does: nothing but a regular file is replaced, even
+/// with `--force`; a second writer of a name is refused while the first holds its lock; a
+/// finished output leaves no temporary file beside it.
+#[test]
+fn outputs_replace_only_regular_files_and_have_one_writer() {
+    let (dir, path, prefix) = field_input("field-rules");
+    let mcap = path.to_str().unwrap();
+    let field = |prefix: &std::path::Path| {
+        foamreplay().args(["field", mcap, "--nx", "10", "--force", "-o", prefix.to_str().unwrap()]).output().unwrap()
+    };
+    let save = |rrd: &std::path::Path| {
+        foamreplay().args(["view", mcap, "--force", "--save", rrd.to_str().unwrap()]).output().unwrap()
+    };
+    // A directory and a symbolic link where the outputs go.
+    std::fs::create_dir(dir.join("out.png")).unwrap();
+    let target = dir.join("kept.txt");
+    std::fs::write(&target, b"kept").unwrap();
+    std::os::unix::fs::symlink(&target, dir.join("run.rrd")).unwrap();
+    let out = field(&prefix);
+    let stderr = text(&out).1;
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("out.png` exists and is a directory"), "{stderr}");
+    assert!(!dir.join("out.csv").exists(), "the CSV was written before the PNG was refused");
+    let out = save(&dir.join("run.rrd"));
+    let stderr = text(&out).1;
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("run.rrd` exists and is a symbolic link"), "{stderr}");
+    assert_eq!(std::fs::read(&target).unwrap(), b"kept");
+
+    // A writer holding the name: both commands are refused, naming the lock.
+    let other = dir.join("other");
+    let rrd = dir.join("other.rrd");
+    {
+        let _csv = foamfiles::OutputLock::acquire(&dir.join("other.csv")).unwrap();
+        let _rrd = foamfiles::OutputLock::acquire(&rrd).unwrap();
+        for (out, name) in [(field(&other), "other.csv"), (save(&rrd), "other.rrd")] {
+            let stderr = text(&out).1;
+            assert_eq!(out.status.code(), Some(1), "{stderr}");
+            assert!(stderr.contains(&format!(".{name}.lock")) && stderr.contains("another process"), "{stderr}");
+        }
+    }
+    // Released: both succeed, and only the outputs are left.
+    assert!(field(&other).status.success() && save(&rrd).status.success());
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("other") || n.starts_with('.'))
+        .collect();
+    names.sort();
+    assert_eq!(names, ["other.csv", "other.png", "other.rrd"]);
+}

@@ -1,8 +1,10 @@
-//! How the commands write their output files: an existing file is refused unless forced, and a
-//! file is made under a temporary name in its own directory and renamed into place, so that no
-//! half-written file is ever left under the name the user asked for. Nothing but a regular file
-//! is ever replaced, forced or not (not a symbolic link, a device such as `/dev/null`, a
-//! directory or a pipe).
+//! How foamflow's and foamreplay's commands write their output files:
+//! - an existing file is refused unless forced;
+//! - nothing but a regular file is ever replaced, forced or not (not a symbolic link, a device
+//!   such as `/dev/null`, a directory or a pipe);
+//! - a file is made under a temporary name in its own directory and put in place when it is
+//!   finished, so that no half-written file is ever left under the name the user asked for;
+//! - one writer per name: a second process writing the same output is refused ([`OutputLock`]).
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -96,39 +98,61 @@ pub fn temporary_path(path: &Path, purpose: &str) -> Result<PathBuf, OutputError
     Ok(dir.join(name))
 }
 
-/// Write `bytes` to `path` through a temporary file renamed into place. Without `force` an
-/// existing `path` is an error (checked atomically where the file system has hard links).
+/// Write `bytes` to `path` through a temporary file put in place with [`place`], holding the
+/// output's lock meanwhile.
 pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), OutputError> {
     let _lock = OutputLock::acquire(path)?;
     refuse_existing(path, force)?;
-    let tmp = temporary_path(path, "tmp")?;
-    let result = (|| {
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-            .map_err(|e| OutputError::CreateTemporary(tmp.clone(), e))?;
-        f.write_all(bytes).and_then(|()| f.sync_all()).map_err(|e| OutputError::Write(tmp.clone(), e))?;
-        drop(f);
+    let tmp = Temporary::new(path, "tmp")?;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(tmp.path())
+        .map_err(|e| OutputError::CreateTemporary(tmp.path().to_path_buf(), e))?;
+    f.write_all(bytes).and_then(|()| f.sync_all()).map_err(|e| OutputError::Write(tmp.path().to_path_buf(), e))?;
+    drop(f);
+    tmp.place(path, force)
+}
+
+/// A temporary file beside an output ([`temporary_path`]), removed when dropped: an error or a
+/// panic on the way leaves nothing behind, and once put in place only the output's name remains.
+#[derive(Debug)]
+pub struct Temporary {
+    path: PathBuf,
+}
+
+impl Temporary {
+    /// The name only: the caller (or a library it hands the name to) creates the file.
+    pub fn new(output: &Path, purpose: &str) -> Result<Temporary, OutputError> {
+        Ok(Temporary { path: temporary_path(output, purpose)? })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Put the finished file at `path`: without `force` an existing `path` is an error (checked
+    /// atomically where the file system has hard links); nothing but a regular file is replaced.
+    pub fn place(self, path: &Path, force: bool) -> Result<(), OutputError> {
         if force {
-            return std::fs::rename(&tmp, path).map_err(|e| OutputError::Rename(tmp.clone(), e));
+            return replace(&self.path, path);
         }
         // No clobbering: a hard link fails if `path` exists (also if it appeared meanwhile).
-        match std::fs::hard_link(&tmp, path) {
-            Ok(()) => {
-                let _ = std::fs::remove_file(&tmp);
-                Ok(())
-            }
+        match std::fs::hard_link(&self.path, path) {
+            Ok(()) => Ok(()),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(OutputError::Exists(path.to_path_buf())),
-            Err(_) if path.exists() => Err(OutputError::Exists(path.to_path_buf())),
+            Err(_) if std::fs::symlink_metadata(path).is_ok() => Err(OutputError::Exists(path.to_path_buf())),
             // No hard links on this file system: fall back to a rename.
-            Err(_) => std::fs::rename(&tmp, path).map_err(|e| OutputError::Rename(tmp.clone(), e)),
+            Err(_) => std::fs::rename(&self.path, path).map_err(|e| OutputError::Rename(self.path.clone(), e)),
         }
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
     }
-    result
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        // After a rename there is nothing left to remove; after a hard link, the extra name.
+        let _ = std::fs::remove_file(&self.path);
+    }
 }
 
 /// An exclusive hold on an output's name for the life of its writer: the advisory lock of
@@ -236,6 +260,28 @@ mod tests {
         assert_eq!(std::fs::read(&path).unwrap(), b"one");
         write_new(&path, b"two", true).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file is left");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_temporary_file_never_outlives_its_writer() {
+        let dir = std::env::temp_dir().join(format!("foamfiles-temporary-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.rrd");
+        // Dropped unplaced (a failed writer): gone.
+        let tmp = Temporary::new(&path, "tmp").unwrap();
+        std::fs::write(tmp.path(), b"half").unwrap();
+        drop(tmp);
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+        // Placed: only the output is left; placed again without force: refused, output kept.
+        for (bytes, force) in [(&b"one"[..], false), (b"two", false), (b"three", true)] {
+            let tmp = Temporary::new(&path, "tmp").unwrap();
+            std::fs::write(tmp.path(), bytes).unwrap();
+            let placed = tmp.place(&path, force);
+            assert_eq!(placed.is_ok(), bytes != b"two", "{placed:?}");
+        }
+        assert_eq!(std::fs::read(&path).unwrap(), b"three");
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file is left");
         std::fs::remove_dir_all(&dir).unwrap();
     }
