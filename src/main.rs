@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 use foamflow::check::{Options as CheckOptions, Thresholds};
 use foamflow::flow::IterationRecord;
 use foamflow::output;
-use foamflow::run::resume::{Resumed, Settled};
+use foamflow::run::resume::{Resumed, Resumption, Settled};
 use foamflow::run::{self, Embedded, Iterated, Observer, Outcome, RecordTo, RelaxSummary, Run, Stop, relax};
 use foamflow::scene::{self, Topic};
 use indicatif::{ProgressBar, ProgressState, ProgressStyle};
@@ -374,51 +374,80 @@ fn run_flow(
     let done = run.iterate(&mut progress, &stop);
     progress.clear();
     let recording = run.recording().map(Path::to_path_buf);
-    let code = finish(json, run, done)?;
+    let code = finish(json, run, done, None)?;
     match recording {
         Some(path) if check && code == ExitCode::SUCCESS => check_after(&path).map(|()| code),
         _ => Ok(code),
     }
 }
 
-/// Print the report of a run (or of a resumed one), close its recording, and tell how it
-/// ended: the exit status is 0 for a complete run, 1 for a failure, 128 + the signal for an
-/// interrupted one.
-fn finish(json: bool, run: Run, done: Iterated) -> Result<ExitCode> {
+/// Print the report of a run (or of a resumed one), close its recording (a resumed run's
+/// replaces the file it continues only if it got as far), say what became of the recording, and
+/// tell how the run ended: the exit status is 0 for a complete run, 1 for a failure, 128 + the
+/// signal for an interrupted one.
+fn finish(json: bool, run: Run, done: Iterated, resumption: Option<&Resumption>) -> Result<ExitCode> {
     let outcome = run.outcome(done);
     if let Some(note) = &outcome.note {
         eprintln!("note: {note}");
     }
-    print_report(json, &outcome.report, |out| outcome.report.write_text(out))?;
+    // The recording is closed and settled even if the report cannot be printed.
+    let printed = print_report(json, &outcome.report, |out| outcome.report.write_text(out));
     let recording = run.recording().map(Path::to_path_buf);
-    let busy = run.close(&outcome)?;
-    if let (Some(path), Some(busy)) = (&recording, busy) {
-        eprintln!("recorded to {} ({:.3} s of the run spent recording)", path.display(), busy.as_secs_f64());
-    }
+    let iteration = run.flow.iteration();
+    let closed = run.close(&outcome);
+    let settled = resumption.map(|r| r.settle(iteration)).transpose()?;
+    let busy = closed?;
+    printed?;
     let Outcome { failure, interrupted, summary_error, .. } = outcome;
+    if let Some((_, message)) = &interrupted {
+        eprintln!("foamflow: {message}");
+    }
+    if let Some(path) = &recording {
+        let stopped = failure.is_some() || interrupted.is_some();
+        say_what_became_of(path, busy, settled.zip(resumption), iteration, stopped);
+    }
     match (failure, interrupted, summary_error) {
-        (Some(e), _, _) => {
-            if let Some(path) = &recording {
-                eprintln!(
-                    "the recording is closed; `foamflow resume {}` retries from its last checkpoint",
-                    path.display()
-                );
-            }
-            Err(e.into())
-        }
-        (None, Some((sig, message)), _) => {
-            eprintln!("foamflow: {message}");
-            if let Some(path) = &recording {
-                eprintln!(
-                    "foamflow: the recording {} is closed (summary and index written); continue with `foamflow resume {}`",
-                    path.display(),
-                    path.display()
-                );
-            }
-            Ok(ExitCode::from((128 + sig) as u8))
-        }
+        (Some(e), _, _) => Err(e.into()),
+        (None, Some((sig, _)), _) => Ok(ExitCode::from((128 + sig) as u8)),
         (None, None, Some(e)) => Err(anyhow::Error::new(e).context("no summary of the run")),
         (None, None, None) => Ok(ExitCode::SUCCESS),
+    }
+}
+
+/// What became of the recording `path` of a run that ended at `iteration` (and, for a resumed
+/// run, of the file it continues), on stderr: one account, so that it never says both that the
+/// file holds the run and that it is unchanged.
+fn say_what_became_of(
+    path: &Path,
+    busy: Option<std::time::Duration>,
+    resumed: Option<(Settled, &Resumption)>,
+    iteration: usize,
+    stopped: bool,
+) {
+    let shown = path.display();
+    match resumed {
+        Some((Settled::Unchanged, r)) => {
+            eprintln!(
+                "`{shown}` is unchanged: the resumed run stopped at iteration {iteration}, before the {} the file already \
+                 holds; `foamflow resume {shown}` starts again from its checkpoint at iteration {}",
+                r.reached, r.from
+            );
+            return;
+        }
+        Some((Settled::Nothing, _)) => return,
+        _ => {}
+    }
+    if let Some(busy) = busy {
+        eprintln!("recorded to {shown} ({:.3} s of the run spent recording)", busy.as_secs_f64());
+    }
+    if matches!(resumed, Some((Settled::Replaced, _))) {
+        eprintln!("`{shown}` now holds the resumed run, to iteration {iteration}");
+    }
+    if stopped {
+        eprintln!(
+            "foamflow: the recording {shown} is closed (summary and index written); continue with `foamflow resume \
+             {shown}` (from its last checkpoint)"
+        );
     }
 }
 
@@ -446,17 +475,7 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
     if let Some(first) = mismatches.first() {
         eprintln!("warning: {} regenerated messages differ from the recorded ones (first: {first})", mismatches.len());
     }
-    let iteration = run.flow.iteration();
-    let code = finish(json, run, done);
-    // The resumed file replaces the original only if it has everything the original had.
-    match resumption.settle(iteration)? {
-        Settled::Replaced => eprintln!("`{}` now holds the resumed run", file.display()),
-        Settled::Unchanged => {
-            eprintln!("`{}` is unchanged (the resumed run stopped before reaching iteration {reached})", file.display())
-        }
-        Settled::Nothing => {}
-    }
-    code
+    finish(json, run, done, Some(&resumption))
 }
 
 fn dispatch(cli: Cli) -> Result<ExitCode> {

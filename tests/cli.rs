@@ -461,13 +461,29 @@ fn every_bound_one_past_its_limit_is_refused() {
         (
             "tolerance",
             obstacle("{ kind = \"ellipse\", aspect = 2.0, tolerance = 1e-9 }", ""),
-            "obstacle.shape.tolerance = 0.000000001: must be between 1e-8 and 0.1",
+            "obstacle.shape.tolerance = 1e-9: must be between 1e-8 and 0.1",
         ),
         (
             "growth",
             obstacle("{ kind = \"circle\" }", "growth_steps = 1001\n"),
             "obstacle.growth_steps = 1001: at most 1000 growth steps",
         ),
+        (
+            "aspect",
+            obstacle("{ kind = \"ellipse\", aspect = 50.5 }", ""),
+            "obstacle.shape.aspect = 50.5: must be between 1 and 50",
+        ),
+        (
+            "incidence",
+            obstacle("{ kind = \"circle\" }", "incidence_degrees = -360.5\n"),
+            "obstacle.incidence_degrees = -360.5: must be between -360 and 360",
+        ),
+        (
+            "long",
+            SMALL.replace("length = 0.3", "length = 100001"),
+            "channel.length = 100001: must be between 0.0001 and",
+        ),
+        ("narrow", SMALL.replace("width = 0.24", "width = 9e-5"), "channel.width = 9e-5: must be between 0.0001 and"),
     ];
     for (name, text, expected) in cases {
         let path = scene_file(&format!("bound-{name}.toml"), &text);
@@ -481,5 +497,90 @@ fn every_bound_one_past_its_limit_is_refused() {
     {
         let e = relax_fails(Path::new("/dev/zero"), false);
         assert!(e.contains("`/dev/zero` is larger than 1048576 bytes"), "{e}");
+    }
+}
+
+/// Every refused scene is blamed on its real cause (issue 14): the key, the value as written (in
+/// exponent form when huge or tiny) and the limit, never a key or defect it merely leads to.
+#[test]
+fn every_error_names_its_real_cause() {
+    let obstacle = |channel: &str, shape: &str, extra: &str| {
+        format!(
+            "{channel}[foam]\nbubbles = 30\n[obstacle]\nshape = {shape}\narea_ratio = 2.0\n{extra}\
+             [run]\niterations = 2\ntransient = 0\n"
+        )
+    };
+    let channel = "[channel]\nlength = 0.3\nwidth = 0.24\n";
+    let circle = "{ kind = \"circle\" }";
+    // A smooth figure eight: a segment down-right through the origin, three quarters of the unit
+    // circle about (sqrt 2, 0) counter-clockwise, a segment down-left through the origin, three
+    // quarters of the circle about (-sqrt 2, 0) clockwise. Tangent-continuous and closed, its
+    // signed area is 0: the loops turn opposite ways.
+    let (h, c) = (std::f64::consts::FRAC_1_SQRT_2, std::f64::consts::SQRT_2);
+    let eight = format!(
+        "{{ kind = \"custom\", pieces = [\
+         {{ segment = {{ from = [{m}, {h}], to = [{h}, {m}] }} }}, \
+         {{ arc = {{ centre = [{c}, 0.0], radius = 1.0, start_degrees = -135.0, sweep_degrees = 270.0 }} }}, \
+         {{ segment = {{ from = [{h}, {h}], to = [{m}, {m}] }} }}, \
+         {{ arc = {{ centre = [{mc}, 0.0], radius = 1.0, start_degrees = -45.0, sweep_degrees = -270.0 }} }}] }}",
+        m = -h,
+        mc = -c
+    );
+    let cases: [(&str, String, &str, &[&str]); 7] = [
+        (
+            "length",
+            obstacle("[channel]\nlength = 1e300\nwidth = 0.24\n", circle, ""),
+            "channel.length = 1e300: must be between 0.0001 and 100000",
+            &["obstacle", "non-finite"],
+        ),
+        (
+            "width",
+            obstacle("[channel]\nlength = 0.3\nwidth = 1e-300\n", circle, ""),
+            "channel.width = 1e-300: must be between 0.0001 and 100000",
+            &["obstacle", "intersect", "crosses"],
+        ),
+        (
+            "incidence",
+            obstacle(channel, circle, "incidence_degrees = 1e300\n"),
+            "obstacle.incidence_degrees = 1e300: must be between -360 and 360",
+            &["centre", "does not fit"],
+        ),
+        (
+            "aspect",
+            obstacle(channel, "{ kind = \"ellipse\", aspect = 1e12 }", ""),
+            "obstacle.shape.aspect = 1e12: must be between 1 and 50",
+            &["open chain", "cannot build"],
+        ),
+        (
+            "figure-eight",
+            obstacle(channel, &eight, ""),
+            "cannot build the outline: the chain crosses itself: piece 0 meets piece 2 at (",
+            &["clockwise", "signed area"],
+        ),
+        (
+            // An obstacle 1e-152 across cannot be placed at a centre of 0.15: its area is to
+            // blame, not its (valid) shape.
+            "tiny-obstacle",
+            obstacle(channel, circle, "").replace("area_ratio = 2.0", "area_ratio = 1e-300"),
+            "obstacle.area_ratio = 1e-300: the outline builds at unit area but not at area_ratio * A_b = 2.",
+            &["obstacle.shape"],
+        ),
+        (
+            "centre-outside",
+            obstacle(channel, circle, "centre = [1e300, 0.1]\n"),
+            "obstacle.centre = [1e300, 0.1]: must lie inside the channel (0, 0.3) x (0, 0.24)",
+            &["obstacle.shape", "obstacle.area_ratio"],
+        ),
+    ];
+    for (name, text, expected, wrong) in cases {
+        let path = scene_file(&format!("cause-{name}.toml"), &text);
+        let e = relax_fails(&path, false);
+        assert!(
+            e.contains(expected) && e.contains(&format!("cause-{name}.toml")),
+            "{name}: expected `{expected}` in {e}"
+        );
+        for w in wrong {
+            assert!(!e.contains(w), "{name}: `{w}` is no cause here: {e}");
+        }
     }
 }

@@ -705,3 +705,106 @@ fn laplaces_law_holds_on_every_film_with_the_seam_jump() {
     }
     assert!(seam_films >= 12, "every frame has seam films ({seam_films})");
 }
+
+/// `src` with its `/run` message passed through `edit`, written to `dst` in chunks of 16 kB.
+fn with_run_info(src: &Path, dst: &Path, edit: impl Fn(&mut proto::RunInfo)) {
+    common::recordings::rewrite_in_chunks(src, dst, Some(16 << 10), |m| {
+        if m.topic == "/run" {
+            let mut info = proto::RunInfo::decode(&m.data[..]).unwrap();
+            edit(&mut info);
+            m.data = info.encode_to_vec();
+        }
+        true
+    });
+}
+
+/// A resume blames what is wrong with the file itself (issue 14): the scene text recorded in it,
+/// not the scene file on disk (valid, and not read); and a file holding more iterations than its
+/// run asked for, without naming an `--iterations` nobody gave.
+#[test]
+fn a_resume_error_names_its_real_cause() {
+    let (path, _) = recorded("resume-causes");
+    let dir = path.parent().unwrap().to_path_buf();
+    with_run_info(&path, &dir.join("bad-scene.mcap"), |info| {
+        info.scene_toml = info.scene_toml.replace("bubbles = 100", "bubbles = 1");
+    });
+    let e = fails(&dir, &["resume", "bad-scene.mcap", "--quiet"]);
+    assert!(e.contains("cannot resume `bad-scene.mcap`: the scene recorded in it"), "{e}");
+    assert!(e.contains("scene `<scene recorded in bad-scene.mcap>`: foam.bubbles = 1: need at least 2 bubbles"), "{e}");
+    assert!(!e.contains("scene `s.toml`"), "the valid scene file is blamed: {e}");
+
+    // 24 iterations where the `/run` message asks for 10, cut short as by a kill.
+    with_run_info(&path, &dir.join("long.mcap"), |info| info.iterations = 10);
+    let bytes = std::fs::read(dir.join("long.mcap")).unwrap();
+    let cut = &bytes[..bytes.len() * 9 / 10];
+    let held = Recording::from_bytes(cut).unwrap();
+    let reached = held.messages.iter().map(|m| m.iteration()).max().unwrap();
+    assert!(!held.complete && reached > 10 && held.topic("/checkpoint").next().is_some(), "reached {reached}");
+    std::fs::write(dir.join("long.mcap"), cut).unwrap();
+    let e = fails(&dir, &["resume", "long.mcap", "--quiet"]);
+    assert!(e.contains(&format!("`long.mcap` holds {reached} iterations, more than the 10 its run records")), "{e}");
+    assert!(!e.contains("--iterations 10"), "{e}");
+}
+
+/// Send `signal` to the process `id`.
+fn kill(signal: &str, id: u32) {
+    assert!(Command::new("kill").args([&format!("-{signal}"), &id.to_string()]).status().unwrap().success());
+}
+
+/// A resume interrupted before it gets as far as the file it continues leaves the file as it was
+/// and says so, and only that (not also that the recording is closed and holds the run).
+#[test]
+fn a_resume_stopped_early_says_only_that_the_file_is_unchanged() {
+    use std::io::{BufRead, Read};
+    // One checkpoint (at iteration 0): the resume must redo every iteration the file holds.
+    let scene = SCENE
+        .replace("iterations = 24", "iterations = 100000")
+        .replace("checkpoint_every = 5", "checkpoint_every = 100000");
+    let dir = fresh_dir("resume-stopped", &scene);
+    let path = dir.join("s.mcap");
+    let run = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .args(["run", "s.toml", "--quiet"])
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    for _ in 0..600 {
+        if std::fs::metadata(&path).is_ok_and(|m| m.len() > 0) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    kill("INT", run.id());
+    assert_eq!(run.wait_with_output().unwrap().status.code(), Some(130));
+    let reached = Recording::read(&path).unwrap().topic("/solver").count();
+    assert!(reached >= 3, "the run did only {reached} iterations");
+    let before = std::fs::read(&path).unwrap();
+
+    let mut resume = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .args(["resume", "s.mcap"])
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Interrupted as soon as its iterations begin.
+    let mut stderr = std::io::BufReader::new(resume.stderr.take().unwrap());
+    let mut text = String::new();
+    while stderr.read_line(&mut text).unwrap() > 0 {
+        if text.contains("resuming `s.mcap`") {
+            kill("INT", resume.id());
+            break;
+        }
+    }
+    stderr.read_to_string(&mut text).unwrap();
+    assert_eq!(resume.wait().unwrap().code(), Some(130), "{text}");
+    let said = "`s.mcap` is unchanged: the resumed run stopped at iteration";
+    assert!(text.contains(said) && text.contains(&format!("before the {reached} the file already holds")), "{text}");
+    for wrong in ["is closed (summary and index written)", "now holds", "recorded to"] {
+        assert!(!text.contains(wrong), "`{wrong}` contradicts `unchanged`: {text}");
+    }
+    assert!(std::fs::read(&path).unwrap() == before, "the file changed");
+    assert!(!std::fs::read_dir(&dir).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains(".resume-")));
+}

@@ -71,9 +71,16 @@ pub enum RunError {
     Panic { what: String, message: String },
     #[error("cannot resume `{}`: {reason}", file.display())]
     Resume { file: PathBuf, reason: String },
-    #[error("cannot resume `{}`: its scene", file.display())]
+    /// The scene text a recording holds (as it was when the run began) no longer passes the
+    /// checks; the scene file it came from is not read.
+    #[error(
+        "cannot resume `{}`: the scene recorded in it (the text of `{scene_name}` when the run began; that file is \
+         not read) is not valid",
+        file.display()
+    )]
     ResumeScene {
         file: PathBuf,
+        scene_name: String,
         #[source]
         source: SceneError,
     },
@@ -84,6 +91,13 @@ pub enum RunError {
     NothingToResume { file: PathBuf, reached: usize },
     #[error("--iterations {requested} is below the {reached} iterations `{}` already holds", file.display())]
     BelowRecorded { file: PathBuf, requested: usize, reached: usize },
+    /// The file holds more iterations than its own `/run` message asks for (no `--iterations`).
+    #[error(
+        "`{}` holds {reached} iterations, more than the {recorded} its run records: nothing to resume (use \
+         --iterations N with N >= {reached} to extend it)",
+        file.display()
+    )]
+    BeyondRecordedRun { file: PathBuf, recorded: usize, reached: usize },
     /// A recording's messages that do not decode.
     #[error("{0}")]
     Records(String),

@@ -67,6 +67,11 @@ pub fn records_from(rec: &Recording, upto: usize, with_obstacle: bool) -> Result
     Ok((out.len() == upto).then_some(out))
 }
 
+/// The name of the scene text a recording holds, in messages (after the embedded scenes' names).
+fn recorded_scene_name(file: &Path) -> String {
+    format!("<scene recorded in {}>", file.display())
+}
+
 /// A recorded run, as far as it got, and its last checkpoint.
 struct Recorded {
     old: Recording,
@@ -90,8 +95,10 @@ impl Recorded {
         if info.command != "run" {
             return Err(format(format!("it records `foamflow {}`, not a run", info.command)));
         }
-        let scene = Scene::from_toml_str(&info.scene_toml, &info.scene_name)
-            .map_err(|source| RunError::ResumeScene { file: file.to_path_buf(), source })?;
+        // Named as the recording's, not as the file it came from: that file may have changed.
+        let scene = Scene::from_toml_str(&info.scene_toml, &recorded_scene_name(file)).map_err(|source| {
+            RunError::ResumeScene { file: file.to_path_buf(), scene_name: info.scene_name.clone(), source }
+        })?;
         let reached = old.messages.iter().map(|m| m.iteration()).max().unwrap_or(0);
         let checkpoints: Vec<proto::Checkpoint> =
             old.decode(Topic::Checkpoint.name()).map_err(|e| format(e.to_string()))?;
@@ -124,7 +131,11 @@ impl Resumed {
             return Err(RunError::NothingToResume { file: file.to_path_buf(), reached });
         }
         if requested < reached {
-            return Err(RunError::BelowRecorded { file: file.to_path_buf(), requested, reached });
+            let file = file.to_path_buf();
+            return Err(match iterations {
+                Some(_) => RunError::BelowRecorded { file, requested, reached },
+                None => RunError::BeyondRecordedRun { file, recorded: requested, reached },
+            });
         }
         let mut spec = scene.flow_spec();
         spec.iterations = requested;

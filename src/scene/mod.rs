@@ -55,6 +55,23 @@ pub const MAX_AREA_RATIO: f64 = 100.0;
 /// relative to its semi-major axis): finer takes arcs without end (1e-300 took 17 s).
 pub const ELLIPSE_TOLERANCE: [f64; 2] = [1e-8, 1e-1];
 
+/// Shortest and longest channel side (`channel.length`, `channel.width`), in length units. The
+/// unit is free, but the solver's tolerances are fixed and it forms products of lengths:
+/// `scenes/small-flow.toml` scaled by s (with its T1 length and push) runs from s = 3e-5 to
+/// 3e6 and fails at 1e-5 (width 3e-6) and 1e7 (length 4e6); at 1e-50 and 1e100 the foam cannot
+/// even be triangulated, at 1e150 its obstacle not built (measured). These limits keep a factor
+/// of about 30 from the failures.
+pub const CHANNEL_EXTENT: [f64; 2] = [1e-4, 1e5];
+
+/// Largest ellipse aspect (semi-major over semi-minor axis): scanned in steps of 0.25 (tolerances
+/// 0.1 and 1e-4), the arcs first fail to close at 87 (then at 93.5, 97.25, 100, ...: `open
+/// chain`), and the finest tolerance, 1e-8, is reached at 50 but not at 70 (measured).
+pub const MAX_ELLIPSE_ASPECT: f64 = 50.0;
+
+/// Largest |obstacle.incidence_degrees|: one full turn either way is every orientation; far
+/// beyond, the turned outline loses its digits (1e300 degrees is no angle at all).
+pub const MAX_INCIDENCE_DEGREES: f64 = 360.0;
+
 /// Largest scene file read (a scene is a few kB; a file of keys of 50 MB used 1.3 GB).
 pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
@@ -110,13 +127,13 @@ pub struct Scene {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Channel {
-    /// Period of the channel in x (the flow direction), in length units. Required; must be
-    /// positive. The paper: 1.
-    #[schemars(extend("exclusiveMinimum" = 0))]
+    /// Period of the channel in x (the flow direction), in length units. Required; from 1e-4 to
+    /// 1e5. The paper: 1.
+    #[schemars(range(min = CHANNEL_EXTENT[0], max = CHANNEL_EXTENT[1]))]
     pub length: f64,
     /// Width of the channel in y, in length units: the walls are at y = 0 and y = width, or, with
-    /// `y_boundary = "periodic"`, the period in y. Required; must be positive. The paper: 0.8.
-    #[schemars(extend("exclusiveMinimum" = 0))]
+    /// `y_boundary = "periodic"`, the period in y. Required; from 1e-4 to 1e5. The paper: 0.8.
+    #[schemars(range(min = CHANNEL_EXTENT[0], max = CHANNEL_EXTENT[1]))]
     pub width: f64,
     /// What bounds the channel in y: `"walls"` (free-slip walls at y = 0 and y = width) or
     /// `"periodic"` (a torus). Default: `"walls"`.
@@ -300,8 +317,9 @@ pub struct Obstacle {
     pub centre: Option<[f64; 2]>,
     /// Angle of incidence: the shape is turned counter-clockwise by this about its centroid, in
     /// degrees (the flow runs along +x). Default: 0 (the paper's; Dollet et al.'s ellipse has its
-    /// largest lift near 45).
+    /// largest lift near 45); from -360 to 360.
     #[serde(default)]
+    #[schemars(range(min = -MAX_INCIDENCE_DEGREES, max = MAX_INCIDENCE_DEGREES))]
     pub incidence_degrees: f64,
     /// Number of steps in which the captured bubble grows to the obstacle's area, each relaxed
     /// with T1s. Default: 10; at least 1.
@@ -412,8 +430,8 @@ pub enum ObstacleShape {
     /// Ellipse with semi-axes `aspect : 1`, long axis along x before incidence (Dollet et al.
     /// 2006, whose lift is largest at 45 degrees incidence), approximated by circular arcs.
     Ellipse {
-        /// Semi-major over semi-minor axis (dimensionless). Required; at least 1.
-        #[schemars(range(min = 1))]
+        /// Semi-major over semi-minor axis (dimensionless). Required; from 1 to 50.
+        #[schemars(range(min = 1, max = MAX_ELLIPSE_ASPECT))]
         aspect: f64,
         /// Largest distance from the arcs to the true ellipse, relative to the semi-major axis.
         /// Default: 1e-4; positive.

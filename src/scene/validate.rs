@@ -1,10 +1,11 @@
 //! The checks of a parsed scene: every impossible value, named by its key path, with the reason.
 
 use super::{
-    Areas, ELLIPSE_TOLERANCE, MAX_AREA_RATIO, MAX_BUBBLES, MAX_GROWTH_STEPS, MAX_LLOYD_STEPS, MAX_SPREAD, Obstacle,
-    ObstacleShape, Scene,
+    Areas, CHANNEL_EXTENT, ELLIPSE_TOLERANCE, MAX_AREA_RATIO, MAX_BUBBLES, MAX_ELLIPSE_ASPECT, MAX_GROWTH_STEPS,
+    MAX_INCIDENCE_DEGREES, MAX_LLOYD_STEPS, MAX_SPREAD, Obstacle, ObstacleShape, Scene,
 };
-use crate::geometry::outline;
+use crate::geometry::Vec2;
+use crate::geometry::outline::{self, Outline};
 use std::fmt;
 
 /// One impossible value in a scene.
@@ -24,6 +25,12 @@ impl fmt::Display for Problem {
     }
 }
 
+/// A number as a reader wants it in a message: plain digits for ordinary magnitudes, the
+/// shortest exponent form for huge and tiny ones (`1e300`, not 301 digits).
+fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) { x.to_string() } else { format!("{x:e}") }
+}
+
 struct Checker {
     problems: Vec<Problem>,
 }
@@ -35,21 +42,21 @@ impl Checker {
 
     fn positive(&mut self, key: &str, x: f64) {
         if !(x.is_finite() && x > 0.0) {
-            self.fail(key, x, "must be a finite positive number");
+            self.fail(key, num(x), "must be a finite positive number");
         }
     }
 
     fn at_least(&mut self, key: &str, x: f64, min: f64) {
         if !(x.is_finite() && x >= min) {
-            self.fail(key, x, &format!("must be a finite number at least {min}"));
+            self.fail(key, num(x), &format!("must be a finite number at least {}", num(min)));
         }
     }
 
-    fn between(&mut self, key: &str, x: f64, min: f64, max: f64) {
-        // Plain digits for ordinary limits, exponents for tiny ones.
-        let show = |v: f64| if v == 0.0 || v.abs() >= 1e-3 { v.to_string() } else { format!("{v:e}") };
+    /// `min <= x <= max`; `why` (if not empty) says where the limits come from.
+    fn between(&mut self, key: &str, x: f64, [min, max]: [f64; 2], why: &str) {
         if !(x >= min && x <= max) {
-            self.fail(key, x, &format!("must be between {} and {}", show(min), show(max)));
+            let why = if why.is_empty() { String::new() } else { format!(" ({why})") };
+            self.fail(key, num(x), &format!("must be between {} and {}{why}", num(min), num(max)));
         }
     }
 }
@@ -58,8 +65,15 @@ impl Scene {
     /// Every impossible value of the scene, in key order; empty when the scene is usable.
     pub fn validate(&self) -> Vec<Problem> {
         let mut c = Checker { problems: Vec::new() };
-        c.positive("channel.length", self.channel.length);
-        c.positive("channel.width", self.channel.width);
+        let extent = "beyond these the solver's fixed tolerances and its products of lengths fail; rescale the \
+                      scene's length unit";
+        for (key, x) in [("channel.length", self.channel.length), ("channel.width", self.channel.width)] {
+            if x.is_finite() && x > 0.0 {
+                c.between(key, x, CHANNEL_EXTENT, extent);
+            } else {
+                c.positive(key, x);
+            }
+        }
 
         let foam = &self.foam;
         if foam.bubbles < 2 {
@@ -73,11 +87,11 @@ impl Scene {
         c.positive("foam.gamma", foam.gamma);
         match foam.areas {
             Areas::Monodisperse {} => {}
-            Areas::Polydisperse { spread } => c.between("foam.areas.spread", spread, 0.0, MAX_SPREAD),
+            Areas::Polydisperse { spread } => c.between("foam.areas.spread", spread, [0.0, MAX_SPREAD], ""),
             Areas::Bidisperse { ratio, large_fraction } => {
-                c.between("foam.areas.ratio", ratio, 1.0, MAX_AREA_RATIO);
+                c.between("foam.areas.ratio", ratio, [1.0, MAX_AREA_RATIO], "");
                 if !(large_fraction > 0.0 && large_fraction < 1.0) {
-                    c.fail("foam.areas.large_fraction", large_fraction, "must be strictly between 0 and 1");
+                    c.fail("foam.areas.large_fraction", num(large_fraction), "must be strictly between 0 and 1");
                 }
             }
         }
@@ -138,7 +152,11 @@ impl Scene {
             | ObstacleShape::Diamond { corner_fraction }
             | ObstacleShape::DiamondCircle { corner_fraction } => {
                 if !(*corner_fraction > 0.0 && *corner_fraction < 0.5) {
-                    c.fail("obstacle.shape.corner_fraction", corner_fraction, "must be strictly between 0 and 0.5");
+                    c.fail(
+                        "obstacle.shape.corner_fraction",
+                        num(*corner_fraction),
+                        "must be strictly between 0 and 0.5",
+                    );
                 }
             }
             ObstacleShape::SymmetricAerofoil { r1, r2, l } => {
@@ -148,8 +166,11 @@ impl Scene {
                 if *l > 0.0 && *l <= (r1 - r2).abs() {
                     c.fail(
                         "obstacle.shape.l",
-                        l,
-                        &format!("must exceed |r1 - r2| = {} (else one circle contains the other)", (r1 - r2).abs()),
+                        num(*l),
+                        &format!(
+                            "must exceed |r1 - r2| = {} (else one circle contains the other)",
+                            num((r1 - r2).abs())
+                        ),
                     );
                 }
             }
@@ -157,7 +178,7 @@ impl Scene {
                 c.positive("obstacle.shape.r1", *r1);
                 c.positive("obstacle.shape.r2", *r2);
                 if !(*theta1_degrees > 0.0 && *theta1_degrees < 180.0) {
-                    c.fail("obstacle.shape.theta1_degrees", theta1_degrees, "must be strictly between 0 and 180");
+                    c.fail("obstacle.shape.theta1_degrees", num(*theta1_degrees), "must be strictly between 0 and 180");
                 }
             }
             ObstacleShape::FlatBottomedAerofoil { leading, trailing, upper, height } => {
@@ -176,8 +197,13 @@ impl Scene {
                 c.positive("obstacle.shape.radius", *radius);
             }
             ObstacleShape::Ellipse { aspect, tolerance } => {
-                c.at_least("obstacle.shape.aspect", *aspect, 1.0);
-                c.between("obstacle.shape.tolerance", *tolerance, ELLIPSE_TOLERANCE[0], ELLIPSE_TOLERANCE[1]);
+                c.between(
+                    "obstacle.shape.aspect",
+                    *aspect,
+                    [1.0, MAX_ELLIPSE_ASPECT],
+                    "more elongated ellipses are not built for every tolerance",
+                );
+                c.between("obstacle.shape.tolerance", *tolerance, ELLIPSE_TOLERANCE, "");
             }
             ObstacleShape::Custom { pieces } => {
                 if pieces.is_empty() {
@@ -191,9 +217,12 @@ impl Scene {
         {
             c.fail("obstacle.centre", format!("{centre:?}"), "both coordinates must be finite");
         }
-        if !obstacle.incidence_degrees.is_finite() {
-            c.fail("obstacle.incidence_degrees", obstacle.incidence_degrees, "must be finite");
-        }
+        c.between(
+            "obstacle.incidence_degrees",
+            obstacle.incidence_degrees,
+            [-MAX_INCIDENCE_DEGREES, MAX_INCIDENCE_DEGREES],
+            "one full turn either way",
+        );
         if obstacle.growth_steps < 1 {
             c.fail("obstacle.growth_steps", obstacle.growth_steps, "need at least 1 growth step");
         } else if obstacle.growth_steps > MAX_GROWTH_STEPS {
@@ -204,32 +233,69 @@ impl Scene {
         }
 
         let spec = self.obstacle_spec(obstacle);
+        let (length, width) = (self.channel.length, self.channel.width);
+        let inside =
+            |p: Vec2, margin: f64| p.x > margin && p.x < length - margin && p.y > margin && p.y < width - margin;
+        if !inside(spec.centre, 0.0) {
+            let value = format!("[{}, {}]", num(spec.centre.x), num(spec.centre.y));
+            let reason = format!("must lie inside the channel (0, {}) x (0, {})", num(length), num(width));
+            c.fail("obstacle.centre", value, &reason);
+            return;
+        }
         let area = obstacle.area_ratio * self.mean_bubble_area();
-        let outline = match outline::build(&spec.shape, area, spec.centre, spec.incidence) {
-            Ok(o) => o,
-            Err(e) => {
-                c.fail("obstacle.shape", shape_value(&obstacle.shape), &format!("cannot build the outline: {e}"));
-                return;
-            }
-        };
+        let Some(outline) = self.build_outline(c, obstacle, area, spec.centre) else { return };
         // Films need room between the obstacle and a wall, and the outline must lie inside one
         // period in x (and in y on a torus): at least one T1 length on every side.
         let margin = self.solver_options().t1_length;
         let (lo, hi) = outline.bounds();
-        let (length, width) = (self.channel.length, self.channel.width);
-        let inside = lo.x > margin && hi.x < length - margin && lo.y > margin && hi.y < width - margin;
-        if !inside {
+        if !(inside(lo, margin) && inside(hi, margin)) {
             c.fail(
                 "obstacle.area_ratio",
-                obstacle.area_ratio,
+                num(obstacle.area_ratio),
                 &format!(
                     "the obstacle (x from {:.6} to {:.6}, y from {:.6} to {:.6}, centre [{}, {}]) does not fit inside \
-                     the channel (0, {length}) x (0, {width}) with a margin of topology.t1_length = {margin}: lower \
+                     the channel (0, {}) x (0, {}) with a margin of topology.t1_length = {}: lower \
                      obstacle.area_ratio or move obstacle.centre",
-                    lo.x, hi.x, lo.y, hi.y, spec.centre.x, spec.centre.y
+                    lo.x,
+                    hi.x,
+                    lo.y,
+                    hi.y,
+                    num(spec.centre.x),
+                    num(spec.centre.y),
+                    num(length),
+                    num(width),
+                    num(margin)
                 ),
             );
         }
+    }
+
+    /// The outline of `obstacle` at its real `area` and `centre`, or the problem that stops it,
+    /// blamed on its cause: the shape if it cannot be built even at unit area about the origin,
+    /// else its area (too small or too large for its place in double precision).
+    fn build_outline(&self, c: &mut Checker, obstacle: &Obstacle, area: f64, centre: Vec2) -> Option<Outline> {
+        let shape = obstacle.shape.to_shape();
+        let incidence = obstacle.incidence_degrees.to_radians();
+        let e = match outline::build(&shape, area, centre, incidence) {
+            Ok(o) => return Some(o),
+            Err(e) => e,
+        };
+        if let Err(e) = outline::build(&shape, 1.0, Vec2::zeros(), incidence) {
+            c.fail("obstacle.shape", shape_value(&obstacle.shape), &format!("cannot build the outline: {e}"));
+        } else {
+            c.fail(
+                "obstacle.area_ratio",
+                num(obstacle.area_ratio),
+                &format!(
+                    "the outline builds at unit area but not at area_ratio * A_b = {} (A_b = {}) about [{}, {}]: {e}",
+                    num(area),
+                    num(self.mean_bubble_area()),
+                    num(centre.x),
+                    num(centre.y)
+                ),
+            );
+        }
+        None
     }
 }
 

@@ -39,11 +39,26 @@ pub fn checked_report(path: &Path) -> serde_json::Value {
 /// Write `dst` with the messages of `src`, each passed through `edit` first (which may change
 /// it, or return `false` to leave it out): same channels, schemas, encodings, metadata and
 /// attachments, zstd chunks, as foamflow writes.
-pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&mut StoredMessage) -> bool) {
+pub fn rewrite(src: &Path, dst: &Path, edit: impl FnMut(&mut StoredMessage) -> bool) {
+    rewrite_in_chunks(src, dst, None, edit);
+}
+
+/// [`rewrite`] in chunks of about `chunk_size` bytes (the writer's default if `None`): small ones
+/// leave a file that can be cut short between chunks, as a killed run's is.
+pub fn rewrite_in_chunks(
+    src: &Path,
+    dst: &Path,
+    chunk_size: Option<u64>,
+    mut edit: impl FnMut(&mut StoredMessage) -> bool,
+) {
     let rec = Recording::read(src).unwrap();
     assert!(rec.complete, "{} is not complete", src.display());
     let file = std::io::BufWriter::new(std::fs::File::create(dst).unwrap());
-    let mut w = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("").create(file).unwrap();
+    let mut options = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("");
+    if chunk_size.is_some() {
+        options = options.chunk_size(chunk_size);
+    }
+    let mut w = options.create(file).unwrap();
     for (name, metadata) in &rec.metadata {
         w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: metadata.clone() }).unwrap();
     }

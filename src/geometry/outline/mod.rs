@@ -48,11 +48,14 @@ pub enum OutlineError {
     /// The tangent turns by `angle` (radians, > `TANGENT_TOLERANCE`) from piece `index` to `next`.
     #[error("kink: the tangent turns by {angle:e} rad between piece {index} and piece {next}")]
     Kink { index: usize, next: usize, angle: f64 },
-    /// The enclosed signed area is not positive.
-    #[error("the chain is clockwise (signed area {area:e}); outlines must be counter-clockwise")]
+    /// The enclosed signed area of a chain that does not cross itself is negative.
+    #[error(
+        "the chain runs clockwise (signed area {area:e}); outlines must run counter-clockwise (reverse the order \
+         of the pieces and the direction of each)"
+    )]
     Clockwise { area: f64 },
     /// Pieces `first < second` meet at `(x, y)` away from their shared joint (if any).
-    #[error("self-intersecting: piece {first} meets piece {second} at ({x}, {y})")]
+    #[error("the chain crosses itself: piece {first} meets piece {second} at ({x}, {y})")]
     SelfIntersecting { first: usize, second: usize, x: f64, y: f64 },
     /// [`build`] was given impossible shape parameters.
     #[error("impossible shape: {0}")]
@@ -97,9 +100,10 @@ impl Outline {
     /// - closed: each piece ends within `CLOSURE_TOLERANCE * scale` of the next one's start, where
     ///   `scale` = max(bounding-box diagonal of the end points, largest coordinate magnitude);
     /// - tangent-continuous to `TANGENT_TOLERANCE` rad at every joint;
-    /// - counter-clockwise (positive exact area);
     /// - not self-intersecting: every pair of pieces is intersected exactly (line/circle algebra;
-    ///   for adjacent pieces the shared joint is deflated out, so tangent joints are not reported).
+    ///   for adjacent pieces the shared joint is deflated out, so tangent joints are not reported);
+    /// - counter-clockwise (positive exact area). Checked last: a chain that crosses itself (a
+    ///   figure eight) has no orientation, and its signed area says nothing.
     ///
     /// Errors name the piece index(es) and the defect.
     pub fn new(pieces: Vec<Piece>) -> Result<Outline, OutlineError> {
@@ -156,11 +160,11 @@ impl Outline {
             }
         }
         let outline = Outline::unchecked(pieces);
+        outline.check_self_intersection(scale)?;
         let area = outline.area();
         if area <= 0.0 {
             return Err(OutlineError::Clockwise { area });
         }
-        outline.check_self_intersection(scale)?;
         Ok(outline)
     }
 
@@ -725,6 +729,17 @@ mod tests {
         // Self-intersecting: the circle run twice (arcs 0 and 4 coincide) ...
         let twice: Vec<Piece> = circle.iter().chain(circle.iter()).copied().collect();
         assert!(matches!(Outline::new(twice), Err(OutlineError::SelfIntersecting { first: 0, .. })));
+        // ... and a smooth figure eight (its loops turn opposite ways, signed area 0): it crosses
+        // itself, which is what is reported, not a clockwise turn.
+        let (h, c) = (std::f64::consts::FRAC_1_SQRT_2, std::f64::consts::SQRT_2);
+        let eight = vec![
+            Piece::Segment { from: Vec2::new(-h, h), to: Vec2::new(h, -h) },
+            Piece::Arc { centre: Vec2::new(c, 0.0), radius: 1.0, start_angle: -0.75 * PI, sweep: 1.5 * PI },
+            Piece::Segment { from: Vec2::new(h, h), to: Vec2::new(-h, -h) },
+            Piece::Arc { centre: Vec2::new(-c, 0.0), radius: 1.0, start_angle: -0.25 * PI, sweep: -1.5 * PI },
+        ];
+        assert!(Outline::unchecked(eight.clone()).area().abs() < 1e-12);
+        assert!(matches!(Outline::new(eight), Err(OutlineError::SelfIntersecting { first: 0, second: 2, .. })));
         // ... and a bent stadium bent so far that its caps cross.
         let crossing = asymmetric_aerofoil(1.0, 0.5, 3.0).unwrap();
         match Outline::new(crossing) {
