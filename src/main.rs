@@ -395,7 +395,15 @@ fn finish(json: bool, run: Run, done: Iterated, resumption: Option<&Resumption>)
     let recording = run.recording().map(Path::to_path_buf);
     let iteration = run.flow.iteration();
     let closed = run.close(&outcome);
-    let settled = resumption.map(|r| r.settle(iteration)).transpose()?;
+    // A resumed run's file replaces the one it continues only once it is closed whole.
+    let settled = match (&closed, resumption) {
+        (Ok(_), Some(r)) => Some(r.settle(iteration)?),
+        (Err(_), Some(r)) => {
+            r.discard();
+            None
+        }
+        (_, None) => None,
+    };
     let busy = closed?;
     printed?;
     let Outcome { failure, interrupted, summary_error, .. } = outcome;

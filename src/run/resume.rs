@@ -190,8 +190,13 @@ impl Resumption {
             output::replace(&self.tmp, &self.file)?;
             Ok(Settled::Replaced)
         } else {
-            let _ = std::fs::remove_file(&self.tmp);
+            self.discard();
             Ok(Settled::Unchanged)
         }
+    }
+
+    /// Remove the resumed run's recording (it could not be closed): the old file stays as it was.
+    pub fn discard(&self) {
+        let _ = std::fs::remove_file(&self.tmp);
     }
 }

@@ -200,15 +200,15 @@ pub enum Areas {
     /// Areas spread about their mean.
     Polydisperse {
         /// Relative spread of the areas (standard deviation over mean, dimensionless). Required;
-        /// must be at least 0 (0 is monodisperse).
-        #[schemars(range(min = 0))]
+        /// from 0 (monodisperse) to 2.
+        #[schemars(range(min = 0, max = MAX_SPREAD))]
         spread: f64,
     },
     /// Two bubble sizes, small and large.
     Bidisperse {
-        /// Area of a large bubble over the area of a small one (dimensionless). Required; must be
-        /// at least 1.
-        #[schemars(range(min = 1))]
+        /// Area of a large bubble over the area of a small one (dimensionless). Required; from 1
+        /// to 100.
+        #[schemars(range(min = 1, max = MAX_AREA_RATIO))]
         ratio: f64,
         /// Fraction of the bubbles (by number) that are large. Required; strictly between 0 and 1.
         #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 1))]
@@ -434,9 +434,9 @@ pub enum ObstacleShape {
         #[schemars(range(min = 1, max = MAX_ELLIPSE_ASPECT))]
         aspect: f64,
         /// Largest distance from the arcs to the true ellipse, relative to the semi-major axis.
-        /// Default: 1e-4; positive.
+        /// Default: 1e-4; from 1e-8 to 0.1.
         #[serde(default = "default_ellipse_tolerance")]
-        #[schemars(extend("exclusiveMinimum" = 0))]
+        #[schemars(range(min = ELLIPSE_TOLERANCE[0], max = ELLIPSE_TOLERANCE[1]))]
         tolerance: f64,
     },
     /// Any outline made of straight segments and circular arcs, in any length unit (it is
