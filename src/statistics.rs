@@ -327,10 +327,10 @@ mod tests {
         let f = s.forces.as_ref().unwrap();
         assert_eq!(f.drag.count, 20);
         assert!((f.drag.mean - 2.0).abs() < 1e-14);
-        assert!((f.drag.std - (20.0f64 / 19.0).sqrt()).abs() < 1e-14);
+        assert!((f.drag.std.unwrap() - (20.0f64 / 19.0).sqrt()).abs() < 1e-14);
         assert!((f.network_drag.mean - 1.5).abs() < 1e-14 && (f.pressure_drag.mean - 0.5).abs() < 1e-14);
         assert!((f.pressure_drag_paper.mean - 0.501).abs() < 1e-14 && (f.drag_paper.mean - 2.001).abs() < 1e-14);
-        assert!((f.lift.mean + 0.5).abs() < 1e-15 && f.lift.std == 0.0);
+        assert!((f.lift.mean + 0.5).abs() < 1e-15 && f.lift.std == Some(0.0));
         assert!((f.network_lift.mean + 0.25).abs() < 1e-15 && (f.pressure_lift_paper.mean + 0.25).abs() < 1e-15);
         assert!((f.torque.mean - 0.1).abs() < 1e-15);
         let m = s.momentum.as_ref().unwrap();

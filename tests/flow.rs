@@ -151,30 +151,33 @@ fn symmetric_obstacles_feel_opposite_lifts_in_mirror_foams() {
 fn asymmetric_aerofoil_lifts_downwards() {
     let s = summary(Shape::AsymmetricAerofoil { r1: 3.0, r2: 0.75, theta1: 30f64.to_radians() }, 4.0, 5);
     let f = s.forces.as_ref().unwrap();
+    let stderr = f.lift.stderr.unwrap();
     eprintln!(
-        "lift {:.4} +- {:.4}; network {:.4}, pressure {:.4}",
-        f.lift.mean, f.lift.stderr, f.network_lift.mean, f.pressure_lift.mean
+        "lift {:.4} +- {stderr:.4}; network {:.4}, pressure {:.4}",
+        f.lift.mean, f.network_lift.mean, f.pressure_lift.mean
     );
     // Negative by more than three (blocked) standard errors. The paper finds it mostly from
     // pressure at a_r ~ 10 in 725 bubbles; in this small foam the network part dominates (printed
     // above), so the split is not asserted here.
-    assert!(f.lift.mean + 3.0 * f.lift.stderr < 0.0, "lift {} +- {}", f.lift.mean, f.lift.stderr);
+    assert!(f.lift.mean + 3.0 * stderr < 0.0, "lift {} +- {stderr}", f.lift.mean);
 }
 
 #[test]
 fn blunt_and_large_obstacles_drag_more() {
+    // (mean, blocked standard error): runs of two or more iterations always have one.
     let drag = |shape: Shape, a_r: f64| {
         let s = summary(shape.clone(), a_r, 5);
         let d = s.forces.unwrap().drag;
-        eprintln!("{shape:?} a_r {a_r}: drag {:.4} +- {:.4}", d.mean, d.stderr);
-        d
+        let stderr = d.stderr.unwrap();
+        eprintln!("{shape:?} a_r {a_r}: drag {:.4} +- {stderr:.4}", d.mean);
+        (d.mean, stderr)
     };
     let vertical = drag(Shape::VerticalStadium, 4.0);
     let horizontal = drag(Shape::HorizontalStadium, 4.0);
-    assert!(vertical.mean - 3.0 * vertical.stderr > horizontal.mean + 3.0 * horizontal.stderr);
+    assert!(vertical.0 - 3.0 * vertical.1 > horizontal.0 + 3.0 * horizontal.1);
     let small = drag(Shape::Circle, 1.5);
     let large = drag(Shape::Circle, 10.0);
-    assert!(large.mean - 3.0 * large.stderr > small.mean + 3.0 * small.stderr);
+    assert!(large.0 - 3.0 * large.1 > small.0 + 3.0 * small.1);
 }
 
 /// Stiff scenes on a small foam (the full suite is scenes/extreme, tests/extreme.rs): each

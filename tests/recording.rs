@@ -461,17 +461,243 @@ fn a_cut_file_reads_to_its_last_chunk_and_resumes_to_the_whole_run() {
     assert!(resumed >= 2, "at least two cuts resumed ({resumed})");
 }
 
-/// Damaged files (bytes flipped anywhere) are read without a panic: up to the damage, or an
-/// error.
+/// Each chunk's record as `(first byte its CRC or its parsing covers, end, messages before it)`
+/// (from the chunk index). Its start and end times, before that, are covered only by the data
+/// section's CRC, checked at the data end: a chunk damaged there is used, its messages intact.
+fn chunk_spans(bytes: &[u8]) -> Vec<(usize, usize, usize)> {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    let mut before = 0;
+    let mut spans = Vec::new();
+    for c in &summary.chunk_indexes {
+        let (start, end) = (c.chunk_start_offset as usize, (c.chunk_start_offset + c.chunk_length) as usize);
+        spans.push((start + 9 + 16, end, before));
+        before = Recording::from_bytes(&bytes[..end]).unwrap().messages.len();
+    }
+    spans
+}
+
+/// A damaged copy of a recording: what was done, where the damage starts, the bytes.
+struct Mutation {
+    what: String,
+    at: usize,
+    bytes: Vec<u8>,
+}
+
+/// Deterministic (seeded) damage to `bytes`: cuts at `cuts` offsets and at every chunk's end and
+/// one byte either side, `flips` single bit flips, `blocks` zeroed blocks of 1 to 4096 bytes.
+fn mutations(bytes: &[u8], spans: &[(usize, usize, usize)], cuts: usize, flips: usize, blocks: usize) -> Vec<Mutation> {
+    let mut out = Vec::new();
+    let chunk_ends = spans.iter().flat_map(|&(_, end, _)| [end - 1, end, end + 1]);
+    for at in cut_offsets(bytes.len(), cuts).into_iter().chain(chunk_ends).filter(|&at| at < bytes.len()) {
+        out.push(Mutation { what: format!("cut at {at}"), at, bytes: bytes[..at].to_vec() });
+    }
+    for (k, at) in cut_offsets(bytes.len(), flips + 1).into_iter().skip(1).enumerate() {
+        let mut damaged = bytes.to_vec();
+        damaged[at] ^= 1 << (k % 8);
+        out.push(Mutation { what: format!("bit {} flipped at {at}", k % 8), at, bytes: damaged });
+    }
+    let lengths = cut_offsets(4096, blocks + 7);
+    for (at, len) in cut_offsets(bytes.len(), blocks + 3).into_iter().skip(3).zip(lengths.into_iter().skip(7)) {
+        let mut damaged = bytes.to_vec();
+        let end = (at + 1 + len).min(bytes.len());
+        damaged[at..end].fill(0);
+        out.push(Mutation { what: format!("zeroed {at}..{end}"), at, bytes: damaged });
+    }
+    out
+}
+
+/// What a reading of a damaged copy may be, whoever reads it (`n` messages, whether complete,
+/// whether the data section was read whole, whether it stopped at a chunk failing its CRC): the
+/// first `n` of the undamaged file (checked by the caller); at a failing chunk, exactly the
+/// messages before the damaged one (a zstd frame may decode the same after damage to its header:
+/// that chunk passes and is used); never complete when a byte differs; every message when it read
+/// the data section whole.
+fn assert_a_sound_prefix(
+    m: &Mutation,
+    original: &[u8],
+    spans: &[(usize, usize, usize)],
+    read: (usize, bool, bool, bool),
+    all: usize,
+) {
+    let (n, complete, data_complete, chunk_crc) = read;
+    assert!(n <= all, "{}: {n} messages of {all}", m.what);
+    if let Some(&(_, _, before)) = spans.iter().find(|(start, end, _)| (*start..*end).contains(&m.at))
+        && chunk_crc
+    {
+        assert_eq!(n, before, "{}: not the messages before the failing chunk", m.what);
+    }
+    if m.bytes != original {
+        assert!(!complete, "{}: the damage went unnoticed", m.what);
+    }
+    if data_complete {
+        assert_eq!(n, all, "{}: the data section was read, yet not every message", m.what);
+    }
+}
+
+/// Damaged recordings (cut anywhere, a bit flipped, a block zeroed) never panic our reader and
+/// read as a prefix of the undamaged file's messages (topic, times, data): never a message of a
+/// chunk that fails its CRC, never a damaged file called complete. The Python reader, given a
+/// quarter of them, reads the same number of messages, the same prefix.
 #[test]
-fn damaged_files_never_panic_the_reader() {
+fn damaged_files_read_as_a_prefix_never_using_a_failing_chunk() {
     let (path, full) = recorded("damaged");
     let bytes = std::fs::read(&path).unwrap();
-    for (k, at) in cut_offsets(bytes.len(), 200).into_iter().enumerate() {
-        let mut damaged = bytes.clone();
-        damaged[at] ^= 1 << (k % 8);
-        if let Ok(rec) = Recording::from_bytes(&damaged) {
-            assert!(rec.messages.len() <= full.messages.len() + 1, "flip at {at}");
+    let spans = chunk_spans(&bytes);
+    assert!(spans.len() >= 5, "{} chunks", spans.len());
+    let mutations = mutations(&bytes, &spans, 150, 600, 60);
+    let mut stopped_at_a_crc = 0;
+    for m in &mutations {
+        let rec = match Recording::from_bytes(&m.bytes) {
+            Ok(rec) => rec,
+            Err(e) => {
+                assert!(m.at < 8, "{}: {e}", m.what);
+                continue;
+            }
+        };
+        let n = rec.messages.len();
+        assert!(n <= full.messages.len() && rec.messages[..] == full.messages[..n], "{}: not a prefix", m.what);
+        let chunk_crc = matches!(rec.cut, Some(foamproto::reader::Cut::ChunkCrc { .. }));
+        assert_a_sound_prefix(m, &bytes, &spans, (n, rec.complete, rec.data_complete, chunk_crc), full.messages.len());
+        assert!(rec.complete || rec.cut.is_some(), "{}: incomplete without a reason", m.what);
+        stopped_at_a_crc += usize::from(chunk_crc);
+    }
+    assert!(stopped_at_a_crc >= 100, "only {stopped_at_a_crc} readings stopped at a chunk's CRC");
+    if !python_available("the Python reader of damaged files") {
+        return;
+    }
+    let dir = path.parent().unwrap().join("damaged-copies");
+    std::fs::create_dir_all(&dir).unwrap();
+    let chosen: Vec<&Mutation> = mutations.iter().step_by(4).collect();
+    let mut files = vec![path.clone()];
+    for (k, m) in chosen.iter().enumerate() {
+        files.push(dir.join(format!("{k}.mcap")));
+        std::fs::write(&files[k + 1], &m.bytes).unwrap();
+    }
+    let readings = python_read_many(&files);
+    let undamaged = &readings[0];
+    assert_eq!(undamaged["complete"], true, "{undamaged}");
+    let keys = |v: &serde_json::Value| v["messages"].as_array().unwrap().clone();
+    let all = keys(undamaged);
+    let ours: Vec<serde_json::Value> = full.messages.iter().map(|m| serde_json::json!([m.topic, m.log_time])).collect();
+    let theirs: Vec<serde_json::Value> = all.iter().map(|k| serde_json::json!([k[0], k[1]])).collect();
+    assert_eq!(theirs, ours, "the Python reader reads another undamaged file");
+    for (m, v) in chosen.iter().zip(&readings[1..]) {
+        if v["error"].is_string() {
+            assert!(m.at < 8, "{}: {v}", m.what);
+            continue;
+        }
+        let got = keys(v);
+        assert!(
+            got[..] == all[..got.len().min(all.len())],
+            "{}: the Python reader's messages are not a prefix",
+            m.what
+        );
+        let chunk_crc = v["cut"].as_str().is_some_and(|c| c.starts_with("a chunk fails its CRC"));
+        let read = (got.len(), v["complete"] == true, v["data_complete"] == true, chunk_crc);
+        assert_a_sound_prefix(m, &bytes, &spans, read, all.len());
+        let ours = Recording::from_bytes(&m.bytes).unwrap();
+        assert_eq!(got.len(), ours.messages.len(), "{}: Python {v:.200}, ours {:?}", m.what, ours.cut);
+    }
+}
+
+/// `tools/read_mcap.py`'s `read` over many files in one Python process: per file `complete`,
+/// `data_complete`, `cut` and `messages` as `[topic, log_time, crc32 of the re-encoded message]`
+/// (or `error`, for a file that is not MCAP).
+fn python_read_many(files: &[PathBuf]) -> Vec<serde_json::Value> {
+    let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools");
+    let script = "import json, sys, zlib\n\
+                  sys.path.insert(0, sys.argv[1])\n\
+                  import read_mcap\n\
+                  for path in sys.argv[2:]:\n\
+                  \x20   try:\n\
+                  \x20       r = read_mcap.read(path)\n\
+                  \x20   except Exception as e:\n\
+                  \x20       print(json.dumps({'error': str(e)}))\n\
+                  \x20       continue\n\
+                  \x20   r['messages'] = [[t, l, zlib.crc32(m.SerializeToString())] for t, l, m in r['messages']]\n\
+                  \x20   print(json.dumps(r))\n";
+    let out = Command::new("python3").arg("-c").arg(script).arg(tools).args(files).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), files.len());
+    lines
+}
+
+/// A file with every chunk but no data end, summary or footer (a run killed between its last
+/// chunk and its close): incomplete for our reader, the Python reader and `resume` alike.
+#[test]
+fn a_file_without_summary_or_footer_is_incomplete_for_every_reader() {
+    let (path, full) = recorded("unclosed");
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let data_end = summary.chunk_indexes.iter().map(|c| c.chunk_start_offset + c.chunk_length).max().unwrap();
+    // After the last chunk: its message indexes, the end metadata; then the data end (13 bytes).
+    let footer = bytes.len() - 8 - 29;
+    let summary_start = u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    assert!(data_end as usize <= summary_start - 13);
+    let file = path.with_file_name("unclosed.mcap");
+    std::fs::write(&file, &bytes[..summary_start - 13]).unwrap();
+    let rec = Recording::read(&file).unwrap();
+    assert_eq!(rec.cut, Some(foamproto::reader::Cut::Unclosed));
+    assert!(!rec.complete && !rec.data_complete);
+    assert!(rec.messages == full.messages, "every message is there");
+    if python_available("the Python reader of an unclosed file") {
+        let (v, code) = python_read(&file);
+        assert_eq!(
+            (code, &v["complete"], &v["data_complete"]),
+            (0, &serde_json::json!(false), &serde_json::json!(false)),
+            "{v}"
+        );
+        assert!(v["cut"].as_str().unwrap().contains("no summary and footer"), "{v}");
+    }
+    // `resume` does not take it for a complete run: it closes it, the run's messages unchanged.
+    let dir = path.parent().unwrap();
+    succeeds(dir, &["resume", "unclosed.mcap", "--quiet"]);
+    let back = Recording::read(&file).unwrap();
+    assert!(back.complete);
+    assert_same_messages(&back.messages, &full.messages, "an unclosed file resumed");
+}
+
+/// A channel of a foamflow topic with another schema or encoding is refused, naming the topic,
+/// by `foamflow check`, `foamflow resume` and the Python reader, before anything is decoded.
+#[test]
+fn other_schemas_are_refused_by_every_reader() {
+    let (path, _) = recorded("schemas");
+    let dir = path.parent().unwrap();
+    for (name, schema, encoding) in [
+        ("package", "other.v1.Forces", "protobuf"),
+        ("json", "foamflow.v1.Forces", "json"),
+        ("type", "foamflow.v1.Frame", "protobuf"),
+    ] {
+        let file = dir.join(format!("{name}.mcap"));
+        common::recordings::rewrite_channels(
+            &path,
+            &file,
+            |c| {
+                if c.topic == "/forces" {
+                    c.schema_name = schema.into();
+                    c.message_encoding = encoding.into();
+                }
+            },
+            |_| true,
+        );
+        let e = Recording::read(&file).unwrap().check_channels().unwrap_err();
+        assert!(e.to_string().contains("`/forces`") && e.to_string().contains(schema), "{e}");
+        let out = common::recordings::check(&file, &[]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains("/forces") && stderr.contains(schema) && stderr.contains("foamflow.v1.Forces"),
+            "{stderr}"
+        );
+        let e = fails(dir, &["resume", file.file_name().unwrap().to_str().unwrap(), "--quiet"]);
+        assert!(e.contains("/forces") && e.contains(schema), "{e}");
+        if python_available("the Python reader of other schemas") {
+            let (v, code) = python_read(&file);
+            assert_eq!(code, 1, "{v}");
+            assert!(v["errors"].to_string().contains("/forces") && v["complete"] == false, "{v}");
+            assert!(v["topics"].get("/forces").is_none(), "{v}");
         }
     }
 }

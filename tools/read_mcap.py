@@ -7,15 +7,25 @@ check each message's fields.
 
 Prints the number of messages per topic and the iterations they cover; with --json one JSON
 object on stdout. A file cut short (a killed run) is read up to its last complete chunk and
-reported as truncated. Exit status: 0 if every check passed, 1 if a check failed, 2 if the file
-cannot be read as MCAP at all.
+reported as truncated; a damaged one (a chunk failing its CRC, a record that does not parse) is
+read up to the damage, keeping the messages before it and never one of a failing chunk. Damage
+after the data (summary, footer) keeps every message, but the file is not complete. Channels are
+checked before their messages are decoded, as foamflow's own reader does: a foamflow topic with
+another schema or encoding is a failed check; another topic is ignored with a note. Exit status:
+0 if every check passed, 1 if a check failed, 2 if the file cannot be read as MCAP at all.
 """
 import argparse
+import dataclasses
 import json
 import math
 import sys
+import zlib
+from io import BytesIO
 
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Header, Message, MessageIndex, Metadata, Schema
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 from mcap_protobuf.decoder import DecoderFactory
 
 SCHEMAS = {
@@ -27,6 +37,11 @@ SCHEMAS = {
     "/checkpoint": "foamflow.v1.Checkpoint",
 }
 NS_PER_ITERATION = 1_000_000_000
+MAGIC = b"\x89MCAP0\r\n"
+# The largest record read, as foamproto's reader: a larger length is damage.
+RECORD_LIMIT = 1 << 30
+# The footer record: opcode, length, summary start, summary offset start, summary CRC.
+FOOTER_LEN = 1 + 8 + 8 + 8 + 4
 
 
 class Checks:
@@ -133,35 +148,180 @@ def check(c, topic, it, m):
             c.finite(where, "an earlier equilibrium's multiplier", list(h.multipliers))
 
 
+class NotFoamflow(Exception):
+    """A channel that is not what a foamflow recording has there: nothing of it is decoded."""
+
+
+def check_channel(channel, schema):
+    """None for a channel of the schema, a note for another topic (ignored); NotFoamflow for a
+    foamflow topic with another schema or encoding, or a foamflow message type on another topic
+    (crates/foamproto `check_channel`, the same rule)."""
+    name = schema.name if schema else ""
+    schema_encoding = schema.encoding if schema else ""
+    found = f"schema `{name}` (schema encoding `{schema_encoding}`, message encoding `{channel.message_encoding}`)"
+    expected = SCHEMAS.get(channel.topic)
+    if expected is not None:
+        if (name, schema_encoding, channel.message_encoding) != (expected, "protobuf", "protobuf"):
+            raise NotFoamflow(f"the channel `{channel.topic}` carries {found}, not schema `{expected}` (protobuf)")
+        return None
+    if name in SCHEMAS.values():
+        raise NotFoamflow(f"the channel `{channel.topic}` carries {found}, a message type of another topic")
+    return f"the channel `{channel.topic}` ({found}) is not a foamflow topic: ignored"
+
+
+class Cut(Exception):
+    """Why the reading stops before the end of a complete file."""
+
+
+# The records a data section holds, parsed by the mcap library (a Message takes its length).
+DATA_RECORDS = {
+    Opcode.HEADER: Header,
+    Opcode.SCHEMA: Schema,
+    Opcode.CHANNEL: Channel,
+    Opcode.MESSAGE: Message,
+    Opcode.CHUNK: Chunk,
+    Opcode.MESSAGE_INDEX: MessageIndex,
+    Opcode.ATTACHMENT: Attachment,
+    Opcode.METADATA: Metadata,
+    Opcode.DATA_END: DataEnd,
+}
+
+
+def data_records(data):
+    """The records of the data section, in file order, as (opcode, parsed record, end offset),
+    the framing done here, as foamproto's reader does it: a record of a kind no data section
+    holds, or whose fields do not fill it exactly, is damage (skipping it could skip a chunk
+    whose opcode or length was damaged, and the messages after it would no longer be a prefix)."""
+    at = len(MAGIC)
+    while True:
+        if at + 9 > len(data):
+            raise Cut("the file is truncated after its last complete record: no summary and footer (the run did not close it)"
+                      if at == len(data) else "the file is truncated (a run killed while writing, or a copy cut short)")
+        opcode, length = data[at], int.from_bytes(data[at + 1 : at + 9], "little")
+        if length > RECORD_LIMIT:
+            raise Cut(f"a damaged length: a record of {length} bytes, more than the limit of {RECORD_LIMIT}")
+        end = at + 9 + length
+        if end > len(data):
+            raise Cut("the file is truncated (a run killed while writing, or a copy cut short)")
+        kind = DATA_RECORDS.get(opcode)
+        if kind is None:
+            raise Cut(f"the file is damaged: a record of opcode {opcode:#04x}, which no data section holds")
+        stream = ReadDataStream(BytesIO(data[at + 9 : end]))
+        try:
+            record = kind.read(stream, length) if kind is Message else kind.read(stream)
+        except Exception as e:
+            raise Cut(f"the file is damaged: a record of opcode {opcode:#04x}: {type(e).__name__}: {e}")
+        if stream.count != length:
+            raise Cut(f"the file is damaged: a record of opcode {opcode:#04x} does not fill its length")
+        yield opcode, record, end
+        at = end
+        if opcode == Opcode.DATA_END:
+            return
+
+
+def chunk_records(chunk):
+    """A chunk's records, once its CRC checks (none of them otherwise)."""
+    try:
+        stream, length = get_chunk_data_stream(chunk)
+        content = stream.read(length)
+    except Exception as e:
+        raise Cut(f"the file is damaged: a chunk: {type(e).__name__}: {e}")
+    computed = zlib.crc32(content)
+    if chunk.uncompressed_crc != 0 and computed != chunk.uncompressed_crc:
+        raise Cut(
+            f"a chunk fails its CRC check (stored {chunk.uncompressed_crc:#010x}, computed {computed:#010x}): its messages are not used"
+        )
+    try:
+        return breakup_chunk(dataclasses.replace(chunk, compression="", data=content))
+    except Exception as e:
+        raise Cut(f"the file is damaged: a chunk's records: {type(e).__name__}: {e}")
+
+
+def summary_problem(data, data_end_at):
+    """Why what follows the data section (summary, footer, end magic) is unsound, or None."""
+    at = len(data) - len(MAGIC) - FOOTER_LEN
+    if at < data_end_at or data[-len(MAGIC) :] != MAGIC or data[at] != Opcode.FOOTER:
+        return "the file is truncated or damaged after its data: no footer and end magic where they belong"
+    footer = Footer.read(ReadDataStream(BytesIO(data[at + 9 : at + FOOTER_LEN])))
+    if footer.summary_crc != 0:
+        computed = zlib.crc32(data[data_end_at : at + FOOTER_LEN - 4])
+        if computed != footer.summary_crc:
+            return f"the summary fails its CRC check (stored {footer.summary_crc:#010x}, computed {computed:#010x})"
+    if footer.summary_start != data_end_at:
+        return "the footer does not point at the summary"
+    # A chunk index in the summary (its records are framed like the data section's).
+    at_record, indexes = data_end_at, 0
+    while at_record + 9 <= at:
+        opcode, length = data[at_record], int.from_bytes(data[at_record + 1 : at_record + 9], "little")
+        indexes += opcode == Opcode.CHUNK_INDEX
+        at_record += 9 + length
+    if at_record != at:
+        return "the summary's records do not reach the footer"
+    return None if indexes else "the summary has no chunk index"
+
+
 def read(path):
-    """The file's messages, decoded, in file order: a list of (topic, schema name, message
-    encoding, schema encoding, log_time, decoded), whether it is complete, and why reading stopped
-    early (None if it did not)."""
-    out = []
+    """The file's messages in file order, as (topic, log_time, decoded), and how the reading
+    ended: a dict with `messages`, `complete` (whole and sound), `data_complete` (every message
+    read), `cut` (why not complete, or None), `notes` (ignored channels) and `schema_error`."""
     with open(path, "rb") as f:
-        if f.read(8) != b"\x89MCAP0\r\n":
-            raise ValueError("not an MCAP file (no MCAP magic at its start)")
-        f.seek(0)
-        try:
-            summary = make_reader(f).get_summary()
-        except Exception:  # no footer: a file cut short
-            summary = None
-        complete = summary is not None and len(summary.chunk_indexes) > 0
-        f.seek(0)
-        cut = None
-        # Linear reading in file order works for complete files and for files cut short (it
-        # stops at the first incomplete record, after the last complete chunk).
-        linear = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
-        try:
-            for schema, channel, message, decoded in linear.iter_decoded_messages(log_time_order=False):
-                out.append(
-                    (channel.topic, schema.name, channel.message_encoding, schema.encoding, message.log_time, decoded)
-                )
-        except Exception as e:  # the end of a file cut short
-            if complete:
-                raise
-            cut = f"{type(e).__name__}: {e}"
-    return out, complete, cut
+        data = f.read()
+    if data[: len(MAGIC)] != MAGIC:
+        raise ValueError("not an MCAP file (no MCAP magic at its start)")
+    out, notes = [], []
+    result = {"messages": out, "complete": False, "data_complete": False, "cut": None, "notes": notes}
+    result["schema_error"] = None
+    schemas, channels, decoders, ignored = {}, {}, {}, set()
+    factory = DecoderFactory()
+
+    def take(record):
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+            note = check_channel(record, schemas.get(record.schema_id))
+            if note is not None:
+                notes.append(note)
+                ignored.add(record.id)
+        elif isinstance(record, Message):
+            channel = channels.get(record.channel_id)
+            if channel is None:
+                raise Cut(f"the file is damaged: a message of the unknown channel {record.channel_id}")
+            if channel.id in ignored:
+                return
+            if channel.id not in decoders:
+                decoders[channel.id] = factory.decoder_for(channel.message_encoding, schemas[channel.schema_id])
+            try:
+                decoded = decoders[channel.id](record.data)
+            except Exception as e:
+                raise Cut(f"a `{channel.topic}` message (log_time {record.log_time} ns) cannot be decoded: {e}")
+            out.append((channel.topic, record.log_time, decoded))
+
+    try:
+        for opcode, record, end in data_records(data):
+            if isinstance(record, Chunk):
+                # Parsed and checked whole before any of its messages is taken.
+                for r in chunk_records(record):
+                    take(r)
+            elif isinstance(record, DataEnd):
+                computed = zlib.crc32(data[: end - 13])  # everything before the data end record
+                if record.data_section_crc != 0 and computed != record.data_section_crc:
+                    result["data_complete"] = True
+                    raise Cut(
+                        f"the data section fails its CRC check (stored {record.data_section_crc:#010x}, computed {computed:#010x}): a record outside the chunks (metadata, attachment) is damaged"
+                    )
+                result["data_complete"] = True
+                problem = summary_problem(data, end)
+                if problem is not None:
+                    raise Cut(f"the summary section is damaged or cut short: {problem}")
+                result["complete"] = True
+            else:
+                take(record)
+    except NotFoamflow as e:
+        result["schema_error"] = result["cut"] = str(e)
+    except Cut as e:
+        result["cut"] = str(e)
+    return result
 
 
 def main():
@@ -170,19 +330,15 @@ def main():
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     args = ap.parse_args()
     try:
-        messages, complete, cut = read(args.file)
+        r = read(args.file)
     except Exception as e:
         print(f"error: cannot read {args.file} as MCAP: {type(e).__name__}: {e}", file=sys.stderr)
         return 2
     c = Checks()
+    if r["schema_error"]:
+        c.fail(args.file, r["schema_error"])
     topics = {}
-    for i, (topic, schema, encoding, schema_encoding, log_time, m) in enumerate(messages):
-        expected = SCHEMAS.get(topic)
-        if expected is None:
-            c.fail(topic, "unknown topic")
-            continue
-        if schema != expected or encoding != "protobuf" or schema_encoding != "protobuf":
-            c.fail(topic, f"schema {schema!r} ({schema_encoding}), message encoding {encoding!r}")
+    for i, (topic, log_time, m) in enumerate(r["messages"]):
         if (topic == "/run") != (i == 0):
             c.fail(topic, "/run must be the first message and only it")
         if log_time % NS_PER_ITERATION:
@@ -194,12 +350,29 @@ def main():
         t["last"] = max(t["last"], it)
     if "/run" not in topics:
         c.fail(args.file, "no /run message")
-    result = {"file": args.file, "complete": complete, "cut": cut, "topics": topics, "errors": c.errors}
+    n = len(r["messages"])
+    result = {
+        "file": args.file,
+        "complete": r["complete"],
+        "data_complete": r["data_complete"],
+        "cut": r["cut"],
+        "messages": n,
+        "notes": r["notes"],
+        "topics": topics,
+        "errors": c.errors,
+    }
     if args.json:
         print(json.dumps(result))
     else:
-        state = "complete" if complete else f"truncated ({cut or 'no summary'})"
-        print(f"{args.file}: {state}, {len(messages)} messages")
+        if r["complete"]:
+            state = f"complete, {n} messages"
+        elif r["data_complete"]:
+            state = f"INCOMPLETE, all {n} messages read: {r['cut']}"
+        else:
+            state = f"INCOMPLETE, read {n} messages before the reading stopped: {r['cut']}"
+        print(f"{args.file}: {state}")
+        for note in r["notes"]:
+            print(f"  note: {note}")
         for topic, t in topics.items():
             print(f"  {topic:12} {t['count']:7} messages, iterations {t['first']}..{t['last']}")
         for e in c.errors:

@@ -23,8 +23,14 @@ use std::path::{Path, PathBuf};
 pub enum CheckError {
     #[error(transparent)]
     Read(#[from] foamproto::reader::ReadError),
-    #[error("`{}` cannot be read whole: {cut} ({messages} messages before it)", path.display())]
-    Cut { path: PathBuf, cut: foamproto::reader::Cut, messages: usize },
+    #[error("`{}` cannot be read whole: {cut} ({})", path.display(), read_before(*.messages, *.all_messages))]
+    Cut { path: PathBuf, cut: foamproto::reader::Cut, messages: usize, all_messages: bool },
+    #[error("`{}`: {source}", path.display())]
+    Schema {
+        path: PathBuf,
+        #[source]
+        source: foamproto::SchemaError,
+    },
     #[error("`{}` has no `/run` message (RunInfo) before its first frame: not a foamflow recording", path.display())]
     NoRunInfo { path: PathBuf },
     #[error("`{}`: {source}", path.display())]
@@ -45,6 +51,15 @@ pub enum CheckError {
         #[source]
         source: geometry::OutlineError,
     },
+}
+
+/// How much a cut reading got: damage after the data section leaves every message read.
+fn read_before(messages: usize, all_messages: bool) -> String {
+    if all_messages {
+        format!("all {messages} messages read before it")
+    } else {
+        format!("{messages} messages before it")
+    }
 }
 
 /// The tolerances of the checks (docs/check.md says why each default holds).
@@ -390,7 +405,11 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
         coverage.observe(iteration, net);
         Ok(())
     };
-    for m in reader.by_ref() {
+    let mut channels = foamproto::ChannelCheck::default();
+    let schema = |source| CheckError::Schema { path: path.to_path_buf(), source };
+    while let Some(m) = reader.next() {
+        // Nothing is decoded from a channel that is not what a foamflow recording has there.
+        channels.check(reader.channels()).map_err(schema)?;
         match m.topic.as_str() {
             topics::RUN => {
                 let info: proto::RunInfo = m.decode().map_err(err)?;
@@ -438,8 +457,15 @@ fn check_reader(mut reader: Reader<'_>, path: &Path, options: &Options) -> Resul
             _ => {}
         }
     }
+    channels.check(reader.channels()).map_err(schema)?;
+    notes.extend(channels.notes);
     if let Some(cut) = reader.cut() {
-        return Err(CheckError::Cut { path: path.to_path_buf(), cut: cut.clone(), messages: reader.messages_read() });
+        return Err(CheckError::Cut {
+            path: path.to_path_buf(),
+            cut: cut.clone(),
+            messages: reader.messages_read(),
+            all_messages: reader.data_complete(),
+        });
     }
     let Some(ctx) = context else { return Err(CheckError::NoRunInfo { path: path.to_path_buf() }) };
     if let Some(p) = pending.take() {

@@ -165,13 +165,14 @@ impl RunReport {
             "quantity", "mean ± std", "stderr", "naive stderr", "block"
         )?;
         for (name, st) in s.stats() {
-            let mean_std = format!("{} ± {}", fmt_num(st.mean), fmt_num(st.std));
+            let opt = |x: Option<f64>| x.map_or("-".to_string(), fmt_num);
+            let mean_std = format!("{} ± {}", fmt_num(st.mean), opt(st.std));
             let mark = if st.plateau { " " } else { "*" };
             writeln!(
                 out,
                 "{name:<24} {mean_std:>28} {:>12} {:>14} {:>5}{mark}",
-                fmt_num(st.stderr),
-                fmt_num(st.stderr_naive),
+                opt(st.stderr),
+                opt(st.stderr_naive),
                 st.block_size
             )?;
         }

@@ -81,8 +81,11 @@ impl Recorded {
     /// Read the recording `file` of `foamflow run` and find its last checkpoint.
     fn read(file: &Path) -> Result<Recorded, RunError> {
         use prost::Message;
-        let old = Recording::read(file).map_err(RecordingError::from)?;
+        let mut old = Recording::read(file).map_err(RecordingError::from)?;
         let format = |reason: String| RunError::Resume { file: file.to_path_buf(), reason };
+        // Nothing is decoded from a channel that is not foamflow's; ignored ones are not copied.
+        old.check_channels().map_err(|e| format(e.to_string()))?;
+        old.messages.retain(|m| foamproto::schema_name(&m.topic).is_some());
         let run_message =
             old.topic(RUN_TOPIC).next().ok_or_else(|| format(format!("it has no `{}` message", RUN_TOPIC)))?;
         let info = proto::RunInfo::decode(&run_message.data[..])

@@ -1,6 +1,6 @@
 //! Recordings in tests: `foamflow check` on every recording a test makes, and re-writing a
 //! recording with some of its messages altered (to see that the check catches the defect).
-use foamproto::reader::{Recording, StoredMessage};
+use foamproto::reader::{Recording, StoredChannel, StoredMessage};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -39,7 +39,17 @@ pub fn checked_report(path: &Path) -> serde_json::Value {
 /// Write `dst` with the messages of `src`, each passed through `edit` first (which may change
 /// it, or return `false` to leave it out): same channels, schemas, encodings, metadata and
 /// attachments, zstd chunks, as foamflow writes.
-pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&mut StoredMessage) -> bool) {
+pub fn rewrite(src: &Path, dst: &Path, edit: impl FnMut(&mut StoredMessage) -> bool) {
+    rewrite_channels(src, dst, |_| {}, edit)
+}
+
+/// [`rewrite`], each channel passed through `channel` first (another schema name or encoding).
+pub fn rewrite_channels(
+    src: &Path,
+    dst: &Path,
+    mut channel: impl FnMut(&mut StoredChannel),
+    mut edit: impl FnMut(&mut StoredMessage) -> bool,
+) {
     let rec = Recording::read(src).unwrap();
     assert!(rec.complete, "{} is not complete", src.display());
     let file = std::io::BufWriter::new(std::fs::File::create(dst).unwrap());
@@ -59,6 +69,8 @@ pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&mut StoredMessage) 
     }
     let mut channels = BTreeMap::new();
     for c in rec.channels.values() {
+        let mut c = c.clone();
+        channel(&mut c);
         let schema = w.add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data).unwrap();
         let id = w.add_channel(schema, &c.topic, &c.message_encoding, &BTreeMap::new()).unwrap();
         channels.insert(c.topic.clone(), id);

@@ -2,7 +2,10 @@
 //! complete chunk, in file order. A file cut short (a killed run) is read up to its last complete
 //! chunk and says why it stopped ([`Cut`]); so does a damaged one (a chunk that fails its CRC, a
 //! record that does not parse) at the first damage, keeping the messages before it. A chunk's
-//! messages are used only if the whole chunk checks and parses. No record, compressed or
+//! messages are used only if the whole chunk checks and parses. Damage after the data section
+//! (summary, footer) stops nothing that matters: [`Reader::data_complete`] says every message was
+//! read, while the file still does not count as complete. (Messages outside chunks, which
+//! foamflow never writes, are covered only by the data section's CRC, checked at its end.) No record, compressed or
 //! uncompressed chunk may exceed [`MAX_RECORD`] bytes, and every length inside a record is checked
 //! against the record before it is parsed, so no damaged length allocates memory beyond that.
 //! Nothing here panics on bad input: the worst a file can do is end the reading early.
@@ -38,7 +41,7 @@ pub enum ReadError {
 /// Why the reading stopped before the end of a complete file.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum Cut {
-    #[error("the file is truncated inside a record (a run killed while writing)")]
+    #[error("the file is truncated (a run killed while writing, or a copy cut short)")]
     Truncated,
     #[error("the file is truncated after its last complete record: no summary and footer (the run did not close it)")]
     Unclosed,
@@ -48,6 +51,10 @@ pub enum Cut {
         "a chunk fails its CRC check (stored {stored:#010x}, computed {computed:#010x}): its messages are not used"
     )]
     ChunkCrc { stored: u32, computed: u32 },
+    #[error(
+        "the data section fails its CRC check (stored {stored:#010x}, computed {computed:#010x}): a record outside the chunks (metadata, attachment) is damaged"
+    )]
+    DataCrc { stored: u32, computed: u32 },
     #[error("the file is damaged: {0}")]
     Damaged(String),
     #[error("reading the file failed: {0}")]
@@ -130,7 +137,11 @@ struct State {
     attachments: Vec<Attachment>,
     /// The messages of the last chunk, not yet handed out.
     pending: VecDeque<StoredMessage>,
+    /// The CRC of the data section so far. Checked here, not by the mcap crate's reader, which
+    /// would take any record that a damaged opcode makes a data end for the end of the data.
+    data_crc: crc32fast::Hasher,
     delivered: usize,
+    /// The data section was read to its end: every message it holds has been taken.
     data_end: bool,
     footer: bool,
     chunk_index: bool,
@@ -177,12 +188,14 @@ impl<'a> Reader<'a> {
         let options = LinearReaderOptions::default()
             .with_emit_chunks(true)
             .with_skip_end_magic(true)
-            .with_validate_data_section_crc(true)
+            .with_validate_data_section_crc(false)
             .with_validate_summary_section_crc(true)
             .with_record_length_limit(limit);
         let mut mcap = LinearReader::new_with_options(options);
         // The magic goes through the reader: the data section's CRC covers it.
         mcap.insert(magic.len()).copy_from_slice(&magic);
+        let mut data_crc = crc32fast::Hasher::new();
+        data_crc.update(&magic);
         mcap.notify_read(magic.len());
         let state = State {
             path: path.to_path_buf(),
@@ -193,6 +206,7 @@ impl<'a> Reader<'a> {
             metadata: Vec::new(),
             attachments: Vec::new(),
             pending: VecDeque::new(),
+            data_crc,
             delivered: 0,
             data_end: false,
             footer: false,
@@ -230,6 +244,12 @@ impl<'a> Reader<'a> {
         self.state.cut.as_ref()
     }
 
+    /// Whether the data section was read to its end, so that every message of the file was
+    /// handed out, even if what follows it (summary, footer) is damaged or missing.
+    pub fn data_complete(&self) -> bool {
+        self.state.data_end
+    }
+
     /// The channels met so far, by id.
     pub fn channels(&self) -> &BTreeMap<u16, StoredChannel> {
         &self.state.channels
@@ -255,6 +275,7 @@ impl<'a> Reader<'a> {
             metadata: s.metadata,
             attachments: s.attachments,
             complete: s.complete,
+            data_complete: s.data_end,
             cut: s.cut,
         }
     }
@@ -284,6 +305,12 @@ impl<'a> Reader<'a> {
                 }
             }
             Some(Ok(LinearReadEvent::Record { opcode, data })) => {
+                if !self.state.data_end && opcode != op::DATA_END {
+                    let crc = &mut self.state.data_crc;
+                    crc.update(&[opcode]);
+                    crc.update(&(data.len() as u64).to_le_bytes());
+                    crc.update(data);
+                }
                 if let Err(cut) = self.state.take(opcode, data) {
                     self.state.stop(cut);
                 }
@@ -326,8 +353,12 @@ impl State {
     /// in its summary, and its footer, which must be followed by the end magic.
     fn finish(&mut self, source: &mut dyn Read) {
         self.done = true;
-        if !(self.data_end && self.footer) {
+        if !self.data_end {
             self.cut = Some(Cut::Unclosed);
+            return;
+        }
+        if !self.footer {
+            self.cut = Some(Cut::Truncated);
             return;
         }
         let mut magic = [0u8; 8];
@@ -344,7 +375,17 @@ impl State {
 
     fn take(&mut self, opcode: u8, body: &[u8]) -> Result<(), Cut> {
         match opcode {
-            op::DATA_END => self.data_end = true,
+            op::DATA_END if !self.data_end => {
+                let Ok(stored) = <[u8; 4]>::try_from(body).map(u32::from_le_bytes) else {
+                    return Err(Cut::Damaged(format!("a data end record of {} bytes, not 4", body.len())));
+                };
+                // Every record of the data section has been taken: its end is reached, sound or not.
+                self.data_end = true;
+                let computed = self.data_crc.clone().finalize();
+                if stored != 0 && stored != computed {
+                    return Err(Cut::DataCrc { stored, computed });
+                }
+            }
             op::FOOTER => self.footer = true,
             // The summary repeats the data section's schemas and channels: only its index counts.
             op::CHUNK_INDEX if self.data_end => self.chunk_index = true,
@@ -368,7 +409,12 @@ impl State {
                 }),
                 _ => return Err(Cut::Damaged("an attachment does not parse as one".into())),
             },
-            _ => {}
+            op::HEADER | op::MESSAGE_INDEX => check_lengths(opcode, body)?,
+            // Skipping it would go on after what may be a damaged chunk's opcode: messages after
+            // a gap, no longer a prefix of the file's.
+            _ => {
+                return Err(Cut::Damaged(format!("a record of opcode {opcode:#04x}, which no data section holds")));
+            }
         }
         Ok(())
     }
@@ -497,18 +543,23 @@ fn parse(opcode: u8, body: &[u8]) -> Result<Record<'_>, Cut> {
 
 /// Check that the length prefixes of a record's strings, maps and byte fields fit in the record,
 /// in the order the mcap crate's parser reads them: it reserves a string's length before reading
-/// it, and slices an attachment by its lengths.
+/// it, and slices an attachment by its lengths. The fields must also fill the record exactly (as
+/// the mcap writer writes them): a damaged record length that swallowed what follows (a chunk)
+/// would otherwise be read past, and the messages after it would no longer be a prefix.
 fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), Cut> {
     let mut f = Fields { body, at: 0 };
     let fits = match opcode {
         op::SCHEMA => f.skip(2) && f.string() && f.string() && f.bytes32(),
         op::CHANNEL => f.skip(4) && f.string() && f.string() && f.string_map(),
-        op::MESSAGE => f.skip(22),
-        op::CHUNK => f.skip(28) && f.string() && f.skip(8),
+        op::MESSAGE => f.skip(22) && f.skip(f.left()),
+        op::CHUNK => f.skip(28) && f.string() && f.bytes64(),
         op::METADATA => f.string() && f.string_map(),
         op::ATTACHMENT => f.skip(16) && f.string() && f.string() && f.bytes64() && f.skip(4),
-        _ => true,
-    };
+        op::HEADER => f.string() && f.string(),
+        // A channel id and (offset, log time) pairs of 16 bytes.
+        op::MESSAGE_INDEX => f.skip(2) && f.uint(4).is_some_and(|n| n % 16 == 0 && f.skip(n as usize)),
+        _ => f.skip(f.left()),
+    } && f.left() == 0;
     if fits {
         Ok(())
     } else {
@@ -601,6 +652,8 @@ pub struct Recording {
     pub attachments: Vec<Attachment>,
     /// Whether the file is complete: data end, summary with a chunk index, footer and magic.
     pub complete: bool,
+    /// Whether every message of the data section was read ([`Reader::data_complete`]).
+    pub data_complete: bool,
     /// Why reading stopped before the end, for a file cut short or damaged.
     pub cut: Option<Cut>,
 }
@@ -614,6 +667,13 @@ impl Recording {
     /// Read a recording held in memory.
     pub fn from_bytes(bytes: &[u8]) -> Result<Recording, ReadError> {
         Ok(Reader::from_bytes(bytes)?.into_recording())
+    }
+
+    /// Checks every channel ([`crate::check_channel`]): the notes of the ignored ones.
+    pub fn check_channels(&self) -> Result<Vec<String>, crate::SchemaError> {
+        let mut check = crate::ChannelCheck::default();
+        check.check(&self.channels)?;
+        Ok(check.notes)
     }
 
     /// The messages of a topic, in order.

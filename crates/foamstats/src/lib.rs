@@ -17,7 +17,9 @@ use serde::Serialize;
 /// (`1 / sqrt(2 (n - 1))`) is above 18 % and it says little.
 pub const MIN_BLOCKS: usize = 16;
 
-/// Mean, spread and standard error of one quantity over the averaged iterations.
+/// Mean, spread and standard error of one quantity over the averaged iterations. With a single
+/// value there is no spread and no error bar (`None`, null in JSON), rather than a zero that
+/// would claim an exact mean; `foamflow run` never averages fewer than two.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Stat {
     /// Number of values.
@@ -25,12 +27,12 @@ pub struct Stat {
     pub mean: f64,
     /// Sample standard deviation (divisor `count - 1`): the size of the fluctuations, the paper's
     /// error bars.
-    pub std: f64,
+    pub std: Option<f64>,
     /// Standard error of the mean assuming independent values, `std / sqrt(count)`: too small
     /// when successive iterations are correlated.
-    pub stderr_naive: f64,
+    pub stderr_naive: Option<f64>,
     /// Standard error of the mean by blocking: read at `block_size`.
-    pub stderr: f64,
+    pub stderr: Option<f64>,
     /// Block length (in iterations) at which `stderr` was read.
     pub block_size: usize,
     /// Whether the blocking estimates reached a plateau. When false the run is too short for its
@@ -39,19 +41,30 @@ pub struct Stat {
 }
 
 impl Stat {
-    /// Statistics of `values` (at least 2, all finite; the caller checks).
+    /// Statistics of `values` (at least 1, all finite; the caller checks).
     pub fn of(values: &[f64]) -> Stat {
         let n = values.len();
         let mean = mean(values);
-        let std = (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0).max(1.0)).sqrt();
+        if n < 2 {
+            return Stat { count: n, mean, std: None, stderr_naive: None, stderr: None, block_size: 1, plateau: false };
+        }
+        let std = (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
         let stderr_naive = std / (n as f64).sqrt();
         let (stderr, block_size, plateau) = blocking(values).unwrap_or((stderr_naive, 1, false));
-        Stat { count: n, mean, std, stderr_naive, stderr, block_size, plateau }
+        Stat {
+            count: n,
+            mean,
+            std: Some(std),
+            stderr_naive: Some(stderr_naive),
+            stderr: Some(stderr),
+            block_size,
+            plateau,
+        }
     }
 
     /// Whether every number is finite (values too large overflow the sums).
     pub fn is_finite(&self) -> bool {
-        [self.mean, self.std, self.stderr_naive, self.stderr].iter().all(|x| x.is_finite())
+        self.mean.is_finite() && [self.std, self.stderr_naive, self.stderr].iter().flatten().all(|x| x.is_finite())
     }
 }
 
@@ -128,13 +141,19 @@ mod tests {
         assert_eq!(s.count, 8);
         assert!((s.mean - 5.0).abs() < 1e-15);
         // Sum of squared deviations 32, divisor 7.
-        assert!((s.std - (32.0f64 / 7.0).sqrt()).abs() < 1e-15);
-        assert!((s.stderr_naive - s.std / 8f64.sqrt()).abs() < 1e-15);
+        let std = s.std.unwrap();
+        assert!((std - (32.0f64 / 7.0).sqrt()).abs() < 1e-15);
+        assert!((s.stderr_naive.unwrap() - std / 8f64.sqrt()).abs() < 1e-15);
         // Fewer values than MIN_BLOCKS: no blocking, the naive error, no plateau claimed.
         assert_eq!((s.stderr, s.block_size, s.plateau), (s.stderr_naive, 1, false));
         // A constant series: zero spread, a plateau at once.
         let s = Stat::of(&[3.0; 64]);
-        assert_eq!((s.mean, s.std, s.stderr, s.plateau), (3.0, 0.0, 0.0, true));
+        assert_eq!((s.mean, s.std, s.stderr, s.plateau), (3.0, Some(0.0), Some(0.0), true));
+        // One value: a mean, no spread and no error bar (not a zero one).
+        let s = Stat::of(&[2.5]);
+        assert_eq!((s.count, s.mean, s.std, s.stderr_naive, s.stderr), (1, 2.5, None, None, None));
+        assert!(!s.plateau && s.is_finite());
+        assert!(serde_json::to_value(&s).unwrap()["stderr"].is_null());
     }
 
     #[test]
@@ -142,10 +161,10 @@ mod tests {
         let x = ar1(1 << 14, 0.0, 7);
         let s = Stat::of(&x);
         assert!(s.plateau);
-        let ratio = s.stderr / s.stderr_naive;
+        let ratio = s.stderr.unwrap() / s.stderr_naive.unwrap();
         assert!((0.9..1.25).contains(&ratio), "ratio {ratio}, block {}", s.block_size);
         // The true standard error is 1 / sqrt(n).
-        assert!((s.stderr * (x.len() as f64).sqrt() - 1.0).abs() < 0.2, "{s:?}");
+        assert!((s.stderr.unwrap() * (x.len() as f64).sqrt() - 1.0).abs() < 0.2, "{s:?}");
     }
 
     #[test]
@@ -158,8 +177,9 @@ mod tests {
         let sigma_x = 1.0 / (1.0f64 - phi * phi).sqrt();
         let exact = sigma_x * ((1.0 + phi) / ((1.0 - phi) * n as f64)).sqrt();
         assert!(s.plateau, "{s:?}");
-        assert!(s.stderr > 3.0 * s.stderr_naive, "{s:?}");
-        assert!((s.stderr / exact - 1.0).abs() < 0.15, "blocked {} vs exact {exact}", s.stderr);
+        let (stderr, naive) = (s.stderr.unwrap(), s.stderr_naive.unwrap());
+        assert!(stderr > 3.0 * naive, "{s:?}");
+        assert!((stderr / exact - 1.0).abs() < 0.15, "blocked {stderr} vs exact {exact}");
         assert!(s.block_size >= 32, "{s:?}");
         // A run far shorter than the correlation time reaches no plateau.
         let short = Stat::of(&ar1(64, 0.999, 3));
@@ -172,7 +192,7 @@ mod tests {
         let x: Vec<f64> = (0..4096u64).map(|i| ((i.wrapping_mul(2654435761) % 1000) as f64) / 1000.0).collect();
         let s = Stat::of(&x);
         assert!(s.plateau);
-        assert!(s.stderr / s.stderr_naive < 1.5, "{s:?}");
+        assert!(s.stderr.unwrap() / s.stderr_naive.unwrap() < 1.5, "{s:?}");
     }
 
     #[test]
@@ -180,7 +200,7 @@ mod tests {
         // Runs of 32 equal values: 32 iterations per independent sample.
         let x: Vec<f64> = (0..4096u64).map(|i| (((i / 32).wrapping_mul(2654435761) % 1000) as f64) / 1000.0).collect();
         let s = Stat::of(&x);
-        let ratio = (s.stderr / s.stderr_naive).powi(2);
+        let ratio = (s.stderr.unwrap() / s.stderr_naive.unwrap()).powi(2);
         assert!(ratio > 16.0 && ratio < 64.0, "{s:?} ratio {ratio}");
         assert!(s.block_size >= 16);
     }

@@ -156,7 +156,7 @@ pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
         first = first.min(frame.iteration);
         last = last.max(frame.iteration);
         Ok(())
-    });
+    })?;
     if grid.frames == 0 {
         bail!(
             "{}: no frame after the transient (iteration {transient}) could be read ({})",

@@ -100,7 +100,12 @@ fn refuse_overwrite(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
+/// The notes of ignored channels, and a warning if the file is not complete (saying whether
+/// every message was read all the same).
 fn warn_incomplete(status: &series::ReadStatus, file: &Path, what: &str) {
+    for note in &status.notes {
+        eprintln!("note: {}: {note}", file.display());
+    }
     if !status.complete() {
         eprintln!("warning: {}: {}", file.display(), series::describe(status, what));
     }

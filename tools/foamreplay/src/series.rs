@@ -1,14 +1,16 @@
 //! A foamflow recording as the statistics, the viewer and the field use it, read with
 //! foamproto's reader: every message in file order, by topic, decoded with the generated types,
 //! each topic in increasing iterations. A truncated or corrupt file is read up to the last message
-//! that could be read; what stopped the reading is reported, never a panic.
+//! that could be read (never one of a chunk that fails its CRC); what stopped the reading is
+//! reported, never a panic. Channels are checked before their messages are decoded
+//! ([`foamproto::check_channel`]): another schema on a foamflow topic is an error.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-use foamproto::reader::Reader;
-use foamproto::topics;
+use anyhow::{Context, Result, anyhow, bail};
+use foamproto::reader::{Cut, Reader};
 use foamproto::v1::{Forces, Frame, RunInfo, SolverStats, TopologyEvents};
+use foamproto::{ChannelCheck, topics};
 use prost::Message;
 
 /// How far the reading got.
@@ -18,9 +20,13 @@ pub struct ReadStatus {
     pub file_bytes: u64,
     /// Messages read (all topics).
     pub messages: usize,
-    /// Why the reading stopped before the end of the data, if it did (truncated or corrupt file,
-    /// an undecodable message). `None`: the whole file was read.
+    /// Every message of the file was read: a problem, if any, lies after the data section.
+    pub all_messages: bool,
+    /// Why the file is not complete, if it is not (truncated or corrupt file, an undecodable
+    /// message, a damaged summary). `None`: the whole file was read and is sound.
     pub problem: Option<String>,
+    /// Channels that are not foamflow topics, ignored (one note each).
+    pub notes: Vec<String>,
 }
 
 impl ReadStatus {
@@ -42,18 +48,15 @@ impl McapFile {
 
     /// Calls `f(topic, log_time, data)` for every message in file order, until the data ends, the
     /// file stops making sense, or `f` fails (its error becomes the reported problem, with the
-    /// message's place). Returns how far it got.
-    pub fn scan(&self, mut f: impl FnMut(&str, u64, &[u8]) -> Result<()>) -> ReadStatus {
-        let mut status = ReadStatus::default();
-        let mut reader = match Reader::open(&self.path) {
-            Ok(r) => r,
-            Err(e) => {
-                status.problem = Some(format!("{:#}", anyhow::Error::from(e)));
-                return status;
-            }
-        };
-        status.file_bytes = reader.file_bytes();
-        for m in reader.by_ref() {
+    /// message's place). Returns how far it got; an error if the file cannot be opened or a
+    /// channel is not what a foamflow recording has there (nothing of it is decoded).
+    pub fn scan(&self, mut f: impl FnMut(&str, u64, &[u8]) -> Result<()>) -> Result<ReadStatus> {
+        let mut reader = Reader::open(&self.path)?;
+        let mut status = ReadStatus { file_bytes: reader.file_bytes(), ..ReadStatus::default() };
+        let mut channels = ChannelCheck::default();
+        let not_foamflow = |e: foamproto::SchemaError| anyhow!("{}: {e}", self.path.display());
+        while let Some(m) = reader.next() {
+            channels.check(reader.channels()).map_err(not_foamflow)?;
             if let Err(e) = f(&m.topic, m.log_time, &m.data) {
                 status.problem = Some(format!(
                     "message {} (topic {}, log_time {} ns): {e:#}",
@@ -61,14 +64,21 @@ impl McapFile {
                     m.topic,
                     m.log_time
                 ));
-                return status;
+                status.notes = channels.notes;
+                return Ok(status);
             }
             status.messages += 1;
         }
-        if let Some(cut) = reader.cut() {
-            status.problem = Some(cut.to_string());
-        }
-        status
+        channels.check(reader.channels()).map_err(not_foamflow)?;
+        status.notes = channels.notes;
+        status.all_messages = reader.data_complete();
+        status.problem = reader.cut().map(|cut| match cut {
+            // Every chunk was read: the damage is in a record between them (its own words).
+            Cut::DataCrc { .. } => cut.to_string(),
+            _ if status.all_messages => format!("the summary section is damaged or cut short: {cut}"),
+            _ => cut.to_string(),
+        });
+        Ok(status)
     }
 }
 
@@ -108,38 +118,7 @@ impl Series {
     /// `read`, also handing each frame's undecoded bytes and its index (0, 1, ...) to `on_frame`.
     pub fn read_with(file: &McapFile, mut on_frame: impl FnMut(usize, &[u8]) -> Result<()>) -> Result<Series> {
         let mut s = Series::default();
-        let status = file.scan(|topic, _, data| {
-            match topic {
-                topics::RUN => {
-                    if s.run.is_some() {
-                        bail!("a second /run message");
-                    }
-                    s.run = Some(decode(data, "RunInfo")?);
-                }
-                topics::FORCES => {
-                    let m: Forces = decode(data, "Forces")?;
-                    check_order(s.forces.last().map(|f| f.iteration), m.iteration, topic)?;
-                    s.forces.push(m);
-                }
-                topics::SOLVER => {
-                    let m: SolverStats = decode(data, "SolverStats")?;
-                    check_order(s.solver.last().map(|f| f.iteration), m.iteration, topic)?;
-                    s.solver.push(m);
-                }
-                topics::EVENTS => {
-                    let m: TopologyEvents = decode(data, "TopologyEvents")?;
-                    check_order(s.events.last().map(|f| f.iteration), m.iteration, topic)?;
-                    s.events.push(m);
-                }
-                topics::FRAME => {
-                    on_frame(s.frames, data)?;
-                    s.frames += 1;
-                }
-                _ => {}
-            }
-            Ok(())
-        });
-        s.status = status;
+        s.status = file.scan(|topic, _, data| s.take(topic, data, &mut on_frame))?;
         if s.run.is_none() {
             match &s.status.problem {
                 Some(p) => bail!("{}: no /run message could be read ({p})", file.path.display()),
@@ -149,6 +128,46 @@ impl Series {
         Ok(s)
     }
 
+    /// Takes one message of the file (in file order): decoded, its iteration checked against the
+    /// topic's previous one. Unknown topics are left alone.
+    pub fn take(
+        &mut self,
+        topic: &str,
+        data: &[u8],
+        on_frame: &mut impl FnMut(usize, &[u8]) -> Result<()>,
+    ) -> Result<()> {
+        let s = self;
+        match topic {
+            topics::RUN => {
+                if s.run.is_some() {
+                    bail!("a second /run message");
+                }
+                s.run = Some(decode(data, "RunInfo")?);
+            }
+            topics::FORCES => {
+                let m: Forces = decode(data, "Forces")?;
+                check_order(s.forces.last().map(|f| f.iteration), m.iteration, topic)?;
+                s.forces.push(m);
+            }
+            topics::SOLVER => {
+                let m: SolverStats = decode(data, "SolverStats")?;
+                check_order(s.solver.last().map(|f| f.iteration), m.iteration, topic)?;
+                s.solver.push(m);
+            }
+            topics::EVENTS => {
+                let m: TopologyEvents = decode(data, "TopologyEvents")?;
+                check_order(s.events.last().map(|f| f.iteration), m.iteration, topic)?;
+                s.events.push(m);
+            }
+            topics::FRAME => {
+                on_frame(s.frames, data)?;
+                s.frames += 1;
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
     pub fn run(&self) -> &RunInfo {
         self.run.as_ref().expect("Series::read guarantees a /run message")
     }
@@ -156,7 +175,7 @@ impl Series {
 
 /// Calls `f` with every decoded frame in order (one at a time: memory does not grow with the
 /// run). Returns how far the reading got.
-pub fn for_each_frame(file: &McapFile, mut f: impl FnMut(Frame) -> Result<()>) -> ReadStatus {
+pub fn for_each_frame(file: &McapFile, mut f: impl FnMut(Frame) -> Result<()>) -> Result<ReadStatus> {
     let mut previous = None;
     file.scan(|topic, _, data| {
         if topic == topics::FRAME {
@@ -173,6 +192,7 @@ pub fn for_each_frame(file: &McapFile, mut f: impl FnMut(Frame) -> Result<()>) -
 pub fn describe(status: &ReadStatus, what: &str) -> String {
     match &status.problem {
         None => format!("read all {} messages ({what})", status.messages),
+        Some(p) if status.all_messages => format!("all {} messages read ({what}); {p}", status.messages),
         Some(p) => format!("read only {} messages ({what}) before the reading stopped: {p}", status.messages),
     }
 }

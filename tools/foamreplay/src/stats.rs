@@ -92,12 +92,16 @@ pub struct Solver {
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ReadReport {
-    /// The whole data section was read.
+    /// The file is whole and sound, and was read to its end.
     pub complete: bool,
     pub messages: usize,
+    /// Every message of the file was read (a problem, if any, is after the data section).
+    pub all_messages: bool,
     pub file_bytes: u64,
-    /// Why the reading stopped early (truncated or corrupt file), if it did.
+    /// Why the file is not complete (truncated or corrupt file), if it is not.
     pub problem: Option<String>,
+    /// Channels ignored, not being foamflow topics.
+    pub notes: Vec<String>,
     pub frames: usize,
     pub forces: usize,
     pub solver: usize,
@@ -118,7 +122,13 @@ pub struct Report {
     /// The transient used: iterations <= it are not averaged.
     pub transient: u32,
     pub averaged: usize,
-    /// Why the transient used differs from the one requested.
+    /// First and last iteration averaged (one unbroken run of iterations).
+    pub averaged_iterations: Option<[u32; 2]>,
+    /// Push iterations missing from `/solver` (or `/forces`, in a run with an obstacle) before
+    /// the last one read, as inclusive ranges.
+    pub missing_iterations: Vec<[u32; 2]>,
+    /// What the averages leave out and why: a shortened transient, missing iterations, too few
+    /// iterations for an error bar.
     pub note: Option<String>,
     pub forces: Option<ForceStats>,
     pub energy: Stat,
@@ -208,11 +218,48 @@ fn solver_stats(solver: &[&SolverStats]) -> Result<Solver> {
     })
 }
 
+/// Ranges (inclusive) of the iterations from 1 to `last` that `present` (increasing) lacks.
+fn missing_ranges(present: &[u32], last: u32) -> Vec<[u32; 2]> {
+    let mut out = Vec::new();
+    let mut next = 1;
+    for &i in present.iter().filter(|&&i| i >= 1 && i <= last).chain([&(last + 1)]) {
+        if i > next {
+            out.push([next, i - 1]);
+        }
+        next = next.max(i + 1);
+    }
+    out
+}
+
+fn ranges_text(ranges: &[[u32; 2]]) -> String {
+    let one = |r: &[u32; 2]| if r[0] == r[1] { r[0].to_string() } else { format!("{}-{}", r[0], r[1]) };
+    ranges.iter().map(one).collect::<Vec<_>>().join(", ")
+}
+
+/// The longest unbroken run of consecutive iterations in `iterations` (increasing), the later
+/// one of equal runs: `(start, length)` as indices.
+fn longest_run(iterations: &[u32]) -> (usize, usize) {
+    let (mut best, mut start) = ((0, 0), 0);
+    for k in 0..iterations.len() {
+        if k > 0 && iterations[k] != iterations[k - 1] + 1 {
+            start = k;
+        }
+        if k + 1 - start >= best.1 {
+            best = (start, k + 1 - start);
+        }
+    }
+    best
+}
+
 impl Report {
     /// The report of a recording read by `Series::read`, averaging the iterations after
-    /// `transient` (default: the scene's). Fewer than `transient + 2` push iterations: the second
-    /// half is averaged, and `note` says so. Errors: no push iteration at all, fewer than two,
-    /// or a non-finite value (naming the iteration and the quantity).
+    /// `transient` (default: the scene's) that have every per-iteration message (`/solver`, and
+    /// `/forces` in a run with forces). Fewer than `transient + 2` push iterations: the second
+    /// half is averaged. Iterations missing from those topics: only the longest unbroken run
+    /// after the transient is averaged, since the blocked error bars need consecutive iterations.
+    /// A single averaged iteration: no spread or error bar. Each case is said in `note`. Errors:
+    /// fewer than two push iterations, or a non-finite value (naming the iteration and the
+    /// quantity).
     pub fn of(series: &Series, file: &str, transient: Option<u32>) -> Result<Report> {
         let run = series.run();
         let solver: Vec<&SolverStats> = series.solver.iter().filter(|s| s.iteration >= 1).collect();
@@ -223,23 +270,67 @@ impl Report {
                 crate::series::describe(&series.status, "all topics")
             );
         }
-        let requested = transient.unwrap_or(run.transient);
-        let last = solver[n - 1].iteration;
-        let after = solver.iter().filter(|s| s.iteration > requested).count();
-        let (used, note) = if after >= 2 {
-            (requested, None)
+        // The iterations that can be averaged: those with every message recorded every iteration.
+        let solver_its: Vec<u32> = solver.iter().map(|s| s.iteration).collect();
+        let forces_its: Vec<u32> = series.forces.iter().map(|f| f.iteration).filter(|&i| i >= 1).collect();
+        let with_forces = !series.forces.is_empty();
+        let usable: Vec<u32> = if with_forces {
+            let have: std::collections::BTreeSet<u32> = forces_its.iter().copied().collect();
+            solver_its.iter().copied().filter(|i| have.contains(i)).collect()
         } else {
-            let used = solver[n / 2 - 1].iteration;
-            let note = format!(
-                "only {n} push iterations read (up to iteration {last}), too few after the transient of {requested}: the second half (iterations after {used}) is averaged"
-            );
-            (used, Some(note))
+            solver_its.clone()
         };
-        let kept: Vec<&SolverStats> = solver.iter().copied().filter(|s| s.iteration > used).collect();
+        let mut notes = Vec::new();
+        // A file cut between an iteration's `/solver` and `/forces` ends with one of them alone:
+        // that is the cut, not a gap.
+        let last_usable = usable.last().copied().unwrap_or(0);
+        let missing = missing_ranges(&usable, last_usable);
+        if !missing.is_empty() {
+            let mut lacking = Vec::new();
+            for (topic, its) in [("/solver", &solver_its), ("/forces", &forces_its)] {
+                if (topic == "/solver" || with_forces) && !missing_ranges(its, last_usable).is_empty() {
+                    lacking.push(topic);
+                }
+            }
+            notes.push(format!("iterations {} are missing from {}", ranges_text(&missing), lacking.join(" and ")));
+        }
+        if usable.is_empty() {
+            bail!("{file}: no push iteration has both /solver and /forces messages: nothing to average");
+        }
+        let requested = transient.unwrap_or(run.transient);
+        let nu = usable.len();
+        let after = usable.iter().filter(|&&i| i > requested).count();
+        let used = if after >= 2 {
+            requested
+        } else {
+            let used = if nu >= 2 { usable[nu / 2 - 1] } else { 0 };
+            notes.push(format!(
+                "only {nu} push iterations read (up to iteration {last_usable}), too few after the transient of {requested}: the second half (iterations after {used}) is averaged"
+            ));
+            used
+        };
+        let after: Vec<u32> = usable.iter().copied().filter(|&i| i > used).collect();
+        let (start, len) = longest_run(&after);
+        let kept_its = &after[start..start + len];
+        if len < after.len() {
+            notes.push(format!(
+                "the averages cover iterations {}-{} only ({len} of the {} read after the transient): the longest unbroken run, since the blocked error bars need consecutive iterations",
+                kept_its[0],
+                kept_its[len - 1],
+                after.len()
+            ));
+        }
+        if len < 2 {
+            notes.push(format!(
+                "only {len} iteration averaged: no spread and no error bar (foamflow run needs at least 2 after the transient)"
+            ));
+        }
+        let kept_set: std::collections::BTreeSet<u32> = kept_its.iter().copied().collect();
+        let kept: Vec<&SolverStats> = solver.iter().copied().filter(|s| kept_set.contains(&s.iteration)).collect();
         let solver_summary = solver_stats(&solver)?;
         let energy = Stat::of(&kept.iter().map(|s| s.energy).collect::<Vec<_>>());
 
-        let forces_kept: Vec<&Forces> = series.forces.iter().filter(|f| f.iteration > used).collect();
+        let forces_kept: Vec<&Forces> = series.forces.iter().filter(|f| kept_set.contains(&f.iteration)).collect();
         let forces = if forces_kept.is_empty() { None } else { Some(force_stats(&forces_kept)?) };
 
         let t1: Vec<f64> = kept.iter().map(|s| s.t1 as f64).collect();
@@ -275,8 +366,10 @@ impl Report {
             read: ReadReport {
                 complete: series.status.complete(),
                 messages: series.status.messages,
+                all_messages: series.status.all_messages,
                 file_bytes: series.status.file_bytes,
                 problem: series.status.problem.clone(),
+                notes: series.status.notes.clone(),
                 frames: series.frames,
                 forces: series.forces.len(),
                 solver: series.solver.len(),
@@ -287,7 +380,9 @@ impl Report {
             transient_requested: requested,
             transient: used,
             averaged: kept.len(),
-            note,
+            averaged_iterations: kept_its.first().map(|&a| [a, kept_its[len - 1]]),
+            missing_iterations: missing,
+            note: (!notes.is_empty()).then(|| notes.join("; ")),
             forces,
             energy,
             topology,
@@ -352,11 +447,19 @@ impl Report {
 
     pub fn to_csv(&self) -> String {
         let mut out = String::from("quantity,count,mean,std,stderr,stderr_naive,block_size,plateau,median,worst\n");
+        // No spread or error bar (a single value): empty cells.
+        let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
         for (q, s) in self.stats() {
             let _ = writeln!(
                 out,
-                "{q},{},{:e},{:e},{:e},{:e},{},{},,",
-                s.count, s.mean, s.std, s.stderr, s.stderr_naive, s.block_size, s.plateau
+                "{q},{},{:e},{},{},{},{},{},,",
+                s.count,
+                s.mean,
+                opt(s.std),
+                opt(s.stderr),
+                opt(s.stderr_naive),
+                s.block_size,
+                s.plateau
             );
         }
         for (q, m) in self.medians() {
@@ -371,6 +474,13 @@ impl Report {
         match &self.read.problem {
             None => {
                 let _ = writeln!(out, "read: complete, {} messages, {} frames", self.read.messages, self.read.frames);
+            }
+            Some(p) if self.read.all_messages => {
+                let _ = writeln!(
+                    out,
+                    "read: all {} messages ({} frames), but the file is INCOMPLETE: {p}",
+                    self.read.messages, self.read.frames
+                );
             }
             Some(p) => {
                 let _ = writeln!(
@@ -395,15 +505,16 @@ impl Report {
             "\n{:<22} {:>14} {:>12} {:>12} {:>12} {:>6}",
             "quantity", "mean", "std", "stderr", "naive", "block"
         );
+        let opt = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.4e}"));
         for (q, s) in self.stats() {
             let _ = writeln!(
                 out,
-                "{:<22} {:>14.6e} {:>12.4e} {:>12.4e} {:>12.4e} {:>5}{}",
+                "{:<22} {:>14.6e} {:>12} {:>12} {:>12} {:>5}{}",
                 q,
                 s.mean,
-                s.std,
-                s.stderr,
-                s.stderr_naive,
+                opt(s.std),
+                opt(s.stderr),
+                opt(s.stderr_naive),
                 s.block_size,
                 if s.plateau { " " } else { "*" }
             );
@@ -450,7 +561,7 @@ mod tests {
     fn stat_of_known_values() {
         let s = Stat::of(&[1.0, 2.0, 3.0, 4.0]);
         assert_eq!(s.mean, 2.5);
-        assert!((s.std - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert!((s.std.unwrap() - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
         assert_eq!(s.block_size, 1);
         assert!(!s.plateau); // too few values to block
     }
@@ -460,5 +571,18 @@ mod tests {
         assert_eq!(MedianWorst::of(&[3.0, 1.0, 2.0]), Some(MedianWorst { median: 2.0, worst: 3.0 }));
         assert_eq!(MedianWorst::of(&[4.0, 1.0, 2.0, 3.0]), Some(MedianWorst { median: 2.5, worst: 4.0 }));
         assert_eq!(MedianWorst::of(&[]), None);
+    }
+
+    #[test]
+    fn gaps_and_unbroken_runs() {
+        assert_eq!(missing_ranges(&[1, 2, 3], 3), Vec::<[u32; 2]>::new());
+        assert_eq!(missing_ranges(&[1, 2, 5, 6, 9], 9), [[3, 4], [7, 8]]);
+        assert_eq!(missing_ranges(&[0, 3, 4], 4), [[1, 2]]);
+        assert_eq!(ranges_text(&[[3, 4], [7, 7]]), "3-4, 7");
+        assert_eq!(longest_run(&[1, 2, 3, 7, 8, 9, 10, 20]), (3, 4));
+        // Equal runs: the later one.
+        assert_eq!(longest_run(&[1, 2, 5, 6]), (2, 2));
+        assert_eq!(longest_run(&[4]), (0, 1));
+        assert_eq!(longest_run(&[]), (0, 0));
     }
 }

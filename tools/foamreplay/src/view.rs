@@ -212,7 +212,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
         )?;
         frames += 1;
         Ok(())
-    });
+    })?;
     match &options.target {
         Target::Save(path) => {
             rec.flush_blocking().with_context(|| format!("cannot finish writing {}", path.display()))?;

@@ -290,7 +290,8 @@ fn headless_screenshot_shows_the_films_where_they_are() {
     for_each_frame(&file, |f| {
         last = Some(f);
         Ok(())
-    });
+    })
+    .unwrap();
     let last = last.unwrap();
     let films = cell.films(last.network.as_ref().unwrap()).unwrap();
     let scale = (y_bottom - y_top) / cell.period_y;
@@ -486,8 +487,114 @@ fn bubble_polygons_have_the_recorded_areas() {
         frames += 1;
         Ok(())
     });
-    assert!(status.complete());
+    assert!(status.unwrap().complete());
     assert!(frames > 10);
     // What is left is the outline's sampling (1024 chords around the obstacle).
     assert!(worst.0 < 2e-5, "bubble {} at iteration {}: relative area error {}", worst.2, worst.1, worst.0);
+}
+
+/// Damaged copies of a real recording (seeded: cuts, single bit flips, zeroed blocks): the
+/// reading path hands out a prefix of the undamaged file's messages, never says "complete" of a
+/// damaged file, and the statistics are exactly those of that prefix (never a number from a
+/// chunk that fails its CRC); with every message read (damage after the data) the field is the
+/// undamaged file's, to the byte.
+#[test]
+fn damaged_real_recordings_give_the_numbers_of_a_prefix() {
+    use foamreplay::field::{FieldOptions, field};
+    use foamreplay::series::Series;
+    use foamreplay::stats::Report;
+    let Some(rec) = small() else { return };
+    let bytes = std::fs::read(&rec.mcap).unwrap();
+    let whole = McapFile::open(&rec.mcap).unwrap();
+    let mut all: Vec<(String, u64, Vec<u8>)> = Vec::new();
+    whole
+        .scan(|t, l, d| {
+            all.push((t.to_string(), l, d.to_vec()));
+            Ok(())
+        })
+        .unwrap();
+    let numbers = |s: &Series| {
+        Report::of(s, "f", None).map(|r| {
+            let mut v = serde_json::to_value(r).unwrap();
+            v.as_object_mut().unwrap().remove("read");
+            v
+        })
+    };
+    let options = FieldOptions { transient: None, nx: 16, ny: None, pixels: 1 };
+    let full_field = field(&whole, &options).unwrap().to_csv();
+    let dir = scratch("damaged-real");
+    let path = dir.join("damaged.mcap");
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = |m: usize| {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x % m as u64) as usize
+    };
+    let (mut partial, mut summary_only) = (0, 0);
+    for k in 0..300 {
+        let at = next(bytes.len());
+        let damaged = match k % 5 {
+            0 => bytes[..at].to_vec(),
+            1 => {
+                let mut d = bytes.clone();
+                let end = (at + 1 + next(2048)).min(d.len());
+                d[at..end].fill(0);
+                d
+            }
+            // Every tenth flip in the last kilobyte: the summary and footer.
+            _ if k % 10 == 2 => {
+                let mut d = bytes.clone();
+                d[bytes.len() - 1 - next(1024)] ^= 1 << (k % 8);
+                d
+            }
+            _ => {
+                let mut d = bytes.clone();
+                d[at] ^= 1 << (k % 8);
+                d
+            }
+        };
+        std::fs::write(&path, &damaged).unwrap();
+        let Ok(file) = McapFile::open(&path) else {
+            assert!(damaged.len() < 8 || damaged[..8] != bytes[..8], "mutation {k}: refused");
+            continue;
+        };
+        let mut seen = 0;
+        let status = file
+            .scan(|t, l, d| {
+                assert!(
+                    all.get(seen).is_some_and(|m| (m.0.as_str(), m.1, &m.2[..]) == (t, l, d)),
+                    "mutation {k}: message {seen}"
+                );
+                seen += 1;
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(seen, status.messages);
+        if damaged != bytes {
+            assert!(!status.complete(), "mutation {k}: damage unnoticed");
+        }
+        if status.all_messages {
+            assert_eq!(seen, all.len(), "mutation {k}");
+            summary_only += 1;
+        } else if !status.complete() {
+            partial += 1;
+        }
+        let mut prefix = Series::default();
+        for (t, _, d) in &all[..seen] {
+            prefix.take(t, d, &mut |_, _| Ok(())).unwrap();
+        }
+        match Series::read(&file) {
+            Ok(s) => {
+                let (a, b) = (numbers(&s), numbers(&prefix));
+                assert_eq!(a.as_ref().ok(), b.as_ref().ok(), "mutation {k}: other numbers than the prefix's");
+                assert_eq!(a.is_err(), b.is_err());
+            }
+            Err(e) => assert!(prefix.run.is_none(), "mutation {k}: {e}"),
+        }
+        if status.all_messages {
+            assert_eq!(field(&file, &options).unwrap().to_csv(), full_field, "mutation {k}: the field differs");
+        }
+    }
+    assert!(partial >= 100 && summary_only >= 10, "{partial} partial readings, {summary_only} of every message");
 }

@@ -218,14 +218,16 @@ fn cut_files_give_a_partial_report_or_a_clear_error_never_a_panic() {
 }
 
 fn check_report_prefix(r: &Value, s: &Synthetic, transient: u32, last: u32) {
-    // Statistics over the forces actually read (their count is in the report).
+    // Statistics over the iterations read whole, forces and solver statistics (their counts are
+    // in the report): a cut between the two messages of an iteration leaves it out.
     let n_forces = r["read"]["forces"].as_u64().unwrap() as u32;
     let last_force = n_forces.saturating_sub(1); // iterations 0, 1, ... in order
+    let whole = last_force.min(last);
     let kept: Vec<f64> =
-        s.forces.iter().filter(|f| f.iteration > transient && f.iteration <= last_force).map(|f| f.drag).collect();
-    if kept.len() >= 2 {
-        assert!(close(r["forces"]["drag"]["mean"].as_f64().unwrap(), mean_std(&kept).0));
-    }
+        s.forces.iter().filter(|f| f.iteration > transient && f.iteration <= whole).map(|f| f.drag).collect();
+    assert!(!kept.is_empty());
+    assert!(close(r["forces"]["drag"]["mean"].as_f64().unwrap(), mean_std(&kept).0));
+    assert_eq!(r["averaged"].as_u64().unwrap() as usize, kept.len());
     assert!(last_force <= last + 1);
 }
 
@@ -423,4 +425,175 @@ fn field_refuses_maps_beyond_its_bounds() {
         assert!(stderr.contains(expected), "{args:?}: {stderr}");
         assert!(!dir.join("out.csv").exists() && !dir.join("out.png").exists(), "{args:?}: an output was written");
     }
+}
+
+/// Iterations missing from every topic (here 50-59): a note names them, and only the longest
+/// unbroken run after the transient (60-120) is averaged, so the blocked error bars are over
+/// consecutive iterations.
+#[test]
+fn missing_iterations_are_named_and_not_averaged_across() {
+    let mut s = synthetic(120, 20, 5);
+    let gone = |i: u32| (50..=59).contains(&i);
+    s.forces.retain(|f| !gone(f.iteration));
+    s.solver.retain(|m| !gone(m.iteration));
+    s.events.retain(|e| !gone(e.iteration));
+    s.frames.retain(|f| !gone(f.iteration));
+    let dir = scratch("gaps");
+    let path = dir.join("gaps.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    let r: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(r["missing_iterations"], serde_json::json!([[50, 59]]), "{r}");
+    assert_eq!(r["averaged_iterations"], serde_json::json!([60, 120]), "{r}");
+    let note = r["note"].as_str().unwrap();
+    assert!(
+        note.contains("iterations 50-59 are missing from /solver and /forces") && note.contains("60-120"),
+        "{note}"
+    );
+    assert!(stderr.contains("note:") && stderr.contains("50-59"), "{stderr}");
+    // The numbers are those of iterations 60-120 alone.
+    check_report(&r, &s, 59, 120);
+    assert!(r["forces"]["drag"]["stderr"].as_f64().is_some());
+    // Iterations missing from /forces alone are missing too.
+    let mut s = synthetic(120, 20, 5);
+    s.forces.retain(|f| f.iteration != 30);
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let r = json(&["stats", path.to_str().unwrap(), "--json"]);
+    assert_eq!(r["missing_iterations"], serde_json::json!([[30, 30]]), "{r}");
+    assert!(r["note"].as_str().unwrap().contains("iterations 30 are missing from /forces"), "{r}");
+    assert_eq!(r["averaged_iterations"], serde_json::json!([31, 120]), "{r}");
+}
+
+/// One iteration averaged (two push iterations: the second half is one): its mean, but no
+/// spread or error bar (null, empty in the CSV), and a note; never a zero error bar.
+#[test]
+fn a_single_averaged_iteration_has_no_error_bar() {
+    let dir = scratch("single");
+    let path = dir.join("two.mcap");
+    std::fs::write(&path, write_mcap(&synthetic(2, 5, 1))).unwrap();
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    let r: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(r["averaged"], 1);
+    for q in ["drag", "lift", "torque"] {
+        let stat = &r["forces"][q];
+        assert!(stat["mean"].is_f64() && stat["std"].is_null() && stat["stderr"].is_null(), "{q}: {stat}");
+        assert!(stat["stderr_naive"].is_null(), "{q}: {stat}");
+    }
+    assert!(r["energy"]["stderr"].is_null());
+    assert!(r["note"].as_str().unwrap().contains("no spread and no error bar"), "{r}");
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--csv"]).output().unwrap();
+    let drag = text(&out).0.lines().find(|l| l.starts_with("drag,")).unwrap().to_string();
+    let cells: Vec<&str> = drag.split(',').collect();
+    assert_eq!((cells[1], cells[3], cells[4], cells[5]), ("1", "", "", ""), "{drag}");
+    let out = foamreplay().args(["stats", path.to_str().unwrap()]).output().unwrap();
+    assert!(text(&out).0.contains("no error bar") && !text(&out).0.contains("NaN"), "{}", text(&out).0);
+}
+
+/// A topic's schema name and encoding, given foamflow's name for it.
+type Schemas = dyn Fn(&str, &str) -> (String, String);
+
+/// Another schema or encoding on a foamflow topic: every command refuses the file, naming it,
+/// the topic, what it found and what it expected. A channel of another topic is ignored, with a
+/// note.
+#[test]
+fn other_schemas_are_refused_and_other_topics_ignored() {
+    let s = synthetic(30, 5, 5);
+    let dir = scratch("schemas");
+    let cases: [(&str, &Schemas, &str); 3] = [
+        (
+            "package",
+            &|t, n| (if t == "/forces" { "other.v1.Forces".into() } else { n.into() }, "protobuf".into()),
+            "other.v1.Forces",
+        ),
+        ("json", &|t, n| (n.into(), if t == "/solver" { "json".into() } else { "protobuf".into() }), "`json`"),
+        (
+            "swapped",
+            &|t, n| (if t == "/frame" { "foamflow.v1.Forces".into() } else { n.into() }, "protobuf".into()),
+            "foamflow.v1.Frame",
+        ),
+    ];
+    for (name, schema, found) in cases {
+        let path = dir.join(format!("{name}.mcap"));
+        std::fs::write(&path, write_mcap_with(&s, schema, None)).unwrap();
+        for cmd in ["stats", "field", "view"] {
+            let mut c = foamreplay();
+            c.args([cmd, path.to_str().unwrap()]);
+            match cmd {
+                "view" => c.args(["--save", dir.join(format!("{name}.rrd")).to_str().unwrap()]),
+                "field" => c.args(["-o", dir.join(format!("{name}-field")).to_str().unwrap()]),
+                _ => &mut c,
+            };
+            let out = c.output().unwrap();
+            let stderr = text(&out).1;
+            assert_eq!(out.status.code(), Some(1), "{cmd} {name}: {stderr}");
+            assert!(stderr.contains(path.to_str().unwrap()) && stderr.contains(found), "{cmd} {name}: {stderr}");
+            assert!(stderr.contains("not a foamflow recording"), "{cmd} {name}: {stderr}");
+        }
+    }
+    let path = dir.join("extra.mcap");
+    let plain = |_: &str, n: &str| (n.to_string(), "protobuf".to_string());
+    std::fs::write(&path, write_mcap_with(&s, plain, Some(("/camera", "sensor.Image", "json")))).unwrap();
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("note:") && stderr.contains("/camera") && stderr.contains("ignored"), "{stderr}");
+    let r: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(r["read"]["complete"], true);
+    assert!(r["read"]["notes"][0].as_str().unwrap().contains("/camera"), "{r}");
+    check_report(&r, &s, 5, 30);
+}
+
+/// A chunk that fails its CRC is never used: the report covers the messages before it, and
+/// says the reading stopped there. Damage after the data (the summary) keeps every message: the
+/// same numbers as the undamaged file, and a warning that says all of them were read.
+#[test]
+fn a_failing_chunk_is_never_used_and_summary_damage_keeps_everything() {
+    let s = synthetic(200, 20, 5);
+    let bytes = write_mcap(&s);
+    let dir = scratch("crc");
+    let whole = dir.join("whole.mcap");
+    std::fs::write(&whole, &bytes).unwrap();
+    let full = json(&["stats", whole.to_str().unwrap(), "--json"]);
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let chunk = &summary.chunk_indexes[summary.chunk_indexes.len() / 2];
+    let mut damaged = bytes.clone();
+    damaged[(chunk.chunk_start_offset + chunk.chunk_length / 2) as usize] ^= 0x10;
+    let path = dir.join("crc.mcap");
+    std::fs::write(&path, &damaged).unwrap();
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    let r: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!((&r["read"]["complete"], &r["read"]["all_messages"]), (&Value::Bool(false), &Value::Bool(false)));
+    // A CRC failure, or a zstd frame that no longer decompresses: either way the chunk is left out.
+    assert!(r["read"]["problem"].as_str().unwrap().contains("chunk"), "{r}");
+    assert!(stderr.contains("warning") && stderr.contains("read only") && stderr.contains("chunk"), "{stderr}");
+    let before = foamproto::Recording::from_bytes(&bytes[..chunk.chunk_start_offset as usize]).unwrap();
+    assert_eq!(r["read"]["messages"].as_u64().unwrap() as usize, before.messages.len());
+    let last = r["read"]["last_iteration"].as_u64().unwrap() as u32;
+    check_report_prefix(&r, &s, 20, last);
+    // A flipped bit in the summary: all messages, the same numbers, but an incomplete file.
+    let start = summary.chunk_indexes.last().map(|c| c.chunk_start_offset + c.chunk_length).unwrap() as usize;
+    let mut damaged = bytes.clone();
+    let at = bytes.len() - 20;
+    assert!(at > start);
+    damaged[at] ^= 0x01;
+    std::fs::write(&path, &damaged).unwrap();
+    let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+    let (stdout, stderr) = text(&out);
+    let mut r: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!((&r["read"]["complete"], &r["read"]["all_messages"]), (&Value::Bool(false), &Value::Bool(true)));
+    let all = full["read"]["messages"].as_u64().unwrap();
+    assert!(stderr.contains(&format!("all {all} messages read")) && stderr.contains("summary"), "{stderr}");
+    assert!(!stderr.contains("read only"), "{stderr}");
+    let mut expected = full.clone();
+    r.as_object_mut().unwrap().remove("read");
+    expected.as_object_mut().unwrap().remove("read");
+    r["file"] = Value::Null;
+    expected["file"] = Value::Null;
+    assert_eq!(r, expected, "the numbers differ from the undamaged file's");
 }

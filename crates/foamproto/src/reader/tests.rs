@@ -161,20 +161,166 @@ fn oversize_lengths_are_refused_without_allocating_them() {
     assert!(small.messages.len() < 401);
 }
 
+/// Where the summary section starts (the footer says so): the data end record is the 13 bytes
+/// before it.
+fn summary_start(bytes: &[u8]) -> usize {
+    let footer = bytes.len() - 8 - 29;
+    u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize
+}
+
+/// Each chunk's record as `(first byte covered by its CRC or its parsing, end)` (from the chunk
+/// index) with the number of messages before it. The chunk's start and end times, the fields
+/// before, are covered only by the data section's CRC, checked after the chunk is used.
+pub(crate) fn chunk_spans(bytes: &[u8]) -> Vec<(usize, usize, usize)> {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    let mut before = 0;
+    summary
+        .chunk_indexes
+        .iter()
+        .map(|c| {
+            let (start, end) = (c.chunk_start_offset as usize, (c.chunk_start_offset + c.chunk_length) as usize);
+            let span = (start + 9 + 16, end, before);
+            before = read(&bytes[..end]).messages.len();
+            span
+        })
+        .collect()
+}
+
+/// What any reading of a damaged copy of `bytes` must be: a prefix of the whole file's messages
+/// (topic, times, data); at a chunk failing its CRC, the messages before the damaged chunk (the
+/// one holding `at`) and none of it; none of that chunk either if its records are stored as they
+/// are (`uncompressed`: damage there changes them, while a zstd frame may decode the same after
+/// damage to its header); never complete if a byte differs.
+fn assert_prefix(
+    damaged: &[u8],
+    bytes: &[u8],
+    full: &Recording,
+    spans: &[(usize, usize, usize)],
+    at: usize,
+    uncompressed: bool,
+) {
+    let Ok(rec) = Recording::from_bytes(damaged) else {
+        assert!(at < 8, "damage at {at}: only damaged magic bytes refuse the file");
+        return;
+    };
+    let n = rec.messages.len();
+    assert!(rec.messages[..] == full.messages[..n.min(full.messages.len())], "damage at {at}: not a prefix");
+    assert!(n <= full.messages.len(), "damage at {at}: more messages than the file holds");
+    if let Some(&(start, _, before)) = spans.iter().find(|(start, end, _)| (*start..*end).contains(&at)) {
+        if matches!(rec.cut, Some(Cut::ChunkCrc { .. })) {
+            assert_eq!(n, before, "damage at {at}: not the messages before the failing chunk");
+        }
+        // (Stored as they are, the records' uncompressed size is not read.)
+        if uncompressed && at >= start + 8 {
+            assert!(n <= before, "damage at {at}: {n} messages read, the damaged chunk starts after {before}");
+        }
+    }
+    if damaged != bytes {
+        assert!(!rec.complete && rec.cut.is_some(), "damage at {at} went unnoticed");
+    }
+    if rec.data_complete {
+        assert_eq!(n, full.messages.len(), "damage at {at}: the data section was read, not every message");
+    }
+}
+
 #[test]
-fn damaged_bytes_anywhere_never_panic() {
+fn damaged_bytes_anywhere_give_a_prefix_and_never_a_failing_chunk() {
     for compression in [Some(mcap::Compression::Zstd), None] {
         let bytes = write(120, compression, 1024);
         let full = read(&bytes);
+        let spans = chunk_spans(&bytes);
+        assert!(spans.len() > 5);
         for (k, at) in (0..bytes.len()).step_by(3).enumerate() {
             let mut damaged = bytes.clone();
             damaged[at] ^= 1 << (k % 8);
-            if let Ok(rec) = Recording::from_bytes(&damaged) {
-                assert!(rec.messages.len() <= full.messages.len() + 1, "flip at {at}");
-                assert!(rec.complete || rec.cut.is_some());
-            }
+            assert_prefix(&damaged, &bytes, &full, &spans, at, compression.is_none());
+        }
+        // Zeroed blocks of 1 to 300 bytes.
+        for at in (0..bytes.len()).step_by(97) {
+            let mut damaged = bytes.clone();
+            let end = (at + 1 + at % 300).min(bytes.len());
+            damaged[at..end].fill(0);
+            assert_prefix(&damaged, &bytes, &full, &spans, at, compression.is_none());
         }
     }
+}
+
+#[test]
+fn damage_after_the_data_keeps_every_message_but_the_file_is_not_complete() {
+    let bytes = write(100, Some(mcap::Compression::Zstd), 1024);
+    let full = read(&bytes);
+    assert!(full.complete && full.data_complete);
+    let start = summary_start(&bytes);
+    // Every chunk, no data end, summary or footer: a run that did not close its file.
+    let unclosed = read(&bytes[..start - 13]);
+    assert_eq!(unclosed.cut, Some(Cut::Unclosed));
+    assert!(!unclosed.complete && !unclosed.data_complete);
+    assert_eq!(unclosed.messages, full.messages);
+    // Cut or damaged after the data end: every message, never complete.
+    for (k, at) in (start..bytes.len()).enumerate() {
+        let cut = read(&bytes[..at]);
+        let mut damaged = bytes.clone();
+        damaged[at] ^= 1 << (k % 8);
+        for (what, rec) in [("cut", cut), ("flip", read(&damaged))] {
+            assert!(rec.data_complete && rec.messages == full.messages, "{what} at {at}: {:?}", rec.cut);
+            assert!(!rec.complete && rec.cut.is_some(), "{what} at {at}");
+        }
+    }
+    // A damaged metadata record (outside the chunks): the data section's CRC fails at its end.
+    let mut damaged = bytes.clone();
+    let at = find(&bytes, b"seed\x01\0\0\x007");
+    damaged[at] ^= 1;
+    let rec = read(&damaged);
+    assert!(matches!(rec.cut, Some(Cut::DataCrc { .. })), "{:?}", rec.cut);
+    assert!(rec.data_complete && rec.messages == full.messages && !rec.complete);
+}
+
+#[test]
+fn channels_are_checked_against_the_schema() {
+    let channel = |topic: &str, name: &str, encoding: &str| StoredChannel {
+        topic: topic.into(),
+        schema_name: name.into(),
+        schema_encoding: encoding.into(),
+        message_encoding: encoding.into(),
+        schema_data: Vec::new(),
+    };
+    for topic in topics::ALL {
+        assert_eq!(crate::check_channel(&channel(topic, schema_name(topic).unwrap(), "protobuf")), Ok(None));
+    }
+    // A foamflow topic with another schema, package or encoding.
+    for (topic, name, encoding) in [
+        ("/forces", "foamflow.v1.Frame", "protobuf"),
+        ("/forces", "other.v1.Forces", "protobuf"),
+        ("/forces", "foamflow.v2.Forces", "protobuf"),
+        ("/forces", "foamflow.v1.Forces", "json"),
+        ("/run", "", ""),
+    ] {
+        let e = crate::check_channel(&channel(topic, name, encoding)).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.contains(topic) && text.contains(&format!("`{name}`")) && text.contains(schema_name(topic).unwrap()),
+            "{text}"
+        );
+        assert!(text.contains("not a foamflow recording"), "{text}");
+    }
+    // One of the schema's message types on another topic; another topic: ignored, with a note.
+    let e = crate::check_channel(&channel("/forces2", "foamflow.v1.Forces", "protobuf")).unwrap_err();
+    assert!(e.to_string().contains("/forces2") && e.to_string().contains("belongs to the topic `/forces`"), "{e}");
+    let note = crate::check_channel(&channel("/camera", "sensor.Image", "jsonschema")).unwrap().unwrap();
+    assert!(note.contains("/camera") && note.contains("sensor.Image") && note.contains("ignored"), "{note}");
+    assert!(crate::check_channel(&channel("/strain", "foamflow.v1.Strain", "protobuf")).unwrap().is_some());
+    // Over a reading: each channel once, the notes kept.
+    let mut check = crate::ChannelCheck::default();
+    let mut channels = BTreeMap::from([(1, channel("/run", "foamflow.v1.RunInfo", "protobuf"))]);
+    check.check(&channels).unwrap();
+    channels.insert(2, channel("/camera", "sensor.Image", "json"));
+    check.check(&channels).unwrap();
+    check.check(&channels).unwrap();
+    assert_eq!(check.notes.len(), 1);
+    channels.insert(3, channel("/solver", "foamflow.v1.SolverStats", "json"));
+    assert!(check.check(&channels).is_err());
+    // A file written with the right schemas passes whole.
+    assert_eq!(read(&write(5, None, 1024)).check_channels(), Ok(vec![]));
 }
 
 #[test]

@@ -168,11 +168,23 @@ pub fn synthetic(iterations: u32, transient: u32, frame_every: u32) -> Synthetic
 /// Writes a recording as foamflow does: one channel per topic, protobuf schemas, in iteration
 /// order, small chunks (so that a cut file keeps some complete chunks).
 pub fn write_mcap(s: &Synthetic) -> Vec<u8> {
+    write_mcap_with(s, |_, name| (name.to_string(), "protobuf".to_string()), None)
+}
+
+/// [`write_mcap`] with each topic's schema name and (both) encodings given by `schema(topic,
+/// foamflow's name)`, and optionally a channel of another topic `(topic, schema, encoding)` with
+/// one message (before the first frame).
+pub fn write_mcap_with(
+    s: &Synthetic,
+    schema: impl Fn(&str, &str) -> (String, String),
+    extra: Option<(&str, &str, &str)>,
+) -> Vec<u8> {
     let mut out = Cursor::new(Vec::new());
     let mut w = mcap::WriteOptions::new().chunk_size(Some(4096)).create(&mut out).unwrap();
     let channel = |w: &mut mcap::Writer<_>, topic: &str, name: &str| {
-        let schema = w.add_schema(name, "protobuf", b"").unwrap();
-        w.add_channel(schema, topic, "protobuf", &BTreeMap::new()).unwrap()
+        let (name, encoding) = schema(topic, name);
+        let id = w.add_schema(&name, &encoding, b"").unwrap();
+        w.add_channel(id, topic, &encoding, &BTreeMap::new()).unwrap()
     };
     let run = channel(&mut w, "/run", "foamflow.v1.RunInfo");
     let frame = channel(&mut w, "/frame", "foamflow.v1.Frame");
@@ -191,14 +203,22 @@ pub fn write_mcap(s: &Synthetic) -> Vec<u8> {
         w.write_to_known_channel(&header, &data).unwrap();
     };
     put(&mut w, run, 0, s.run.encode_to_vec());
+    if let Some((topic, name, encoding)) = extra {
+        let id = w.add_schema(name, encoding, b"{}").unwrap();
+        let other = w.add_channel(id, topic, encoding, &BTreeMap::new()).unwrap();
+        put(&mut w, other, 0, b"{\"x\": 1}".to_vec());
+    }
     let mut frames = s.frames.iter().peekable();
     let mut evs = s.events.iter().peekable();
-    for (f, so) in s.forces.iter().zip(&s.solver) {
-        let it = f.iteration;
+    let mut fs = s.forces.iter().peekable();
+    for so in &s.solver {
+        let it = so.iteration;
         if let Some(fr) = frames.next_if(|fr| fr.iteration == it) {
             put(&mut w, frame, it, fr.encode_to_vec());
         }
-        put(&mut w, forces, it, f.encode_to_vec());
+        if let Some(f) = fs.next_if(|f| f.iteration == it) {
+            put(&mut w, forces, it, f.encode_to_vec());
+        }
         put(&mut w, solver, it, so.encode_to_vec());
         if let Some(e) = evs.next_if(|e| e.iteration == it) {
             put(&mut w, events, it, e.encode_to_vec());
