@@ -1,6 +1,6 @@
 //! Recordings in tests: `foamflow check` on every recording a test makes, and re-writing a
 //! recording with some of its messages altered (to see that the check catches the defect).
-use foamproto::reader::{Recording, StoredMessage};
+use foamproto::reader::{Recording, StoredChannel, StoredMessage};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -40,15 +40,32 @@ pub fn checked_report(path: &Path) -> serde_json::Value {
 /// it, or return `false` to leave it out): same channels, schemas, encodings, metadata and
 /// attachments, zstd chunks, as foamflow writes.
 pub fn rewrite(src: &Path, dst: &Path, edit: impl FnMut(&mut StoredMessage) -> bool) {
-    rewrite_in_chunks(src, dst, None, edit);
+    rewrite_with(src, dst, None, |_| {}, edit);
 }
 
-/// [`rewrite`] in chunks of about `chunk_size` bytes (the writer's default if `None`): small ones
-/// leave a file that can be cut short between chunks, as a killed run's is.
-pub fn rewrite_in_chunks(
+/// [`rewrite`] in chunks of about `chunk_size` bytes: small ones leave a file that can be cut
+/// short between chunks, as a killed run's is.
+pub fn rewrite_in_chunks(src: &Path, dst: &Path, chunk_size: u64, edit: impl FnMut(&mut StoredMessage) -> bool) {
+    rewrite_with(src, dst, Some(chunk_size), |_| {}, edit);
+}
+
+/// [`rewrite`], each channel passed through `channel` first (another schema name or encoding).
+pub fn rewrite_channels(
+    src: &Path,
+    dst: &Path,
+    channel: impl FnMut(&mut StoredChannel),
+    edit: impl FnMut(&mut StoredMessage) -> bool,
+) {
+    rewrite_with(src, dst, None, channel, edit);
+}
+
+/// [`rewrite`] with chunks of about `chunk_size` bytes (the writer's default if `None`) and each
+/// channel passed through `channel`.
+fn rewrite_with(
     src: &Path,
     dst: &Path,
     chunk_size: Option<u64>,
+    mut channel: impl FnMut(&mut StoredChannel),
     mut edit: impl FnMut(&mut StoredMessage) -> bool,
 ) {
     let rec = Recording::read(src).unwrap();
@@ -74,6 +91,8 @@ pub fn rewrite_in_chunks(
     }
     let mut channels = BTreeMap::new();
     for c in rec.channels.values() {
+        let mut c = c.clone();
+        channel(&mut c);
         let schema = w.add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data).unwrap();
         let id = w.add_channel(schema, &c.topic, &c.message_encoding, &BTreeMap::new()).unwrap();
         channels.insert(c.topic.clone(), id);
