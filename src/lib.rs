@@ -21,4 +21,5 @@ pub mod run;
 pub mod scene;
 pub mod solver;
 pub mod statistics;
+pub mod sweep;
 pub mod topology;

@@ -8,6 +8,7 @@ use foamflow::output;
 use foamflow::run::resume::{Resumed, Settled};
 use foamflow::run::{self, Embedded, Iterated, Observer, Outcome, RecordTo, RelaxSummary, Run, Stop, relax};
 use foamflow::scene::{self, Topic};
+use foamflow::sweep::{self, local};
 use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 use serde::Serialize;
 use std::io::Write;
@@ -126,6 +127,11 @@ enum Command {
     },
     /// Print the JSON schema of scene files (the content of schemas/scene.schema.json).
     Schema,
+    /// Run a sweep: many runs of a base scene with keys varied (docs/sweeps.md), N at a time,
+    /// each recorded to DIR/CASE.mcap; running it again skips complete runs, resumes interrupted
+    /// ones and reruns failed ones only with --retry-failed. `sweep status`, `sweep collect` and
+    /// `sweep schema` show its state, collect its table and print the sweep file schema.
+    Sweep(SweepArgs),
     /// Measure speed: the default scene's relaxation from its Voronoi state, and one Newton step
     /// by stage for channels of the paper's bubble size with the given numbers of bubbles.
     Bench {
@@ -140,6 +146,59 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    action: Option<SweepAction>,
+    /// The sweep file (TOML, see schemas/sweep.schema.json).
+    #[arg(required = true, value_name = "FILE.toml")]
+    file: Option<PathBuf>,
+    /// Runs at a time; default: the number of cores.
+    #[arg(short, long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    jobs: Option<u32>,
+    /// The sweep folder; default: the sweep's name in the current directory.
+    #[arg(short, long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    /// Run the failed cases again (from scratch).
+    #[arg(long)]
+    retry_failed: bool,
+}
+
+#[derive(Subcommand, Debug)]
+enum SweepAction {
+    /// Each case's state (pending, running, done, interrupted, failed) and the counts.
+    Status {
+        /// The sweep file.
+        #[arg(value_name = "FILE.toml")]
+        file: PathBuf,
+        /// The sweep folder; default: the sweep's name in the current directory.
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
+        /// Print the status as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Read every run's recording and print one table: per run the means with blocked standard
+    /// errors, per group of runs differing only in the seed the ensemble over foams.
+    Collect {
+        /// The sweep file.
+        #[arg(value_name = "FILE.toml")]
+        file: PathBuf,
+        /// The sweep folder; default: the sweep's name in the current directory.
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
+        /// The table as one JSON object.
+        #[arg(long, conflicts_with = "csv")]
+        json: bool,
+        /// The table as CSV (a row per ensemble, then a row per run).
+        #[arg(long)]
+        csv: bool,
+    },
+    /// Print the JSON schema of sweep files (the content of schemas/sweep.schema.json).
+    Schema,
 }
 
 /// The tolerances of `foamflow check` (docs/check.md says why each default holds).
@@ -459,6 +518,166 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
     code
 }
 
+/// The sweep file's cases and the folder of their runs.
+fn sweep_cases(file: &Path, output: Option<PathBuf>) -> Result<(sweep::Expanded, PathBuf)> {
+    let expanded = sweep::expand(&sweep::load(file)?)?;
+    let dir = output.unwrap_or_else(|| sweep::default_dir(&expanded.name));
+    Ok((expanded, dir))
+}
+
+/// The progress line of a sweep on stderr; without a terminal, a line per run ended.
+struct SweepProgress {
+    bar: ProgressBar,
+}
+
+impl SweepProgress {
+    fn show(&self, counts: &local::Counts) {
+        self.bar.set_position((counts.seconds_done * 1000.0) as u64);
+        self.bar.set_message(format!(
+            "{} done, {} running, {} failed, of {}",
+            counts.done, counts.running, counts.failed, counts.to_run
+        ));
+    }
+
+    fn line(&self, text: String) {
+        if self.bar.is_hidden() { eprintln!("{text}") } else { self.bar.println(text) }
+    }
+}
+
+impl local::Watcher for SweepProgress {
+    fn started(&mut self, _case: &sweep::Case, _action: local::Action, counts: &local::Counts) {
+        self.show(counts);
+    }
+
+    fn finished(&mut self, case: &sweep::Case, how: &local::Finished, seconds: f64, counts: &local::Counts) {
+        self.show(counts);
+        match how {
+            local::Finished::Done => self.line(format!("done {} ({seconds:.1} s)", case.name)),
+            local::Finished::Failed(e) => {
+                self.line(format!("failed {} ({seconds:.1} s): {}", case.name, e.lines().next().unwrap_or("")))
+            }
+            local::Finished::Interrupted => self.line(format!("interrupted {} ({seconds:.1} s)", case.name)),
+            local::Finished::Busy => self.line(format!("skipped {}: another process writes it", case.name)),
+        }
+    }
+}
+
+fn run_sweep(args: SweepArgs) -> Result<ExitCode> {
+    let file = args.file.context("a sweep file is required")?;
+    let (expanded, dir) = sweep_cases(&file, args.output)?;
+    let jobs = match args.jobs {
+        Some(n) => n as usize,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let exe = std::env::current_exe().context("cannot find the foamflow binary for the runs")?;
+    let options = local::Options { dir: dir.clone(), jobs, retry_failed: args.retry_failed, exe };
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot make the sweep folder `{}`", dir.display()))?;
+    let _lock = local::lock_folder(&dir)?;
+    let plan = local::plan(&expanded, &options)?;
+    let to_run = plan.to_run.len();
+    eprintln!(
+        "sweep {}: {} runs in {}: {} done, {} to run ({} resumed), {} failed{}{}",
+        expanded.name,
+        plan.total,
+        dir.display(),
+        plan.done,
+        to_run,
+        plan.resumed(),
+        plan.failed_skipped.len(),
+        if plan.failed_skipped.is_empty() || args.retry_failed {
+            ""
+        } else {
+            " (skipped; --retry-failed runs them again)"
+        },
+        if plan.running_elsewhere.is_empty() {
+            String::new()
+        } else {
+            format!(", {} running elsewhere (skipped)", plan.running_elsewhere.len())
+        },
+    );
+    if to_run > 0 {
+        eprintln!(
+            "estimated {:.0} s with {} jobs (bubbles x iterations x {:.1e} s per run)",
+            plan.estimate_seconds(),
+            plan.jobs.min(to_run),
+            local::SECONDS_PER_BUBBLE_ITERATION
+        );
+    }
+    let stop = Stop::install().context("cannot install the signal handlers")?;
+    let bar = ProgressBar::new((plan.run_seconds * 1000.0) as u64);
+    let style = ProgressStyle::with_template("[{bar:30}] {msg}, time left {eta}")
+        .expect("a valid progress template")
+        .progress_chars("=> ");
+    bar.set_style(style);
+    if to_run == 0 {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let mut progress = SweepProgress { bar };
+    let outcome = local::run(&expanded, &plan, &options, &mut progress, &stop);
+    progress.bar.finish_and_clear();
+    let outcome = outcome?;
+    if let Some(sig) = outcome.interrupted {
+        eprintln!(
+            "foamflow: sweep interrupted by {}: {} runs done, {} stopped or not started; run the same command again to \
+             continue",
+            run::signal_name(sig),
+            outcome.done,
+            outcome.stopped
+        );
+        return Ok(ExitCode::from((128 + sig) as u8));
+    }
+    let failed = outcome.failed.len() + if args.retry_failed { 0 } else { plan.failed_skipped.len() };
+    eprintln!(
+        "sweep {}: {} runs done in {:.1} s, {failed} failed{}; `foamflow sweep collect {}` gives the table",
+        expanded.name,
+        plan.done + outcome.done,
+        outcome.seconds,
+        if failed > 0 { format!(" (`foamflow sweep status {}` shows why)", file.display()) } else { String::new() },
+        file.display()
+    );
+    Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+}
+
+fn sweep_command(args: SweepArgs) -> Result<ExitCode> {
+    let ok = |r: Result<()>| r.map(|()| ExitCode::SUCCESS);
+    match args.action {
+        None => run_sweep(args),
+        Some(SweepAction::Schema) => {
+            let mut out = std::io::stdout().lock();
+            ok(out
+                .write_all(sweep::json_schema().as_bytes())
+                .and_then(|()| out.flush())
+                .context("cannot write the schema"))
+        }
+        Some(SweepAction::Status { file, output, json }) => {
+            let (expanded, dir) = sweep_cases(&file, output)?;
+            let status = sweep::state::Status::of(&expanded, &dir);
+            ok(print_report(json, &status.to_json(), |out| status.write_text(out)))
+        }
+        Some(SweepAction::Collect { file, output, json, csv }) => {
+            let (expanded, dir) = sweep_cases(&file, output)?;
+            let table = sweep::collect::collect(&expanded, &dir);
+            let missing = table.missing.len() + table.failed.len();
+            if csv {
+                let mut out = std::io::stdout().lock();
+                table.write_csv(&mut out).and_then(|()| out.flush()).context("cannot write the table")?;
+            } else {
+                print_report(json, &table, |out| table.write_text(out))?;
+            }
+            if missing > 0 {
+                eprintln!(
+                    "note: {} of {} runs are not in the averages ({} failed, {} missing)",
+                    missing,
+                    table.runs.len(),
+                    table.failed.len(),
+                    table.missing.len()
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     let done = |r: Result<()>| r.map(|()| ExitCode::SUCCESS);
     match cli.command {
@@ -473,6 +692,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             done(export_evolver(scene, output, segments, force))
         }
         Command::Bench { sizes, repeats, json } => done(bench(&sizes, repeats, json)),
+        Command::Sweep(args) => sweep_command(args),
         Command::Schema => {
             let mut out = std::io::stdout().lock();
             done(

@@ -620,7 +620,7 @@ pub fn read_scene_file(path: &Path) -> Result<String, SceneError> {
 }
 
 /// 1-based line and column (in characters) of a byte offset.
-fn line_column(text: &str, offset: usize) -> (usize, usize) {
+pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());
     // Back off to a character boundary.
     let mut offset = offset;

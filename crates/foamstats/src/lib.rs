@@ -13,6 +13,9 @@
 //! spread of the force, not the uncertainty of its mean.
 use serde::Serialize;
 
+pub mod ensemble;
+pub use ensemble::Ensemble;
+
 /// Fewest blocks a blocking level may have: with fewer, the estimate's own relative error
 /// (`1 / sqrt(2 (n - 1))`) is above 18 % and it says little.
 pub const MIN_BLOCKS: usize = 16;
