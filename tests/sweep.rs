@@ -1,1 +1,368 @@
+//! `foamflow sweep` as a user runs it: expansion (grid, zip, fixed; errors naming the sweep file,
+//! the key and the case; stable names), a tiny sweep end to end (run, status, collect, the
+//! collected means against `foamflow run --json`), a sweep interrupted by SIGINT and run again
+//! (the same table as an uninterrupted one), and a failing case (reported, skipped, retried).
+use foamflow::sweep::{self, SweepFile};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
 
+/// A copy of the binary under test, so that the runs of a sweep (children of `current_exe()`)
+/// use it even if the build directory changes meanwhile.
+fn exe() -> &'static Path {
+    static EXE: OnceLock<PathBuf> = OnceLock::new();
+    EXE.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("sweep-tests");
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("foamflow-{}", std::process::id()));
+        std::fs::copy(env!("CARGO_BIN_EXE_foamflow"), &path).unwrap();
+        path
+    })
+}
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("sweep-tests").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn foamflow(args: &[&str]) -> Output {
+    Command::new(exe()).args(args).output().expect("cannot run foamflow")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A tiny scene in the sweep file itself: 40 bubbles, a circle, `iterations` iterations.
+fn tiny_sweep(name: &str, iterations: usize, extra: &str) -> String {
+    format!(
+        "name = \"{name}\"\n\
+         [base.scene]\n\
+         channel = {{ length = 0.24, width = 0.2 }}\n\
+         foam = {{ bubbles = 40, seed = 1 }}\n\
+         obstacle = {{ shape = {{ kind = \"circle\" }}, area_ratio = 2.0, growth_steps = 3 }}\n\
+         run = {{ iterations = 100, transient = 10 }}\n\
+         [fixed]\n\
+         \"run.iterations\" = {iterations}\n\
+         \"run.transient\" = {}\n\
+         [recording]\n\
+         frame_every = 50\n\
+         checkpoint_every = 25\n\
+         {extra}",
+        iterations / 4
+    )
+}
+
+fn write(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, body).unwrap();
+    path
+}
+
+fn json(out: &Output) -> Value {
+    assert!(out.status.success(), "stderr: {}", text(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&out.stdout)))
+}
+
+fn expand_text(body: &str) -> Result<sweep::Expanded, String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/t.toml");
+    let file = SweepFile::from_toml_str(body, "sweeps/t.toml").map_err(|e| e.to_string())?;
+    sweep::expand(&sweep::Loaded { file, path }).map_err(|e| foamflow::run::messages(&e).join(": "))
+}
+
+#[test]
+fn expansion_grid_zip_fixed_and_names() {
+    let e = expand_text(
+        "name = \"fig\"\nbase.file = \"../scenes/small-flow.toml\"\n\
+         [zip]\n\"obstacle.shape\" = [{ kind = \"circle\" }, { kind = \"diamond\" }]\n\"obstacle.incidence_degrees\" = [0, 45]\n\
+         [grid]\nobstacle.area_ratio = [2, 2.5]\n\"foam.seed\" = { range = [1, 5], step = 2 }\n\
+         [fixed]\nrun.iterations = 30\n\"topology.t1_length\" = 2e-3\n",
+    )
+    .unwrap();
+    let names: Vec<&str> = e.cases.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names.len(), 2 * 2 * 3);
+    assert_eq!(
+        &names[..4],
+        ["circle-inc0-ar2-seed1", "circle-inc0-ar2-seed3", "circle-inc0-ar2-seed5", "circle-inc0-ar2.5-seed1"]
+    );
+    assert_eq!(names[11], "diamond-inc45-ar2.5-seed5");
+    assert_eq!(e.keys, ["obstacle.shape", "obstacle.incidence_degrees", "obstacle.area_ratio", "foam.seed"]);
+    let last = &e.cases[11];
+    assert_eq!(last.group, "diamond-inc45-ar2.5");
+    let s = &last.scene;
+    assert_eq!((s.foam.seed, s.foam.bubbles, s.run_settings().iterations), (5, 100, 30));
+    let o = s.obstacle.as_ref().unwrap();
+    assert_eq!((o.shape.kind(), o.area_ratio, o.incidence_degrees), ("diamond", 2.5, 45.0));
+    assert_eq!(s.solver_options().t1_length, 2e-3);
+    // The sweep's default recording: what collect and resume need, a frame every 100.
+    let r = s.recording_settings();
+    assert_eq!((r.frame_every, r.checkpoint_every, r.topics.len()), (100, 100, 5));
+    // Stable: the same file expands to the same names and scene files.
+    let again =
+        expand_text(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/small.toml")).unwrap());
+    let again2 =
+        expand_text(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/small.toml")).unwrap());
+    let (a, b) = (again.unwrap(), again2.unwrap());
+    assert_eq!(
+        a.cases.iter().map(|c| &c.name).collect::<Vec<_>>(),
+        ["ar2-seed1", "ar2-seed2", "ar2-seed3", "ar4-seed1", "ar4-seed2", "ar4-seed3"]
+    );
+    assert!(a.cases.iter().zip(&b.cases).all(|(x, y)| x.toml == y.toml));
+    // Same-kind shapes are told apart by their position.
+    let e = expand_text(
+        "name = \"e\"\nbase.embedded = \"circle\"\n[grid]\n\"obstacle.shape\" = [{ kind = \"ellipse\", aspect = 2 }, { kind = \"ellipse\", aspect = 3 }]\n",
+    )
+    .unwrap();
+    assert_eq!(e.cases.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(), ["ellipse_1", "ellipse_2"]);
+}
+
+#[test]
+fn expansion_errors_name_the_file_the_key_and_the_case() {
+    let base = "name = \"bad\"\nbase.file = \"../scenes/small-flow.toml\"\n";
+    for (body, expected) in [
+        (
+            format!("{base}[grid]\n\"obstacle.area_ratoi\" = [2, 4]\n"),
+            vec!["sweeps/t.toml", "\"obstacle.area_ratoi\"", "no scene key `area_ratoi` in `obstacle`", "area_ratio"],
+        ),
+        (
+            format!("{base}[grid]\n\"obstacle.area_ratio\" = [2, -1]\n\"foam.seed\" = [7]\n"),
+            vec!["sweeps/t.toml", "case `arm1-seed7`", "obstacle.area_ratio = -1", "must be a finite positive number"],
+        ),
+        (
+            format!("{base}[zip]\n\"obstacle.area_ratio\" = [2, 3]\n\"foam.seed\" = [1]\n"),
+            vec!["sweeps/t.toml", "zip.\"foam.seed\"", "has 1 values, but `obstacle.area_ratio` has 2"],
+        ),
+        (format!("{base}[grid]\n\"foam.seed\" = 3\n"), vec!["grid.\"foam.seed\"", "expected a list of values"]),
+        (
+            format!("{base}[fixed]\n\"foam.bubbles.x\" = 3\n"),
+            vec!["fixed.\"foam.bubbles.x\"", "`foam.bubbles` is a value"],
+        ),
+        (
+            format!("{base}[grid]\n\"foam.seed\" = {{ range = [1, 20000] }}\n"),
+            vec!["more than the limit of 10000 runs"],
+        ),
+        (
+            format!(
+                "{base}[grid]\n\"foam.seed\" = {{ range = [1, 100] }}\n\"obstacle.area_ratio\" = {{ range = [1, 101] }}\n"
+            ),
+            vec!["expands into 100 x 101 runs, more than the limit of 10000"],
+        ),
+        (format!("{base}[recording]\ntopics = [\"forces\", \"checkpoint\"]\n"), vec!["recording.topics", "\"solver\""]),
+        ("name = \"a/b\"\nbase.embedded = \"circle\"\n".to_string(), vec!["name", "a/b"]),
+        ("name = \"x\"\nbase.file = \"nowhere.toml\"\n".to_string(), vec!["the base scene", "nowhere.toml"]),
+        ("name = \"x\"\n[base]\n".to_string(), vec!["exactly one of `file`, `embedded` and `scene`"]),
+    ] {
+        let e = expand_text(&body).expect_err(&body);
+        for needle in expected {
+            assert!(e.contains(needle), "`{needle}` missing in: {e}");
+        }
+    }
+    let e = SweepFile::from_toml_str("name = \"x\"\nbase.embedded = \"circle\"\ngird = {}\n", "s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("s.toml") && e.contains("`gird`") && e.contains("line 3"), "{e}");
+    // The binary: a clear error, exit status 1, nothing run.
+    let dir = scratch("bad-sweep");
+    let path = write(&dir, "bad.toml", &tiny_sweep("bad", 8, "[grid]\n\"obstacle.area_ratio\" = [0]\n"));
+    let out = Command::new(exe()).args(["sweep", path.to_str().unwrap()]).current_dir(&dir).output().unwrap();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("bad.toml") && err.contains("case `ar0`") && err.contains("obstacle.area_ratio = 0"), "{err}");
+    assert!(!dir.join("bad").exists(), "nothing is written for a bad sweep");
+}
+
+/// The quantities of a collected run or group, without wall times.
+fn numbers(table: &Value) -> Value {
+    let mut t = table.clone();
+    for r in t["runs"].as_array_mut().unwrap() {
+        r.as_object_mut().unwrap().remove("seconds");
+    }
+    for g in t["groups"].as_array_mut().unwrap() {
+        g.as_object_mut().unwrap().remove("seconds");
+    }
+    t.as_object_mut().unwrap().remove("total_seconds");
+    t
+}
+
+#[test]
+fn a_tiny_sweep_end_to_end() {
+    let dir = scratch("end-to-end");
+    let file = write(
+        &dir,
+        "tiny.toml",
+        &tiny_sweep("tiny", 40, "[grid]\n\"obstacle.area_ratio\" = [1.5, 2]\n\"foam.seed\" = [1, 2]\n"),
+    );
+    let f = file.to_str().unwrap();
+    let t = Instant::now();
+    let out = Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(&dir).output().unwrap();
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("sweep tiny: 4 runs in tiny: 0 done, 4 to run") && err.contains("estimated"), "{err}");
+    eprintln!("4 runs in {:.2} s", t.elapsed().as_secs_f64());
+    let out_dir = dir.join("tiny");
+    for case in ["ar1.5-seed1", "ar1.5-seed2", "ar2-seed1", "ar2-seed2"] {
+        for ext in ["toml", "mcap", "json", "log"] {
+            assert!(out_dir.join(format!("{case}.{ext}")).is_file(), "{case}.{ext}");
+        }
+    }
+    let d = out_dir.to_str().unwrap();
+    let status = json(&foamflow(&["sweep", "status", f, "-o", d, "--json"]));
+    assert_eq!(status["counts"]["done"], 4, "{status}");
+    let table = json(&foamflow(&["sweep", "collect", f, "-o", d, "--json"]));
+    assert_eq!(table["runs"].as_array().unwrap().len(), 4);
+    assert!(table["missing"].as_array().unwrap().is_empty() && table["failed"].as_array().unwrap().is_empty());
+    // The per-run means are those of `foamflow run --json` on the expanded scene.
+    for run in table["runs"].as_array().unwrap() {
+        let case = run["case"].as_str().unwrap();
+        let scene = out_dir.join(format!("{case}.toml"));
+        let report = json(&foamflow(&["run", scene.to_str().unwrap(), "--json", "--quiet", "--no-record"]));
+        let forces = &report["summary"]["forces"];
+        for q in run["quantities"].as_array().unwrap() {
+            let name = q["name"].as_str().unwrap();
+            let expected = match name {
+                "t1_rate" => &report["summary"]["topology"]["t1_per_iteration"],
+                other => &forces[other],
+            };
+            for key in ["mean", "stderr", "std"] {
+                assert_eq!(q[key], expected[key], "{case} {name} {key}");
+            }
+        }
+        assert_eq!(run["transient"], report["summary"]["transient"]);
+    }
+    // Two groups of two foams, with the ensemble of the runs' means.
+    let groups = table["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 2);
+    assert_eq!(groups[0]["group"], "ar1.5");
+    assert_eq!(groups[0]["foams"], 2);
+    let drag: Vec<f64> =
+        table["runs"].as_array().unwrap()[..2].iter().map(|r| r["quantities"][0]["mean"].as_f64().unwrap()).collect();
+    let g = &groups[0]["quantities"][0];
+    assert_eq!(g["name"], "drag");
+    assert!((g["mean"].as_f64().unwrap() - 0.5 * (drag[0] + drag[1])).abs() < 1e-12, "{g}");
+    assert!((g["spread"].as_f64().unwrap() - (drag[0] - drag[1]).abs() / 2f64.sqrt()).abs() < 1e-12, "{g}");
+    // CSV: a header, two ensembles, four runs.
+    let csv = foamflow(&["sweep", "collect", f, "-o", d, "--csv"]);
+    let csv = text(&csv.stdout);
+    assert_eq!(csv.lines().count(), 7, "{csv}");
+    assert!(csv.starts_with("kind,name,obstacle.area_ratio,foam.seed,state,foams,drag_mean"), "{csv}");
+    // Running it again runs nothing.
+    let out = Command::new(exe()).args(["sweep", f]).current_dir(&dir).output().unwrap();
+    assert!(text(&out.stderr).contains("4 done, 0 to run"), "{}", text(&out.stderr));
+}
+
+/// Wait for `child` at most `limit`.
+fn wait(child: &mut std::process::Child, limit: Duration) -> std::process::ExitStatus {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(t.elapsed() < limit, "the sweep did not end within {limit:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_to_the_same_table() {
+    let dir = scratch("interrupted");
+    let body = tiny_sweep("long", 400, "[grid]\n\"foam.seed\" = [1, 2, 3]\n");
+    let file = write(&dir, "long.toml", &body);
+    let f = file.to_str().unwrap();
+    let mut child =
+        Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(&dir).stderr(Stdio::piped()).spawn().unwrap();
+    // Mid-run: after the first checkpoints of the first runs.
+    let out_dir = dir.join("long");
+    let t = Instant::now();
+    while !(out_dir.join("seed1.mcap").exists() && out_dir.join("seed2.mcap").exists()) {
+        assert!(t.elapsed() < Duration::from_secs(20), "no run started");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: kill(2) on our child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = wait(&mut child, Duration::from_secs(20));
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(err.contains("sweep interrupted by SIGINT"), "{err}");
+    let d = out_dir.to_str().unwrap();
+    let status = json(&foamflow(&["sweep", "status", f, "-o", d, "--json"]));
+    let counts = &status["counts"];
+    assert!(counts["interrupted"].as_u64().unwrap() >= 1, "a run stopped mid-way: {status}");
+    assert_eq!(counts["running"], 0, "{status}");
+    assert_eq!(counts["failed"], 0, "{status}");
+    // The second sweep resumes the interrupted runs and runs the rest.
+    let out = Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(&dir).output().unwrap();
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("(0 resumed)"), "{err}");
+    let resumed = json(&foamflow(&["sweep", "collect", f, "-o", d, "--json"]));
+    // An uninterrupted sweep of the same file elsewhere gives the same numbers.
+    let whole = dir.join("whole");
+    let out = foamflow(&["sweep", f, "--jobs", "2", "-o", whole.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let uninterrupted = json(&foamflow(&["sweep", "collect", f, "-o", whole.to_str().unwrap(), "--json"]));
+    assert_eq!(numbers(&resumed), numbers(&uninterrupted));
+    assert_eq!(resumed["runs"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn a_failing_case_is_reported_and_the_sweep_goes_on() {
+    let dir = scratch("failing");
+    // One Newton step cannot relax the foam: that case fails in its preparation.
+    let file = write(&dir, "fails.toml", &tiny_sweep("fails", 12, "[grid]\n\"solver.max_newton_steps\" = [1, 500]\n"));
+    let f = file.to_str().unwrap();
+    let out = Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(&dir).output().unwrap();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("failed newton1") && err.contains("done newton500"), "{err}");
+    let out_dir = dir.join("fails");
+    let d = out_dir.to_str().unwrap();
+    let error_file = out_dir.join("newton1.error");
+    let error = std::fs::read_to_string(&error_file).unwrap();
+    assert!(error.contains("no convergence after 1 Newton steps"), "{error}");
+    let status = json(&foamflow(&["sweep", "status", f, "-o", d, "--json"]));
+    assert_eq!((status["counts"]["failed"].as_u64(), status["counts"]["done"].as_u64()), (Some(1), Some(1)));
+    assert!(status["cases"][0]["error"].as_str().unwrap().contains("no convergence"), "{status}");
+    let table = json(&foamflow(&["sweep", "collect", f, "-o", d, "--json"]));
+    assert_eq!(table["failed"][0]["case"], "newton1");
+    assert!(table["failed"][0]["error"].as_str().unwrap().contains("no convergence"), "{table}");
+    assert_eq!(table["runs"][0]["state"], "failed");
+    assert_eq!(table["runs"][1]["state"], "done");
+    assert_eq!(table["groups"][0]["foams"], 0);
+    // Run again: the failed case is left alone.
+    let modified = std::fs::metadata(&error_file).unwrap().modified().unwrap();
+    let out = Command::new(exe()).args(["sweep", f]).current_dir(&dir).output().unwrap();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("1 done, 0 to run") && err.contains("1 failed (skipped; --retry-failed"), "{err}");
+    assert_eq!(std::fs::metadata(&error_file).unwrap().modified().unwrap(), modified);
+    // With --retry-failed it runs again (and fails again: runs are deterministic).
+    let out = Command::new(exe()).args(["sweep", f, "--retry-failed"]).current_dir(&dir).output().unwrap();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("1 to run") && err.contains("failed newton1"), "{err}");
+    assert!(std::fs::read_to_string(&error_file).unwrap().contains("no convergence"));
+}
+
+#[test]
+fn the_sweep_schema_equals_the_committed_file() {
+    let out = foamflow(&["sweep", "schema"]);
+    assert!(out.status.success());
+    let committed = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/sweep.schema.json")).unwrap();
+    assert!(
+        out.stdout == committed,
+        "schemas/sweep.schema.json is stale: `foamflow sweep schema > schemas/sweep.schema.json`"
+    );
+    // Every bundled sweep expands.
+    for entry in std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps")).unwrap() {
+        let path = entry.unwrap().path();
+        let loaded = sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        sweep::expand(&loaded).unwrap_or_else(|e| panic!("{}", foamflow::run::messages(&e).join(": ")));
+    }
+}
