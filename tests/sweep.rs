@@ -16,8 +16,10 @@ fn exe() -> &'static Path {
     EXE.get_or_init(|| {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("sweep-tests");
         std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join(format!("foamflow-{}", std::process::id()));
-        std::fs::copy(env!("CARGO_BIN_EXE_foamflow"), &path).unwrap();
+        // Copied under a temporary name and renamed: a running copy is never written over.
+        let (tmp, path) = (dir.join(format!(".foamflow-{}", std::process::id())), dir.join("foamflow"));
+        std::fs::copy(env!("CARGO_BIN_EXE_foamflow"), &tmp).unwrap();
+        std::fs::rename(&tmp, &path).unwrap();
         path
     })
 }
@@ -282,6 +284,10 @@ fn an_interrupted_sweep_resumes_to_the_same_table() {
         assert!(t.elapsed() < Duration::from_secs(20), "no run started");
         std::thread::sleep(Duration::from_millis(10));
     }
+    // While it runs, status sees the runs' locks (without taking them) and the sweep's.
+    let running = json(&foamflow(&["sweep", "status", f, "-o", out_dir.to_str().unwrap(), "--json"]));
+    assert!(running["counts"]["running"].as_u64().unwrap() >= 1, "{running}");
+    assert_eq!(running["sweep_running"], true, "{running}");
     std::thread::sleep(Duration::from_millis(300));
     // SAFETY: kill(2) on our child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };

@@ -16,8 +16,11 @@ use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
 
+/// Where a run's summary holds a quantity.
+pub type Getter = fn(&Summary) -> Option<&Stat>;
+
 /// The quantities of the table: name, and where a run's summary holds it.
-pub const QUANTITIES: [(&str, fn(&Summary) -> Option<&Stat>); 7] = [
+pub const QUANTITIES: [(&str, Getter); 7] = [
     ("drag", |s| s.forces.as_ref().map(|f| &f.drag)),
     ("lift", |s| s.forces.as_ref().map(|f| &f.lift)),
     ("network_drag", |s| s.forces.as_ref().map(|f| &f.network_drag)),

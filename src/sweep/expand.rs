@@ -155,7 +155,7 @@ pub fn expand(loaded: &Loaded) -> Result<Expanded, SweepError> {
             file: file.clone(),
             case: name.clone(),
             values: show_values(&params),
-            source,
+            source: Box::new(source),
         })?;
         if scene.obstacle.is_none() {
             let message = format!("case `{name}`: the scene has no [obstacle]: a sweep measures the forces on one");
@@ -235,7 +235,8 @@ fn base_table(loaded: &Loaded) -> Result<(Table, String), SweepError> {
     let (text, label, source_name) = if let Some(p) = base_file {
         let dir = loaded.path.parent().map(PathBuf::from).unwrap_or_default();
         let path = dir.join(p);
-        let text = scene::read_scene_file(&path).map_err(|source| SweepError::Base { file: file.clone(), source })?;
+        let text = scene::read_scene_file(&path)
+            .map_err(|source| SweepError::Base { file: file.clone(), source: Box::new(source) })?;
         (text, p.display().to_string(), path.display().to_string())
     } else if let Some(e) = embedded {
         let (text, name) = match e {
@@ -252,10 +253,15 @@ fn base_table(loaded: &Loaded) -> Result<(Table, String), SweepError> {
         })?;
         (text, "the scene in the sweep file".to_string(), format!("{file}: base.scene"))
     };
-    Scene::from_toml_str(&text, &source_name).map_err(|source| SweepError::Base { file: file.clone(), source })?;
+    Scene::from_toml_str(&text, &source_name)
+        .map_err(|source| SweepError::Base { file: file.clone(), source: Box::new(source) })?;
     let table: Table = toml::from_str(&text).map_err(|e| SweepError::Base {
         file,
-        source: scene::SceneError::Parse { source_name, location: String::new(), message: e.message().to_string() },
+        source: Box::new(scene::SceneError::Parse {
+            source_name,
+            location: String::new(),
+            message: e.message().to_string(),
+        }),
     })?;
     Ok((table, label))
 }

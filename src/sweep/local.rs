@@ -25,7 +25,7 @@ use std::time::{Duration, Instant};
 pub const SECONDS_PER_BUBBLE_ITERATION: f64 = 1.3e-5;
 
 /// How often the running children are looked at.
-const POLL: Duration = Duration::from_millis(50);
+const POLL: Duration = Duration::from_millis(20);
 
 /// How a sweep runs.
 #[derive(Clone, Debug)]

@@ -168,7 +168,7 @@ pub enum SweepError {
     Base {
         file: String,
         #[source]
-        source: SceneError,
+        source: Box<SceneError>,
     },
     /// A case whose scene is not valid: the case's name and values, and the scene's error.
     #[error("sweep `{file}`, case `{case}` ({values})")]
@@ -177,7 +177,7 @@ pub enum SweepError {
         case: String,
         values: String,
         #[source]
-        source: SceneError,
+        source: Box<SceneError>,
     },
     #[error("sweep `{file}` expands into {runs} runs, more than the limit of {limit}", limit = MAX_RUNS)]
     TooMany { file: String, runs: String },
