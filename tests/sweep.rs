@@ -6,22 +6,11 @@ use foamflow::sweep::{self, SweepFile};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-/// A copy of the binary under test, so that the runs of a sweep (children of `current_exe()`)
-/// use it even if the build directory changes meanwhile.
+/// The binary under test (a sweep's runs are children of the same binary, `current_exe()`).
 fn exe() -> &'static Path {
-    static EXE: OnceLock<PathBuf> = OnceLock::new();
-    EXE.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("sweep-tests");
-        std::fs::create_dir_all(&dir).unwrap();
-        // Copied under a temporary name and renamed: a running copy is never written over.
-        let (tmp, path) = (dir.join(format!(".foamflow-{}", std::process::id())), dir.join("foamflow"));
-        std::fs::copy(env!("CARGO_BIN_EXE_foamflow"), &tmp).unwrap();
-        std::fs::rename(&tmp, &path).unwrap();
-        path
-    })
+    Path::new(env!("CARGO_BIN_EXE_foamflow"))
 }
 
 /// A fresh scratch folder for one test.

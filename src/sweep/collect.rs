@@ -211,10 +211,13 @@ pub fn collect(expanded: &Expanded, dir: &Path) -> Table {
         g.quantities = QUANTITIES
             .iter()
             .filter_map(|(name, _)| {
+                // A run without an error bar (fewer than two averaged iterations: `foamflow run`
+                // refuses such a run, so only a hand-made file has one) is left out of the
+                // ensemble; the group's note says so below.
                 let values: Vec<(f64, f64)> = members
                     .iter()
                     .filter_map(|r| r.quantities.iter().find(|q| q.name == *name))
-                    .map(|q| (q.stat.mean, q.stat.stderr))
+                    .filter_map(|q| Some((q.stat.mean, q.stat.stderr?)))
                     .collect();
                 Ensemble::of(&values).map(|ensemble| EnsembleQuantity { name, ensemble })
             })
@@ -224,6 +227,17 @@ pub fn collect(expanded: &Expanded, dir: &Path) -> Table {
             notes.push(
                 "one foam: the error is that run's own standard error; the spread between foams is unknown".to_string(),
             );
+        }
+        let without_error: Vec<&str> = members
+            .iter()
+            .filter(|r| r.quantities.iter().any(|q| q.stat.stderr.is_none()))
+            .map(|r| r.case.as_str())
+            .collect();
+        if !without_error.is_empty() {
+            notes.push(format!(
+                "left out of the ensemble, no error bar (under two iterations): {}",
+                without_error.join(", ")
+            ));
         }
         if !g.missing.is_empty() {
             notes.push(format!("{} of {} runs not done: {}", g.missing.len(), g.cases.len(), g.missing.join(", ")));
@@ -296,7 +310,7 @@ impl Table {
             f.extend([r.state.to_string(), String::new()]);
             for (q, _) in QUANTITIES {
                 match r.quantities.iter().find(|x| x.name == q) {
-                    Some(x) => f.extend([num(Some(x.stat.mean)), num(Some(x.stat.stderr)), String::new()]),
+                    Some(x) => f.extend([num(Some(x.stat.mean)), num(x.stat.stderr), String::new()]),
                     None => f.extend([String::new(), String::new(), String::new()]),
                 }
             }
@@ -349,11 +363,10 @@ impl Table {
         for r in &self.runs {
             write!(out, "{:<28} {:>11}", r.case, r.state)?;
             for q in shown {
-                let cell = r
-                    .quantities
-                    .iter()
-                    .find(|x| x.name == q)
-                    .map_or("-".to_string(), |x| format!("{} ± {}", fmt_num(x.stat.mean), fmt_num(x.stat.stderr)));
+                let cell = r.quantities.iter().find(|x| x.name == q).map_or("-".to_string(), |x| match x.stat.stderr {
+                    Some(e) => format!("{} ± {}", fmt_num(x.stat.mean), fmt_num(e)),
+                    None => fmt_num(x.stat.mean),
+                });
                 write!(out, " {cell:>22}")?;
             }
             writeln!(out, " {:>9}", r.seconds.map_or("-".to_string(), |s| format!("{s:.2}")))?;

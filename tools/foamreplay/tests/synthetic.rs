@@ -477,6 +477,7 @@ fn outputs_replace_only_regular_files_and_have_one_writer() {
         .collect();
     names.sort();
     assert_eq!(names, ["other.csv", "other.png", "other.rrd"]);
+}
 
 /// Iterations missing from every topic (here 50-59): a note names them, and only the longest
 /// unbroken run after the transient (60-120) is averaged, so the blocked error bars are over
