@@ -522,9 +522,12 @@ fn resume(file: &Path, iterations: Option<u64>, json: bool, quiet: bool) -> Resu
     let iterations = iterations_arg(iterations)?;
     let stop = Stop::install().context("cannot install the signal handlers")?;
     let mut progress = Progress::new(quiet);
-    let Resumed { mut run, resumption, has_earlier_records } =
+    let Resumed { mut run, resumption, has_earlier_records, ignored_channels } =
         Resumed::open(file, iterations).inspect_err(|_| progress.clear())?;
     let (from, reached) = (resumption.from, resumption.reached);
+    for note in &ignored_channels {
+        eprintln!("note: `{}`: {note}; it is not copied to the resumed recording", file.display());
+    }
     if !has_earlier_records {
         eprintln!(
             "note: `{}` lacks `{}` or `{}` before iteration {from}: the summary covers the resumed iterations only",

@@ -361,3 +361,51 @@ fn the_sweep_schema_equals_the_committed_file() {
         sweep::expand(&loaded).unwrap_or_else(|e| panic!("{}", foamflow::run::messages(&e).join(": ")));
     }
 }
+
+/// `tools/analysis/fig3_sweep.py` draws the collected table: its points are the groups' ensemble
+/// means, at H/d_b = sqrt(a_r) for a circle (H = 2 r with pi r^2 = a_r A_b, d_b^2 = 4 A_b / pi).
+#[test]
+fn the_figure_script_draws_the_collected_ensembles() {
+    let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && !v.eq_ignore_ascii_case("false"));
+    let probe = Command::new("python3").args(["-c", "import mcap, mcap_protobuf, matplotlib"]).output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        assert!(!ci, "python3 with mcap, mcap-protobuf-support and matplotlib is missing and CI is set");
+        eprintln!("SKIPPED: python3 with mcap, mcap-protobuf-support and matplotlib not found");
+        return;
+    }
+    let dir = scratch("figure");
+    let file = write(
+        &dir,
+        "fig.toml",
+        &tiny_sweep("fig", 20, "[grid]\n\"obstacle.area_ratio\" = [1.5, 2]\n\"foam.seed\" = [1, 2]\n"),
+    );
+    let f = file.to_str().unwrap();
+    assert!(Command::new(exe()).args(["sweep", f]).current_dir(&dir).output().unwrap().status.success());
+    let collected = foamflow(&["sweep", "collect", f, "-o", dir.join("fig").to_str().unwrap(), "--json"]);
+    std::fs::write(dir.join("fig.json"), &collected.stdout).unwrap();
+    let table = json(&collected);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/analysis/fig3_sweep.py");
+    let out = Command::new("python3")
+        .arg(&script)
+        .args(["fig.json", "fig", "-o", "fig.png", "--csv", "points.csv"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(std::fs::metadata(dir.join("fig.png")).unwrap().len() > 1000);
+    let csv = std::fs::read_to_string(dir.join("points.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    for (row, group) in rows.iter().zip(table["groups"].as_array().unwrap()) {
+        let a_r = group["params"]["obstacle.area_ratio"].as_f64().unwrap();
+        let drag = group["quantities"].as_array().unwrap().iter().find(|q| q["name"] == "drag").unwrap();
+        let value = |k: usize| row[k].parse::<f64>().unwrap();
+        assert_eq!(row[0], "circle");
+        // Printed to 6 and 9 significant digits.
+        assert!((value(1) - a_r.sqrt()).abs() <= 1e-5 * a_r.sqrt(), "{row:?}");
+        for (k, key) in [(2, "mean"), (3, "stderr"), (4, "spread")] {
+            let expected = drag[key].as_f64().unwrap();
+            assert!((value(k) - expected).abs() <= 1e-8 * expected.abs(), "{key}: {row:?} vs {drag}");
+        }
+    }
+}

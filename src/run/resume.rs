@@ -21,6 +21,8 @@ pub struct Resumed {
     /// False when the old file lacks `/solver` or `/forces` before the checkpoint: the summary
     /// then covers the resumed iterations only.
     pub has_earlier_records: bool,
+    /// The old file's channels that are not foamflow's: ignored, and not copied.
+    pub ignored_channels: Vec<String>,
 }
 
 /// Where a resumed run stands with respect to the file it continues.
@@ -80,6 +82,7 @@ struct Recorded {
     /// The last iteration the file holds.
     reached: usize,
     checkpoint: proto::Checkpoint,
+    ignored_channels: Vec<String>,
 }
 
 impl Recorded {
@@ -89,7 +92,7 @@ impl Recorded {
         let mut old = Recording::read(file).map_err(RecordingError::from)?;
         let format = |reason: String| RunError::Resume { file: file.to_path_buf(), reason };
         // Nothing is decoded from a channel that is not foamflow's; ignored ones are not copied.
-        old.check_channels().map_err(|e| format(e.to_string()))?;
+        let ignored_channels = old.check_channels().map_err(|e| format(e.to_string()))?;
         old.messages.retain(|m| foamproto::schema_name(&m.topic).is_some());
         let run_message =
             old.topic(RUN_TOPIC).next().ok_or_else(|| format(format!("it has no `{}` message", RUN_TOPIC)))?;
@@ -108,7 +111,7 @@ impl Recorded {
         let Some(checkpoint) = checkpoints.into_iter().rfind(|c| c.iteration as usize <= reached) else {
             return Err(format("it has no checkpoint (record the `checkpoint` topic to be able to resume)".into()));
         };
-        Ok(Recorded { old, info, scene, reached, checkpoint })
+        Ok(Recorded { old, info, scene, reached, checkpoint, ignored_channels })
     }
 
     /// Whether the file holds a run that ended complete.
@@ -127,7 +130,7 @@ impl Resumed {
         let lock = output::OutputLock::acquire(file)?;
         let recorded = Recorded::read(file)?;
         let recorded_complete = recorded.complete();
-        let Recorded { old, info, scene, reached, checkpoint } = recorded;
+        let Recorded { old, info, scene, reached, checkpoint, ignored_channels } = recorded;
         let format = |reason: String| RunError::Resume { file: file.to_path_buf(), reason };
         let requested = iterations.unwrap_or(info.iterations as usize);
         if recorded_complete && reached >= requested {
@@ -178,7 +181,7 @@ impl Resumed {
             start,
         };
         let resumption = Resumption { file: file.to_path_buf(), tmp, from, reached };
-        Ok(Resumed { run, resumption, has_earlier_records })
+        Ok(Resumed { run, resumption, has_earlier_records, ignored_channels })
     }
 }
 
