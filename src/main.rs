@@ -165,6 +165,23 @@ struct SweepArgs {
     /// Run the failed cases again (from scratch).
     #[arg(long)]
     retry_failed: bool,
+    /// Submit the runs still to do as one Slurm job array (sbatch) instead of running them here;
+    /// prints the job id. `sweep status` shows what Slurm says.
+    #[arg(long, conflicts_with_all = ["jobs", "task"])]
+    slurm: bool,
+    /// The Slurm partition (with --slurm); default: the cluster's.
+    #[arg(long, value_name = "P", requires = "slurm")]
+    partition: Option<String>,
+    /// The time limit of each run's task, in Slurm's format: `30` (minutes), `1:00:00`, `1-0` (with --slurm).
+    #[arg(long, value_name = "T", requires = "slurm")]
+    time: Option<String>,
+    /// At most K tasks of the array at a time (with --slurm; `--array=0-(n-1)%K`).
+    #[arg(long, value_name = "K", requires = "slurm", value_parser = clap::value_parser!(u32).range(1..))]
+    throttle: Option<u32>,
+    /// Run task I of the array that --slurm submitted into DIR, in the foreground: one case (what
+    /// the batch script runs, with I = $SLURM_ARRAY_TASK_ID). The exit status is the run's.
+    #[arg(long, value_name = "I", conflicts_with = "jobs")]
+    task: Option<usize>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -589,15 +606,105 @@ impl local::Watcher for SweepProgress {
     }
 }
 
+/// `sweep FILE --slurm`: submit the runs left as one job array.
+fn submit_sweep(file: &Path, expanded: &sweep::Expanded, dir: PathBuf, args: &SweepArgs) -> Result<ExitCode> {
+    let exe = std::env::current_exe().context("cannot find the foamflow binary for the tasks")?;
+    let options = sweep::slurm::SubmitOptions {
+        dir: dir.clone(),
+        sweep_file: file.to_path_buf(),
+        exe,
+        partition: args.partition.clone(),
+        time: args.time.clone(),
+        throttle: args.throttle,
+        retry_failed: args.retry_failed,
+    };
+    let submitted = sweep::slurm::submit(expanded, &options)?;
+    let plan = &submitted.plan;
+    eprintln!(
+        "sweep {}: {} runs in {}: {} done, {} to run ({} resumed), {} failed{}{}",
+        expanded.name,
+        plan.total,
+        dir.display(),
+        plan.done,
+        plan.to_run.len(),
+        plan.resumed(),
+        plan.failed_skipped.len(),
+        if plan.failed_skipped.is_empty() || args.retry_failed { "" } else { " (left; --retry-failed submits them)" },
+        if plan.running_elsewhere.is_empty() {
+            String::new()
+        } else {
+            format!(", {} running elsewhere (left)", plan.running_elsewhere.len())
+        },
+    );
+    match &submitted.job {
+        None => eprintln!("nothing to submit"),
+        Some(job) => {
+            eprintln!(
+                "submitted job array {job} ({} tasks): {}
+`foamflow sweep status {}{}` shows its progress",
+                plan.to_run.len(),
+                submitted.command,
+                file.display(),
+                args.output.as_ref().map_or(String::new(), |d| format!(" -o {}", d.display()))
+            );
+            println!("{job}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `sweep FILE --task I`: run one task of a submitted array; the exit status is its run's.
+fn sweep_task(expanded: &sweep::Expanded, dir: &Path, index: usize, retry_failed: bool) -> Result<ExitCode> {
+    let exe = std::env::current_exe().context("cannot find the foamflow binary for the run")?;
+    let stop = Stop::install().context("cannot install the signal handlers")?;
+    let bar = ProgressBar::hidden();
+    let mut progress = SweepProgress { bar };
+    let (case, outcome) = sweep::slurm::task(expanded, dir, index, retry_failed, exe, &mut progress, &stop)?;
+    use sweep::slurm::TaskOutcome;
+    Ok(match outcome {
+        TaskOutcome::Done => {
+            eprintln!("task {index}: {case} is done already");
+            ExitCode::SUCCESS
+        }
+        TaskOutcome::RunningElsewhere => {
+            eprintln!("task {index}: {case} is being run by another process: left to it");
+            ExitCode::SUCCESS
+        }
+        TaskOutcome::FailedBefore(error) => {
+            eprintln!(
+                "task {index}: {case} failed before (--retry-failed runs it again): {}",
+                error.lines().next().unwrap_or("")
+            );
+            ExitCode::FAILURE
+        }
+        TaskOutcome::Ran(_, outcome) => match outcome.interrupted {
+            Some(sig) => ExitCode::from((128 + sig) as u8),
+            None if outcome.failed.is_empty() && outcome.done == 1 => ExitCode::SUCCESS,
+            None if outcome.failed.is_empty() => {
+                eprintln!("task {index}: {case} was not finished (another process holds its recording)");
+                ExitCode::FAILURE
+            }
+            None => ExitCode::FAILURE,
+        },
+    })
+}
+
 fn run_sweep(args: SweepArgs) -> Result<ExitCode> {
-    let file = args.file.context("a sweep file is required")?;
-    let (expanded, dir) = sweep_cases(&file, args.output)?;
+    let file = args.file.clone().context("a sweep file is required")?;
+    let (expanded, dir) = sweep_cases(&file, args.output.clone())?;
+    if args.slurm {
+        return submit_sweep(&file, &expanded, dir, &args);
+    }
+    if let Some(index) = args.task {
+        return sweep_task(&expanded, &dir, index, args.retry_failed);
+    }
     let jobs = match args.jobs {
         Some(n) => n as usize,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let exe = std::env::current_exe().context("cannot find the foamflow binary for the runs")?;
-    let options = local::Options { dir: dir.clone(), jobs, retry_failed: args.retry_failed, exe };
+    let options =
+        local::Options { dir: dir.clone(), jobs, retry_failed: args.retry_failed, exe, forward_signals: true };
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot make the sweep folder `{}`", dir.display()))?;
     let _lock = local::lock_folder(&dir)?;
     let plan = local::plan(&expanded, &options)?;

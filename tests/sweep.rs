@@ -1,7 +1,10 @@
 //! `foamflow sweep` as a user runs it: expansion (grid, zip, fixed; errors naming the sweep file,
 //! the key and the case; stable names), a tiny sweep end to end (run, status, collect, the
 //! collected means against `foamflow run --json`), a sweep interrupted by SIGINT and run again
-//! (the same table as an uninterrupted one), and a failing case (reported, skipped, retried).
+//! (the same table as an uninterrupted one), a failing case (reported, skipped, retried), and
+//! the same sweep through Slurm (a job array; the same table as the local one).
+mod common;
+
 use foamflow::sweep::{self, SweepFile};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -360,4 +363,108 @@ fn the_sweep_schema_equals_the_committed_file() {
         let loaded = sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
         sweep::expand(&loaded).unwrap_or_else(|e| panic!("{}", foamflow::run::messages(&e).join(": ")));
     }
+}
+
+/// Whether a Slurm cluster answers (`sinfo`, with the environment's `SLURM_CONF`); without one
+/// the Slurm test prints a notice and skips, except under CI, where it fails.
+fn slurm_available_or_skip(test: &str) -> bool {
+    let conf = std::env::var_os("SLURM_CONF").map(PathBuf::from);
+    let why = match conf {
+        // Slurm's commands retry a missing configuration file for a minute.
+        Some(c) if !c.exists() => format!("SLURM_CONF is `{}`, which does not exist", c.display()),
+        _ => match Command::new("sinfo").args(["--noheader", "--format", "%T"]).output() {
+            Ok(o) if o.status.success() => return true,
+            Ok(o) => format!("`sinfo` failed: {}", text(&o.stderr).trim()),
+            Err(e) => format!("`sinfo` cannot run: {e}"),
+        },
+    };
+    if common::under_ci() {
+        panic!(
+            "{test}: no Slurm cluster ({why}) and CI is set: .ci/run starts one with .ci/slurm-up.sh and exports SLURM_CONF"
+        );
+    }
+    eprintln!(
+        "SKIPPED {test}: no Slurm cluster ({why}); as root, `.ci/slurm-up.sh` starts one, then export SLURM_CONF"
+    );
+    false
+}
+
+/// Wait (as a user would, by `sweep status`) until the sweep in `dir` has no case pending,
+/// running or interrupted; the limit only guards against a hang.
+fn wait_for_sweep(file: &str, dir: &str, runs: u64) -> Value {
+    let t = Instant::now();
+    loop {
+        let status = json(&foamflow(&["sweep", "status", file, "-o", dir, "--json"]));
+        let c = &status["counts"];
+        if c["done"].as_u64().unwrap() + c["failed"].as_u64().unwrap() == runs {
+            return status;
+        }
+        assert!(t.elapsed() < Duration::from_secs(600), "the Slurm sweep did not end: {status}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn a_sweep_through_slurm_equals_the_local_one() {
+    if !slurm_available_or_skip("a_sweep_through_slurm_equals_the_local_one") {
+        return;
+    }
+    let dir = scratch("slurm");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/small.toml");
+    let f = file.to_str().unwrap();
+    let (on_slurm, here) = (dir.join("slurm"), dir.join("local"));
+    let d = on_slurm.to_str().unwrap();
+    let t = Instant::now();
+    let out = foamflow(&["sweep", f, "--slurm", "--throttle", "4", "-o", d]);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let job = text(&out.stdout).trim().to_string();
+    assert!(!job.is_empty() && job.bytes().all(|b| b.is_ascii_digit()), "job id {job:?}: {err}");
+    assert!(err.contains("0 done, 6 to run") && err.contains("--array=0-5%4"), "{err}");
+    let script = std::fs::read_to_string(on_slurm.join(".sweep-slurm.sh")).unwrap();
+    assert!(script.contains("--task \"$SLURM_ARRAY_TASK_ID\""), "{script}");
+    let status = wait_for_sweep(f, d, 6);
+    eprintln!("6 runs through Slurm in {:.2} s", t.elapsed().as_secs_f64());
+    assert_eq!(status["counts"]["done"], 6, "{status}");
+    assert_eq!(status["slurm"]["job"], job.as_str(), "{status}");
+    // A resubmission after a partial completion numbers only what is left.
+    std::fs::remove_file(on_slurm.join("ar2-seed2.mcap")).unwrap();
+    let out = foamflow(&["sweep", f, "--slurm", "-o", d]);
+    let err = text(&out.stderr);
+    assert!(out.status.success() && err.contains("5 done, 1 to run") && err.contains("--array=0-0 "), "{err}");
+    assert_eq!(std::fs::read_to_string(on_slurm.join(".sweep-slurm.tasks")).unwrap(), "ar2-seed2\n");
+    wait_for_sweep(f, d, 6);
+    let through_slurm = json(&foamflow(&["sweep", "collect", f, "-o", d, "--json"]));
+    let out = foamflow(&["sweep", f, "-o", here.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let locally = json(&foamflow(&["sweep", "collect", f, "-o", here.to_str().unwrap(), "--json"]));
+    assert_eq!(numbers(&through_slurm), numbers(&locally));
+    assert_eq!(through_slurm["runs"].as_array().unwrap().len(), 6);
+    // Nothing left: nothing submitted; a task of a done case does nothing.
+    let out = foamflow(&["sweep", f, "--slurm", "-o", d]);
+    assert!(out.status.success() && text(&out.stderr).contains("nothing to submit"), "{}", text(&out.stderr));
+    let out = foamflow(&["sweep", f, "--task", "0", "-o", d]);
+    assert!(out.status.success() && text(&out.stderr).contains("ar2-seed2 is done already"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn slurm_errors_are_clear_without_a_cluster() {
+    let dir = scratch("slurm-errors");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/small.toml");
+    let f = file.to_str().unwrap();
+    let d = dir.join("s");
+    let out = Command::new(exe())
+        .args(["sweep", f, "--slurm", "-o", d.to_str().unwrap()])
+        .env("PATH", &dir)
+        .output()
+        .unwrap();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("`sbatch` not found") && err.contains("slurm-up.sh"), "{err}");
+    let out = foamflow(&["sweep", f, "--task", "0", "-o", d.to_str().unwrap()]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains(".sweep-slurm.tasks` does not exist") && err.contains("--slurm"), "{err}");
+    let out = foamflow(&["sweep", f, "--throttle", "2"]);
+    assert_eq!(out.status.code(), Some(2), "--throttle needs --slurm: {}", text(&out.stderr));
 }

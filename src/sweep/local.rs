@@ -38,6 +38,11 @@ pub struct Options {
     pub retry_failed: bool,
     /// The `foamflow` binary the runs use.
     pub exe: PathBuf,
+    /// Whether the children run in their own process groups and a stop request is forwarded to
+    /// them (a local sweep). A Slurm task (`--task`) leaves them in its group and forwards
+    /// nothing: Slurm signals every process of the job itself, and a second signal would end a
+    /// run at once without closing its recording.
+    pub forward_signals: bool,
 }
 
 /// What a case needs.
@@ -97,49 +102,66 @@ pub fn plan(expanded: &Expanded, options: &Options) -> Result<Plan, SweepError> 
         jobs: options.jobs.max(1),
     };
     for (i, case) in expanded.cases.iter().enumerate() {
-        let action = match state_of(&CaseFiles::new(dir, &case.name)) {
-            RunState::Done => {
-                plan.done += 1;
-                continue;
+        match decide(case, dir, options.retry_failed) {
+            Decision::Done => plan.done += 1,
+            Decision::RunningElsewhere => plan.running_elsewhere.push(case.name.clone()),
+            Decision::FailedSkipped(error) => plan.failed_skipped.push((case.name.clone(), error)),
+            Decision::Do(action, seconds) => {
+                plan.run_seconds += seconds;
+                plan.to_run.push((i, action));
             }
-            RunState::Running => {
-                plan.running_elsewhere.push(case.name.clone());
-                continue;
-            }
-            RunState::Failed { error } if !options.retry_failed => {
-                plan.failed_skipped.push((case.name.clone(), error));
-                continue;
-            }
-            RunState::Failed { .. } => Action::Run { force: true },
-            RunState::Interrupted { resumable: true, reached, .. } => {
-                let iterations = case.scene.run_settings().iterations.max(1);
-                plan.run_seconds += estimate(case) * (1.0 - (reached.min(iterations) as f64 / iterations as f64));
-                plan.to_run.push((i, Action::Resume));
-                continue;
-            }
-            RunState::Interrupted { resumable: false, .. } => Action::Run { force: true },
-            RunState::Pending => Action::Run { force: false },
-        };
-        plan.run_seconds += estimate(case);
-        plan.to_run.push((i, action));
+        }
     }
     Ok(plan)
 }
 
+/// What one case needs, judged from its files in `dir`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Decision {
+    Done,
+    /// Another process holds its recording.
+    RunningElsewhere,
+    /// Failed, left alone without `--retry-failed`: its error.
+    FailedSkipped(String),
+    /// To run, with its estimated seconds (the part left, for a resumed one).
+    Do(Action, f64),
+}
+
+/// Decide what `case` needs from its files in `dir` (the rules of docs/sweeps.md, "Running
+/// again"); shared by a local sweep and a Slurm task.
+pub fn decide(case: &Case, dir: &Path, retry_failed: bool) -> Decision {
+    let action = match state_of(&CaseFiles::new(dir, &case.name)) {
+        RunState::Done => return Decision::Done,
+        RunState::Running => return Decision::RunningElsewhere,
+        RunState::Failed { error } if !retry_failed => return Decision::FailedSkipped(error),
+        RunState::Failed { .. } => Action::Run { force: true },
+        RunState::Interrupted { resumable: true, reached, .. } => {
+            let iterations = case.scene.run_settings().iterations.max(1);
+            let left = 1.0 - (reached.min(iterations) as f64 / iterations as f64);
+            return Decision::Do(Action::Resume, estimate(case) * left);
+        }
+        RunState::Interrupted { resumable: false, .. } => Action::Run { force: true },
+        RunState::Pending => Action::Run { force: false },
+    };
+    Decision::Do(action, estimate(case))
+}
+
 /// Write `DIR/CASE.toml` of every case, refusing a folder whose scenes differ (a changed sweep).
 pub fn write_scenes(expanded: &Expanded, dir: &Path) -> Result<(), SweepError> {
-    for case in &expanded.cases {
-        let path = CaseFiles::new(dir, &case.name).scene;
-        match std::fs::read(&path) {
-            Ok(bytes) if bytes == case.toml.as_bytes() => {}
-            Ok(_) => return Err(SweepError::Changed { path, case: case.name.clone() }),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                output::write_new(&path, case.toml.as_bytes(), false)?;
-            }
-            Err(source) => return Err(SweepError::Io { path, source }),
+    expanded.cases.iter().try_for_each(|case| write_scene(case, dir))
+}
+
+/// Write `DIR/CASE.toml`, or check that the one there is the same.
+pub fn write_scene(case: &Case, dir: &Path) -> Result<(), SweepError> {
+    let path = CaseFiles::new(dir, &case.name).scene;
+    match std::fs::read(&path) {
+        Ok(bytes) if bytes == case.toml.as_bytes() => Ok(()),
+        Ok(_) => Err(SweepError::Changed { path, case: case.name.clone() }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Ok(output::write_new(&path, case.toml.as_bytes(), false)?)
         }
+        Err(source) => Err(SweepError::Io { path, source }),
     }
-    Ok(())
 }
 
 /// How a run ended.
@@ -217,7 +239,7 @@ pub fn run(
     let mut forwarded = None;
     loop {
         if let (Some(sig), None) = (stop.requested(), forwarded) {
-            for r in &running {
+            for r in running.iter().filter(|_| options.forward_signals) {
                 // SAFETY: kill(2) on a child's pid, which is ours until it is waited for.
                 unsafe { libc::kill(r.child.id() as libc::pid_t, sig) };
             }
@@ -290,7 +312,10 @@ fn spawn(case: &Case, action: Action, options: &Options, index: usize) -> Result
             cmd.arg("resume").arg(&files.mcap);
         }
     }
-    cmd.args(["--quiet", "--json"]).stdin(Stdio::null()).stdout(stdout).stderr(stderr).process_group(0);
+    cmd.args(["--quiet", "--json"]).stdin(Stdio::null()).stdout(stdout).stderr(stderr);
+    if options.forward_signals {
+        cmd.process_group(0);
+    }
     let child = cmd.spawn().map_err(|source| SweepError::Spawn { exe: options.exe.clone(), source })?;
     Ok(Running { index, child, start: Instant::now(), report_tmp, log_tmp })
 }

@@ -5,10 +5,11 @@
 //! `mod.rs` holds the sweep file's TOML types (serde + schemars: `schemas/sweep.schema.json`) and
 //! its loading; `expand` turns it into named cases, each a validated scene; `state` reads what a
 //! sweep folder holds for a case (pending, running, done, interrupted, failed); `local` runs the
-//! cases on this machine; `collect` reads the recordings into the table.
+//! cases on this machine; `slurm` submits them as a Slurm job array and runs one task; `collect` reads the recordings into the table.
 pub mod collect;
 pub mod expand;
 pub mod local;
+pub mod slurm;
 pub mod state;
 
 pub use expand::{Case, Expanded, expand};
@@ -197,6 +198,8 @@ pub enum SweepError {
     Busy { dir: PathBuf, lock: PathBuf },
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+    #[error(transparent)]
+    Slurm(#[from] slurm::SlurmError),
     #[error("cannot start `{}`", exe.display())]
     Spawn {
         exe: PathBuf,

@@ -148,6 +148,8 @@ pub struct Status {
     pub cases: Vec<(String, RunState)>,
     /// Whether a `foamflow sweep` holds the folder.
     pub sweep_running: bool,
+    /// What Slurm says, if a job array was submitted into the folder (`--slurm`).
+    pub slurm: Option<super::slurm::SlurmView>,
 }
 
 impl Status {
@@ -158,6 +160,7 @@ impl Status {
             dir: dir.to_path_buf(),
             cases,
             sweep_running: lock_held(&lock_of(&dir.join("sweep"))),
+            slurm: super::slurm::view(dir),
         }
     }
 
@@ -177,7 +180,11 @@ impl Status {
                 }
                 _ => String::new(),
             };
-            writeln!(out, "{name:<width$}  {:<11}{detail}", state.word())?;
+            let slurm = match self.slurm.as_ref().and_then(|v| v.tasks.get(name)) {
+                Some(t) => format!("  slurm task {}: {} ({})", t.task, t.state, t.source),
+                None => String::new(),
+            };
+            writeln!(out, "{name:<width$}  {:<11}{detail}{slurm}", state.word())?;
         }
         let counts: Vec<String> = self.counts().iter().map(|(w, n)| format!("{n} {w}")).collect();
         writeln!(
@@ -188,12 +195,17 @@ impl Status {
             self.cases.len(),
             counts.join(", "),
             if self.sweep_running { " (a `foamflow sweep` is running in it)" } else { "" }
-        )
+        )?;
+        match &self.slurm {
+            Some(view) => writeln!(out, "{} (states from the files; Slurm's from the source named)", view.summary()),
+            None => Ok(()),
+        }
     }
 }
 
 impl Status {
-    /// The status as JSON: `sweep`, `dir`, `cases` (`case`, `state`, `error`), `counts`.
+    /// The status as JSON: `sweep`, `dir`, `cases` (`case`, `state`, `error`, `slurm`: its task's
+    /// `task`, `state` and `source` or null), `counts`, `slurm` (`job`, `note`, or null).
     pub fn to_json(&self) -> serde_json::Value {
         let cases: Vec<serde_json::Value> = self
             .cases
@@ -204,7 +216,12 @@ impl Status {
                     RunState::Interrupted { why, .. } => Some(why.clone()),
                     _ => None,
                 };
-                serde_json::json!({ "case": name, "state": s.word(), "error": error })
+                let slurm = self
+                    .slurm
+                    .as_ref()
+                    .and_then(|v| v.tasks.get(name))
+                    .map(|t| serde_json::json!({ "task": t.task, "state": t.state, "source": t.source }));
+                serde_json::json!({ "case": name, "state": s.word(), "error": error, "slurm": slurm })
             })
             .collect();
         let counts: serde_json::Map<String, serde_json::Value> =
@@ -215,6 +232,7 @@ impl Status {
             "sweep_running": self.sweep_running,
             "cases": cases,
             "counts": counts,
+            "slurm": self.slurm.as_ref().map(|v| serde_json::json!({ "job": v.job, "note": v.note })),
         })
     }
 }
