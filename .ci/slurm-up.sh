@@ -35,7 +35,7 @@ for pidfile in "$dir"/run/*.pid; do
   fi
 done
 
-start=$(date +%s.%N)
+start=$(date +%s%N)
 rm -rf "$dir"
 mkdir -p "$dir"/munge "$dir"/state "$dir"/spool "$dir"/log "$dir"/run
 # munged refuses a key or socket folder that others can write.
@@ -87,6 +87,7 @@ until [ "$(sinfo -h -n localhost -o %T 2>/dev/null)" = idle ]; do
   sleep 0.2
 done
 
-echo "slurm-up: a single-node cluster ($(nproc) CPUs, partition main) is up in $(echo "$(date +%s.%N) - $start" | bc 2>/dev/null || echo '?') s; use it with:"
+ms=$((($(date +%s%N) - start) / 1000000))
+echo "slurm-up: a single-node cluster ($(nproc) CPUs, partition main) is up in $((ms / 1000)).$(printf %03d $((ms % 1000))) s; use it with:"
 echo "  export SLURM_CONF=$SLURM_CONF"
 echo "stop it with: .ci/slurm-down.sh $dir"

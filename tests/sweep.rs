@@ -390,13 +390,15 @@ fn slurm_available_or_skip(test: &str) -> bool {
 }
 
 /// Wait (as a user would, by `sweep status`) until the sweep in `dir` has no case pending,
-/// running or interrupted; the limit only guards against a hang.
+/// running or interrupted, and `squeue` lists none of its tasks (a task ends a moment after its
+/// run's files say done); the limit only guards against a hang.
 fn wait_for_sweep(file: &str, dir: &str, runs: u64) -> Value {
     let t = Instant::now();
     loop {
         let status = json(&foamflow(&["sweep", "status", file, "-o", dir, "--json"]));
         let c = &status["counts"];
-        if c["done"].as_u64().unwrap() + c["failed"].as_u64().unwrap() == runs {
+        let queued = status["cases"].as_array().unwrap().iter().any(|c| c["slurm"]["source"] == "squeue");
+        if c["done"].as_u64().unwrap() + c["failed"].as_u64().unwrap() == runs && !queued {
             return status;
         }
         assert!(t.elapsed() < Duration::from_secs(600), "the Slurm sweep did not end: {status}");

@@ -355,8 +355,8 @@ pub fn view(dir: &Path) -> Option<SlurmView> {
         Ok(text) => {
             for line in text.lines() {
                 let field = |key: &str| line.split_whitespace().find_map(|w| w.strip_prefix(key));
-                if let (Some(Ok(i)), Some(state)) = (field("ArrayTaskId=").map(str::parse), field("JobState=")) {
-                    put(i, state.to_string(), "scontrol");
+                if let (Some(ids), Some(state)) = (field("ArrayTaskId="), field("JobState=")) {
+                    task_ids(ids).into_iter().for_each(|i| put(i, state.to_string(), "scontrol"));
                 }
             }
         }
@@ -369,6 +369,22 @@ pub fn view(dir: &Path) -> Option<SlurmView> {
         view.note = Some(format!("{}; the states are the files'", notes.join("; ")));
     }
     Some(view)
+}
+
+/// The indices of an `ArrayTaskId` (`3`, or a record of several tasks such as `0-5%2` or
+/// `1,3-4`); nothing if it is not one.
+fn task_ids(ids: &str) -> Vec<usize> {
+    let ids = ids.split('%').next().unwrap_or("");
+    let mut out = vec![];
+    for part in ids.split(',') {
+        let (first, last) = part.split_once('-').unwrap_or((part, part));
+        match (first.parse::<usize>(), last.parse::<usize>()) {
+            // At most an array's worth: a malformed range must not make a huge list.
+            (Ok(a), Ok(b)) if a <= b && b - a < 1 << 20 => out.extend(a..=b),
+            _ => return vec![],
+        }
+    }
+    out
 }
 
 impl SlurmView {
@@ -391,5 +407,19 @@ impl SlurmView {
             Some(note) => format!("slurm job {}: {tasks}; {note}", self.job),
             None => format!("slurm job {}: {tasks}", self.job),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn array_task_ids_of_scontrol() {
+        assert_eq!(task_ids("3"), [3]);
+        assert_eq!(task_ids("0-3%1"), [0, 1, 2, 3]);
+        assert_eq!(task_ids("1,4-5"), [1, 4, 5]);
+        assert!(task_ids("N/A").is_empty() && task_ids("5-2").is_empty());
+        assert_eq!(quote("it's"), r"'it'\''s'");
     }
 }
