@@ -129,8 +129,9 @@ enum Command {
     Schema,
     /// Run a sweep: many runs of a base scene with keys varied (docs/sweeps.md), N at a time,
     /// each recorded to DIR/CASE.mcap; running it again skips complete runs, resumes interrupted
-    /// ones and reruns failed ones only with --retry-failed. `sweep status`, `sweep collect` and
-    /// `sweep schema` show its state, collect its table and print the sweep file schema.
+    /// ones and reruns failed ones only with --retry-failed; --slurm submits them as one Slurm job
+    /// array instead. `sweep status`, `sweep collect` and `sweep schema` show its state, collect
+    /// its table and print the sweep file schema.
     Sweep(SweepArgs),
     /// Measure speed: the default scene's relaxation from its Voronoi state, and one Newton step
     /// by stage for channels of the paper's bubble size with the given numbers of bubbles.
