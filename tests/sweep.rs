@@ -369,10 +369,12 @@ fn the_sweep_schema_equals_the_committed_file() {
 /// means, at H/d_b = sqrt(a_r) for a circle (H = 2 r with pi r^2 = a_r A_b, d_b^2 = 4 A_b / pi).
 #[test]
 fn the_figure_script_draws_the_collected_ensembles() {
-    let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && !v.eq_ignore_ascii_case("false"));
     let probe = Command::new("python3").args(["-c", "import mcap, mcap_protobuf, matplotlib"]).output();
     if !probe.is_ok_and(|o| o.status.success()) {
-        assert!(!ci, "python3 with mcap, mcap-protobuf-support and matplotlib is missing and CI is set");
+        assert!(
+            !common::under_ci(),
+            "python3 with mcap, mcap-protobuf-support and matplotlib is missing and CI is set"
+        );
         eprintln!("SKIPPED: python3 with mcap, mcap-protobuf-support and matplotlib not found");
         return;
     }
