@@ -624,22 +624,7 @@ fn submit_sweep(file: &Path, expanded: &sweep::Expanded, dir: PathBuf, args: &Sw
     };
     let submitted = sweep::slurm::submit(expanded, &options)?;
     let plan = &submitted.plan;
-    eprintln!(
-        "sweep {}: {} runs in {}: {} done, {} to run ({} resumed), {} failed{}{}",
-        expanded.name,
-        plan.total,
-        dir.display(),
-        plan.done,
-        plan.to_run.len(),
-        plan.resumed(),
-        plan.failed_skipped.len(),
-        if plan.failed_skipped.is_empty() || args.retry_failed { "" } else { " (left; --retry-failed submits them)" },
-        if plan.running_elsewhere.is_empty() {
-            String::new()
-        } else {
-            format!(", {} running elsewhere (left)", plan.running_elsewhere.len())
-        },
-    );
+    eprintln!("{}", plan.summary(&expanded.name, &dir, args.retry_failed, "left", "submits them"));
     match &submitted.job {
         None => eprintln!("nothing to submit"),
         Some(job) => {
@@ -713,26 +698,7 @@ fn run_sweep(args: SweepArgs) -> Result<ExitCode> {
     let _lock = local::lock_folder(&dir)?;
     let plan = local::plan(&expanded, &options)?;
     let to_run = plan.to_run.len();
-    eprintln!(
-        "sweep {}: {} runs in {}: {} done, {} to run ({} resumed), {} failed{}{}",
-        expanded.name,
-        plan.total,
-        dir.display(),
-        plan.done,
-        to_run,
-        plan.resumed(),
-        plan.failed_skipped.len(),
-        if plan.failed_skipped.is_empty() || args.retry_failed {
-            ""
-        } else {
-            " (skipped; --retry-failed runs them again)"
-        },
-        if plan.running_elsewhere.is_empty() {
-            String::new()
-        } else {
-            format!(", {} running elsewhere (skipped)", plan.running_elsewhere.len())
-        },
-    );
+    eprintln!("{}", plan.summary(&expanded.name, &dir, args.retry_failed, "skipped", "runs them again"));
     if to_run > 0 {
         eprintln!(
             "estimated {:.0} s with {} jobs (bubbles x iterations x {:.1e} s per run)",

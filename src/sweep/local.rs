@@ -79,6 +79,31 @@ impl Plan {
     pub fn resumed(&self) -> usize {
         self.to_run.iter().filter(|(_, a)| *a == Action::Resume).count()
     }
+
+    /// The line printed before a sweep of `name` in `dir` starts: runs in all, done, to run,
+    /// resumed, failed. `left` says what becomes of failed runs and of runs another process
+    /// holds ("skipped"), `retry` what `--retry-failed` would do with the failed ones.
+    pub fn summary(&self, name: &str, dir: &Path, retry_failed: bool, left: &str, retry: &str) -> String {
+        let failed_note = if self.failed_skipped.is_empty() || retry_failed {
+            String::new()
+        } else {
+            format!(" ({left}; --retry-failed {retry})")
+        };
+        let busy_note = if self.running_elsewhere.is_empty() {
+            String::new()
+        } else {
+            format!(", {} running elsewhere ({left})", self.running_elsewhere.len())
+        };
+        format!(
+            "sweep {name}: {} runs in {}: {} done, {} to run ({} resumed), {} failed{failed_note}{busy_note}",
+            self.total,
+            dir.display(),
+            self.done,
+            self.to_run.len(),
+            self.resumed(),
+            self.failed_skipped.len(),
+        )
+    }
 }
 
 /// The estimated seconds of a case, one run alone.

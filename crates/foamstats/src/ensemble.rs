@@ -77,6 +77,7 @@ impl Ensemble {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tests::Rng;
 
     #[test]
     fn a_hand_computation() {
@@ -101,21 +102,6 @@ mod tests {
         assert!(e.one_foam() && e.within_bound);
         assert!(Ensemble::of(&[]).is_none());
         assert!(Ensemble::of(&[(f64::NAN, 0.1)]).is_none());
-    }
-
-    /// Standard normal numbers from a seeded xorshift64* generator (Box-Muller).
-    struct Rng(u64);
-    impl Rng {
-        fn uniform(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            ((self.0.wrapping_mul(0x2545F4914F6CDD1D) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-        fn normal(&mut self) -> f64 {
-            let (u, v) = (self.uniform(), self.uniform());
-            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-        }
     }
 
     /// Monte Carlo of the definition: `trials` ensembles of foams `m_i = f_i + e_i`, `f_i` of
