@@ -5,9 +5,10 @@
 //! messages are used only if the whole chunk checks and parses. Damage after the data section
 //! (summary, footer) stops nothing that matters: [`Reader::data_complete`] says every message was
 //! read, while the file still does not count as complete. (Messages outside chunks, which
-//! foamflow never writes, are covered only by the data section's CRC, checked at its end.) No record, compressed or
-//! uncompressed chunk may exceed [`MAX_RECORD`] bytes, and every length inside a record is checked
-//! against the record before it is parsed, so no damaged length allocates memory beyond that.
+//! foamflow never writes, are covered only by the data section's CRC, checked at its end.) No
+//! record, compressed or uncompressed chunk may exceed [`MAX_RECORD`] bytes, and every length
+//! inside a record is checked against the record before it is parsed, so no damaged length
+//! allocates memory beyond that.
 //! Nothing here panics on bad input: the worst a file can do is end the reading early.
 use std::collections::{BTreeMap, VecDeque};
 use std::io::Read;
