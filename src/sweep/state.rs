@@ -68,10 +68,7 @@ impl CaseFiles {
 
 /// The lock file of an output (as `crate::output::OutputLock` names it).
 pub fn lock_of(output: &Path) -> PathBuf {
-    let mut name = std::ffi::OsString::from(".");
-    name.push(output.file_name().unwrap_or_default());
-    name.push(".lock");
-    output.with_file_name(name)
+    crate::output::lock_path(output).expect("a case's recording and the sweep's lock are named files in its folder")
 }
 
 /// Whether a process holds the lock file `lock`, found without taking it (taking it even for a

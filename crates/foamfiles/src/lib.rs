@@ -169,12 +169,17 @@ pub struct OutputLock {
 /// Attempts at taking a lock whose file a finishing holder removes meanwhile.
 const LOCK_ATTEMPTS: usize = 8;
 
+/// The lock file of `output`: `.<name>.lock` beside it.
+pub fn lock_path(output: &Path) -> Result<PathBuf, OutputError> {
+    let mut name = std::ffi::OsString::from(".");
+    name.push(output.file_name().ok_or_else(|| OutputError::NotAFileName(output.to_path_buf()))?);
+    name.push(".lock");
+    Ok(output.with_file_name(name))
+}
+
 impl OutputLock {
     pub fn acquire(output: &Path) -> Result<OutputLock, OutputError> {
-        let mut name = std::ffi::OsString::from(".");
-        name.push(output.file_name().ok_or_else(|| OutputError::NotAFileName(output.to_path_buf()))?);
-        name.push(".lock");
-        let path = output.with_file_name(name);
+        let path = lock_path(output)?;
         let lock_error = |e| OutputError::Lock(path.clone(), e);
         for _ in 0..LOCK_ATTEMPTS {
             let file = std::fs::OpenOptions::new()
