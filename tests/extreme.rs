@@ -67,6 +67,11 @@ fn expected_error(scene: &Path) -> Option<String> {
     Some(after.split('"').nth(1).expect("the expected error in double quotes").to_string())
 }
 
+/// Whether a scene's header says it runs as written in CI (`# As written in CI: why`).
+fn runs_as_written_in_ci(scene: &Path) -> bool {
+    std::fs::read_to_string(scene).unwrap().lines().any(|l| l.starts_with("# As written in CI: "))
+}
+
 /// The `# Covers:` claims of a scene: what its recording must reach, as (what, value) pairs.
 fn covers(scene: &Path) -> Vec<(String, f64)> {
     let text = std::fs::read_to_string(scene).unwrap();
@@ -124,7 +129,7 @@ fn run(scene: &Path) -> Outcome {
     let name = scene.file_stem().unwrap().to_string_lossy().to_string();
     let expected = expected_error(scene);
     let claims = covers(scene);
-    let as_written = full() || expected.is_some() || !claims.is_empty();
+    let as_written = full() || expected.is_some() || !claims.is_empty() || runs_as_written_in_ci(scene);
     let requested = if as_written { scene_iterations(scene) } else { CI_ITERATIONS };
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("extreme");
     std::fs::create_dir_all(&dir).unwrap();
@@ -251,6 +256,14 @@ fn extreme_foams_and_settings_flow() {
 #[test]
 fn small_bubbles_round_a_thin_tip_reach_the_fewest_sides_and_the_most_curved_films() {
     suite("shapes", &["shapes-"]);
+}
+
+/// The rounded square and the diamond on foams 2 to 4 (the figure-3 sweep's failures until the
+/// shifted retry of `solver::Newton::rescue`). In CI the first fold case runs as written: it
+/// stops at iteration 146 without the retry.
+#[test]
+fn obstacle_corners_on_other_foams_flow() {
+    suite("corners", &["corner-"]);
 }
 
 #[test]

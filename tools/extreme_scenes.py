@@ -22,11 +22,15 @@ D_B = math.sqrt(4 * A_B / math.pi)  # bubble diameter of the base foam
 
 def scene(name, what, *, shape='{ kind = "circle" }', area_ratio=10.0, incidence=0.0, centre=None,
           length=LENGTH, width=WIDTH, bubbles=BUBBLES, seed=1, lloyd=2, areas='{ kind = "monodisperse" }',
-          gamma=1.0, t1=1e-3, area_step=5e-4, iterations=300, transient=100, passes=PASS, covers=None):
+          gamma=1.0, t1=1e-3, area_step=5e-4, iterations=300, transient=100, passes=PASS, covers=None,
+          in_ci=None):
     lines = [f"# Stability suite: {what}", f"# Pass: {passes}."]
     if covers:
         # Shapes the recording must reach (`foamflow check`'s coverage); such a scene runs as written in CI.
         lines += [f"# Covers: {covers}"]
+    if in_ci:
+        # Why the scene runs as written in CI too (not cut to a few iterations).
+        lines += [f"# As written in CI: {in_ci}"]
     lines += ["# Written by tools/extreme_scenes.py; run by tests/extreme.rs (docs/stability.md).", ""]
     lines += ["[channel]", f"length = {length!r}", f"width = {width!r}", 'y_boundary = "walls"', ""]
     lines += ["[foam]", f"bubbles = {bubbles}", f"seed = {seed}", f"lloyd_steps = {lloyd}", f"gamma = {gamma!r}",
@@ -146,6 +150,18 @@ def main():
         scene(f"scale-{s:g}", f"every length scaled by {s:g} (dimensionless results equal the unit scale's)",
               length=LENGTH * s, width=WIDTH * s, t1=1e-3 * s, area_step=5e-4 * s * s)
     scene("scale-1", "the unit scale of the scale cases")
+    # Corners of the obstacle on other foams than seed 1, as in the figure-3 sweep (1500 iterations each): a
+    # contact change at a corner can leave the foam at a fold, where the Newton step is singular.
+    for shape, kind in (("rounded-square", "rounded_square"), ("diamond", "diamond")):
+        for a_r in (2, 5, 10):
+            for seed in (2, 3, 4):
+                first_fold = shape == "rounded-square" and a_r == 2 and seed == 2
+                iterations = 200 if first_fold else 1500
+                scene(f"corner-{shape}-{a_r}-seed-{seed}",
+                      f"the {shape.replace('-', ' ')} of {a_r} bubble areas in foam {seed}, {iterations} iterations",
+                      shape=f'{{ kind = "{kind}" }}', area_ratio=float(a_r), seed=seed,
+                      iterations=iterations, transient=100 if first_fold else 600,
+                      in_ci="a foot-on at a corner at iteration 146 leaves the foam at a fold" if first_fold else None)
     # T1s disabled: the model cannot go on once a film must vanish.
     scene("t1-disabled", "T1s disabled (t1_length = 0) in a foam smoothed by 100 Lloyd steps, which prepares and "
           "flows without T1s until a film must vanish", t1=0.0, lloyd=100, iterations=100, transient=20,

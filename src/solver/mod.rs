@@ -184,6 +184,11 @@ const PRECONDITIONED_RATE: f64 = 0.1;
 /// A preconditioned solve that takes this many solves is the kept factorisation's last: the next
 /// relaxation factorises afresh (cheaper, measured, than an attempt that would fail).
 const PRECONDITIONED_RENEW: usize = 4;
+/// The first and the largest shift (relative to the primal diagonal's mean) of a Newton step
+/// that is solved again, shifted, after its line search found no acceptable step (see
+/// `Newton::rescue`); each retry shifts ten times more.
+const RESCUE_SHIFT_START: f64 = 1e-2;
+const RESCUE_SHIFT_LIMIT: f64 = 1e4;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 /// Accuracy of a Newton step's solve relative to the residual it removes (see
@@ -402,6 +407,9 @@ struct TopologySteps {
     /// step, and the full steps in a row since it last halved.
     best_ratio: f64,
     stale_full_steps: usize,
+    /// The least shift of the next factorisation: nonzero while a step is solved again after
+    /// its line search failed (see `Newton::rescue`).
+    rescue_shift: f64,
 }
 
 /// How a line search ended.
@@ -501,6 +509,7 @@ impl Newton<'_> {
             at_trial: false,
             best_ratio: f64::INFINITY,
             stale_full_steps: 0,
+            rescue_shift: 0.0,
         };
         let mut alpha_last = 0.0;
         self.ws.ev.forget_push_constant_if_changed(self.net, self.push.as_ref().map(|c| &c.offsets[..]));
@@ -551,6 +560,9 @@ impl Newton<'_> {
                 {
                     return Err(e);
                 }
+                if self.rescue(&mut t) {
+                    continue;
+                }
                 return Err(SolverError::LineSearch {
                     step: steps,
                     reason: format!(
@@ -561,6 +573,7 @@ impl Newton<'_> {
             }
             t.at_trial = true;
             let alpha = search.alpha;
+            self.adapt_rescue(&mut t, alpha);
             alpha_last = alpha;
             if let Some(line) = &search.base_trace {
                 let kind = if chord { " (chord)" } else { "" };
@@ -681,6 +694,7 @@ impl Newton<'_> {
         // still close); otherwise factorise again.
         let chord = t.fresh_factor
             && t.shift == 0.0
+            && t.rescue_shift == 0.0
             && force_residual < CHORD_FORCE
             && area_residual < CHORD_AREA
             && force_residual < 0.1 * t.last_force;
@@ -702,20 +716,69 @@ impl Newton<'_> {
         let Workspace { ev, grad, rhs, kkt: state, .. } = &mut *self.ws;
         fill_rhs(rhs, grad, &t.dofs, ev);
         let preconditioned = !chord
+            && t.rescue_shift == 0.0
             && state.factor_kept
             && force_residual < CHORD_FORCE
             && area_residual < CHORD_AREA
             && self.precondition(t, r);
-        if !chord && !preconditioned {
+        if chord {
+            self.solve();
+        } else if !preconditioned {
             self.factorise(t)?;
-        }
-        if !preconditioned {
-            let Workspace { rhs, kkt: state, counters, .. } = &mut *self.ws;
-            counters.solve.start();
-            state.kkt.as_mut().expect("analysed above").solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
-            counters.solve.pause();
+            self.solve();
         }
         Ok(chord)
+    }
+
+    /// After a line search that found no acceptable step and nothing to change: whether to solve
+    /// the step again with the primal block shifted (ten times more each time, within
+    /// [`RESCUE_SHIFT_LIMIT`]). The foam is then at a fold, where its equilibrium branch ends (a
+    /// contact change at a corner of the obstacle can leave it there): the KKT matrix is nearly
+    /// singular, and the Newton step is the solve's round-off along the soft mode, along which
+    /// the merit rises however short the step. A shifted step (Levenberg-Marquardt) descends
+    /// along that mode in bounded steps instead; the films shorten and change topology where the
+    /// foam gives way, and the shift adapts over the next steps ([`Newton::adapt_rescue`]). Runs whose searches succeed
+    /// never come here, so their results are unchanged.
+    fn rescue(&mut self, t: &mut TopologySteps) -> bool {
+        let scale = self.ws.kkt.kkt.as_ref().map_or(0.0, KktPattern::primal_diagonal_scale);
+        let least = (10.0 * t.shift).max(RESCUE_SHIFT_START * scale);
+        if !(least <= RESCUE_SHIFT_LIMIT * scale) {
+            return false;
+        }
+        t.rescue_shift = least;
+        t.at_trial = false;
+        t.fresh_factor = false;
+        let steps = self.steps;
+        self.trace.line(steps, || format!("solving the step again with a shift of at least {least:.3e}"));
+        true
+    }
+
+    /// After a step accepted at `alpha` while rescued: the shift adapts as Levenberg-Marquardt's
+    /// does. A full step relaxes it tenfold (it ends below [`RESCUE_SHIFT_START`] / 1e4 of the
+    /// primal diagonal, where it no longer damps anything), a step cut below 1e-2 stiffens it
+    /// tenfold (within [`RESCUE_SHIFT_LIMIT`]), others keep it: the least shift that gives a
+    /// minimum's inertia still leaves the soft mode nearly singular, and its steps crawl at 1e-6.
+    fn adapt_rescue(&mut self, t: &mut TopologySteps, alpha: f64) {
+        if t.rescue_shift == 0.0 {
+            return;
+        }
+        let scale = self.ws.kkt.kkt.as_ref().map_or(0.0, KktPattern::primal_diagonal_scale);
+        if alpha == 1.0 {
+            t.rescue_shift *= 0.1;
+            if t.rescue_shift < 1e-4 * RESCUE_SHIFT_START * scale {
+                t.rescue_shift = 0.0;
+            }
+        } else if alpha < 1e-2 {
+            t.rescue_shift = (10.0 * t.rescue_shift).min(RESCUE_SHIFT_LIMIT * scale);
+        }
+    }
+
+    /// The solve of `ws.rhs` with the current factorisation, in place.
+    fn solve(&mut self) {
+        let Workspace { rhs, kkt: state, counters, .. } = &mut *self.ws;
+        counters.solve.start();
+        state.kkt.as_mut().expect("analysed above").solve_increment(rhs, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
+        counters.solve.pause();
     }
 
     /// Near an equilibrium of an unchanged topology (a quasistatic iteration without T1s), the
@@ -757,7 +820,8 @@ impl Newton<'_> {
     }
 
     /// Factorise the KKT matrix with inertia control: shift the primal block until the
-    /// factorisation shows a minimum; start each step from a tenth of the last shift that worked.
+    /// factorisation shows a minimum; start each step from a tenth of the last shift that worked
+    /// (or from the rescue's shift, when larger).
     fn factorise(&mut self, t: &mut TopologySteps) -> Result<(), SolverError> {
         let steps = self.steps;
         let factorisation = |reason: String| SolverError::Factorisation { step: steps, reason };
@@ -766,7 +830,7 @@ impl Newton<'_> {
         counters.factorise.start();
         pat.scatter(&ev.values);
         let scale = pat.primal_diagonal_scale();
-        let mut shift = if t.shift * 0.1 < 1e-10 * scale { 0.0 } else { t.shift * 0.1 };
+        let mut shift = if t.shift * 0.1 < 1e-10 * scale { 0.0 } else { t.shift * 0.1 }.max(t.rescue_shift);
         // Timed per numeric factorisation (a shifted retry is one more), so that the counter's
         // mean is the cost of one factorisation.
         let done = loop {
