@@ -1,10 +1,16 @@
 //! foamreplay: turns a foamflow MCAP recording (schema `foamflow.v1`, see `proto/` and the
 //! `foamproto` crate) into something a person looks at (the rerun viewer) or a table a paper uses
-//! (statistics, the averaged pressure field). It reads only the recording, never the simulator.
+//! (statistics, the averaged continuum fields). It reads only the recording, never the simulator.
 
 pub mod colormap;
 pub mod field;
+pub mod figure;
+pub mod font;
 pub mod geometry;
+pub mod number;
+pub mod raster;
 pub mod series;
+pub mod stationarity;
 pub mod stats;
+pub mod tensor;
 pub mod view;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 
-use foamreplay::field::{FieldOptions, field};
+use foamreplay::field::{FieldOptions, Quantity, field};
 use foamreplay::series::{self, McapFile, Series};
 use foamreplay::stats::Report;
 use foamreplay::view::{self, Options, Target};
@@ -55,23 +55,27 @@ enum Command {
         #[arg(long)]
         csv: bool,
     },
-    /// The time-averaged pressure field (each iteration's mean subtracted) on a grid, as CSV and PNG.
+    /// A continuum field averaged after the transient on a grid of boxes (pressure, velocity,
+    /// texture and elastic strain, T1 density, side number), as CSV and a PNG map.
     Field {
         file: PathBuf,
+        /// The quantity to map.
+        #[arg(short, long, value_enum, default_value_t = Quantity::Pressure)]
+        quantity: Quantity,
         /// Iterations to discard (default: the scene's `run.transient`).
         #[arg(long, value_name = "N")]
         transient: Option<u32>,
-        /// Grid cells along the channel.
-        #[arg(long, default_value_t = 80)]
-        nx: usize,
-        /// Grid cells across it (default: square cells).
+        /// Boxes along the channel (default: 80 for pressure and sides, 25 for the others).
+        #[arg(long)]
+        nx: Option<usize>,
+        /// Boxes across it (default: square boxes).
         #[arg(long)]
         ny: Option<usize>,
-        /// Pixels per grid cell in the PNG.
-        #[arg(long, default_value_t = 8)]
-        pixels: usize,
+        /// Pixels per box in the PNG (default: a map about 640 pixels wide).
+        #[arg(long)]
+        pixels: Option<usize>,
         /// Output prefix: writes PREFIX.csv and PREFIX.png (default: the recording's name with
-        /// `-field`, in the current directory).
+        /// `-QUANTITY`, in the current directory).
         #[arg(short, long, value_name = "PREFIX")]
         output: Option<PathBuf>,
         /// Overwrite existing output files.
@@ -153,6 +157,9 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(n) = &report.note {
                 eprintln!("note: {n}");
             }
+            if let Some(w) = &report.warning {
+                eprintln!("warning: {w}");
+            }
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else if csv {
@@ -161,13 +168,10 @@ fn run(cli: Cli) -> Result<()> {
                 print!("{}", report.to_table());
             }
         }
-        Command::Field { file, transient, nx, ny, pixels, output, force } => {
-            if pixels == 0 || pixels > 64 {
-                bail!("--pixels must be between 1 and 64 (got {pixels})");
-            }
+        Command::Field { file, quantity, transient, nx, ny, pixels, output, force } => {
             let prefix = output.unwrap_or_else(|| {
                 let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into());
-                PathBuf::from(format!("{stem}-field"))
+                PathBuf::from(format!("{stem}-{}", quantity.name()))
             });
             let csv_path = PathBuf::from(format!("{}.csv", prefix.display()));
             let png_path = PathBuf::from(format!("{}.png", prefix.display()));
@@ -175,20 +179,17 @@ fn run(cli: Cli) -> Result<()> {
             foamfiles::refuse_existing(&csv_path, force)?;
             foamfiles::refuse_existing(&png_path, force)?;
             let mcap = McapFile::open(&file)?;
-            let result = field(&mcap, &FieldOptions { transient, nx, ny, pixels })?;
-            warn_incomplete(&result.status, &file, "frames");
-            let png = result.png(pixels)?;
-            foamfiles::write_new(&csv_path, result.to_csv().as_bytes(), force)?;
+            let start = std::time::Instant::now();
+            let map = field(&mcap, &FieldOptions { quantity, transient, nx, ny, pixels })?;
+            warn_incomplete(&map.status, &file, "frames");
+            let png = map.png()?;
+            foamfiles::write_new(&csv_path, map.to_csv().as_bytes(), force)?;
             foamfiles::write_new(&png_path, &png, force)?;
+            let [what, window] = map.title();
             eprintln!(
-                "averaged {} frames (iterations {}..={}, after the transient {}) on a {}x{} grid; colour scale +-{:.4}; wrote {} and {}",
-                result.grid.frames,
-                result.first,
-                result.last,
-                result.transient,
-                result.grid.nx,
-                result.grid.ny,
-                result.scale,
+                "{}: {what}; {window}; in {:.2} s; wrote {} and {}",
+                quantity.name(),
+                start.elapsed().as_secs_f64(),
                 csv_path.display(),
                 png_path.display()
             );

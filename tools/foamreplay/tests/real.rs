@@ -402,15 +402,46 @@ fn analysis_scripts_draw_the_figures() {
     let scripts = repo_root().join("tools/analysis");
     let dir = scratch("analysis");
     let fig2b = dir.join("fig2b.png");
+    let described = dir.join("fig2b.json");
     let out = Command::new("python3")
         .arg(scripts.join("fig2b.py"))
-        .args([rec.mcap.to_str().unwrap(), "-o", fig2b.to_str().unwrap()])
+        .args([rec.mcap.to_str().unwrap(), "-o", fig2b.to_str().unwrap(), "--describe", described.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(out.status.success(), "fig2b.py: {}", text(&out).1);
     let (w, h, px) = decode_png(&fig2b);
     assert!(w > 400 && h > 300);
     assert!(px.iter().filter(|p| p[0] < 100 && p[1] < 100 && p[2] < 100).count() > 1000, "fig2b is blank");
+    // Its axes, legend and mean lines: each mean line at foamreplay's mean of that series (to
+    // 1e-9: both sum the same recorded doubles, in another order), over the averaged iterations.
+    let d: Value = serde_json::from_str(&std::fs::read_to_string(&described).unwrap()).unwrap();
+    let stats = stats_json(&rec.mcap);
+    let axes = d["axes"].as_array().unwrap();
+    assert_eq!(axes.len(), 2);
+    let title = axes[0]["title"].as_str().unwrap();
+    assert!(title.starts_with("small-flow.toml:") && !title.contains('/'), "the scene's name, not a path: {title}");
+    for (ax, force) in axes.iter().zip(["drag", "lift"]) {
+        assert!(ax["ylabel"].as_str().unwrap().contains("tension units"), "{ax}");
+        assert_eq!(axes[1]["xlabel"], "iteration");
+        let legend: Vec<&str> = ax["legend"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        for (part, key) in [
+            (force, force.to_string()),
+            ("network part", format!("network_{force}")),
+            ("pressure part", format!("pressure_{force}")),
+        ] {
+            assert!(legend.contains(&part), "{legend:?}");
+            let label = legend
+                .iter()
+                .find(|l| l.starts_with(&format!("{part}: mean ")))
+                .unwrap_or_else(|| panic!("no mean of {part}: {legend:?}"));
+            let line = &ax["lines"][label];
+            let y = line["y"][0].as_f64().unwrap();
+            let ours = stats["forces"][&key]["mean"].as_f64().unwrap();
+            assert!(close(y, ours, 1e-9), "{label}: {y} against foamreplay's {ours}");
+            assert_eq!(line["x"][0].as_f64().unwrap(), stats["averaged_iterations"][0].as_f64().unwrap());
+            assert_eq!(line["x"][1].as_f64().unwrap(), stats["averaged_iterations"][1].as_f64().unwrap());
+        }
+    }
 
     // Figure 3 needs runs of different obstacle sizes: the small scene with a larger obstacle.
     let Some(bigger) = record("small-flow-ar8", &small_scene().replace("area_ratio = 4.0", "area_ratio = 8.0")) else {
@@ -422,10 +453,29 @@ fn analysis_scripts_draw_the_figures() {
         .arg(scripts.join("fig3.py"))
         .args([rec.mcap.to_str().unwrap(), bigger.mcap.to_str().unwrap()])
         .args(["-o", fig3.to_str().unwrap(), "--csv", points.to_str().unwrap()])
+        .args(["--describe", dir.join("fig3.json").to_str().unwrap()])
         .output()
         .unwrap();
     assert!(out.status.success(), "fig3.py: {}", text(&out).1);
     assert!(decode_png(&fig3).0 > 400);
+    // One series per shape and part (both runs are circles), each through the runs' means.
+    let d: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("fig3.json")).unwrap()).unwrap();
+    let ax = &d["axes"][0];
+    let legend: Vec<&str> = ax["legend"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(legend, ["circle: total", "circle: network", "circle: pressure"]);
+    assert!(
+        ax["xlabel"].as_str().unwrap().contains("H / d_b") && ax["ylabel"].as_str().unwrap().contains("tension units")
+    );
+    for (label, key) in
+        [("circle: total", "drag"), ("circle: network", "network_drag"), ("circle: pressure", "pressure_drag")]
+    {
+        let ys: Vec<f64> = ax["lines"][label]["y"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let ours: Vec<f64> =
+            [rec, &bigger].iter().map(|r| stats_json(&r.mcap)["forces"][key]["mean"].as_f64().unwrap()).collect();
+        assert_eq!(ys.len(), 2, "{label}");
+        // The runs are sorted by H/d_b: area ratio 4 first.
+        assert!(close(ys[0], ours[0], 1e-9) && close(ys[1], ours[1], 1e-9), "{label}: {ys:?} against {ours:?}");
+    }
     // Its points are each run's mean drag after the transient, as foamreplay computes it, at
     // H / d_b = sqrt(area ratio) for a circle.
     let csv = std::fs::read_to_string(&points).unwrap();
@@ -500,7 +550,7 @@ fn bubble_polygons_have_the_recorded_areas() {
 /// undamaged file's, to the byte.
 #[test]
 fn damaged_real_recordings_give_the_numbers_of_a_prefix() {
-    use foamreplay::field::{FieldOptions, field};
+    use foamreplay::field::{FieldOptions, Quantity, field};
     use foamreplay::series::Series;
     use foamreplay::stats::Report;
     let Some(rec) = small() else { return };
@@ -520,7 +570,8 @@ fn damaged_real_recordings_give_the_numbers_of_a_prefix() {
             v
         })
     };
-    let options = FieldOptions { transient: None, nx: 16, ny: None, pixels: 1 };
+    let options =
+        FieldOptions { quantity: Quantity::Pressure, transient: None, nx: Some(16), ny: None, pixels: Some(1) };
     let full_field = field(&whole, &options).unwrap().to_csv();
     let dir = scratch("damaged-real");
     let path = dir.join("damaged.mcap");

@@ -1,229 +1,354 @@
-//! `foamreplay field`: the bubble pressure (each iteration's mean subtracted) averaged on a grid
-//! over the channel, after the transient: each frame's bubbles are spread over the grid cells by
-//! the area they cover (exact polygon clipping), so a cell's value is the area- and
-//! time-weighted mean pressure of the foam that covered it. Written as CSV and as a PNG image with
-//! a diverging colour map (the paper's figure 6a/6b).
+//! `foamreplay field`: continuum fields of the foam on a grid of boxes over the channel, averaged
+//! after the transient, each written as CSV and as a PNG map (axes in length units, colour bar,
+//! title, the obstacle's exact outline). One module per quantity:
+//!
+//! - [`area`]: bubble values spread over the boxes by the area each bubble covers (exact polygon
+//!   clipping): the pressure (each iteration's mean subtracted, the paper's figure 6) and the
+//!   side number.
+//! - [`velocity`]: bubble displacements between frames per unit pushed area.
+//! - [`texture`]: the texture M of the neighbour links and the elastic strain U.
+//! - [`t1`]: the T1 density from the event log.
+//! - [`plastic`]: the T1 (plastic) strain rate from the links that appear and disappear.
+//!
+//! The formulas and their references are in `docs/replay.md`.
+
+pub mod area;
+pub mod boxes;
+pub mod plastic;
+pub mod t1;
+pub mod texture;
+pub mod velocity;
 
 use std::fmt::Write as _;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 
-use crate::colormap::diverging;
-use crate::geometry::{area_centroid, bbox, clip_polygon};
-use crate::series::{self, McapFile, ReadStatus, Series};
+use crate::figure::{ColourBar, MapPicture, Transform};
+use crate::geometry::Cell;
+use crate::raster::{BLACK, Canvas};
+use crate::series::{McapFile, ReadStatus, Series};
+use crate::tensor::Sym2;
 
-pub struct Grid {
-    pub nx: usize,
-    pub ny: usize,
-    /// `[x0, x1, y0, y1]` of the gridded region.
-    pub region: [f64; 4],
-    /// Sum over frames of pressure times covered area, and of covered area, per cell (row-major
-    /// from the bottom-left, x fastest).
-    pub weighted: Vec<f64>,
-    pub covered: Vec<f64>,
-    pub frames: usize,
+pub use area::Grid;
+
+/// The quantities `field` maps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Quantity {
+    /// Bubble pressure minus each iteration's mean (tension per length).
+    Pressure,
+    /// Bubble velocity per unit pushed area, with arrows.
+    Velocity,
+    /// Texture of the neighbour links (ellipses) and elastic strain against the first frame.
+    Texture,
+    /// T1 events per unit foam area per unit pushed area.
+    T1,
+    /// Mean number of sides (films) of the bubbles.
+    Sides,
+    /// The T1 (plastic) strain rate per unit pushed area from the links that change.
+    Plastic,
 }
 
-impl Grid {
-    pub fn new(nx: usize, ny: usize, region: [f64; 4]) -> Grid {
-        Grid { nx, ny, region, weighted: vec![0.0; nx * ny], covered: vec![0.0; nx * ny], frames: 0 }
-    }
-
-    fn dx(&self) -> f64 {
-        (self.region[1] - self.region[0]) / self.nx as f64
-    }
-
-    fn dy(&self) -> f64 {
-        (self.region[3] - self.region[2]) / self.ny as f64
-    }
-
-    /// Adds a polygon of pressure `p`, spread over the cells it covers.
-    pub fn add(&mut self, poly: &[P2], p: f64) {
-        let b = bbox(poly);
-        let (dx, dy) = (self.dx(), self.dy());
-        let i0 = (((b[0] - self.region[0]) / dx).floor().max(0.0)) as usize;
-        let i1 = (((b[1] - self.region[0]) / dx).ceil().min(self.nx as f64)) as usize;
-        let j0 = (((b[2] - self.region[2]) / dy).floor().max(0.0)) as usize;
-        let j1 = (((b[3] - self.region[2]) / dy).ceil().min(self.ny as f64)) as usize;
-        for i in i0..i1 {
-            let x0 = self.region[0] + i as f64 * dx;
-            let column = clip_polygon(poly, 0, x0, x0 + dx);
-            if column.len() < 3 {
-                continue;
-            }
-            for j in j0..j1 {
-                let y0 = self.region[2] + j as f64 * dy;
-                let piece = clip_polygon(&column, 1, y0, y0 + dy);
-                if piece.len() < 3 {
-                    continue;
-                }
-                let a = area_centroid(&piece).0.abs();
-                self.weighted[j * self.nx + i] += a * p;
-                self.covered[j * self.nx + i] += a;
-            }
+impl Quantity {
+    pub fn name(self) -> &'static str {
+        match self {
+            Quantity::Pressure => "pressure",
+            Quantity::Velocity => "velocity",
+            Quantity::Texture => "texture",
+            Quantity::T1 => "t1",
+            Quantity::Sides => "sides",
+            Quantity::Plastic => "plastic",
         }
     }
 
-    /// Mean pressure of each cell, `None` where less than 1% of the cell was ever covered (inside
-    /// the obstacle).
-    pub fn means(&self) -> Vec<Option<f64>> {
-        let cell = self.dx() * self.dy() * self.frames.max(1) as f64;
-        self.weighted.iter().zip(&self.covered).map(|(&w, &c)| (c > 0.01 * cell).then(|| w / c)).collect()
-    }
-
-    /// Fraction of the cell covered by foam, averaged over the frames.
-    pub fn coverage(&self) -> Vec<f64> {
-        let cell = self.dx() * self.dy() * self.frames.max(1) as f64;
-        self.covered.iter().map(|c| c / cell).collect()
+    /// Boxes along the channel by default: fine for area-weighted maps, about a bubble diameter
+    /// (0.04 in the bundled scenes) for those averaged over bubbles, links or events.
+    pub fn default_nx(self) -> usize {
+        match self {
+            Quantity::Pressure | Quantity::Sides => 80,
+            _ => 25,
+        }
     }
 }
-
-type P2 = crate::geometry::P;
 
 pub struct FieldOptions {
+    pub quantity: Quantity,
     pub transient: Option<u32>,
-    /// Cells across the channel length; the height follows for square cells unless `ny` is given.
-    pub nx: usize,
+    /// Boxes along the channel (default: the quantity's); across it they follow for square
+    /// boxes unless `ny` is given.
+    pub nx: Option<usize>,
     pub ny: Option<usize>,
-    /// Pixels per cell in the PNG.
-    pub pixels: usize,
+    /// Pixels per box in the PNG (default: a map about 640 pixels wide).
+    pub pixels: Option<usize>,
 }
 
-pub struct FieldResult {
-    pub grid: Grid,
-    pub transient: u32,
-    pub scale: f64,
-    pub status: ReadStatus,
-    pub first: u32,
-    pub last: u32,
-}
-
-/// Most cells of a map (16 bytes each: 64 MB) and most pixels of its picture (3 bytes each:
-/// 192 MB): `--nx 10000 --pixels 64` once used 1.15 GB and produced nothing in 40 s.
+/// Most boxes of a map (16 bytes a column each: 64 MB) and most pixels of its picture (3 bytes
+/// each: 192 MB): `--nx 10000 --pixels 64` once used 1.15 GB and produced nothing in 40 s.
 pub const MAX_CELLS: usize = 4_000_000;
 pub const MAX_PIXELS: usize = 64_000_000;
 
-pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldResult> {
-    let series = Series::read(file)?;
-    let run = series.run().clone();
-    let (cell, periodic_y) = crate::view::cell_of(&run)?;
-    let transient = options.transient.unwrap_or(run.transient);
-    if options.nx == 0 || options.nx > 10_000 {
-        bail!("--nx must be between 1 and 10000 (got {})", options.nx);
+/// What is drawn over the boxes.
+pub enum Overlay {
+    None,
+    /// A vector per box (length units per unit pushed area) and the speed drawn one box long.
+    Arrows(Vec<Option<[f64; 2]>>),
+    /// A texture per box and the isotropic reference texture m0 (drawn as a circle of 0.4 box).
+    Ellipses(Vec<Option<Sym2>>, f64),
+}
+
+/// Which colour map the shown column uses.
+#[derive(Clone, Copy, Debug)]
+pub enum Scale {
+    /// Blue - white - red, white at `centre`, saturating at `centre +- half`.
+    Diverging { centre: f64, half: f64 },
+    /// From 0 (light) to `max` (dark).
+    Sequential { max: f64 },
+}
+
+/// The geometry and the averaging window every quantity shares.
+pub struct Setup {
+    pub series: Series,
+    pub cell: Cell,
+    pub periodic_y: bool,
+    pub transient: u32,
+    pub nx: usize,
+    pub ny: usize,
+    pub pixels: usize,
+}
+
+impl Setup {
+    pub fn region(&self) -> [f64; 4] {
+        [0.0, self.cell.length, 0.0, self.cell.period_y]
     }
-    let ny = options.ny.unwrap_or(((options.nx as f64) * cell.period_y / cell.length).round().max(1.0) as usize);
+
+    pub fn box_area(&self) -> f64 {
+        self.cell.length * self.cell.period_y / (self.nx * self.ny) as f64
+    }
+}
+
+/// A computed map.
+pub struct FieldMap {
+    pub quantity: Quantity,
+    pub nx: usize,
+    pub ny: usize,
+    pub region: [f64; 4],
+    pub pixels: usize,
+    /// CSV columns after `x,y`, and per box their values (`None`: empty, no data there).
+    pub columns: Vec<&'static str>,
+    pub rows: Vec<Vec<Option<f64>>>,
+    /// Index in `columns` of the coloured value, and how it is coloured.
+    pub shown: usize,
+    /// Boxes whose value of column `.0` is below `.1` are left out of the picture (drawn as no
+    /// data, no glyph): boxes the foam rarely reaches, at the obstacle's edge, whose few samples
+    /// would dominate the colour scale. The CSV keeps them, with their counts.
+    pub min_count: Option<(usize, f64)>,
+    pub scale: Scale,
+    /// Title line 1: the quantity and its unit; the colour bar's unit.
+    pub what: String,
+    pub unit: &'static str,
+    pub overlay: Overlay,
+    /// The averaging window, for the title and the report: iterations `first..=last`, after the
+    /// transient, and how many frames (or event iterations) went in.
+    pub transient: u32,
+    pub first: u32,
+    pub last: u32,
+    pub samples: usize,
+    pub sample_kind: &'static str,
+    pub scene: String,
+    pub outline: Vec<[f64; 2]>,
+    pub length: f64,
+    pub status: ReadStatus,
+}
+
+/// Reads the run's geometry and checks the options.
+fn setup(file: &McapFile, options: &FieldOptions) -> Result<Setup> {
+    let series = Series::read(file)?;
+    let (cell, periodic_y) = crate::view::cell_of(series.run())?;
+    let transient = options.transient.unwrap_or(series.run().transient);
+    let nx = options.nx.unwrap_or(options.quantity.default_nx());
+    if nx == 0 || nx > 10_000 {
+        bail!("--nx must be between 1 and 10000 (got {nx})");
+    }
+    let ny = options.ny.unwrap_or(((nx as f64) * cell.period_y / cell.length).round().max(1.0) as usize);
     if ny == 0 || ny > 10_000 {
         bail!("--ny must be between 1 and 10000 (got {ny})");
     }
-    let cells = options.nx * ny;
+    let cells = nx * ny;
     if cells > MAX_CELLS {
-        bail!("--nx {} by --ny {ny} is {cells} cells, more than the {MAX_CELLS} a map may have", options.nx);
+        bail!("--nx {nx} by --ny {ny} is {cells} cells, more than the {MAX_CELLS} a map may have");
     }
-    let pixels = cells.saturating_mul(options.pixels * options.pixels);
-    if pixels > MAX_PIXELS {
+    let pixels = options.pixels.unwrap_or((640 / nx).clamp(1, 64));
+    if pixels == 0 || pixels > 64 {
+        bail!("--pixels must be between 1 and 64 (got {pixels})");
+    }
+    let total = cells.saturating_mul(pixels * pixels);
+    if total > MAX_PIXELS {
         bail!(
-            "the picture of {cells} cells at --pixels {} would have {pixels} pixels, more than {MAX_PIXELS}: lower --nx or --pixels",
-            options.pixels
+            "the picture of {cells} cells at --pixels {pixels} would have {total} pixels, more than {MAX_PIXELS}: lower --nx or --pixels"
         );
     }
-    let mut grid = Grid::new(options.nx, ny, [0.0, cell.length, 0.0, cell.period_y]);
-    let (mut first, mut last) = (u32::MAX, 0);
-    let mut pieces = Vec::new();
-    let status = series::for_each_frame(file, |frame| {
-        // A `relax` recording has one frame, the relaxed foam at iteration 0: averaged.
-        if frame.iteration <= transient && run.command != "relax" {
-            return Ok(());
-        }
-        let network = frame.network.as_ref().context("a frame without network")?;
-        let bubbles = cell.bubbles(network).with_context(|| format!("frame of iteration {}", frame.iteration))?;
-        let pressure = frame.bubbles.as_ref().map(|b| b.pressure.as_slice()).unwrap_or(&[]);
-        if pressure.len() != bubbles.len() {
-            bail!("frame of iteration {}: {} pressures for {} bubbles", frame.iteration, pressure.len(), bubbles.len());
-        }
-        if let Some(p) = pressure.iter().find(|p| !p.is_finite()) {
-            bail!("frame of iteration {}: a bubble pressure is not finite ({p})", frame.iteration);
-        }
-        let mean = pressure.iter().sum::<f64>() / pressure.len().max(1) as f64;
-        for (poly, &p) in bubbles.iter().zip(pressure) {
-            pieces.clear();
-            cell.clip_polygon_to_cell(poly, periodic_y, &mut pieces);
-            for piece in &pieces {
-                grid.add(piece, p - mean);
-            }
-        }
-        grid.frames += 1;
-        first = first.min(frame.iteration);
-        last = last.max(frame.iteration);
-        Ok(())
-    })?;
-    if grid.frames == 0 {
-        bail!(
-            "{}: no frame after the transient (iteration {transient}) could be read ({})",
-            file.path.display(),
-            series::describe(&status, "frames")
-        );
-    }
-    let means = grid.means();
-    let scale = means.iter().flatten().fold(0.0f64, |a, &m| a.max(m.abs()));
-    Ok(FieldResult { grid, transient, scale: if scale > 0.0 { scale } else { 1.0 }, status, first, last })
+    Ok(Setup { series, cell, periodic_y, transient, nx, ny, pixels })
 }
 
-impl FieldResult {
-    /// `x,y,pressure,coverage` per cell (cell centres; pressure empty where no foam was).
+/// Computes the map of `options.quantity`.
+pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldMap> {
+    let s = setup(file, options)?;
+    match options.quantity {
+        Quantity::Pressure | Quantity::Sides => area::map(file, s, options.quantity),
+        Quantity::Velocity => velocity::map(file, s),
+        Quantity::Texture => texture::map(file, s),
+        Quantity::T1 => t1::map(s),
+        Quantity::Plastic => plastic::map(file, s),
+    }
+}
+
+/// A number for the title: four significant digits, plain decimal.
+pub fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (3 - v.abs().log10().floor() as i64).clamp(0, 12) as usize;
+    format!("{v:.digits$}")
+}
+
+impl FieldMap {
+    /// `x,y,` then the columns, per box centre (row-major from the bottom left, x fastest;
+    /// empty where there is no data).
     pub fn to_csv(&self) -> String {
-        let g = &self.grid;
-        let (dx, dy) = (g.dx(), g.dy());
-        let mut out = String::from("x,y,pressure,coverage\n");
-        let (means, coverage) = (g.means(), g.coverage());
-        for j in 0..g.ny {
-            for i in 0..g.nx {
-                let k = j * g.nx + i;
-                let x = g.region[0] + (i as f64 + 0.5) * dx;
-                let y = g.region[2] + (j as f64 + 0.5) * dy;
-                let p = means[k].map(|p| format!("{p:e}")).unwrap_or_default();
-                let _ = writeln!(out, "{x:e},{y:e},{p},{:.6}", coverage[k]);
+        let (dx, dy) =
+            ((self.region[1] - self.region[0]) / self.nx as f64, (self.region[3] - self.region[2]) / self.ny as f64);
+        let mut out = format!("x,y,{}\n", self.columns.join(","));
+        for j in 0..self.ny {
+            for i in 0..self.nx {
+                let k = j * self.nx + i;
+                let x = self.region[0] + (i as f64 + 0.5) * dx;
+                let y = self.region[2] + (j as f64 + 0.5) * dy;
+                let _ = write!(out, "{x:e},{y:e}");
+                for v in &self.rows[k] {
+                    match v {
+                        Some(v) => {
+                            let _ = write!(out, ",{v:e}");
+                        }
+                        None => out.push(','),
+                    }
+                }
+                out.push('\n');
             }
         }
         out
     }
 
-    /// The map as RGB rows, top row first (y up), `pixels` per cell; grey where no foam was.
-    pub fn to_rgb(&self, pixels: usize) -> (u32, u32, Vec<u8>) {
-        let g = &self.grid;
-        let means = g.means();
-        let (w, h) = (g.nx * pixels, g.ny * pixels);
-        let mut rgb = vec![0u8; w * h * 3];
-        for row in 0..h {
-            let j = g.ny - 1 - row / pixels;
-            for col in 0..w {
-                let i = col / pixels;
-                let c = match means[j * g.nx + i] {
-                    Some(p) => diverging(p, self.scale),
-                    None => [110, 110, 110],
-                };
-                rgb[(row * w + col) * 3..(row * w + col) * 3 + 3].copy_from_slice(&c);
-            }
-        }
-        (w as u32, h as u32, rgb)
+    /// Whether box `k` has too few samples to be drawn.
+    pub fn hidden(&self, k: usize) -> bool {
+        self.min_count.is_some_and(|(c, min)| self.rows[k][c].is_none_or(|n| n < min))
     }
 
-    /// The map as an 8-bit RGB PNG, `pixels` pixels per cell.
-    pub fn png(&self, pixels: usize) -> Result<Vec<u8>> {
-        let (w, h, rgb) = self.to_rgb(pixels);
-        png_bytes(w, h, &rgb)
+    /// The coloured value of each box (`None`: no data, or too few samples).
+    pub fn shown_values(&self) -> Vec<Option<f64>> {
+        (0..self.rows.len()).map(|k| if self.hidden(k) { None } else { self.rows[k][self.shown] }).collect()
+    }
+
+    /// The largest shown value (1 if there is none), for a sequential colour scale.
+    pub fn largest_shown(&self) -> f64 {
+        let max = self.shown_values().into_iter().flatten().fold(0.0, f64::max);
+        if max > 0.0 { max } else { 1.0 }
+    }
+
+    /// The two title lines.
+    pub fn title(&self) -> [String; 2] {
+        [
+            self.what.clone(),
+            format!(
+                "{}, iterations {}-{} ({} {}, transient {}), {}x{} boxes",
+                self.scene, self.first, self.last, self.samples, self.sample_kind, self.transient, self.nx, self.ny
+            ),
+        ]
+    }
+
+    pub fn picture(&self) -> Canvas {
+        let values = self.shown_values();
+        type Colour = Box<dyn Fn(f64) -> [u8; 3]>;
+        let (lo, hi, colour) = match self.scale {
+            Scale::Diverging { centre, half } => {
+                let f: Colour = Box::new(move |v| crate::colormap::diverging(v - centre, half));
+                (centre - half, centre + half, f)
+            }
+            Scale::Sequential { max } => {
+                let f: Colour = Box::new(move |v| crate::colormap::sequential(v, max));
+                (0.0, max, f)
+            }
+        };
+        let picture = MapPicture {
+            region: self.region,
+            nx: self.nx,
+            ny: self.ny,
+            pixels: self.pixels,
+            values: &values,
+            bar: ColourBar { lo, hi, colour, unit: self.unit.to_string() },
+            title: self.title(),
+            outline: self.outline.clone(),
+            length: self.length,
+        };
+        picture.draw(&|c, t| self.draw_overlay(c, t))
+    }
+
+    pub fn png(&self) -> Result<Vec<u8>> {
+        self.picture().png()
+    }
+
+    /// Every `step`-th box in each direction, so that glyphs are at least 14 pixels apart.
+    fn glyph_boxes(&self) -> impl Iterator<Item = (usize, [f64; 2], f64)> + '_ {
+        let step = 14usize.div_ceil(self.pixels.max(1)).max(1);
+        let (dx, dy) =
+            ((self.region[1] - self.region[0]) / self.nx as f64, (self.region[3] - self.region[2]) / self.ny as f64);
+        let (offset_i, offset_j) = ((self.nx % step) / 2, (self.ny % step) / 2);
+        (offset_j..self.ny).step_by(step).flat_map(move |j| {
+            (offset_i..self.nx).step_by(step).map(move |i| {
+                let centre = [self.region[0] + (i as f64 + 0.5) * dx, self.region[2] + (j as f64 + 0.5) * dy];
+                (j * self.nx + i, centre, step as f64 * dx)
+            })
+        })
+    }
+
+    fn draw_overlay(&self, c: &mut Canvas, t: &Transform) {
+        match &self.overlay {
+            Overlay::None => {}
+            Overlay::Arrows(v) => {
+                let largest = (0..v.len())
+                    .filter(|&k| !self.hidden(k))
+                    .filter_map(|k| v[k])
+                    .map(|v| v[0].hypot(v[1]))
+                    .fold(0.0, f64::max);
+                if largest <= 0.0 {
+                    return;
+                }
+                for (k, centre, spacing) in self.glyph_boxes() {
+                    let Some(v) = v[k].filter(|_| !self.hidden(k)) else { continue };
+                    // The largest speed is drawn 0.9 glyph spacing long, centred on the box.
+                    let half = [0.45 * spacing * v[0] / largest, 0.45 * spacing * v[1] / largest];
+                    let a = t.to_pixel([centre[0] - half[0], centre[1] - half[1]]);
+                    let b = t.to_pixel([centre[0] + half[0], centre[1] + half[1]]);
+                    c.arrow(a, b, 1.5, 5.0, BLACK);
+                }
+            }
+            Overlay::Ellipses(m, m0) => {
+                for (k, centre, spacing) in self.glyph_boxes() {
+                    let Some(m) = m[k].filter(|_| !self.hidden(k)) else { continue };
+                    let (a, b, angle) = m.eigen();
+                    if !(a > 0.0 && b > 0.0 && *m0 > 0.0) {
+                        continue;
+                    }
+                    // The rest texture m0 I is a circle of radius 0.4 spacing.
+                    let r = 0.4 * spacing * t.scale();
+                    c.ellipse(t.to_pixel(centre), r * (a / m0).sqrt(), r * (b / m0).sqrt(), angle, 1.5, BLACK);
+                }
+            }
+        }
     }
 }
 
-/// Encodes an 8-bit RGB PNG.
-pub fn png_bytes(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    let mut encoder = png::Encoder::new(&mut bytes, w, h);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().context("cannot encode the PNG")?;
-    writer.write_image_data(rgb).context("cannot encode the PNG")?;
-    writer.finish().context("cannot encode the PNG")?;
-    Ok(bytes)
+/// The obstacle's closed outline (empty without obstacle).
+pub fn outline_of(cell: &Cell) -> Vec<[f64; 2]> {
+    cell.outline.as_ref().map(|o| o.closed_points()).unwrap_or_default()
 }
 
 #[cfg(test)]
@@ -231,18 +356,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn coverage_of_a_square_is_exact() {
-        let mut g = Grid::new(4, 4, [0.0, 1.0, 0.0, 1.0]);
-        // A square covering cells (1..3) x (1..3) half each on the border.
-        let sq = [[0.125, 0.125], [0.625, 0.125], [0.625, 0.625], [0.125, 0.625]];
-        g.add(&sq, 2.0);
-        g.frames = 1;
-        let total: f64 = g.covered.iter().sum();
-        assert!((total - 0.25).abs() < 1e-15);
-        // Cell (0, 0) is covered over [0.125, 0.25]^2.
-        assert!((g.covered[0] - 0.015625).abs() < 1e-15);
-        let m = g.means();
-        assert_eq!(m[0], Some(2.0));
-        assert_eq!(m[3], None);
+    fn short_numbers_have_four_significant_digits() {
+        assert_eq!(short(0.012345), "0.01235");
+        assert_eq!(short(1.25), "1.250");
+        assert_eq!(short(1234.4), "1234");
+        assert_eq!(short(0.0), "0");
     }
 }

@@ -1,0 +1,169 @@
+//! The texture and the elastic strain (Aubouy, Jiang, Glazier & Graner 2003; Graner, Dollet,
+//! Raufaste & Marmottant 2008). A link joins the centroids of two bubbles that share a film (the
+//! nearest image across a periodic boundary; two bubbles sharing several films are one link).
+//! The texture of a box is M = <l (x) l> over the links whose midpoint lies in it, over the
+//! frames after the transient. The statistical elastic strain is U = (log M - log M0) / 2 with
+//! the matrix logarithm, M0 the texture of the foam at rest: the first frame's foam (iteration 0:
+//! relaxed, before any push), taken isotropic, M0 = m0 I with m0 = tr <l (x) l> / 2 over all its
+//! links. The picture colours the shear part of U, sqrt(((Uxx - Uyy) / 2)^2 + Uxy^2), and draws
+//! M as an ellipse per box (semi-axes along the eigenvectors, proportional to the square roots of
+//! the eigenvalues; M0 would be a circle).
+
+use std::collections::HashSet;
+
+use anyhow::{Context, Result, bail};
+
+use super::boxes::Boxes;
+use super::{FieldMap, Overlay, Quantity, Scale, Setup, outline_of, short};
+use crate::series::{self, McapFile};
+use crate::tensor::Sym2;
+use foamproto::v1::Frame;
+
+/// One link of a frame.
+#[derive(Clone, Copy, Debug)]
+pub struct Link {
+    /// Midpoint (not wrapped) and vector from the lower-index bubble's centroid.
+    pub mid: [f64; 2],
+    pub l: [f64; 2],
+    /// The two bubbles' ids, smaller first.
+    pub ids: (u64, u64),
+}
+
+/// Every link of a frame.
+pub fn links(frame: &Frame, boxes: &Boxes, out: &mut Vec<Link>) -> Result<()> {
+    out.clear();
+    let network = frame.network.as_ref().context("a frame without network")?;
+    let b = frame.bubbles.as_ref().context("a frame without bubbles")?;
+    let n = b.centroid_x.len();
+    if b.centroid_y.len() != n || network.bubble_id.len() != n {
+        bail!("{n} centroids (x), {} (y) and {} bubble ids", b.centroid_y.len(), network.bubble_id.len());
+    }
+    if network.film_left.len() != network.film_right.len() {
+        bail!("{} films with a left bubble and {} with a right one", network.film_left.len(), network.film_right.len());
+    }
+    let mut seen = HashSet::with_capacity(network.film_left.len());
+    for (&l, &r) in network.film_left.iter().zip(&network.film_right) {
+        if l as usize >= n || r as usize >= n {
+            bail!("a film between bubbles {l} and {r}, of {n} bubbles");
+        }
+        let (lo, hi) = (l.min(r), l.max(r));
+        if l == r || !seen.insert((lo, hi)) {
+            continue;
+        }
+        let a = [b.centroid_x[lo as usize], b.centroid_y[lo as usize]];
+        let c = [b.centroid_x[hi as usize], b.centroid_y[hi as usize]];
+        let d = boxes.nearest(a, c);
+        if !(d[0].is_finite() && d[1].is_finite()) {
+            bail!("a bubble centroid is not finite");
+        }
+        let (ia, ib) = (network.bubble_id[lo as usize], network.bubble_id[hi as usize]);
+        out.push(Link { mid: [a[0] + 0.5 * d[0], a[1] + 0.5 * d[1]], l: d, ids: (ia.min(ib), ia.max(ib)) });
+    }
+    Ok(())
+}
+
+pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
+    let run = s.series.run().clone();
+    let boxes = Boxes::new(&s.cell, s.periodic_y, s.nx, s.ny);
+    let mut sums = vec![Sym2::default(); s.nx * s.ny];
+    let mut counts = vec![0usize; s.nx * s.ny];
+    let mut rest: Option<(u32, f64)> = None;
+    let (mut first, mut last, mut frames) = (u32::MAX, 0, 0usize);
+    let mut scratch = Vec::new();
+    let status = series::for_each_frame(file, |frame| {
+        let averaged = frame.iteration > s.transient || run.command == "relax";
+        if rest.is_some() && !averaged {
+            return Ok(());
+        }
+        links(&frame, &boxes, &mut scratch).with_context(|| format!("frame of iteration {}", frame.iteration))?;
+        if rest.is_none() {
+            let mut all = Sym2::default();
+            for link in &scratch {
+                all.add(Sym2::outer(link.l));
+            }
+            if scratch.is_empty() {
+                bail!("frame of iteration {}: no links (no film between two bubbles)", frame.iteration);
+            }
+            rest = Some((frame.iteration, all.trace() / (2.0 * scratch.len() as f64)));
+        }
+        if !averaged {
+            return Ok(());
+        }
+        for link in &scratch {
+            if let Some(k) = boxes.index(link.mid) {
+                sums[k].add(Sym2::outer(link.l));
+                counts[k] += 1;
+            }
+        }
+        frames += 1;
+        first = first.min(frame.iteration);
+        last = last.max(frame.iteration);
+        Ok(())
+    })?;
+    let Some((rest_iteration, m0)) = rest else {
+        bail!("{}: no frame could be read ({})", file.path.display(), series::describe(&status, "frames"));
+    };
+    if frames == 0 {
+        bail!(
+            "{}: no frame after the transient (iteration {}) could be read ({})",
+            file.path.display(),
+            s.transient,
+            series::describe(&status, "frames")
+        );
+    }
+    let log_m0 = m0.ln();
+    let mut textures = Vec::with_capacity(sums.len());
+    let rows: Vec<Vec<Option<f64>>> = sums
+        .iter()
+        .zip(&counts)
+        .map(|(sum, &n)| {
+            let m = (n > 0).then(|| sum.scaled(1.0 / n as f64));
+            textures.push(m);
+            let u = m.and_then(|m| m.log()).map(|l| Sym2 {
+                xx: 0.5 * (l.xx - log_m0),
+                xy: 0.5 * l.xy,
+                yy: 0.5 * (l.yy - log_m0),
+            });
+            vec![
+                Some(n as f64),
+                m.map(|m| m.xx),
+                m.map(|m| m.xy),
+                m.map(|m| m.yy),
+                u.map(|u| u.xx),
+                u.map(|u| u.xy),
+                u.map(|u| u.yy),
+                u.map(|u| u.deviator_norm()),
+            ]
+        })
+        .collect();
+    let mut map = FieldMap {
+        quantity: Quantity::Texture,
+        nx: s.nx,
+        ny: s.ny,
+        region: s.region(),
+        pixels: s.pixels,
+        columns: vec!["links", "m_xx", "m_xy", "m_yy", "u_xx", "u_xy", "u_yy", "u_shear"],
+        rows,
+        shown: 7,
+        scale: Scale::Sequential { max: 1.0 },
+        what: format!(
+            "elastic shear strain |U dev| (colour), texture M (ellipses); rest: iteration {rest_iteration}, m0 = {}",
+            short(m0)
+        ),
+        unit: "strain 1",
+        min_count: Some((0, 0.5 * frames as f64)),
+        overlay: Overlay::Ellipses(textures, m0),
+        transient: s.transient,
+        first,
+        last,
+        samples: frames,
+        sample_kind: "frames",
+        scene: run.scene_name.clone(),
+        outline: outline_of(&s.cell),
+        length: s.cell.length,
+        status,
+    };
+    // The scale of what the picture shows (sparse boxes left out).
+    map.scale = Scale::Sequential { max: map.largest_shown() };
+    Ok(map)
+}
