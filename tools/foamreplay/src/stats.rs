@@ -9,7 +9,9 @@ use serde::Serialize;
 
 pub use foamstats::Stat;
 
+use crate::number::{auto, exact, plain};
 use crate::series::Series;
+use crate::stationarity::{self, Stationarity};
 use foamproto::v1::{Forces, SolverStats};
 
 /// Median and largest value of a per-iteration quantity.
@@ -117,7 +119,12 @@ pub struct Report {
     pub read: ReadReport,
     /// Push iterations read (iterations >= 1 with solver statistics).
     pub iterations: usize,
-    /// The scene's transient, or the one asked for.
+    /// The transient the scene file asks for (`[run] transient` of the recorded scene text; absent
+    /// if the scene does not set it), and the one the run recorded as used (lower when the run
+    /// was given fewer iterations than the scene: `foamflow run` then averages the second half).
+    pub transient_scene: Option<u32>,
+    pub transient_recorded: u32,
+    /// `--transient`, or the recorded one.
     pub transient_requested: u32,
     /// The transient used: iterations <= it are not averaged.
     pub transient: u32,
@@ -134,6 +141,34 @@ pub struct Report {
     pub energy: Stat,
     pub topology: Topology,
     pub solver: Solver,
+    /// The trend of the drag (energy without obstacle) after the transient; `None` with fewer
+    /// than 20 averaged iterations.
+    pub stationarity: Option<Stationarity>,
+    /// A warning for the user (the run does not look steady), if any.
+    pub warning: Option<String>,
+}
+
+/// `transient = N` of the `[run]` table of a recorded scene text, if it sets one. Read line by
+/// line (scenes write it so; a TOML parser would change the features of serde for the whole
+/// build of the rerun SDK): a table header switches the table, `#` starts a comment.
+pub fn scene_transient(scene_toml: &str) -> Option<u32> {
+    let mut in_run = false;
+    for line in scene_toml.lines() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.starts_with('[') {
+            in_run = line.trim_start_matches('[').trim_end_matches(']').trim() == "run";
+            continue;
+        }
+        if !in_run {
+            continue;
+        }
+        if let Some((key, value)) = line.split_once('=')
+            && key.trim() == "transient"
+        {
+            return value.trim().replace('_', "").parse().ok();
+        }
+    }
+    None
 }
 
 fn check_finite(iteration: u32, quantity: &str, value: f64) -> Result<()> {
@@ -298,6 +333,15 @@ impl Report {
             bail!("{file}: no push iteration has both /solver and /forces messages: nothing to average");
         }
         let requested = transient.unwrap_or(run.transient);
+        let transient_scene = scene_transient(&run.scene_toml);
+        if let (None, Some(scene)) = (transient, transient_scene)
+            && scene != run.transient
+        {
+            notes.push(format!(
+                "the scene asks for a transient of {scene} iterations; the run used {} (its {} iterations are too few for the scene's)",
+                run.transient, run.iterations
+            ));
+        }
         let nu = usable.len();
         let after = usable.iter().filter(|&&i| i > requested).count();
         let used = if after >= 2 {
@@ -360,6 +404,25 @@ impl Report {
             t1_per_iteration: Stat::of(&t1),
             avalanches,
         };
+        let (tested, values): (&str, Vec<f64>) = if forces_kept.is_empty() {
+            ("energy", kept.iter().map(|s| s.energy).collect())
+        } else {
+            ("drag", forces_kept.iter().map(|f| f.drag).collect())
+        };
+        let stationarity = kept_its.first().and_then(|&a| stationarity::test(tested, a, &values));
+        let warning = match &stationarity {
+            Some(st) if !st.steady => Some(format!(
+                "the {tested} still drifts after the transient: {} +- {} over the averaged iterations ({:.1} standard errors; a longer run or transient is needed)",
+                crate::number::plain(st.drift, 3),
+                crate::number::plain(st.drift_stderr, 2),
+                (st.slope / st.slope_stderr).abs()
+            )),
+            None if len >= 2 => Some(format!(
+                "only {len} iterations averaged: too few to test whether the run is steady (at least {} needed)",
+                2 * stationarity::BLOCKS
+            )),
+            _ => None,
+        };
         let report = Report {
             file: file.to_string(),
             scene: run.scene_name.clone(),
@@ -377,6 +440,8 @@ impl Report {
                 last_iteration: series.solver.last().map(|s| s.iteration),
             },
             iterations: n,
+            transient_scene,
+            transient_recorded: run.transient,
             transient_requested: requested,
             transient: used,
             averaged: kept.len(),
@@ -387,6 +452,8 @@ impl Report {
             energy,
             topology,
             solver: solver_summary,
+            stationarity,
+            warning,
         };
         report.check_finite()?;
         Ok(report)
@@ -448,13 +515,13 @@ impl Report {
     pub fn to_csv(&self) -> String {
         let mut out = String::from("quantity,count,mean,std,stderr,stderr_naive,block_size,plateau,median,worst\n");
         // No spread or error bar (a single value): empty cells.
-        let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
+        let opt = |x: Option<f64>| x.map_or(String::new(), exact);
         for (q, s) in self.stats() {
             let _ = writeln!(
                 out,
-                "{q},{},{:e},{},{},{},{},{},,",
+                "{q},{},{},{},{},{},{},{},,",
                 s.count,
-                s.mean,
+                exact(s.mean),
                 opt(s.std),
                 opt(s.stderr),
                 opt(s.stderr_naive),
@@ -463,7 +530,7 @@ impl Report {
             );
         }
         for (q, m) in self.medians() {
-            let _ = writeln!(out, "{q},{},,,,,,,{:e},{:e}", self.solver.iterations, m.median, m.worst);
+            let _ = writeln!(out, "{q},{},,,,,,,{},{}", self.solver.iterations, exact(m.median), exact(m.worst));
         }
         out
     }
@@ -492,26 +559,54 @@ impl Report {
                 );
             }
         }
+        let scene = match self.transient_scene {
+            Some(t) if t != self.transient => format!(" (the scene's: {t})"),
+            _ => String::new(),
+        };
         let _ = writeln!(
             out,
-            "iterations: {}, transient: {}, averaged: {}",
+            "iterations: {}, transient: {}{scene}, averaged: {}",
             self.iterations, self.transient, self.averaged
         );
         if let Some(n) = &self.note {
             let _ = writeln!(out, "note: {n}");
+        }
+        match &self.stationarity {
+            Some(st) => {
+                let _ = writeln!(
+                    out,
+                    "stationarity: {} drifts by {} +- {} over the averaged iterations ({} blocks of {}): {}",
+                    st.quantity,
+                    plain(st.drift, 3),
+                    plain(st.drift_stderr, 2),
+                    st.blocks,
+                    st.block_iterations,
+                    if st.steady { "steady" } else { "NOT steady" }
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    out,
+                    "stationarity: not tested (fewer than {} averaged iterations)",
+                    2 * crate::stationarity::BLOCKS
+                );
+            }
+        }
+        if let Some(w) = &self.warning {
+            let _ = writeln!(out, "warning: {w}");
         }
         let _ = writeln!(
             out,
             "\n{:<22} {:>14} {:>12} {:>12} {:>12} {:>6}",
             "quantity", "mean", "std", "stderr", "naive", "block"
         );
-        let opt = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.4e}"));
+        let opt = |x: Option<f64>| x.map_or("-".to_string(), |x| plain(x, 3));
         for (q, s) in self.stats() {
             let _ = writeln!(
                 out,
-                "{:<22} {:>14.6e} {:>12} {:>12} {:>12} {:>5}{}",
+                "{:<22} {:>14} {:>12} {:>12} {:>12} {:>5}{}",
                 q,
-                s.mean,
+                plain(s.mean, 6),
                 opt(s.std),
                 opt(s.stderr),
                 opt(s.stderr_naive),
@@ -528,23 +623,27 @@ impl Report {
         );
         let _ = writeln!(
             out,
-            "T1 rate: {:.4} per iteration; avalanches: {} (mean size {}, median {}, largest {})",
-            t.t1_per_iteration.mean,
+            "T1 rate: {} per iteration; avalanches: {} (mean size {}, median {}, largest {})",
+            plain(t.t1_per_iteration.mean, 4),
             a.count,
-            a.mean_size.map_or("-".into(), |m| format!("{m:.3}")),
+            a.mean_size.map_or("-".into(), |m| plain(m, 3)),
             a.median_size.map_or("-".into(), |m| format!("{m}")),
             a.max_size.map_or("-".into(), |m| format!("{m}")),
         );
         if let Some(m) = self.forces.as_ref().and_then(|f| f.momentum_residual_max_abs) {
-            let _ = writeln!(out, "momentum residual: largest |.| {m:.3e}");
+            let _ = writeln!(out, "momentum residual: largest |.| {}", plain(m, 3));
         }
         let s = &self.solver;
         let _ = writeln!(out, "\nsolver ({} push iterations): {:>12} {:>12}", s.iterations, "median", "worst");
         for (q, m) in self.medians() {
-            let _ = writeln!(out, "  {:<32} {:>12.4e} {:>12.4e}", q, m.median, m.worst);
+            let _ = writeln!(out, "  {:<32} {:>12} {:>12}", q, auto(m.median, 4), auto(m.worst, 4));
         }
-        let _ =
-            writeln!(out, "  wall seconds total {:.3}, most pieces per push {}", s.wall_seconds_total, s.pieces_max);
+        let _ = writeln!(
+            out,
+            "  wall seconds total {}, most pieces per push {}",
+            plain(s.wall_seconds_total, 4),
+            s.pieces_max
+        );
         if self.stats().iter().any(|(_, s)| !s.plateau) {
             let _ =
                 writeln!(out, "\n* the blocking estimate did not level off: the run is short for its correlation time");
@@ -564,6 +663,15 @@ mod tests {
         assert!((s.std.unwrap() - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
         assert_eq!(s.block_size, 1);
         assert!(!s.plateau); // too few values to block
+    }
+
+    #[test]
+    fn the_scenes_transient_is_read_from_its_run_table() {
+        let scene = "[foam]\ntransient = 5\n\n[run] # the push\niterations = 1500\ntransient = 600 # the paper's\n";
+        assert_eq!(scene_transient(scene), Some(600));
+        assert_eq!(scene_transient("[run]\niterations = 10\n"), None);
+        assert_eq!(scene_transient("transient = 3\n"), None);
+        assert_eq!(scene_transient("[run]\ntransient = 1_000\n"), Some(1000));
     }
 
     #[test]

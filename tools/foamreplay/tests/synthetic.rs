@@ -309,15 +309,20 @@ fn field_averages_pressures_over_covered_area() {
         }
         assert!(r[2].abs() <= 0.1 + 1e-12);
     }
-    // The PNG: 20 x 20 cells of 8 pixels, blue on the left, red on the right.
+    // The PNG: 20 x 20 cells of 32 pixels (the default: a map about 640 wide), blue on the
+    // left, red on the right, inside the frame of axes.
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(dir.join("out.png")).unwrap()));
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!((info.width, info.height), (160, 160));
-    let px = |x: usize, y: usize| &buf[(y * 160 + x) * 3..(y * 160 + x) * 3 + 3];
-    assert!(px(10, 80)[2] > px(10, 80)[0], "left is blue: {:?}", px(10, 80));
-    assert!(px(150, 80)[0] > px(150, 80)[2], "right is red: {:?}", px(150, 80));
+    let l = foamreplay::figure::layout(20, 20, 32, 0);
+    assert_eq!((l.map_width, l.map_height), (640, 640));
+    assert_eq!(info.height as usize, l.height);
+    let w = info.width as usize;
+    let px = |x: usize, y: usize| &buf[(y * w + x) * 3..(y * w + x) * 3 + 3];
+    let (left, right, middle) = (l.left + 40, l.left + 600, l.top + 320);
+    assert!(px(left, middle)[2] > px(left, middle)[0], "left is blue: {:?}", px(left, middle));
+    assert!(px(right, middle)[0] > px(right, middle)[2], "right is red: {:?}", px(right, middle));
 
     // Never overwritten without --force.
     let again = foamreplay()
@@ -385,7 +390,7 @@ fn an_inconsistent_frame_stops_the_replay_there_with_a_warning() {
         .unwrap();
     let stderr = text(&out).1;
     assert!(out.status.success(), "{stderr}");
-    assert!(stderr.contains("averaged 2 frames") && stderr.contains("iteration 12"), "{stderr}");
+    assert!(stderr.contains("(2 frames, transient 5)") && stderr.contains("iteration 12"), "{stderr}");
 }
 
 #[test]
@@ -648,4 +653,67 @@ fn a_failing_chunk_is_never_used_and_summary_damage_keeps_everything() {
     r["file"] = Value::Null;
     expected["file"] = Value::Null;
     assert_eq!(r, expected, "the numbers differ from the undamaged file's");
+}
+
+/// The table reads as plain decimals (no `4.987865e0`), integers as integers; the scene's
+/// transient is reported beside the recorded one when a shortened run used less.
+#[test]
+fn stats_prints_plain_numbers_and_the_scenes_transient() {
+    let mut s = synthetic(300, 150, 10);
+    s.run.scene_toml = "[run]\niterations = 1500\ntransient = 600\n".into();
+    let dir = scratch("stats-plain");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let r = json(&["stats", path.to_str().unwrap(), "--json"]);
+    assert_eq!(r["transient_scene"], 600);
+    assert_eq!(r["transient_recorded"], 150);
+    assert_eq!(r["transient"], 150);
+    assert!(r["note"].as_str().unwrap().contains("the scene asks for a transient of 600"), "{}", r["note"]);
+    let out = foamreplay().args(["stats", path.to_str().unwrap()]).output().unwrap();
+    let (table, _) = text(&out);
+    assert!(out.status.success());
+    assert!(table.contains("transient: 150 (the scene's: 600)"), "{table}");
+    // Scientific notation only below 1e-4 (residuals, near-zero means): never `4.987865e0`.
+    for line in table.lines() {
+        assert!(!line.contains("e0"), "not plain: {line}");
+    }
+    let drag = table.lines().find(|l| l.starts_with("drag ")).unwrap();
+    assert!(drag.split_whitespace().nth(1).unwrap().parse::<f64>().is_ok_and(|_| !drag.contains('e')), "{drag}");
+    let newton = table.lines().find(|l| l.trim_start().starts_with("newton_steps")).unwrap();
+    let fields: Vec<&str> = newton.split_whitespace().collect();
+    assert!(fields[1..].iter().all(|v| v.parse::<u32>().is_ok()), "integers: {newton}");
+}
+
+/// A drag still rising after the transient is caught; the synthetic run's saw-tooth is steady.
+#[test]
+fn stats_warns_when_the_drag_still_drifts() {
+    let dir = scratch("stats-drift");
+    for (name, ramp) in [("steady", 0.0), ("rising", 1e-3)] {
+        let mut s = synthetic(400, 100, 50);
+        for f in &mut s.forces {
+            f.drag += ramp * f.iteration as f64;
+        }
+        let path = dir.join(format!("{name}.mcap"));
+        std::fs::write(&path, write_mcap(&s)).unwrap();
+        let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
+        let (stdout, stderr) = text(&out);
+        assert!(out.status.success(), "{stderr}");
+        let r: Value = serde_json::from_str(&stdout).unwrap();
+        let st = &r["stationarity"];
+        assert_eq!(st["quantity"], "drag");
+        assert_eq!(st["block_iterations"], 30, "300 averaged iterations in 10 blocks");
+        if ramp > 0.0 {
+            // The ramp adds 1e-3 per iteration: over the 270 iterations between the first and
+            // last block's middles, 0.27 on top of the saw-tooth's own (small) trend.
+            assert_eq!(st["steady"], false, "{st}");
+            assert!(
+                (st["drift"].as_f64().unwrap() - 0.27).abs() < 3.0 * st["drift_stderr"].as_f64().unwrap() + 0.02,
+                "{st}"
+            );
+            assert!(stderr.contains("warning: the drag still drifts"), "{stderr}");
+        } else {
+            assert_eq!(st["steady"], true, "{st}");
+            assert!(!stderr.contains("drifts"), "{stderr}");
+        }
+    }
 }
