@@ -1,11 +1,14 @@
 //! `foamreplay view`: a recording into the rerun viewer, on an `iteration` timeline.
 //!
 //! Entities (all under one 3D view looking straight down on the plane z = 0, y up):
-//! - `foam/walls`, `foam/obstacle`, `foam/obstacle_fill`, `foam/push_line`: static geometry.
+//! - `foam/walls`, `foam/obstacle`, `foam/obstacle_fill`, `foam/push_line`, `foam/flow` (an
+//!   arrow along the flow): static geometry.
 //! - `foam/films`: every film of a frame as one batch of line strips (arcs sampled as curves).
 //! - `foam/bubbles`: every bubble of a frame as one triangle mesh, coloured by its pressure.
 //! - `foam/forces`: the network, pressure and total force on the obstacle, as arrows.
 //! - `foam/events`: the topological changes of each iteration, as markers.
+//! - `foam/bubble_info`: a point per bubble centroid whose label (shown on hover) gives its id,
+//!   pressure, area and sides.
 //! - `plots/...`: time series, sent as columns.
 
 use std::path::PathBuf;
@@ -127,6 +130,24 @@ pub fn frame_geometry(cell: &Cell, periodic_y: bool, frame: &Frame, pressure_sca
     Ok(FrameGeometry { films, mesh_positions: positions, mesh_colors: colors, mesh_triangles: triangles })
 }
 
+/// Each bubble's centroid and its hover text: id, pressure (minus the mean), area, sides.
+pub fn bubble_points(frame: &Frame) -> (Vec<[f32; 3]>, Vec<String>) {
+    let (Some(n), Some(b)) = (&frame.network, &frame.bubbles) else { return (vec![], vec![]) };
+    let count = b.centroid_x.len().min(b.centroid_y.len());
+    let mean = if b.pressure.is_empty() { 0.0 } else { b.pressure.iter().sum::<f64>() / b.pressure.len() as f64 };
+    let mut positions = Vec::with_capacity(count);
+    let mut labels = Vec::with_capacity(count);
+    for k in 0..count {
+        positions.push(p3([b.centroid_x[k], b.centroid_y[k]], 0.007));
+        let id = n.bubble_id.get(k).map_or("?".to_string(), |i| i.to_string());
+        let p = b.pressure.get(k).map_or("-".to_string(), |p| crate::number::plain(p - mean, 4));
+        let a = b.area.get(k).map_or("-".to_string(), |a| crate::number::plain(*a, 4));
+        let sides = b.sides.get(k).map_or("-".to_string(), |s| s.to_string());
+        labels.push(format!("bubble {id}: p - <p> = {p} gamma/L, area {a} L^2, {sides} sides"));
+    }
+    (positions, labels)
+}
+
 pub fn cell_of(run: &RunInfo) -> Result<(Cell, bool)> {
     let domain = run.domain.context("the /run message has no domain")?;
     if !(domain.length.is_finite() && domain.length > 0.0 && domain.width.is_finite() && domain.width > 0.0) {
@@ -179,6 +200,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     };
     send_blueprint(&rec, &run)?;
     log_static(&rec, &run, &cell, periodic_y)?;
+    log_pressure_scale(&rec, &cell, scale)?;
     log_series(&rec, &series, &run)?;
 
     // Pass 2: the frames, one at a time.
@@ -210,6 +232,19 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
                 .with_colors([rerun::Color::from_rgb(20, 20, 20)])
                 .with_radii([rerun::Radius::new_ui_points(0.75)]),
         )?;
+        // One point per bubble at its centroid, labelled for hovering (labels hidden): the mesh
+        // stays one batch.
+        let (positions, labels) = bubble_points(&frame);
+        send_row(
+            &rec,
+            "foam/bubble_info",
+            it,
+            &rerun::Points3D::new(positions)
+                .with_labels(labels)
+                .with_show_labels(false)
+                .with_radii([rerun::Radius::new_ui_points(2.5)])
+                .with_colors([rerun::Color::from_rgb(40, 40, 40)]),
+        )?;
         frames += 1;
         Ok(())
     })?;
@@ -225,13 +260,20 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
             let seconds = viewer_timeout();
             let limit = std::time::Duration::from_secs(seconds);
             if let Err(e) = rec.flush_with_timeout(limit) {
-                let to = match &options.target {
-                    Target::Connect(url) => format!("the viewer at {url}"),
-                    _ => "the spawned viewer".into(),
-                };
                 // Dropping the stream would wait for the viewer again: leave it to the exit.
                 std::mem::forget(rec);
-                bail!("{to} did not take the data within {seconds} s ({e}); is it running?");
+                match &options.target {
+                    Target::Connect(url) => {
+                        bail!("the viewer at {url} did not take the data within {seconds} s ({e}); is it running?")
+                    }
+                    _ => bail!(
+                        "the spawned viewer did not take the data within {seconds} s ({e}): it could not start, most likely \
+                         (no display or GPU here?). Save the run and open it where there is a display, \
+                         `foamreplay view {file} --save run.rrd` then `rerun run.rrd`, or take a headless screenshot: \
+                         `rerun --headless run.rrd --window-size 1280x800 --screenshot-to shot.png`",
+                        file = file.path.display()
+                    ),
+                }
             }
         }
     }
@@ -244,6 +286,38 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
         series_status: series.status,
         frames_status,
     })
+}
+
+/// The pressure shading's scale beside the channel: a bar of the diverging colours from -s to
+/// +s (s: where the colour saturates) with its values and unit as labels.
+fn log_pressure_scale(rec: &RecordingStream, cell: &Cell, scale: f64) -> Result<()> {
+    let (l, w) = (cell.length as f32, cell.period_y as f32);
+    let (x0, x1) = (1.03 * l, 1.03 * l + 0.03 * w);
+    let steps = 32;
+    let (mut positions, mut colors, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..steps {
+        let (y0, y1) = (w * k as f32 / steps as f32, w * (k + 1) as f32 / steps as f32);
+        let v = scale * (2.0 * (k as f64 + 0.5) / steps as f64 - 1.0);
+        let [r, g, b] = diverging(v, scale);
+        let base = positions.len() as u32;
+        positions.extend([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]);
+        colors.extend([rerun::Color::from_rgb(r, g, b); 4]);
+        triangles.extend([[base, base + 1, base + 2], [base, base + 2, base + 3]]);
+    }
+    rec.log_static(
+        "foam/pressure_scale",
+        &rerun::Mesh3D::new(positions).with_vertex_colors(colors).with_triangle_indices(triangles),
+    )?;
+    let s = crate::number::plain(scale, 3);
+    rec.log_static(
+        "foam/pressure_scale/labels",
+        &rerun::Points3D::new([[x1, 0.0, 0.0], [x1, 0.5 * w, 0.0], [x1, w, 0.0], [x0, 1.06 * w, 0.0]])
+            .with_labels([format!("-{s}"), "0".to_string(), format!("+{s}"), "p - <p> (gamma/L)".to_string()])
+            .with_show_labels(true)
+            .with_radii([rerun::Radius::new_ui_points(1.0)])
+            .with_colors([rerun::Color::from_rgb(0, 0, 0)]),
+    )?;
+    Ok(())
 }
 
 fn log_static(rec: &RecordingStream, run: &RunInfo, cell: &Cell, periodic_y: bool) -> Result<()> {
@@ -275,6 +349,16 @@ fn log_static(rec: &RecordingStream, run: &RunInfo, cell: &Cell, periodic_y: boo
             .with_radii([rerun::Radius::new_ui_points(2.0)]),
         )?;
     }
+    // The flow runs along +x: an arrow above the channel, labelled.
+    let y = (w * 1.06) as f32;
+    rec.log_static(
+        "foam/flow",
+        &rerun::Arrows3D::from_vectors([[0.2 * l as f32, 0.0, 0.0]])
+            .with_origins([[0.4 * l as f32, y, 0.004]])
+            .with_colors([rerun::Color::from_rgb(0, 110, 200)])
+            .with_radii([rerun::Radius::new_ui_points(2.5)])
+            .with_labels(["flow"]),
+    )?;
     if let (Some(outline), Some(obstacle)) = (&cell.outline, &run.obstacle) {
         let pts = outline.closed_points();
         rec.log_static(
@@ -307,8 +391,16 @@ fn log_static(rec: &RecordingStream, run: &RunInfo, cell: &Cell, periodic_y: boo
     Ok(())
 }
 
-fn scalar_column(rec: &RecordingStream, path: &str, name: &str, its: &[i64], values: Vec<f64>) -> Result<()> {
-    rec.log_static(path, &rerun::SeriesLines::new().with_names([name]))?;
+/// A time series with its name (unit included) and its own colour.
+fn scalar_column(
+    rec: &RecordingStream,
+    path: &str,
+    (name, colour): (&str, [u8; 3]),
+    its: &[i64],
+    values: Vec<f64>,
+) -> Result<()> {
+    let [r, g, b] = colour;
+    rec.log_static(path, &rerun::SeriesLines::new().with_names([name]).with_colors([rerun::Color::from_rgb(r, g, b)]))?;
     rec.send_columns(
         path,
         [TimeColumn::new_sequence(TIMELINE, its.to_vec())],
@@ -317,26 +409,75 @@ fn scalar_column(rec: &RecordingStream, path: &str, name: &str, its: &[i64], val
     Ok(())
 }
 
+// The series' colours: distinct and named (the network part orange, the pressure part purple,
+// the total black, as in the force arrows and the paper's figures).
+const BLACK: [u8; 3] = [0, 0, 0];
+const GREY: [u8; 3] = [120, 120, 120];
+const ORANGE: [u8; 3] = [230, 120, 0];
+const LIGHT_ORANGE: [u8; 3] = [250, 185, 100];
+const PURPLE: [u8; 3] = [120, 0, 200];
+const LIGHT_PURPLE: [u8; 3] = [190, 140, 235];
+const RED: [u8; 3] = [200, 0, 0];
+const BLUE: [u8; 3] = [31, 119, 180];
+const GREEN: [u8; 3] = [44, 160, 44];
+const TEAL: [u8; 3] = [0, 150, 150];
+
 fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<()> {
     let f = &series.forces;
     if !f.is_empty() {
         let its: Vec<i64> = f.iter().map(|m| m.iteration as i64).collect();
         let v = |g: &dyn Fn(&foamproto::v1::Forces) -> f64| f.iter().map(g).collect::<Vec<f64>>();
         let xy = |v: &Option<foamproto::v1::Vec2>| v.map(|v| (v.x, v.y)).unwrap_or_default();
-        scalar_column(rec, "plots/forces/network_drag", "network drag", &its, v(&|m| xy(&m.network).0))?;
-        scalar_column(rec, "plots/forces/network_lift", "network lift", &its, v(&|m| xy(&m.network).1))?;
-        scalar_column(rec, "plots/forces/pressure_drag", "pressure drag", &its, v(&|m| xy(&m.pressure_exact).0))?;
-        scalar_column(rec, "plots/forces/pressure_lift", "pressure lift", &its, v(&|m| xy(&m.pressure_exact).1))?;
-        scalar_column(rec, "plots/forces/drag", "drag", &its, v(&|m| m.drag))?;
-        scalar_column(rec, "plots/forces/lift", "lift", &its, v(&|m| m.lift))?;
-        scalar_column(rec, "plots/torque/torque", "torque", &its, v(&|m| m.torque))?;
-        scalar_column(rec, "plots/torque/torque_network", "network torque", &its, v(&|m| m.torque_network))?;
-        scalar_column(rec, "plots/torque/torque_pressure", "pressure torque", &its, v(&|m| m.torque_pressure))?;
+        scalar_column(
+            rec,
+            "plots/forces/network_drag",
+            ("network drag (gamma)", ORANGE),
+            &its,
+            v(&|m| xy(&m.network).0),
+        )?;
+        scalar_column(
+            rec,
+            "plots/forces/network_lift",
+            ("network lift (gamma)", LIGHT_ORANGE),
+            &its,
+            v(&|m| xy(&m.network).1),
+        )?;
+        scalar_column(
+            rec,
+            "plots/forces/pressure_drag",
+            ("pressure drag (gamma)", PURPLE),
+            &its,
+            v(&|m| xy(&m.pressure_exact).0),
+        )?;
+        scalar_column(
+            rec,
+            "plots/forces/pressure_lift",
+            ("pressure lift (gamma)", LIGHT_PURPLE),
+            &its,
+            v(&|m| xy(&m.pressure_exact).1),
+        )?;
+        scalar_column(rec, "plots/forces/drag", ("drag (gamma)", BLACK), &its, v(&|m| m.drag))?;
+        scalar_column(rec, "plots/forces/lift", ("lift (gamma)", GREY), &its, v(&|m| m.lift))?;
+        scalar_column(rec, "plots/torque/torque", ("torque (gamma L)", BLACK), &its, v(&|m| m.torque))?;
+        scalar_column(
+            rec,
+            "plots/torque/torque_network",
+            ("network torque (gamma L)", ORANGE),
+            &its,
+            v(&|m| m.torque_network),
+        )?;
+        scalar_column(
+            rec,
+            "plots/torque/torque_pressure",
+            ("pressure torque (gamma L)", PURPLE),
+            &its,
+            v(&|m| m.torque_pressure),
+        )?;
         let with_residual: Vec<(i64, f64)> =
             f.iter().filter_map(|m| m.momentum_residual.map(|r| (m.iteration as i64, r))).collect();
         if !with_residual.is_empty() {
             let (its, values): (Vec<i64>, Vec<f64>) = with_residual.into_iter().unzip();
-            scalar_column(rec, "plots/momentum/residual", "momentum residual", &its, values)?;
+            scalar_column(rec, "plots/momentum/residual", ("momentum residual (gamma)", RED), &its, values)?;
         }
 
         // Force arrows from the obstacle's centre, scaled so that the largest is two obstacle radii.
@@ -378,9 +519,12 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
                     .with_radii(std::iter::repeat_n(rerun::Radius::new_ui_points(2.0), 3 * n))
                     .columns(std::iter::repeat_n(3usize, n))?,
             )?;
+            // Labelled on the arrows themselves: the 3D view has no legend.
             rec.log_static(
                 "foam/forces",
-                &rerun::Arrows3D::update_fields().with_labels(["network", "pressure", "total"]).with_show_labels(false),
+                &rerun::Arrows3D::update_fields()
+                    .with_labels(["network force", "pressure force", "total force"])
+                    .with_show_labels(true),
             )?;
         }
     }
@@ -389,19 +533,37 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
         let its: Vec<i64> = s.iter().map(|m| m.iteration as i64).collect();
         let v = |g: &dyn Fn(&foamproto::v1::SolverStats) -> f64| s.iter().map(g).collect::<Vec<f64>>();
         let log10 = |x: f64| if x > 0.0 && x.is_finite() { x.log10() } else { -20.0 };
-        scalar_column(rec, "plots/solver/newton_steps", "Newton steps", &its, v(&|m| m.newton_steps as f64))?;
-        scalar_column(rec, "plots/solver/t1", "T1s", &its, v(&|m| m.t1 as f64))?;
+        scalar_column(rec, "plots/solver/newton_steps", ("Newton steps", BLUE), &its, v(&|m| m.newton_steps as f64))?;
+        scalar_column(rec, "plots/solver/t1", ("T1s", ORANGE), &its, v(&|m| m.t1 as f64))?;
         scalar_column(
             rec,
             "plots/solver/contact_changes",
-            "foot on + off",
+            ("contact changes (feet on and off)", TEAL),
             &its,
             v(&|m| (m.foot_on + m.foot_off) as f64),
         )?;
-        scalar_column(rec, "plots/residuals/force", "log10 force residual", &its, v(&|m| log10(m.force_residual)))?;
-        scalar_column(rec, "plots/residuals/area", "log10 area residual", &its, v(&|m| log10(m.area_residual)))?;
-        scalar_column(rec, "plots/energy/energy", "energy", &its, v(&|m| m.energy))?;
-        scalar_column(rec, "plots/time/wall_seconds", "wall seconds", &its, v(&|m| m.wall_seconds))?;
+        scalar_column(
+            rec,
+            "plots/residuals/force",
+            ("log10 force residual (gamma)", BLUE),
+            &its,
+            v(&|m| log10(m.force_residual)),
+        )?;
+        scalar_column(
+            rec,
+            "plots/residuals/area",
+            ("log10 area residual (L^2)", GREEN),
+            &its,
+            v(&|m| log10(m.area_residual)),
+        )?;
+        scalar_column(rec, "plots/energy/energy", ("energy (gamma L)", BLACK), &its, v(&|m| m.energy))?;
+        scalar_column(
+            rec,
+            "plots/time/wall_seconds",
+            ("wall time per iteration (s)", GREY),
+            &its,
+            v(&|m| m.wall_seconds),
+        )?;
 
         // Markers of each iteration's topological changes (none: an empty row clears them).
         let by_iteration: std::collections::HashMap<u32, &foamproto::v1::TopologyEvents> =
