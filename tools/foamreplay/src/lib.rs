@@ -10,6 +10,7 @@ pub mod geometry;
 pub mod number;
 pub mod raster;
 pub mod series;
+pub mod shot;
 pub mod stationarity;
 pub mod stats;
 pub mod tensor;

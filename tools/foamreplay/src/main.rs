@@ -1,4 +1,4 @@
-//! The `foamreplay` command line: `view`, `stats`, `field`.
+//! The `foamreplay` command line: `view`, `shot`, `stats`, `field`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -37,7 +37,28 @@ enum Command {
         /// Send every N-th frame only.
         #[arg(long, value_name = "N", default_value_t = 1)]
         frame_step: usize,
+        /// Open at this iteration: everything after it is left out (rerun's time cursor cannot
+        /// be set from outside).
+        #[arg(long, value_name = "N")]
+        iteration: Option<u32>,
         /// Overwrite an existing --save file.
+        #[arg(long)]
+        force: bool,
+    },
+    /// A screenshot of the viewer at one iteration, taken by a headless rerun viewer (needs the
+    /// rerun CLI and a Vulkan driver, no display).
+    Shot {
+        file: PathBuf,
+        /// The iteration shown (default: the last): its frame, and the series up to it.
+        #[arg(long, value_name = "N")]
+        iteration: Option<u32>,
+        /// The PNG to write (default: the recording's name with `-shot.png`).
+        #[arg(short, long, value_name = "SHOT.png")]
+        output: Option<PathBuf>,
+        /// The viewer's window size.
+        #[arg(long, value_name = "WIDTHxHEIGHT", default_value = "1280x800", value_parser = foamreplay::shot::parse_size)]
+        size: (u32, u32),
+        /// Overwrite an existing output.
         #[arg(long)]
         force: bool,
     },
@@ -110,7 +131,26 @@ fn warn_incomplete(status: &series::ReadStatus, file: &Path, what: &str) {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::View { file, save, connect, frame_step, force } => {
+        Command::Shot { file, iteration, output, size, force } => {
+            let out = output.unwrap_or_else(|| {
+                let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into());
+                PathBuf::from(format!("{stem}-shot.png"))
+            });
+            foamfiles::refuse_existing(&out, force)?;
+            let mcap = McapFile::open(&file)?;
+            let start = std::time::Instant::now();
+            let (png, sent) = foamreplay::shot::shot(&mcap, iteration, size, &std::env::temp_dir())?;
+            foamfiles::write_new(&out, &png, force)?;
+            eprintln!(
+                "shot iteration {} ({}x{} window) in {:.2} s; wrote {}",
+                sent.last_frame.unwrap_or(0),
+                size.0,
+                size.1,
+                start.elapsed().as_secs_f64(),
+                out.display()
+            );
+        }
+        Command::View { file, save, connect, frame_step, iteration, force } => {
             if frame_step == 0 {
                 bail!("--frame-step must be at least 1");
             }
@@ -131,7 +171,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let mcap = McapFile::open(&file)?;
             let start = std::time::Instant::now();
-            let sent = view::view(&mcap, &Options { target, frame_step })?;
+            let sent = view::view(&mcap, &Options { target, frame_step, until: iteration, last_frame_only: false })?;
             if let (Some(path), Some((_lock, tmp))) = (&save, saving) {
                 tmp.place(path, force)?;
             }

@@ -47,12 +47,19 @@ pub struct Options {
     pub target: Target,
     /// Log every n-th frame only (1: all).
     pub frame_step: usize,
+    /// Leave out everything after this iteration, so that the viewer opens there (a blueprint
+    /// cannot set rerun's time cursor).
+    pub until: Option<u32>,
+    /// Send only the last frame (up to `until`): for a screenshot.
+    pub last_frame_only: bool,
 }
 
 /// What was sent.
 #[derive(Debug, serde::Serialize)]
 pub struct Sent {
     pub frames: usize,
+    /// Iteration of the last frame sent.
+    pub last_frame: Option<u32>,
     pub forces: usize,
     pub solver: usize,
     pub events: usize,
@@ -170,7 +177,7 @@ fn pressure_scale(samples: &mut [f64]) -> f64 {
 pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     // Pass 1: everything but the frames, and the pressures of every 10th frame for the colour scale.
     let mut samples = Vec::new();
-    let series = Series::read_with(file, |index, data| {
+    let mut series = Series::read_with(file, |index, data| {
         if index.is_multiple_of(10) {
             let frame: Frame = series::decode(data, "Frame")?;
             if let Some(b) = &frame.bubbles {
@@ -198,21 +205,23 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
             builder.connect_grpc_opts(url.clone()).with_context(|| format!("cannot connect to a viewer at {url}"))?
         }
     };
+    if let Some(n) = options.until {
+        series.forces.retain(|m| m.iteration <= n);
+        series.solver.retain(|m| m.iteration <= n);
+        series.events.retain(|m| m.iteration <= n);
+    }
     send_blueprint(&rec, &run)?;
     log_static(&rec, &run, &cell, periodic_y)?;
     log_pressure_scale(&rec, &cell, scale)?;
     log_series(&rec, &series, &run)?;
 
-    // Pass 2: the frames, one at a time.
+    // Pass 2: the frames, one at a time (for `last_frame_only`, the last one up to `until`).
     let mut frames = 0usize;
     let mut index = 0usize;
+    let mut last_frame = None;
     let step = options.frame_step.max(1);
-    let frames_status = series::for_each_frame(file, |frame| {
-        index += 1;
-        if !(index - 1).is_multiple_of(step) {
-            return Ok(());
-        }
-        let g = frame_geometry(&cell, periodic_y, &frame, scale)
+    let send = |frame: &Frame| -> Result<()> {
+        let g = frame_geometry(&cell, periodic_y, frame, scale)
             .with_context(|| format!("frame of iteration {}", frame.iteration))?;
         let it = frame.iteration as i64;
         // Bubbles first: a viewer that is still loading shows films over their own bubbles.
@@ -234,7 +243,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
         )?;
         // One point per bubble at its centroid, labelled for hovering (labels hidden): the mesh
         // stays one batch.
-        let (positions, labels) = bubble_points(&frame);
+        let (positions, labels) = bubble_points(frame);
         send_row(
             &rec,
             "foam/bubble_info",
@@ -242,12 +251,34 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
             &rerun::Points3D::new(positions)
                 .with_labels(labels)
                 .with_show_labels(false)
-                .with_radii([rerun::Radius::new_ui_points(2.5)])
-                .with_colors([rerun::Color::from_rgb(40, 40, 40)]),
+                .with_radii([rerun::Radius::new_ui_points(1.5)])
+                .with_colors([rerun::Color::from_unmultiplied_rgba(40, 40, 40, 70)]),
         )?;
+        Ok(())
+    };
+    let mut held: Option<Frame> = None;
+    let frames_status = series::for_each_frame(file, |frame| {
+        if options.until.is_some_and(|n| frame.iteration > n) {
+            return Ok(());
+        }
+        index += 1;
+        if options.last_frame_only {
+            held = Some(frame);
+            return Ok(());
+        }
+        if !(index - 1).is_multiple_of(step) {
+            return Ok(());
+        }
+        send(&frame)?;
+        last_frame = Some(frame.iteration);
         frames += 1;
         Ok(())
     })?;
+    if let Some(frame) = held {
+        send(&frame)?;
+        last_frame = Some(frame.iteration);
+        frames += 1;
+    }
     match &options.target {
         Target::Save(path) => {
             rec.flush_blocking().with_context(|| format!("cannot finish writing {}", path.display()))?;
@@ -279,6 +310,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     }
     Ok(Sent {
         frames,
+        last_frame,
         forces: series.forces.len(),
         solver: series.solver.len(),
         events: series.events.len(),
@@ -409,10 +441,10 @@ fn scalar_column(
     Ok(())
 }
 
-// The series' colours: distinct and named (the network part orange, the pressure part purple,
-// the total black, as in the force arrows and the paper's figures).
-const BLACK: [u8; 3] = [0, 0, 0];
-const GREY: [u8; 3] = [120, 120, 120];
+// The series' colours: distinct and named (the network part orange, the pressure part purple, as
+// in the force arrows; totals white, rerun's plots having a dark background).
+const WHITE: [u8; 3] = [235, 235, 235];
+const GREY: [u8; 3] = [150, 150, 150];
 const ORANGE: [u8; 3] = [230, 120, 0];
 const LIGHT_ORANGE: [u8; 3] = [250, 185, 100];
 const PURPLE: [u8; 3] = [120, 0, 200];
@@ -456,9 +488,9 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
             &its,
             v(&|m| xy(&m.pressure_exact).1),
         )?;
-        scalar_column(rec, "plots/forces/drag", ("drag (gamma)", BLACK), &its, v(&|m| m.drag))?;
+        scalar_column(rec, "plots/forces/drag", ("drag (gamma)", WHITE), &its, v(&|m| m.drag))?;
         scalar_column(rec, "plots/forces/lift", ("lift (gamma)", GREY), &its, v(&|m| m.lift))?;
-        scalar_column(rec, "plots/torque/torque", ("torque (gamma L)", BLACK), &its, v(&|m| m.torque))?;
+        scalar_column(rec, "plots/torque/torque", ("torque (gamma L)", WHITE), &its, v(&|m| m.torque))?;
         scalar_column(
             rec,
             "plots/torque/torque_network",
@@ -556,7 +588,7 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
             &its,
             v(&|m| log10(m.area_residual)),
         )?;
-        scalar_column(rec, "plots/energy/energy", ("energy (gamma L)", BLACK), &its, v(&|m| m.energy))?;
+        scalar_column(rec, "plots/energy/energy", ("energy (gamma L)", WHITE), &its, v(&|m| m.energy))?;
         scalar_column(
             rec,
             "plots/time/wall_seconds",

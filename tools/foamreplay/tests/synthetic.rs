@@ -717,3 +717,43 @@ fn stats_warns_when_the_drag_still_drifts() {
         }
     }
 }
+
+/// `shot` takes a headless screenshot at the iteration asked for; `view --iteration` leaves out
+/// what comes after it.
+#[test]
+fn shot_and_view_stop_at_the_iteration_asked_for() {
+    let s = synthetic(30, 5, 3);
+    let dir = scratch("shot");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let rrd = dir.join("run.rrd");
+    let out = foamreplay()
+        .args(["view", path.to_str().unwrap(), "--iteration", "13", "--save", rrd.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = text(&out).1;
+    assert!(out.status.success(), "{stderr}");
+    // Frames every 3 iterations: 0, 3, ..., 12 (5 of them) up to iteration 13.
+    assert!(stderr.contains("sent 5 frames, 14 force and 14 solver messages"), "{stderr}");
+    let bad = foamreplay().args(["shot", path.to_str().unwrap(), "--size", "10x10"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(text(&bad).1.contains("from 100 to 8000"), "{}", text(&bad).1);
+    if !require("the rerun CLI (pip install rerun-sdk==0.36.3)", runs("rerun", &["--version"])) {
+        return;
+    }
+    let png = dir.join("shot.png");
+    let out = foamreplay()
+        .args(["shot", path.to_str().unwrap(), "--iteration", "13", "-o", png.to_str().unwrap(), "--size", "640x400"])
+        .output()
+        .unwrap();
+    let stderr = text(&out).1;
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("shot iteration 12"), "{stderr}");
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let info = decoder.read_info().unwrap().info().clone();
+    // The viewer may render at twice the window size (a HiDPI scale factor).
+    assert!(info.width >= 640 && info.height >= 400, "{}x{}", info.width, info.height);
+    let again = foamreplay().args(["shot", path.to_str().unwrap(), "-o", png.to_str().unwrap()]).output().unwrap();
+    assert_eq!(again.status.code(), Some(1));
+    assert!(text(&again).1.contains("--force"));
+}

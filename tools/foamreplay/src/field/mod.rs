@@ -25,6 +25,7 @@ use anyhow::{Result, bail};
 
 use crate::figure::{ColourBar, MapPicture, Transform};
 use crate::geometry::Cell;
+use crate::number::exact;
 use crate::raster::{BLACK, Canvas};
 use crate::series::{McapFile, ReadStatus, Series};
 use crate::tensor::Sym2;
@@ -212,7 +213,7 @@ pub fn short(v: f64) -> String {
 
 impl FieldMap {
     /// `x,y,` then the columns, per box centre (row-major from the bottom left, x fastest;
-    /// empty where there is no data).
+    /// empty where there is no data), each number the shortest decimal that reads back exactly.
     pub fn to_csv(&self) -> String {
         let (dx, dy) =
             ((self.region[1] - self.region[0]) / self.nx as f64, (self.region[3] - self.region[2]) / self.ny as f64);
@@ -222,13 +223,11 @@ impl FieldMap {
                 let k = j * self.nx + i;
                 let x = self.region[0] + (i as f64 + 0.5) * dx;
                 let y = self.region[2] + (j as f64 + 0.5) * dy;
-                let _ = write!(out, "{x:e},{y:e}");
+                let _ = write!(out, "{},{}", exact(x), exact(y));
                 for v in &self.rows[k] {
-                    match v {
-                        Some(v) => {
-                            let _ = write!(out, ",{v:e}");
-                        }
-                        None => out.push(','),
+                    out.push(',');
+                    if let Some(v) = v {
+                        out.push_str(&exact(*v));
                     }
                 }
                 out.push('\n');
