@@ -490,21 +490,27 @@ fn log_series(rec: &RecordingStream, series: &Series, run: &RunInfo) -> Result<(
         )?;
         scalar_column(rec, "plots/forces/drag", ("drag (gamma)", WHITE), &its, v(&|m| m.drag))?;
         scalar_column(rec, "plots/forces/lift", ("lift (gamma)", GREY), &its, v(&|m| m.lift))?;
-        scalar_column(rec, "plots/torque/torque", ("torque (gamma L)", WHITE), &its, v(&|m| m.torque))?;
-        scalar_column(
-            rec,
-            "plots/torque/torque_network",
-            ("network torque (gamma L)", ORANGE),
-            &its,
-            v(&|m| m.torque_network),
-        )?;
-        scalar_column(
-            rec,
-            "plots/torque/torque_pressure",
-            ("pressure torque (gamma L)", PURPLE),
-            &its,
-            v(&|m| m.torque_pressure),
-        )?;
+        // A torque below round-off of the forces times the obstacle's size (a circle's: 1e-17) is
+        // drawn as 0, so that it does not look like a signal; the names say so.
+        let size = run.obstacle.as_ref().map_or(1.0, |o| (o.area.max(0.0) / std::f64::consts::PI).sqrt());
+        let force_scale = f.iter().map(|m| m.drag.hypot(m.lift)).filter(|x| x.is_finite()).fold(0.0, f64::max);
+        let floor = 1e-12 * force_scale.max(1.0) * size.max(1e-300);
+        let torque = |get: &dyn Fn(&foamproto::v1::Forces) -> f64| {
+            f.iter().map(|m| if get(m).abs() < floor { 0.0 } else { get(m) }).collect::<Vec<f64>>()
+        };
+        for (path, name, colour, get) in [
+            (
+                "plots/torque/torque",
+                "torque",
+                WHITE,
+                &(|m: &foamproto::v1::Forces| m.torque) as &dyn Fn(&foamproto::v1::Forces) -> f64,
+            ),
+            ("plots/torque/torque_network", "network torque", ORANGE, &|m: &foamproto::v1::Forces| m.torque_network),
+            ("plots/torque/torque_pressure", "pressure torque", PURPLE, &|m: &foamproto::v1::Forces| m.torque_pressure),
+        ] {
+            let label = format!("{name} (gamma L; below {} drawn as 0)", crate::number::plain(floor, 2));
+            scalar_column(rec, path, (&label, colour), &its, torque(get))?;
+        }
         let with_residual: Vec<(i64, f64)> =
             f.iter().filter_map(|m| m.momentum_residual.map(|r| (m.iteration as i64, r))).collect();
         if !with_residual.is_empty() {

@@ -188,6 +188,10 @@ fn saved_rrd_reads_back_with_the_entities_and_frames() {
     assert!(frames >= 2);
     assert_eq!(rows.get("/foam/films"), Some(&frames), "{rows:?}");
     assert_eq!(rows.get("/foam/bubbles"), Some(&frames), "{rows:?}");
+    assert_eq!(rows.get("/foam/bubble_info"), Some(&frames), "one hover point batch a frame: {rows:?}");
+    for e in ["/foam/flow", "/foam/pressure_scale", "/foam/pressure_scale/labels"] {
+        assert!(rows.get(e).is_some_and(|&n| n >= 1), "{e} missing: {rows:?}");
+    }
     for e in ["/foam/walls", "/foam/obstacle", "/foam/obstacle_fill", "/foam/push_line"] {
         assert!(rows.get(e).is_some_and(|&n| n >= 1), "{e} missing: {rows:?}");
     }
