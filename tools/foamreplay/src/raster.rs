@@ -142,10 +142,12 @@ impl Canvas {
         self.polyline(&pts, width, colour, None);
     }
 
-    /// Text with its top-left corner at `(x, y)`, each font pixel `scale` pixels.
+    /// Text with its top-left corner at `(x, y)`, each font pixel `scale` pixels (descenders
+    /// reach 2 font pixels lower).
     pub fn text(&mut self, x: i64, y: i64, text: &str, scale: usize, c: Rgb) {
         for (k, ch) in text.chars().enumerate() {
             let left = x + (k * (font::WIDTH + 1) * scale) as i64;
+            let y = y + (font::drop(ch) * scale) as i64;
             for (row, bits) in font::glyph(ch).iter().enumerate() {
                 for col in 0..font::WIDTH {
                     if bits & (1 << (font::WIDTH - 1 - col)) != 0 {
