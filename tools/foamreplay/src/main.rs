@@ -1,4 +1,4 @@
-//! The `foamreplay` command line: `view`, `stats`, `field`.
+//! The `foamreplay` command line: `view`, `shot`, `stats`, `field`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 
-use foamreplay::field::{FieldOptions, field};
+use foamreplay::field::{FieldOptions, Quantity, field};
 use foamreplay::series::{self, McapFile, Series};
 use foamreplay::stats::Report;
 use foamreplay::view::{self, Options, Target};
@@ -37,7 +37,28 @@ enum Command {
         /// Send every N-th frame only.
         #[arg(long, value_name = "N", default_value_t = 1)]
         frame_step: usize,
+        /// Open at this iteration: everything after it is left out (rerun's time cursor cannot
+        /// be set from outside).
+        #[arg(long, value_name = "N")]
+        iteration: Option<u32>,
         /// Overwrite an existing --save file.
+        #[arg(long)]
+        force: bool,
+    },
+    /// A screenshot of the viewer at one iteration, taken by a headless rerun viewer (needs the
+    /// rerun CLI and a Vulkan driver, no display).
+    Shot {
+        file: PathBuf,
+        /// The iteration shown (default: the last): its frame, and the series up to it.
+        #[arg(long, value_name = "N")]
+        iteration: Option<u32>,
+        /// The PNG to write (default: the recording's name with `-shot.png`).
+        #[arg(short, long, value_name = "SHOT.png")]
+        output: Option<PathBuf>,
+        /// The viewer's window size.
+        #[arg(long, value_name = "WIDTHxHEIGHT", default_value = "1280x800", value_parser = foamreplay::shot::parse_size)]
+        size: (u32, u32),
+        /// Overwrite an existing output.
         #[arg(long)]
         force: bool,
     },
@@ -55,23 +76,27 @@ enum Command {
         #[arg(long)]
         csv: bool,
     },
-    /// The time-averaged pressure field (each iteration's mean subtracted) on a grid, as CSV and PNG.
+    /// A continuum field averaged after the transient on a grid of boxes (pressure, velocity,
+    /// texture and elastic strain, T1 density, side number), as CSV and a PNG map.
     Field {
         file: PathBuf,
+        /// The quantity to map.
+        #[arg(short, long, value_enum, default_value_t = Quantity::Pressure)]
+        quantity: Quantity,
         /// Iterations to discard (default: the scene's `run.transient`).
         #[arg(long, value_name = "N")]
         transient: Option<u32>,
-        /// Grid cells along the channel.
-        #[arg(long, default_value_t = 80)]
-        nx: usize,
-        /// Grid cells across it (default: square cells).
+        /// Boxes along the channel (default: 80 for pressure and sides, 25 for the others).
+        #[arg(long)]
+        nx: Option<usize>,
+        /// Boxes across it (default: square boxes).
         #[arg(long)]
         ny: Option<usize>,
-        /// Pixels per grid cell in the PNG.
-        #[arg(long, default_value_t = 8)]
-        pixels: usize,
+        /// Pixels per box in the PNG (default: a map about 640 pixels wide).
+        #[arg(long)]
+        pixels: Option<usize>,
         /// Output prefix: writes PREFIX.csv and PREFIX.png (default: the recording's name with
-        /// `-field`, in the current directory).
+        /// `-QUANTITY`, in the current directory).
         #[arg(short, long, value_name = "PREFIX")]
         output: Option<PathBuf>,
         /// Overwrite existing output files.
@@ -106,7 +131,26 @@ fn warn_incomplete(status: &series::ReadStatus, file: &Path, what: &str) {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::View { file, save, connect, frame_step, force } => {
+        Command::Shot { file, iteration, output, size, force } => {
+            let out = output.unwrap_or_else(|| {
+                let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into());
+                PathBuf::from(format!("{stem}-shot.png"))
+            });
+            foamfiles::refuse_existing(&out, force)?;
+            let mcap = McapFile::open(&file)?;
+            let start = std::time::Instant::now();
+            let (png, sent) = foamreplay::shot::shot(&mcap, iteration, size, &std::env::temp_dir())?;
+            foamfiles::write_new(&out, &png, force)?;
+            eprintln!(
+                "shot iteration {} ({}x{} window) in {:.2} s; wrote {}",
+                sent.last_frame.unwrap_or(0),
+                size.0,
+                size.1,
+                start.elapsed().as_secs_f64(),
+                out.display()
+            );
+        }
+        Command::View { file, save, connect, frame_step, iteration, force } => {
             if frame_step == 0 {
                 bail!("--frame-step must be at least 1");
             }
@@ -127,7 +171,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let mcap = McapFile::open(&file)?;
             let start = std::time::Instant::now();
-            let sent = view::view(&mcap, &Options { target, frame_step })?;
+            let sent = view::view(&mcap, &Options { target, frame_step, until: iteration, last_frame_only: false })?;
             if let (Some(path), Some((_lock, tmp))) = (&save, saving) {
                 tmp.place(path, force)?;
             }
@@ -153,6 +197,9 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(n) = &report.note {
                 eprintln!("note: {n}");
             }
+            if let Some(w) = &report.warning {
+                eprintln!("warning: {w}");
+            }
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else if csv {
@@ -161,13 +208,10 @@ fn run(cli: Cli) -> Result<()> {
                 print!("{}", report.to_table());
             }
         }
-        Command::Field { file, transient, nx, ny, pixels, output, force } => {
-            if pixels == 0 || pixels > 64 {
-                bail!("--pixels must be between 1 and 64 (got {pixels})");
-            }
+        Command::Field { file, quantity, transient, nx, ny, pixels, output, force } => {
             let prefix = output.unwrap_or_else(|| {
                 let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into());
-                PathBuf::from(format!("{stem}-field"))
+                PathBuf::from(format!("{stem}-{}", quantity.name()))
             });
             let csv_path = PathBuf::from(format!("{}.csv", prefix.display()));
             let png_path = PathBuf::from(format!("{}.png", prefix.display()));
@@ -175,20 +219,17 @@ fn run(cli: Cli) -> Result<()> {
             foamfiles::refuse_existing(&csv_path, force)?;
             foamfiles::refuse_existing(&png_path, force)?;
             let mcap = McapFile::open(&file)?;
-            let result = field(&mcap, &FieldOptions { transient, nx, ny, pixels })?;
-            warn_incomplete(&result.status, &file, "frames");
-            let png = result.png(pixels)?;
-            foamfiles::write_new(&csv_path, result.to_csv().as_bytes(), force)?;
+            let start = std::time::Instant::now();
+            let map = field(&mcap, &FieldOptions { quantity, transient, nx, ny, pixels })?;
+            warn_incomplete(&map.status, &file, "frames");
+            let png = map.png()?;
+            foamfiles::write_new(&csv_path, map.to_csv().as_bytes(), force)?;
             foamfiles::write_new(&png_path, &png, force)?;
+            let [what, window] = map.title();
             eprintln!(
-                "averaged {} frames (iterations {}..={}, after the transient {}) on a {}x{} grid; colour scale +-{:.4}; wrote {} and {}",
-                result.grid.frames,
-                result.first,
-                result.last,
-                result.transient,
-                result.grid.nx,
-                result.grid.ny,
-                result.scale,
+                "{}: {what}; {window}; in {:.2} s; wrote {} and {}",
+                quantity.name(),
+                start.elapsed().as_secs_f64(),
                 csv_path.display(),
                 png_path.display()
             );
