@@ -22,5 +22,6 @@ pub mod run;
 pub mod scene;
 pub mod solver;
 pub mod statistics;
+pub mod study;
 pub mod sweep;
 pub mod topology;

@@ -8,6 +8,7 @@ use foamflow::output;
 use foamflow::run::resume::{Resumed, Resumption, Settled};
 use foamflow::run::{self, Embedded, Iterated, Observer, Outcome, RecordTo, RelaxSummary, Run, Stop, relax};
 use foamflow::scene::{self, Topic};
+use foamflow::study;
 use foamflow::sweep::{self, local};
 use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 use serde::Serialize;
@@ -133,6 +134,32 @@ enum Command {
     /// array instead. `sweep status`, `sweep collect` and `sweep schema` show its state, collect
     /// its table and print the sweep file schema.
     Sweep(SweepArgs),
+    /// Error against run time (docs/accuracy.md): the scene's equilibrium at a ladder of solver
+    /// tolerances beside the Surface Evolver's at 1, 2, 4, 8 segments per film, then the mean
+    /// forces for ladders of run.area_step, topology.t1_length, the number of foams and the
+    /// averaging length; writes DIR/study.json, study.csv, study.md and the work-precision
+    /// diagrams equilibrium.png and physics.png.
+    Study {
+        /// Scene file (TOML); the embedded `scenes/circle.toml` when absent.
+        scene: Option<PathBuf>,
+        /// The reduced ladder (three settings per knob, up to four foams): well under a minute on
+        /// scenes/small-flow.toml.
+        #[arg(long)]
+        quick: bool,
+        /// Run every flow for N iterations instead of the scene's run.iterations (run.transient
+        /// scaled with it; the area-step ladder scales both again).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(3..))]
+        iterations: Option<u64>,
+        /// Print the report (the content of study.json) on stdout, and nothing else there.
+        #[arg(long)]
+        json: bool,
+        /// The study folder; default: `study-` and the scene file's name, in the current directory.
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
+        /// Overwrite the study files in the folder if they exist.
+        #[arg(long)]
+        force: bool,
+    },
     /// Measure speed: the default scene's relaxation from its Voronoi state, and one Newton step
     /// by stage for channels of the paper's bubble size with the given numbers of bubbles.
     Bench {
@@ -362,6 +389,45 @@ fn export_evolver(scene_path: Option<PathBuf>, output: Option<PathBuf>, segments
         foam.relaxation_seconds
     );
     Ok(())
+}
+
+/// `foamflow study`: the ladders, the files, the report.
+fn run_study(
+    scene_path: Option<PathBuf>,
+    quick: bool,
+    iterations: Option<u64>,
+    json: bool,
+    output: Option<PathBuf>,
+    force: bool,
+) -> Result<ExitCode> {
+    let dir = output.unwrap_or_else(|| {
+        let stem = scene_path.as_deref().and_then(Path::file_stem).map(|s| s.to_string_lossy().into_owned());
+        PathBuf::from(format!("study-{}", stem.as_deref().unwrap_or(Embedded::Flow.stem())))
+    });
+    // Refuse before the (long) study; checked again when each file is put in place.
+    study::files::refuse_existing(&dir, force)?;
+    let mut source = run::load_scene(scene_path.as_deref(), Embedded::Flow)?;
+    if let Some(n) = iterations {
+        source = study::with_iterations(&source, usize::try_from(n).context("--iterations is too large")?)?;
+    }
+    let plan = if quick { study::Plan::quick() } else { study::Plan::full() };
+    let stop = Stop::install().context("cannot install the signal handlers")?;
+    let report = match study::study(&source, &plan, quick, &stop, &mut |line| eprintln!("study: {line}")) {
+        Ok(r) => r,
+        Err(study::StudyError::Interrupted(sig)) => {
+            eprintln!("foamflow: {}", study::StudyError::Interrupted(sig));
+            return Ok(ExitCode::from((128 + sig) as u8));
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let written = study::files::write(&report, &dir, force)?;
+    if let Some(note) = &written.plot_note {
+        eprintln!("note: {note}");
+    }
+    let names: Vec<String> = written.files.iter().map(|p| p.display().to_string()).collect();
+    eprintln!("wrote {}", names.join(", "));
+    print_report(json, &report, |out| out.write_all(written.markdown.as_bytes()))?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn bench(sizes: &[usize], repeats: usize, json: bool) -> Result<()> {
@@ -796,6 +862,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             done(export_evolver(scene, output, segments, force))
         }
         Command::Bench { sizes, repeats, json } => done(bench(&sizes, repeats, json)),
+        Command::Study { scene, quick, iterations, json, output, force } => {
+            run_study(scene, quick, iterations, json, output, force)
+        }
         Command::Sweep(args) => sweep_command(args),
         Command::Schema => {
             let mut out = std::io::stdout().lock();

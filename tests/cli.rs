@@ -328,6 +328,22 @@ fn run_small_flow_json_has_the_fields() {
         assert!(s["topology"][key].as_u64().is_some(), "topology.{key}");
     }
     assert!(s["topology"]["t1_per_iteration"]["mean"].as_f64().is_some());
+    // The error budget: the largest residuals over the 5 iterations within the solver's
+    // tolerances (force 1e-10; areas at most 1e-13 or their round-off floor, about 1e-14 here, so
+    // below 1e-12 either way), the momentum balance to round-off as above, and the blocked
+    // standard errors of drag and lift exactly those of the summary.
+    let b = &v["error_budget"];
+    assert!(b["max_force_residual"].as_f64().is_some_and(|r| r <= 1e-10), "{b}");
+    assert!(b["max_area_residual"].as_f64().is_some_and(|r| r <= 1e-12), "{b}");
+    assert!(
+        b["max_momentum_residual"]
+            .as_f64()
+            .is_some_and(|m| m >= s["momentum"]["max_abs"].as_f64().unwrap() && m <= 1e-10),
+        "{b}"
+    );
+    assert_eq!(b["drag_stderr"], s["forces"]["drag"]["stderr"]);
+    assert_eq!(b["lift_stderr"], s["forces"]["lift"]["stderr"]);
+    assert!(b["systematic"].as_str().is_some_and(|t| t.contains("foamflow study")), "{b}");
 }
 
 #[test]
@@ -336,7 +352,18 @@ fn run_small_flow_prints_a_table() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     let text = String::from_utf8(out.stdout).unwrap();
-    for needle in ["scene:", "iterations:  5 of 5", "mean ± std", "drag", "lift", "torque", "momentum:"] {
+    for needle in [
+        "scene:",
+        "iterations:  5 of 5",
+        "mean ± std",
+        "drag",
+        "lift",
+        "torque",
+        "momentum:",
+        "error budget: largest residuals over the run: force ",
+        "standard error of the mean drag ",
+        "`foamflow study`",
+    ] {
         assert!(text.contains(needle), "`{needle}` missing in:\n{text}");
     }
     assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");

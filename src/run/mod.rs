@@ -383,6 +383,7 @@ impl Run {
             );
             (sig, message)
         });
+        let error_budget = report::ErrorBudget::of(&self.records, summary.as_ref());
         let report = RunReport {
             scene: self.name.clone(),
             obstacle: self.obstacle,
@@ -394,6 +395,7 @@ impl Run {
             error: failure.as_ref().map(|e| messages(e).join(": ")).or(interrupted.as_ref().map(|(_, m)| m.clone())),
             summary,
             summary_error: summary_error.as_ref().map(|e| e.to_string()),
+            error_budget,
         };
         Outcome { report, note, failure, interrupted, summary_error }
     }

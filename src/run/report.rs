@@ -1,5 +1,6 @@
 //! The reports of the commands, as JSON (serde) and as text for a terminal.
 use crate::diagnostics::Residuals;
+use crate::flow::IterationRecord;
 use crate::solver::timing::StepTimes;
 use crate::statistics::Summary;
 use serde::Serialize;
@@ -101,6 +102,70 @@ pub struct RunReport {
     pub summary: Option<Summary>,
     /// Why there is no summary, if there is none.
     pub summary_error: Option<String>,
+    /// The run's own measure of its accuracy (absent before the first iteration).
+    pub error_budget: Option<ErrorBudget>,
+}
+
+/// Where the systematic errors of a run's means are measured.
+pub const SYSTEMATIC: &str = "the systematic errors (area step, T1 length, number of foams, averaging length) are \
+                              measured by `foamflow study` (docs/accuracy.md)";
+
+/// A short error budget of a run: how far each equilibrium is from exact, and how noisy the mean
+/// forces are. The systematic parts (the finite push, `l_c`, the foam) are not in it: see
+/// [`SYSTEMATIC`].
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct ErrorBudget {
+    /// Largest force residual of the solver over the run's iterations (gamma).
+    pub max_force_residual: f64,
+    /// Largest relative area residual over the run's iterations.
+    pub max_area_residual: f64,
+    /// Largest |W * push pressure jump - drag| over the run's iterations (gamma); absent without
+    /// obstacle or in a y-periodic channel.
+    pub max_momentum_residual: Option<f64>,
+    /// Blocked standard error of the mean drag (absent without obstacle or summary).
+    pub drag_stderr: Option<f64>,
+    /// Blocked standard error of the mean lift.
+    pub lift_stderr: Option<f64>,
+    pub systematic: &'static str,
+}
+
+impl ErrorBudget {
+    /// The budget of the iterations `records` (transient included) and their summary; `None`
+    /// without iterations.
+    pub fn of(records: &[IterationRecord], summary: Option<&Summary>) -> Option<ErrorBudget> {
+        if records.is_empty() {
+            return None;
+        }
+        let max = |get: &dyn Fn(&IterationRecord) -> f64| records.iter().map(get).fold(0.0, f64::max);
+        let momentum: Vec<f64> = records.iter().filter_map(|r| r.momentum_residual).map(f64::abs).collect();
+        let forces = summary.and_then(|s| s.forces.as_ref());
+        Some(ErrorBudget {
+            max_force_residual: max(&|r| r.force_residual),
+            max_area_residual: max(&|r| r.area_residual),
+            max_momentum_residual: (!momentum.is_empty()).then(|| momentum.iter().copied().fold(0.0, f64::max)),
+            drag_stderr: forces.and_then(|f| f.drag.stderr),
+            lift_stderr: forces.and_then(|f| f.lift.stderr),
+            systematic: SYSTEMATIC,
+        })
+    }
+
+    pub fn write_text(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let momentum = self.max_momentum_residual.map_or(String::new(), |m| format!(", momentum {m:.1e}"));
+        writeln!(
+            out,
+            "error budget: largest residuals over the run: force {:.1e}, area {:.1e}{momentum}",
+            self.max_force_residual, self.max_area_residual
+        )?;
+        if let (Some(d), Some(l)) = (self.drag_stderr, self.lift_stderr) {
+            writeln!(
+                out,
+                "              standard error of the mean drag {}, lift {} (blocked)",
+                fmt_num(d),
+                fmt_num(l)
+            )?;
+        }
+        writeln!(out, "              {}", self.systematic)
+    }
 }
 
 /// A number for the table: fixed with 6 significant digits where that reads well, else
@@ -134,6 +199,9 @@ impl RunReport {
         let Some(s) = &self.summary else {
             if let Some(e) = &self.summary_error {
                 writeln!(out, "no summary:  {e}")?;
+            }
+            if let Some(b) = &self.error_budget {
+                b.write_text(out)?;
             }
             return Ok(());
         };
@@ -185,6 +253,10 @@ impl RunReport {
         )?;
         if s.forces.is_none() {
             writeln!(out, "no obstacle: no forces.")?;
+        }
+        if let Some(b) = &self.error_budget {
+            writeln!(out)?;
+            b.write_text(out)?;
         }
         Ok(())
     }
@@ -309,7 +381,9 @@ mod tests {
 
     fn report(with_obstacle: bool) -> RunReport {
         let records: Vec<IterationRecord> = (1..=40).map(|i| record(i, with_obstacle)).collect();
+        let summary = Summary::of(&records, 10).unwrap();
         RunReport {
+            error_budget: ErrorBudget::of(&records, Some(&summary)),
             scene: "scenes/x.toml".into(),
             obstacle: with_obstacle.then_some("circle"),
             iterations_requested: 40,
@@ -318,7 +392,7 @@ mod tests {
             prepare_seconds: 0.5,
             wall_seconds: 2.1,
             error: None,
-            summary: Some(Summary::of(&records, 10).unwrap()),
+            summary: Some(summary),
             summary_error: None,
         }
     }
@@ -342,6 +416,13 @@ mod tests {
             assert!(text.contains(needle), "`{needle}` missing in:\n{text}");
         }
         assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+        assert!(
+            text.contains(
+                "error budget: largest residuals over the run: force 1.0e-11, area 1.0e-14, momentum 2.0e-12"
+            ),
+            "{text}"
+        );
+        assert!(text.contains("standard error of the mean drag ") && text.contains("`foamflow study`"), "{text}");
 
         let mut out = Vec::new();
         report(false).write_text(&mut out).unwrap();
@@ -361,6 +442,13 @@ mod tests {
             assert!(drag[key].as_f64().is_some_and(f64::is_finite), "{key}: {drag}");
         }
         assert_eq!(drag["count"], 30);
+        let b = &v["error_budget"];
+        assert_eq!((b["max_force_residual"].as_f64(), b["max_momentum_residual"].as_f64()), (Some(1e-11), Some(2e-12)));
+        assert_eq!(b["drag_stderr"], drag["stderr"]);
+        assert!(b["lift_stderr"].is_f64() && b["systematic"].as_str().unwrap().contains("foamflow study"));
+        let v = serde_json::to_value(report(false)).unwrap();
+        assert!(v["error_budget"]["max_momentum_residual"].is_null() && v["error_budget"]["drag_stderr"].is_null());
+        assert!(ErrorBudget::of(&[], None).is_none());
     }
 
     #[test]

@@ -350,7 +350,7 @@ fn range(r: &Table) -> Result<Vec<Value>, String> {
 }
 
 /// Set `value` at the dotted `key` of `table`, making the tables on the way.
-fn set_path(table: &mut Table, key: &str, value: Value) -> Result<(), String> {
+pub(crate) fn set_path(table: &mut Table, key: &str, value: Value) -> Result<(), String> {
     let segments: Vec<&str> = key.split('.').collect();
     let mut t = table;
     for (i, s) in segments.iter().enumerate() {

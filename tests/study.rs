@@ -1,0 +1,272 @@
+//! `foamflow study` (docs/accuracy.md): the quick study of scenes/small-flow.toml end to end as a
+//! user runs it, and a study whose settings fail still writing complete files.
+mod common;
+
+use foamflow::run::{Embedded, Stop, load_scene};
+use foamflow::study::{self, Plan, physics::Knob};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+fn small_flow() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small-flow.toml")
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Whether the diagrams can be drawn here: python3 with matplotlib (required under CI).
+fn can_plot() -> bool {
+    let ok = Command::new("python3").args(["-c", "import matplotlib"]).output().is_ok_and(|o| o.status.success());
+    if !ok && common::under_ci() {
+        panic!("python3 with matplotlib is missing and CI=true: install tools/analysis/requirements.txt");
+    }
+    ok
+}
+
+/// The quick study, run once for the tests that read it: its folder and its stdout JSON.
+fn quick() -> &'static (PathBuf, Value) {
+    static QUICK: OnceLock<(PathBuf, Value)> = OnceLock::new();
+    QUICK.get_or_init(|| {
+        let dir = fresh_dir("study-quick");
+        let out = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+            .args(["study", small_flow().to_str().unwrap(), "--quick", "--json", "-o", dir.to_str().unwrap()])
+            .output()
+            .expect("cannot run foamflow");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+        (dir, v)
+    })
+}
+
+#[test]
+fn quick_study_writes_every_file_and_its_json() {
+    let (dir, v) = quick();
+    let on_disk: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("study.json")).unwrap()).unwrap();
+    assert_eq!(&on_disk, v, "study.json is what --json prints");
+    assert_eq!(v["ladder"], "quick");
+    let md = std::fs::read_to_string(dir.join("study.md")).unwrap();
+    for needle in [
+        "## Part 1: equilibrium accuracy against time",
+        "### The Surface Evolver on the same foam",
+        "## Part 2: physical results against time",
+        "### run.area_step",
+        "### topology.t1_length",
+        "### foams",
+        "### averaging",
+        "| 1e-10 |",
+    ] {
+        assert!(md.contains(needle), "`{needle}` missing in study.md:\n{md}");
+    }
+    assert!(!md.contains("NaN") && !md.contains("inf |"), "{md}");
+    // The CSV: the header, then one row per setting and quantity, every row of the header's width.
+    let csv = std::fs::read_to_string(dir.join("study.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some(study::files::CSV_HEADER));
+    let rows: Vec<&str> = lines.collect();
+    let tolerances = v["equilibrium"]["tolerances"].as_array().unwrap();
+    let converged = tolerances.iter().filter(|r| r["error"].is_null()).count();
+    assert!(
+        rows.iter().filter(|r| r.starts_with("equilibrium,solver.force_tolerance,")).count()
+            == 7 * converged + (tolerances.len() - converged)
+    );
+    for r in &rows {
+        // No field of these rows holds a comma, except quoted error messages.
+        if !r.contains('"') {
+            assert_eq!(r.split(',').count(), 16, "{r}");
+        }
+    }
+    let plots = ["equilibrium.png", "physics.png"];
+    if can_plot() {
+        for p in plots {
+            let bytes = std::fs::read(dir.join(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
+            assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{p} is a PNG");
+        }
+        assert!(md.contains("`equilibrium.png`, `physics.png`"), "{md}");
+    } else {
+        eprintln!("SKIPPED the diagrams: python3 with matplotlib not found");
+        assert!(md.contains("the diagrams were not drawn"), "{md}");
+    }
+}
+
+/// A study whose settings fail: a tolerance far below the round-off floor, Evolver given no time,
+/// a T1 length the scene validator refuses. Each is listed with its error, the others have
+/// their results, and every file is complete.
+#[test]
+fn failing_settings_are_listed_and_the_files_are_complete() {
+    let source = load_scene(Some(&small_flow()), Embedded::Flow).unwrap();
+    let source = study::with_iterations(&source, 24).unwrap();
+    let plan = Plan {
+        tolerances: vec![1e-4, 1e-300],
+        segments: vec![2],
+        evolver_timeout: Duration::from_nanos(1),
+        knobs: vec![Knob::T1Length(vec![-1.0, 1.0])],
+    };
+    let mut lines = Vec::new();
+    let report = study::study(&source, &plan, true, &Stop::new(), &mut |l| lines.push(l)).unwrap();
+    let t = &report.equilibrium.tolerances;
+    assert!(t[0].error.is_none() && t[0].reference && t[0].energy_error == Some(0.0), "{:?}", t[0]);
+    let e = t[1].error.as_deref().unwrap();
+    assert!(e.contains("stopped improving") && e.contains("round-off floor"), "{e}");
+    let evolver = foamflow::evolver::evolver_binary().is_some();
+    if evolver {
+        let e = report.equilibrium.evolver[0].error.as_deref().unwrap();
+        assert!(e.contains("killed after"), "{e}");
+    } else {
+        assert!(report.equilibrium.evolver_note.as_deref().unwrap().contains("not installed"));
+    }
+    let knob = &report.physics.as_ref().unwrap().knobs[0];
+    let bad = &knob.settings[0];
+    assert!(bad.error.as_deref().unwrap().contains("topology.t1_length = -0.001"), "{:?}", bad.error);
+    assert!(bad.quantities.is_empty() && !bad.reference);
+    let good = &knob.settings[1];
+    assert!(good.error.is_none() && good.reference && good.default && !good.quantities.is_empty(), "{good:?}");
+    assert_eq!(report.failed_settings, 2 + usize::from(evolver));
+    assert!(lines.iter().any(|l| l.contains("failed")), "{lines:?}");
+
+    let dir = fresh_dir("study-failing");
+    let written = study::files::write(&report, &dir, false).unwrap();
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("study.json")).unwrap()).unwrap();
+    assert!(json["equilibrium"]["tolerances"][1]["error"].as_str().unwrap().contains("stopped improving"));
+    assert!(json["physics"]["knobs"][0]["settings"][0]["error"].is_string());
+    let csv = std::fs::read_to_string(dir.join("study.csv")).unwrap();
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("equilibrium,solver.force_tolerance,1e-300,") && l.contains("stopped improving")),
+        "{csv}"
+    );
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("physics,topology.t1_length,") && l.contains("must be a finite number at least 0")),
+        "{csv}"
+    );
+    let md = std::fs::read_to_string(dir.join("study.md")).unwrap();
+    assert_eq!(md, written.markdown);
+    assert!(md.contains("| 1e-300 |") && md.contains("failed: "), "{md}");
+    assert!(md.contains("## Part 2") && md.contains("### topology.t1_length"), "{md}");
+    // Written again without --force: refused, the files untouched.
+    let e = study::files::refuse_existing(&dir, false).unwrap_err();
+    assert!(e.to_string().contains("study.json"), "{e}");
+    assert!(study::files::write(&report, &dir, false).is_err());
+    assert_eq!(std::fs::read_to_string(dir.join("study.md")).unwrap(), md);
+}
+
+/// Part 1 of the quick study: the errors fall as the tolerance tightens, down to the round-off
+/// floor, and the Surface Evolver's energies converge to foamflow's as 1/K^2.
+#[test]
+fn quick_study_equilibrium_errors_fall_to_the_floor() {
+    let (_, v) = quick();
+    let e = &v["equilibrium"];
+    let rows = e["tolerances"].as_array().unwrap();
+    assert_eq!(rows.len(), 15, "1e-2 to 1e-16");
+    let f = |r: &Value, k: &str| r[k].as_f64().unwrap();
+    let converged: Vec<&Value> = rows.iter().filter(|r| r["error"].is_null()).collect();
+    // The round-off floor: the solver converges down to a tolerance of 1e-13 at least (measured:
+    // 1e-14 on this foam of 100 bubbles, whose coordinates are O(0.4) and whose energy sums 279
+    // lengths), and a tolerance of 1e-16, below 8 eps times the coordinates, stops with the
+    // solver's stagnation error.
+    let tightest = converged.iter().map(|r| f(r, "tolerance")).fold(f64::INFINITY, f64::min);
+    assert!(tightest <= 1e-13, "tightest converged tolerance {tightest}");
+    let last = rows.last().unwrap();
+    assert!(last["error"].as_str().is_some_and(|m| m.contains("round-off floor")), "{last}");
+    assert_eq!(e["reference_tolerance"].as_f64(), Some(tightest));
+    // Every converged tolerance is met (force residual at most the tolerance).
+    for r in &converged {
+        assert!(f(r, "force_residual") <= f(r, "tolerance"), "{r}");
+    }
+    // The errors fall: along the ladder, coarse to fine, no error rises above the one before by
+    // more than the round-off floor of each (energy: 2e-15 relative, a few ulps of a sum of 279
+    // lengths; angles and Laplace: 1e-12, their own round-off measured 2e-14 and 4e-13 at the
+    // reference), and the coarsest are far above the floor.
+    for (key, floor) in [("energy_error", 2e-15), ("angle", 1e-12), ("laplace", 1e-12), ("area", 1e-13)] {
+        for w in converged.windows(2) {
+            assert!(f(w[1], key) <= f(w[0], key) + floor, "{key}: {} then {}", w[0], w[1]);
+        }
+        let coarse = f(converged[0], key);
+        assert!(coarse > 1e3 * floor, "{key} at 1e-2: {coarse}");
+    }
+    // The energy error is second order in the residual: below the tolerance itself everywhere,
+    // and at the scene's tolerance (1e-10) at the floor.
+    for r in &converged {
+        assert!(f(r, "energy_error") <= f(r, "tolerance").max(2e-15), "{r}");
+    }
+    let default = converged.iter().find(|r| f(r, "tolerance") == 1e-10).unwrap();
+    assert!(f(default, "energy_error") <= 2e-15, "{default}");
+
+    if foamflow::evolver::evolver_binary().is_none() {
+        assert!(e["evolver_note"].as_str().unwrap().contains("not installed"), "{e}");
+        eprintln!("SKIPPED the Evolver part: `evolver` not found");
+        return;
+    }
+    let ev = e["evolver"].as_array().unwrap();
+    assert_eq!(ev.len(), 4, "{ev:?}");
+    assert!(ev.iter().all(|r| r["error"].is_null()), "{ev:?}");
+    // Straight segments converge as C / K^2: each refinement divides the error by 4 (measured
+    // 4.09, 4.02, 4.00 for K = 1-2, 2-4, 4-8; allowed 3.5 to 4.5, the next order being 1/K^4),
+    // and the error has one sign (the polygons' equilibrium is longer than the arcs').
+    let x = &e["extrapolation"];
+    let ratios: Vec<f64> = x["ratios"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect();
+    assert_eq!(ratios.len(), 3);
+    assert!(ratios.iter().all(|r| (3.5..=4.5).contains(r)), "{ratios:?}");
+    assert!(ev.iter().all(|r| f(r, "energy_error") > 0.0), "{ev:?}");
+    // Richardson's extrapolation of K = 4 and 8 lands on foamflow's exact energy to far better
+    // than the finest Evolver run: measured 6e-8 relative against 3.9e-5 at K = 8; required 50
+    // times better than K = 8 (the 1/K^4 term left is about err(8) / 16 at worst, and Evolver's
+    // convergence to 1e-13 per chunk adds nothing at this level).
+    assert_eq!(x["from"], serde_json::json!([4, 8]));
+    let err8 = f(&ev[3], "energy_error");
+    assert!(x["relative_difference"].as_f64().unwrap().abs() < err8 / 50.0, "{x}, K = 8: {err8}");
+}
+
+/// Part 2 of the quick study: every knob has its ladder, its reference, differences with errors,
+/// and a verdict.
+#[test]
+fn quick_study_physics_has_every_knob_with_references_and_verdicts() {
+    let (_, v) = quick();
+    let knobs = v["physics"]["knobs"].as_array().unwrap();
+    let keys: Vec<&str> = knobs.iter().map(|k| k["key"].as_str().unwrap()).collect();
+    assert_eq!(keys, ["run.area_step", "topology.t1_length", "foams", "averaging"]);
+    for k in knobs {
+        let settings = k["settings"].as_array().unwrap();
+        assert!(settings.iter().all(|s| s["error"].is_null()), "{k}");
+        assert_eq!(settings.iter().filter(|s| s["reference"] == true).count(), 1, "{k}");
+        assert_eq!(settings.iter().filter(|s| s["default"] == true).count(), 1, "{k}");
+        for s in settings {
+            assert!(s["seconds"].as_f64().is_some_and(|t| t > 0.0), "{s}");
+            let names: Vec<&str> =
+                s["quantities"].as_array().unwrap().iter().map(|q| q["name"].as_str().unwrap()).collect();
+            assert_eq!(
+                names,
+                ["drag", "lift", "network_drag", "network_lift", "pressure_drag", "pressure_lift", "t1_rate"]
+            );
+            for q in s["quantities"].as_array().unwrap() {
+                let d = &q["difference"];
+                // The reference has no difference; every other setting has one with an error.
+                assert_eq!(d.is_null(), s["reference"] == true, "{s}");
+                if !d.is_null() {
+                    assert!(d["error"].as_f64().is_some_and(|e| e.is_finite() && e >= 0.0), "{q}");
+                }
+            }
+        }
+        let verdict = k["verdict"].as_str().unwrap();
+        assert!(verdict.contains("drag") && verdict.contains("costs"), "{verdict}");
+    }
+    // The area-step ladder pushes the same total area: iterations times dA is the scene's.
+    let area = &knobs[0]["settings"];
+    for s in area.as_array().unwrap() {
+        let pushed = s["value"].as_f64().unwrap() * s["iterations"].as_f64().unwrap();
+        assert!((pushed - 60.0 * 5e-4).abs() < 1e-12, "{s}");
+    }
+    assert_eq!(area[2]["reference"], true);
+    // The foams: the scene's seed and the next ones; each mean is the mean of its foams'.
+    let foams = knobs[2]["settings"].as_array().unwrap();
+    assert_eq!(foams.iter().map(|s| s["foams"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 2, 4]);
+    let one = foams[0]["quantities"][0]["mean"].as_f64().unwrap();
+    assert_eq!(Some(one), area[1]["quantities"][0]["mean"].as_f64(), "one foam is the scene's run");
+}
