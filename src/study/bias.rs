@@ -1,7 +1,7 @@
 //! Bias separated from noise: the difference of a setting's mean from the finest setting's, with
 //! its error propagated, and the verdict a user reads.
 //!
-//! Two estimates `m_a +- s_a` and `m_r +- s_r` (means with their standard errors):
+//! Two estimates `m_a ± s_a` and `m_r ± s_r` (means with their standard errors):
 //!
 //! - **Independent** (different runs: another `run.area_step`, another `topology.t1_length`):
 //!   `d = m_a - m_r`, `s_d = sqrt(s_a^2 + s_r^2)`.
@@ -92,15 +92,15 @@ pub fn short(x: f64) -> String {
     }
 }
 
-/// The one-line verdict on a setting: `"<label>: drag within 0.05 +- 0.08 of <finest>"` when the
-/// difference is not resolved, `"... differs from ... by 0.3 +- 0.05 (6 sigma)"` when it is.
+/// The one-line verdict on a setting: `"<label>: drag within 0.05 ± 0.08 of <finest>"` when the
+/// difference is not resolved, `"... differs from ... by 0.3 ± 0.05 (6 sigma)"` when it is.
 pub fn verdict_of(label: &str, quantity: &str, reference: &str, d: &Difference) -> String {
     if d.resolved() {
         let sigmas = if d.error > 0.0 { format!(" ({:.0} sigma)", d.value.abs() / d.error) } else { String::new() };
-        format!("{label}: {quantity} differs from {reference} by {} +- {}{sigmas}", short(d.value), short(d.error))
+        format!("{label}: {quantity} differs from {reference} by {} ± {}{sigmas}", short(d.value), short(d.error))
     } else {
         format!(
-            "{label}: {quantity} within {} +- {} of {reference} (no bias resolved)",
+            "{label}: {quantity} within {} ± {} of {reference} (no bias resolved)",
             short(d.value.abs()),
             short(d.error)
         )

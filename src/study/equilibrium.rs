@@ -68,6 +68,8 @@ pub struct EvolverRow {
     pub energy_error: Option<f64>,
     /// Relaxation chunks (`g 25` and `hessian_seek`) Evolver used.
     pub chunks: Option<usize>,
+    /// Whether Evolver reached its convergence criterion before [`MAX_CHUNKS`].
+    pub converged: Option<bool>,
     pub error: Option<String>,
 }
 
@@ -99,14 +101,17 @@ pub struct Equilibrium {
     pub extrapolation: Option<Extrapolation>,
 }
 
+/// Most relaxation chunks Evolver is given.
+pub const MAX_CHUNKS: usize = 200;
+
 /// The Evolver script: conjugate gradient chunks with a Hessian line search each, to a relative
-/// energy change below 1e-13 per chunk (at most 200 chunks), then the report.
+/// energy change below 1e-13 per chunk (at most [`MAX_CHUNKS`]), then the report.
 pub fn evolver_script() -> String {
     let mut s = String::from("U\n");
-    s.push_str(
-        "ffrelax := { olde := 1e30; itn := 0; while (abs(olde - total_energy) > 1e-13*total_energy and itn < 200) \
-         do { olde := total_energy; g 25; hessian_seek; itn += 1 }; printf \"@@ITER %d\\n\", itn }\n",
-    );
+    s.push_str(&format!(
+        "ffrelax := {{ olde := 1e30; itn := 0; while (abs(olde - total_energy) > 1e-13*total_energy and itn < \
+         {MAX_CHUNKS}) do {{ olde := total_energy; g 25; hessian_seek; itn += 1 }}; printf \"@@ITER %d\\n\", itn }}\n"
+    ));
     s.push_str("ffrelax\n");
     s.push_str(evolver::REPORT_COMMANDS);
     s.push('\n');
@@ -253,6 +258,7 @@ fn evolver_row(
         energy: None,
         energy_error: None,
         chunks: None,
+        converged: None,
         error: None,
     };
     let datafile = match relax::evolver_datafile(source, foam, k) {
@@ -313,6 +319,7 @@ mod tests {
             energy,
             energy_error: None,
             chunks: None,
+            converged: None,
             error: energy.is_none().then(|| "failed".to_string()),
         }
     }
@@ -345,6 +352,6 @@ mod tests {
     fn the_script_uses_the_hessian_line_search_and_reports() {
         let s = evolver_script();
         assert!(s.contains("hessian_seek") && s.contains("g 25") && s.contains("@@ITER"), "{s}");
-        assert!(s.contains("@@ENERGY"));
+        assert!(s.contains("@@ENERGY") && s.contains("itn < 200) do { olde"), "{s}");
     }
 }

@@ -201,7 +201,12 @@ pub fn markdown(report: &StudyReport, plots: &[PathBuf], plot_note: Option<&str>
                 r.start_energy.map_or("-".into(), |x| format!("{x:.12e}")),
                 r.energy.map_or("-".into(), |x| format!("{x:.12e}")),
                 sci(r.energy_error),
-                r.error.as_deref().map_or(String::new(), |e| format!("failed: {}", cell(e)))
+                match (&r.error, r.converged) {
+                    (Some(e), _) => format!("failed: {}", cell(e)),
+                    (None, Some(false)) =>
+                        format!("stopped at {} chunks, short of 1e-13 per chunk", super::equilibrium::MAX_CHUNKS),
+                    _ => String::new(),
+                }
             );
         }
         s.push('\n');
