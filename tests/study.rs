@@ -270,3 +270,30 @@ fn quick_study_physics_has_every_knob_with_references_and_verdicts() {
     let one = foams[0]["quantities"][0]["mean"].as_f64().unwrap();
     assert_eq!(Some(one), area[1]["quantities"][0]["mean"].as_f64(), "one foam is the scene's run");
 }
+
+/// Run `foamflow ARGS` and expect a clean failure before any study runs: exit 1, `error: ...`
+/// on stderr, nothing on stdout, no panic. Returns stderr.
+fn study_fails(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_foamflow")).args(args).output().expect("cannot run foamflow");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(out.stdout.is_empty() && stderr.starts_with("error: ") && !stderr.contains("panicked"), "{stderr}");
+    assert!(!stderr.contains("study: part"), "the study ran: {stderr}");
+    stderr
+}
+
+#[test]
+fn existing_files_and_bad_scenes_are_refused_before_the_study_runs() {
+    let dir = fresh_dir("study-existing");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("study.md"), "an earlier study\n").unwrap();
+    let scene = small_flow();
+    let e = study_fails(&["study", scene.to_str().unwrap(), "--quick", "-o", dir.to_str().unwrap()]);
+    assert!(e.contains("study.md` exists; use --force to overwrite it"), "{e}");
+    assert_eq!(std::fs::read_to_string(dir.join("study.md")).unwrap(), "an earlier study\n");
+    assert!(!dir.join("study.json").exists());
+    let missing = dir.join("missing.toml");
+    let e = study_fails(&["study", missing.to_str().unwrap(), "--quick", "-o", dir.join("new").to_str().unwrap()]);
+    assert!(e.contains("cannot read scene file") && e.contains("missing.toml"), "{e}");
+    assert!(!dir.join("new").exists());
+}
