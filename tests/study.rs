@@ -59,6 +59,7 @@ fn quick_study_writes_every_file_and_its_json() {
         "### run.area_step",
         "### topology.t1_length",
         "### foams",
+        "### foam.bubbles",
         "### averaging",
         "| 1e-10 |",
     ] {
@@ -231,7 +232,7 @@ fn quick_study_physics_has_every_knob_with_references_and_verdicts() {
     let (_, v) = quick();
     let knobs = v["physics"]["knobs"].as_array().unwrap();
     let keys: Vec<&str> = knobs.iter().map(|k| k["key"].as_str().unwrap()).collect();
-    assert_eq!(keys, ["run.area_step", "topology.t1_length", "foams", "averaging"]);
+    assert_eq!(keys, ["run.area_step", "topology.t1_length", "foams", "foam.bubbles", "averaging"]);
     for k in knobs {
         let settings = k["settings"].as_array().unwrap();
         assert!(settings.iter().all(|s| s["error"].is_null()), "{k}");
@@ -269,6 +270,19 @@ fn quick_study_physics_has_every_knob_with_references_and_verdicts() {
     assert_eq!(foams.iter().map(|s| s["foams"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 2, 4]);
     let one = foams[0]["quantities"][0]["mean"].as_f64().unwrap();
     assert_eq!(Some(one), area[1]["quantities"][0]["mean"].as_f64(), "one foam is the scene's run");
+    // The bubble count: 50, 100, 200 bubbles of the scene's size (the channel scaled by sqrt 2
+    // per step; its area per bubble kept to round-off), the most bubbles the reference.
+    let bubbles = knobs[3]["settings"].as_array().unwrap();
+    assert_eq!(bubbles.iter().map(|s| s["value"].as_f64().unwrap()).collect::<Vec<_>>(), [50.0, 100.0, 200.0]);
+    assert_eq!(bubbles[2]["reference"], true);
+    let wide = bubbles[2]["overrides"].as_array().unwrap();
+    let value = |key: &str| -> f64 {
+        let o = wide.iter().map(|o| o.as_str().unwrap()).find(|o| o.starts_with(key)).unwrap();
+        o.split(" = ").nth(1).unwrap().parse().unwrap()
+    };
+    let area_per_bubble = value("channel.length") * value("channel.width") / 200.0;
+    assert!((area_per_bubble / (0.4 * 0.3 / 100.0) - 1.0).abs() < 1e-12, "{wide:?}");
+    assert!((value("run.area_step") / (5e-4 * 2f64.sqrt()) - 1.0).abs() < 1e-12, "{wide:?}");
 }
 
 /// Run `foamflow ARGS` and expect a clean failure before any study runs: exit 1, `error: ...`

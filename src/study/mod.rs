@@ -4,7 +4,8 @@
 //! 1. [`equilibrium`]: the equilibrium of the scene's foam at a ladder of solver tolerances, and
 //!    Evolver's at 1, 2, 4, 8 segments per film: wall time against energy error.
 //! 2. [`physics`]: the mean forces and T1 rate of the scene's flow for ladders of `run.area_step`,
-//!    `topology.t1_length`, the number of foams and the averaging length: wall time against the
+//!    `topology.t1_length`, the number of foams, the bubble count at the same bubble size and the
+//!    averaging length: wall time against the
 //!    difference from the finest setting, with its propagated error ([`bias`]).
 //!
 //! [`files`] writes `study.json`, `study.csv`, `study.md` and the work-precision diagrams. A
@@ -106,6 +107,7 @@ impl Plan {
                 Knob::AreaStep(vec![2.0, 1.0, 0.5]),
                 Knob::T1Length(vec![2.0, 1.0, 0.5]),
                 Knob::Foams(vec![1, 2, 4]),
+                Knob::Bubbles(vec![0.5, 1.0, 2.0]),
                 Knob::Averaging(vec![0.25, 0.5, 1.0]),
             ],
         }
@@ -121,6 +123,7 @@ impl Plan {
                 Knob::AreaStep(vec![4.0, 2.0, 1.0, 0.5]),
                 Knob::T1Length(vec![4.0, 2.0, 1.0, 0.5]),
                 Knob::Foams(vec![1, 2, 4]),
+                Knob::Bubbles(vec![0.5, 1.0, 2.0]),
                 Knob::Averaging(vec![0.125, 0.25, 0.5, 1.0]),
             ],
         }

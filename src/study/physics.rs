@@ -14,6 +14,12 @@
 //! - `topology.t1_length`: reference the smallest `l_c`. Independent runs.
 //! - foams (`foam.seed`): the scene's seed and the next ones; the mean over `N` foams. Reference:
 //!   the most foams. Nested (the first foams are part of the reference).
+//! - `foam.bubbles` (the finite size of the channel): the bubble count times each factor, the
+//!   channel's length and width (and the obstacle's centre, if the scene sets it) scaled by the
+//!   square root of the count's ratio, so that the bubbles keep their size and the obstacle its
+//!   size in bubble diameters (`obstacle.area_ratio` is in bubble areas); `run.area_step` scaled
+//!   with the width, so that each iteration moves the foam as far. Reference: the most bubbles.
+//!   Independent runs.
 //! - averaging length: the scene's run averaged over the first fraction of its iterations after
 //!   the transient; the time is the preparation plus the iterations used. Reference: the whole
 //!   run. Nested.
@@ -39,6 +45,8 @@ pub enum Knob {
     Foams(Vec<usize>),
     /// Fractions of the scene's averaged iterations.
     Averaging(Vec<f64>),
+    /// Multiples of the scene's bubble count, at the same bubble size.
+    Bubbles(Vec<f64>),
 }
 
 impl Knob {
@@ -49,7 +57,14 @@ impl Knob {
             Knob::T1Length(_) => "topology.t1_length",
             Knob::Foams(_) => "foams",
             Knob::Averaging(_) => "averaging",
+            Knob::Bubbles(_) => "foam.bubbles",
         }
+    }
+
+    /// Whether a larger value is the finer setting (more foams, a longer average, a wider
+    /// channel); else a smaller one is (`dA`, `l_c`).
+    fn larger_is_finer(&self) -> bool {
+        !matches!(self, Knob::AreaStep(_) | Knob::T1Length(_))
     }
 
     /// Whether the reference holds the data of the other settings ([`Relation::Nested`]).
@@ -298,6 +313,27 @@ pub fn run(
                     measured.push(foams_setting(&mut runs, row, &seeds, seed)?);
                 }
             }
+            Knob::Bubbles(factors) => {
+                for &f in factors {
+                    let n = (scene.foam.bubbles as f64 * f).round().max(2.0) as i64;
+                    let scale = (n as f64 / scene.foam.bubbles as f64).sqrt();
+                    let mut overrides: Vec<(&str, Value)> = Vec::new();
+                    if n as usize != scene.foam.bubbles {
+                        overrides.extend([
+                            ("foam.bubbles", Value::Integer(n)),
+                            ("channel.length", Value::Float(scene.channel.length * scale)),
+                            ("channel.width", Value::Float(scene.channel.width * scale)),
+                            ("run.area_step", Value::Float(base_run.area_step * scale)),
+                        ]);
+                        if let Some([x, y]) = scene.obstacle.as_ref().and_then(|o| o.centre) {
+                            let centre = vec![Value::Float(x * scale), Value::Float(y * scale)];
+                            overrides.push(("obstacle.centre", Value::Array(centre)));
+                        }
+                    }
+                    let row = setting(n as f64, format!("{n} bubbles"), overrides.is_empty(), describe(&overrides));
+                    measured.push(from_run(row, runs.get(&overrides)?));
+                }
+            }
             Knob::Averaging(fractions) => {
                 let base = runs.get(&[])?;
                 for &f in fractions {
@@ -377,10 +413,7 @@ fn averaging_setting(base: &RunResult, mut row: SettingRow, f: f64) -> Measured 
 fn finish(knob: &Knob, mut measured: Vec<Measured>) -> KnobResult {
     // The reference: the smallest dA or l_c, the most foams, the longest average, of the
     // settings that have results.
-    let order = |m: &Measured| match knob {
-        Knob::AreaStep(_) | Knob::T1Length(_) => -m.row.value,
-        Knob::Foams(_) | Knob::Averaging(_) => m.row.value,
-    };
+    let order = |m: &Measured| if knob.larger_is_finer() { m.row.value } else { -m.row.value };
     let reference = (0..measured.len())
         .filter(|&i| measured[i].row.error.is_none())
         .max_by(|&a, &b| order(&measured[a]).total_cmp(&order(&measured[b])));
@@ -425,7 +458,7 @@ fn verdict(knob: &Knob, settings: &[SettingRow], reference: Option<usize>) -> St
     };
     let finest = &settings[r];
     let default = settings.iter().position(|s| s.default);
-    let coarse = |s: &&SettingRow| if knob.nested() { -s.value } else { s.value };
+    let coarse = |s: &&SettingRow| if knob.larger_is_finer() { -s.value } else { s.value };
     // The setting judged: the scene's, or the coarsest that is not the reference.
     let probe = match default {
         Some(d) if d != r && settings[d].error.is_none() => Some(&settings[d]),
