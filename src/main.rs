@@ -136,8 +136,8 @@ enum Command {
     Sweep(SweepArgs),
     /// Error against run time (docs/accuracy.md): the scene's equilibrium at a ladder of solver
     /// tolerances beside the Surface Evolver's at 1, 2, 4, 8 segments per film, then the mean
-    /// forces for ladders of run.area_step, topology.t1_length, the number of foams and the
-    /// averaging length; writes DIR/study.json, study.csv, study.md and the work-precision
+    /// forces for ladders of run.area_step, topology.t1_length, the number of foams, the bubble
+    /// count and the averaging length; writes DIR/study.json, study.csv, study.md and the work-precision
     /// diagrams equilibrium.png and physics.png.
     Study {
         /// Scene file (TOML); the embedded `scenes/circle.toml` when absent.
