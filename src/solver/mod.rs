@@ -189,6 +189,11 @@ const PRECONDITIONED_RENEW: usize = 4;
 /// `Newton::rescue`); each retry shifts ten times more.
 const RESCUE_SHIFT_START: f64 = 1e-2;
 const RESCUE_SHIFT_LIMIT: f64 = 1e4;
+/// A step cut below this is short; so many short steps in a row crawl, and are rescued as a
+/// failed search is (a settling foam's steps are cut for a few steps at most, while films shrink
+/// to their T1s).
+const SHORT_STEP: f64 = 1e-2;
+const CRAWL_STEPS: usize = 16;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 /// Accuracy of a Newton step's solve relative to the residual it removes (see
@@ -410,6 +415,8 @@ struct TopologySteps {
     /// The least shift of the next factorisation: nonzero while a step is solved again after
     /// its line search failed (see `Newton::rescue`).
     rescue_shift: f64,
+    /// Accepted steps in a row cut below [`SHORT_STEP`].
+    short_steps: usize,
 }
 
 /// How a line search ended.
@@ -510,6 +517,7 @@ impl Newton<'_> {
             best_ratio: f64::INFINITY,
             stale_full_steps: 0,
             rescue_shift: 0.0,
+            short_steps: 0,
         };
         let mut alpha_last = 0.0;
         self.ws.ev.forget_push_constant_if_changed(self.net, self.push.as_ref().map(|c| &c.offsets[..]));
@@ -730,9 +738,9 @@ impl Newton<'_> {
         Ok(chord)
     }
 
-    /// After a line search that found no acceptable step and nothing to change: whether to solve
-    /// the step again with the primal block shifted (ten times more each time, within
-    /// [`RESCUE_SHIFT_LIMIT`]). The foam is then at a fold, where its equilibrium branch ends (a
+    /// After a line search that found no acceptable step and nothing to change, or after
+    /// [`CRAWL_STEPS`] short steps in a row: whether to solve the steps with the primal block
+    /// shifted (ten times more each time, within [`RESCUE_SHIFT_LIMIT`]). The foam is then at a fold, where its equilibrium branch ends (a
     /// contact change at a corner of the obstacle can leave it there): the KKT matrix is nearly
     /// singular, and the Newton step is the solve's round-off along the soft mode, along which
     /// the merit rises however short the step. A shifted step (Levenberg-Marquardt) descends
@@ -749,7 +757,7 @@ impl Newton<'_> {
         t.at_trial = false;
         t.fresh_factor = false;
         let steps = self.steps;
-        self.trace.line(steps, || format!("solving the step again with a shift of at least {least:.3e}"));
+        self.trace.line(steps, || format!("rescue: the next steps shifted by at least {least:.3e}"));
         true
     }
 
@@ -759,7 +767,14 @@ impl Newton<'_> {
     /// tenfold (within [`RESCUE_SHIFT_LIMIT`]), others keep it: the least shift that gives a
     /// minimum's inertia still leaves the soft mode nearly singular, and its steps crawl at 1e-6.
     fn adapt_rescue(&mut self, t: &mut TopologySteps, alpha: f64) {
+        t.short_steps = if alpha < SHORT_STEP { t.short_steps + 1 } else { 0 };
         if t.rescue_shift == 0.0 {
+            // Steps that crawl along a soft mode: the fold again, with a search that still
+            // finds its slivers of steps.
+            if t.short_steps >= CRAWL_STEPS && self.rescue(t) {
+                t.at_trial = true;
+                t.short_steps = 0;
+            }
             return;
         }
         let scale = self.ws.kkt.kkt.as_ref().map_or(0.0, KktPattern::primal_diagonal_scale);
@@ -768,7 +783,7 @@ impl Newton<'_> {
             if t.rescue_shift < 1e-4 * RESCUE_SHIFT_START * scale {
                 t.rescue_shift = 0.0;
             }
-        } else if alpha < 1e-2 {
+        } else if alpha < SHORT_STEP {
             t.rescue_shift = (10.0 * t.rescue_shift).min(RESCUE_SHIFT_LIMIT * scale);
         }
     }
