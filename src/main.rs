@@ -173,6 +173,14 @@ enum Command {
         /// Print the results as one JSON object.
         #[arg(long)]
         json: bool,
+        /// Instead: prepare the paper's flow (embedded circle scene) scaled to N bubbles (channel
+        /// and obstacle centre scaled by sqrt(N / 725)), run --iterations of it unrecorded, and
+        /// print the preparation time, the time per iteration and the peak memory.
+        #[arg(long, value_name = "N", conflicts_with_all = ["sizes", "repeats"])]
+        scale: Option<usize>,
+        /// Iterations of the --scale flow.
+        #[arg(long, value_name = "K", default_value_t = 20, requires = "scale")]
+        iterations: usize,
     },
 }
 
@@ -428,6 +436,15 @@ fn run_study(
     eprintln!("wrote {}", names.join(", "));
     print_report(json, &report, |out| out.write_all(written.markdown.as_bytes()))?;
     Ok(ExitCode::SUCCESS)
+}
+
+fn bench_scale(bubbles: usize, iterations: usize, json: bool) -> Result<()> {
+    let report = run::bench::scale(bubbles, iterations, &mut |r| {
+        if !json {
+            eprintln!("iteration {}: {:.3} s, {} Newton steps", r.iteration, r.seconds, r.newton_steps);
+        }
+    })?;
+    print_report(json, &report, |out| report.write_text(out))
 }
 
 fn bench(sizes: &[usize], repeats: usize, json: bool) -> Result<()> {
@@ -861,7 +878,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::ExportEvolver { scene, output, segments, force } => {
             done(export_evolver(scene, output, segments, force))
         }
-        Command::Bench { sizes, repeats, json } => done(bench(&sizes, repeats, json)),
+        Command::Bench { scale: Some(n), iterations, json, .. } => done(bench_scale(n, iterations, json)),
+        Command::Bench { sizes, repeats, json, .. } => done(bench(&sizes, repeats, json)),
         Command::Study { scene, quick, iterations, json, output, force } => {
             run_study(scene, quick, iterations, json, output, force)
         }

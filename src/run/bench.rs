@@ -3,7 +3,9 @@
 use super::relax::relax_scene;
 use super::report::BenchReport;
 use super::{Embedded, RunError, load_scene};
+use crate::flow::{Flow, FlowSpec, IterationRecord};
 use crate::generate;
+use crate::geometry::domain::YBoundary;
 use crate::solver::timing::{self, StepTimes};
 
 /// Measure the default relaxation `repeats` times and one Newton step for each number of
@@ -47,4 +49,117 @@ pub fn bench(
         steps,
         repeats: relaxations,
     })
+}
+
+/// What `foamflow bench --scale` measured: the paper's flow scaled to `bubbles` bubbles.
+#[derive(serde::Serialize, Debug)]
+pub struct ScaleReport {
+    pub bubbles: usize,
+    /// Channel length and width (the paper's 1 by 0.8 scaled by sqrt(bubbles / 725), so the
+    /// bubble area stays 0.8 / 725).
+    pub length: f64,
+    pub width: f64,
+    /// Foam generation, relaxation and obstacle growth, seconds.
+    pub prepare_seconds: f64,
+    /// Wall seconds of each iteration, in order.
+    pub iteration_seconds: Vec<f64>,
+    /// Newton steps of each iteration.
+    pub newton_steps: Vec<usize>,
+    /// Topological changes in all the iterations.
+    pub t1s: usize,
+    /// Peak resident memory of the process (VmHWM in /proc/self/status), KiB; absent where the
+    /// file is not there.
+    pub peak_rss_kib: Option<u64>,
+}
+
+impl ScaleReport {
+    /// The report as text.
+    pub fn write_text(&self, out: &mut impl std::io::Write) -> std::io::Result<()> {
+        writeln!(out, "bubbles:        {} (channel {:.4} by {:.4})", self.bubbles, self.length, self.width)?;
+        writeln!(out, "preparation:    {:.2} s (foam, relaxation, obstacle growth)", self.prepare_seconds)?;
+        let steps: usize = self.newton_steps.iter().sum();
+        writeln!(
+            out,
+            "iterations:     {} in {:.2} s, median {:.3} s, {} Newton steps, {} T1s",
+            self.iteration_seconds.len(),
+            self.iteration_seconds.iter().sum::<f64>(),
+            self.median_iteration_seconds(),
+            steps,
+            self.t1s
+        )?;
+        match self.peak_rss_kib {
+            Some(k) => writeln!(out, "peak memory:    {:.1} MiB (VmHWM)", k as f64 / 1024.0),
+            None => writeln!(out, "peak memory:    unknown (no /proc/self/status)"),
+        }
+    }
+
+    /// The median iteration time, seconds (0 without iterations).
+    pub fn median_iteration_seconds(&self) -> f64 {
+        let mut t = self.iteration_seconds.clone();
+        t.sort_by(f64::total_cmp);
+        t.get(t.len() / 2).copied().unwrap_or(0.0)
+    }
+}
+
+/// The embedded circle scene (the paper's flow) scaled to `bubbles` bubbles: channel and obstacle
+/// centre scaled by sqrt(bubbles / 725), bubble area, area ratio and everything else kept
+/// (10,000 bubbles: the channel 3.714 by 2.971 of issue 17).
+pub fn scale_spec(bubbles: usize) -> Result<FlowSpec, RunError> {
+    if bubbles < 2 {
+        return Err(RunError::TooFewBubbles(bubbles));
+    }
+    let source = load_scene(None, Embedded::Flow)?;
+    let mut spec = source.scene.flow_spec();
+    let s = (bubbles as f64 / spec.foam.bubbles as f64).sqrt();
+    spec.foam.bubbles = bubbles;
+    spec.foam.domain.lx *= s;
+    match &mut spec.foam.domain.y {
+        YBoundary::Walls { width: h } | YBoundary::Periodic { ly: h } => *h *= s,
+    }
+    if let Some(o) = spec.obstacle.as_mut() {
+        o.centre *= s;
+    }
+    Ok(spec)
+}
+
+/// Prepare the scaled flow of [`scale_spec`] and run `iterations` iterations of it, unrecorded;
+/// `on_iteration` sees each iteration's record as it comes.
+pub fn scale(
+    bubbles: usize,
+    iterations: usize,
+    on_iteration: &mut dyn FnMut(&IterationRecord),
+) -> Result<ScaleReport, RunError> {
+    let mut spec = scale_spec(bubbles)?;
+    spec.iterations = iterations;
+    spec.transient = 0;
+    let start = std::time::Instant::now();
+    let mut flow = Flow::prepare(&spec)?;
+    let prepare_seconds = start.elapsed().as_secs_f64();
+    let mut report = ScaleReport {
+        bubbles,
+        length: spec.foam.domain.lx,
+        width: spec.foam.domain.height(),
+        prepare_seconds,
+        iteration_seconds: Vec::with_capacity(iterations),
+        newton_steps: Vec::with_capacity(iterations),
+        t1s: 0,
+        peak_rss_kib: None,
+    };
+    for _ in 0..iterations {
+        let start = std::time::Instant::now();
+        let r = flow.step()?;
+        report.iteration_seconds.push(start.elapsed().as_secs_f64());
+        report.newton_steps.push(r.newton_steps);
+        report.t1s += r.topology.total();
+        on_iteration(&r);
+    }
+    report.peak_rss_kib = peak_rss_kib();
+    Ok(report)
+}
+
+/// The process's peak resident memory (VmHWM in /proc/self/status), KiB.
+pub fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }

@@ -162,7 +162,13 @@ pub const ROUNDOFF_MARGIN: f64 = 10.0;
 /// their tolerances) after which a relaxation stops as stagnated: Newton's full steps converge
 /// quadratically, so so many without progress mean the residuals are the round-off of the
 /// evaluation, which more steps cannot remove.
-const STAGNATION_STEPS: usize = 8;
+pub const STAGNATION_STEPS: usize = 8;
+/// How far above its tolerance a stuck area residual is accepted as the floor after
+/// [`STAGNATION_STEPS`] stale steps: the floor of [`area_floor`] is that of the coordinates, but
+/// the solve's own round-off on large foams (10,000 bubbles and up) has been seen 40 times above
+/// it (8.1e-12 against 2.0e-13, forces at 2.4e-13), which a relative area error of 1e-11 leaves
+/// far below any physical effect (the drag's statistical error is 1e-3 relative).
+pub const STAGNATION_MARGIN: f64 = 100.0;
 /// Changes among the same bubbles by one relaxation's passes after which its passes make them no
 /// more: an element changed back and forth so often flips at the T1 length (a contact with a thin
 /// obstacle, say) instead of settling, and is left shorter than the T1 length until the next
@@ -194,6 +200,37 @@ pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 /// Accuracy of a Newton step's solve relative to the residual it removes (see
 /// [`KktPattern::solve_increment`]).
 const INCREMENT_ACCURACY: f64 = 1e-10;
+
+/// What a relaxation whose residuals have stopped improving for `stale` Newton steps in a row
+/// in the round-off band comes to (see `Newton::progress`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Fewer than [`STAGNATION_STEPS`] stale steps: step on.
+    Continue,
+    /// Converged at the round-off floor: the forces meet their tolerance and the area residual,
+    /// stuck, is within [`STAGNATION_MARGIN`] times its tolerance.
+    AtFloor,
+    /// The residuals are stuck above what the floor can explain: the stagnation error.
+    Stagnated,
+}
+
+/// The round-off floor rule. After [`STALE_STEPS`] evaluations without halving the area
+/// residual, one within [`ROUNDOFF_MARGIN`] times the area tolerance (with the forces met)
+/// is accepted at once (`Newton::converged`). After [`STAGNATION_STEPS`] Newton steps in a row in
+/// the round-off band (force below 1e-3, relative area below 1e-6) that do not halve the
+/// residual ratio (the larger of force and area over their tolerances), with the forces met, an
+/// area residual within [`STAGNATION_MARGIN`] times its tolerance is accepted as the floor;
+/// otherwise (forces not met, or areas further off) the relaxation fails as stagnated. Either way
+/// a relaxation stuck at round-off ends within `STAGNATION_STEPS` steps of reaching it.
+pub fn stagnation_verdict(force: f64, area: f64, force_tolerance: f64, area_tolerance: f64, stale: usize) -> Verdict {
+    if stale < STAGNATION_STEPS {
+        Verdict::Continue
+    } else if force <= force_tolerance && area <= STAGNATION_MARGIN * area_tolerance {
+        Verdict::AtFloor
+    } else {
+        Verdict::Stagnated
+    }
+}
 
 /// The relative area accuracy that the coordinates can carry: an area computed from corners at
 /// distance X from the origin has round-off about eps * X * perimeter, i.e. relative
@@ -404,9 +441,9 @@ struct TopologySteps {
     /// state (no KKT entries): the next step starts from it, and only a factorisation needs more.
     at_trial: bool,
     /// The smallest residual ratio (largest of force and area over their tolerances) after a
-    /// step, and the full steps in a row since it last halved.
+    /// step, and the steps in a row in the round-off band since it last halved.
     best_ratio: f64,
-    stale_full_steps: usize,
+    stale_steps: usize,
     /// The least shift of the next factorisation: nonzero while a step is solved again after
     /// its line search failed (see `Newton::rescue`).
     rescue_shift: f64,
@@ -508,10 +545,9 @@ impl Newton<'_> {
             shift: 0.0,
             at_trial: false,
             best_ratio: f64::INFINITY,
-            stale_full_steps: 0,
+            stale_steps: 0,
             rescue_shift: 0.0,
         };
-        let mut alpha_last = 0.0;
         self.ws.ev.forget_push_constant_if_changed(self.net, self.push.as_ref().map(|c| &c.offsets[..]));
         loop {
             if !t.at_trial {
@@ -525,8 +561,9 @@ impl Newton<'_> {
             if self.converged(r) {
                 return Ok(Some(self.report(r)));
             }
-            if t.at_trial {
-                self.progress(&mut t, r, alpha_last)?;
+            if t.at_trial && self.progress(&mut t, r)? {
+                self.at_floor = true;
+                return Ok(Some(self.report(r)));
             }
             if self.steps >= self.max_steps {
                 return Err(SolverError::NoConvergence {
@@ -574,7 +611,6 @@ impl Newton<'_> {
             t.at_trial = true;
             let alpha = search.alpha;
             self.adapt_rescue(&mut t, alpha);
-            alpha_last = alpha;
             if let Some(line) = &search.base_trace {
                 let kind = if chord { " (chord)" } else { "" };
                 let (force_residual, area_residual, shift) = (r.force, r.area, t.shift);
@@ -627,35 +663,33 @@ impl Newton<'_> {
         r.force <= self.opts.force_tolerance && (within || self.at_floor)
     }
 
-    /// Count the Newton steps in a row near a minimum (full steps, unshifted Hessian, residuals
-    /// below those of chord steps) that do not halve the topology's best residuals so far (`r`,
-    /// after the step of length `alpha`): the stagnation error once they reach
-    /// [`STAGNATION_STEPS`].
-    fn progress(&mut self, t: &mut TopologySteps, r: Residuals, alpha: f64) -> Result<(), SolverError> {
+    /// Count the Newton steps in a row in the round-off band (residuals below those of chord
+    /// steps) that do not halve the topology's best residual ratio so far (`r`, after the step), full
+    /// or not: near a minimum a damped or shifted step that gains nothing is
+    /// the line search fighting round-off, as much as a full one. At [`STAGNATION_STEPS`] the
+    /// relaxation ends (see [`stagnation_verdict`]): converged at its floor (`Ok(true)`) or the
+    /// stagnation error.
+    fn progress(&mut self, t: &mut TopologySteps, r: Residuals) -> Result<bool, SolverError> {
         let ratio = (r.force / self.opts.force_tolerance).max(r.area / self.area_tolerance);
-        let near = alpha == 1.0 && t.shift == 0.0 && r.force < CHORD_FORCE && r.area < CHORD_AREA;
-        if !near {
+        let band = r.force < CHORD_FORCE && r.area < CHORD_AREA;
+        if !band || ratio < 0.5 * t.best_ratio {
             t.best_ratio = t.best_ratio.min(ratio);
-            t.stale_full_steps = 0;
-            return Ok(());
+            t.stale_steps = 0;
+            return Ok(false);
         }
-        if ratio < 0.5 * t.best_ratio {
-            t.best_ratio = ratio;
-            t.stale_full_steps = 0;
-            return Ok(());
+        t.stale_steps += 1;
+        match stagnation_verdict(r.force, r.area, self.opts.force_tolerance, self.area_tolerance, t.stale_steps) {
+            Verdict::Continue => Ok(false),
+            Verdict::AtFloor => Ok(true),
+            Verdict::Stagnated => Err(SolverError::Stagnated {
+                step: self.steps,
+                stale: t.stale_steps,
+                force_residual: r.force,
+                area_residual: r.area,
+                force_tolerance: self.opts.force_tolerance,
+                area_tolerance: self.area_tolerance,
+            }),
         }
-        t.stale_full_steps += 1;
-        if t.stale_full_steps < STAGNATION_STEPS {
-            return Ok(());
-        }
-        Err(SolverError::Stagnated {
-            step: self.steps,
-            stale: t.stale_full_steps,
-            force_residual: r.force,
-            area_residual: r.area,
-            force_tolerance: self.opts.force_tolerance,
-            area_tolerance: self.area_tolerance,
-        })
     }
 
     /// The report of a converged relaxation (the network wrapped into the cell).

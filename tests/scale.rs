@@ -1,0 +1,100 @@
+//! Issue 17's scale path at small size: the round-off floor rule of the solver (a relaxation
+//! stuck at round-off ends within a bounded number of Newton steps, converged at its floor or
+//! with the stagnation error) at 725 and 2,000 bubbles, and `foamflow bench --scale` at 2,000.
+//! The 10,000-bubble figures are a benchmark (docs/benchmarks.md), not a test.
+
+use foamflow::generate::{AreaDistribution, FoamSpec, voronoi_foam};
+use foamflow::geometry::domain::Domain;
+use foamflow::solver::{
+    STAGNATION_MARGIN, STAGNATION_STEPS, SolverError, SolverOptions, Verdict, relax, stagnation_verdict,
+};
+
+/// The paper's channel (1 by 0.8, 725 bubbles) scaled to `bubbles` at the paper's bubble area.
+fn paper_sized(bubbles: usize) -> FoamSpec {
+    let s = (bubbles as f64 / 725.0).sqrt();
+    FoamSpec {
+        domain: Domain::walls(s, 0.8 * s),
+        bubbles,
+        seed: 1,
+        lloyd_steps: 2,
+        areas: AreaDistribution::Monodisperse,
+        gamma: 1.0,
+    }
+}
+
+/// The rule, case by case: step on below `STAGNATION_STEPS` stale steps; then the floor if the
+/// forces are met and the areas within `STAGNATION_MARGIN` of their tolerance (the issue's
+/// 10,000-bubble case: force 2.4e-13, area 8.1e-12 against the tolerance 2.0e-13 of its
+/// `area_floor`), the stagnation error otherwise.
+#[test]
+fn the_round_off_floor_rule() {
+    let (ft, at) = (1e-10, 2.0e-13);
+    assert_eq!(STAGNATION_STEPS, 8);
+    assert_eq!(stagnation_verdict(2.4e-13, 8.1e-12, ft, at, STAGNATION_STEPS - 1), Verdict::Continue);
+    assert_eq!(stagnation_verdict(2.4e-13, 8.1e-12, ft, at, STAGNATION_STEPS), Verdict::AtFloor);
+    assert_eq!(stagnation_verdict(1e-10, 100.0 * at, ft, at, STAGNATION_STEPS), Verdict::AtFloor);
+    assert_eq!(stagnation_verdict(2.4e-13, 100.0 * at * 1.01, ft, at, STAGNATION_STEPS), Verdict::Stagnated);
+    assert_eq!(stagnation_verdict(1.1e-10, 1e-14, ft, at, STAGNATION_STEPS), Verdict::Stagnated);
+    assert_eq!(stagnation_verdict(2.4e-13, 8.1e-12, ft, at, 500), Verdict::AtFloor);
+}
+
+/// A relaxation at default tolerances converges well within its step limit, and one that asks
+/// for forces below round-off (1e-20) says so with the stagnation error within a bounded number
+/// of steps (100, against the limit of 500; measured: about 20 at 725), stuck at a converged
+/// foam's round-off (forces below 1e-11, areas below 100 times the floor of `area_floor`).
+fn floor_rule_at(bubbles: usize) {
+    let spec = paper_sized(bubbles);
+    let mut net = voronoi_foam(&spec).unwrap();
+    let r = relax(&mut net, &SolverOptions::default()).unwrap_or_else(|e| panic!("{bubbles} bubbles: {e}"));
+    let floor = SolverOptions::default().area_tolerance.max(foamflow::solver::area_floor(&net));
+    eprintln!(
+        "{bubbles} bubbles: {} Newton steps, force {:.1e}, area {:.1e} (at floor: {})",
+        r.newton_steps, r.force_residual, r.area_residual, r.area_at_floor
+    );
+    assert!(r.newton_steps < 250, "{bubbles} bubbles: {} Newton steps", r.newton_steps);
+    assert!(r.area_residual <= STAGNATION_MARGIN * floor, "{:e} vs floor {floor:e}", r.area_residual);
+
+    let opts = SolverOptions { force_tolerance: 1e-20, ..SolverOptions::default() };
+    let before = r.newton_steps;
+    match relax(&mut net, &opts) {
+        Err(SolverError::Stagnated { step, stale, force_residual, area_residual, .. }) => {
+            eprintln!("{bubbles} bubbles: stagnated at step {step} ({stale} stale), force {force_residual:.1e}");
+            assert!(step < 100, "{bubbles} bubbles: stagnation found only at Newton step {step} (relaxed in {before})");
+            assert!(force_residual < 1e-11, "{force_residual:e}");
+            assert!(area_residual <= STAGNATION_MARGIN * floor, "{area_residual:e} vs floor {floor:e}");
+        }
+        other => panic!("{bubbles} bubbles: expected the stagnation error, got {:?}", other.map(|r| r.newton_steps)),
+    }
+}
+
+#[test]
+fn the_floor_rule_at_725_bubbles() {
+    floor_rule_at(725);
+}
+
+#[test]
+fn the_floor_rule_at_2000_bubbles() {
+    floor_rule_at(2000);
+}
+
+/// `foamflow bench --scale 2000` for a few iterations: the scaled channel prepares (foam,
+/// relaxation, obstacle growth) and flows, each iteration within a bounded number of Newton
+/// steps (50: the paper's run takes at most 33), and the peak memory is read.
+#[test]
+fn the_scale_benchmark_runs_at_2000_bubbles() {
+    let mut seen = 0;
+    let r = foamflow::run::bench::scale(2000, 4, &mut |_| seen += 1).unwrap();
+    assert_eq!(seen, 4);
+    assert_eq!(r.iteration_seconds.len(), 4);
+    let s = (2000.0f64 / 725.0).sqrt();
+    assert!((r.length - s).abs() < 1e-12 && (r.width - 0.8 * s).abs() < 1e-12, "{} by {}", r.length, r.width);
+    assert!(r.newton_steps.iter().all(|&n| (1..50).contains(&n)), "{:?}", r.newton_steps);
+    assert!(r.prepare_seconds > 0.0);
+    if std::path::Path::new("/proc/self/status").exists() {
+        assert!(r.peak_rss_kib.is_some_and(|k| k > 0), "{:?}", r.peak_rss_kib);
+    }
+    let mut text = Vec::new();
+    r.write_text(&mut text).unwrap();
+    let text = String::from_utf8(text).unwrap();
+    assert!(text.contains("preparation:") && text.contains("peak memory:"), "{text}");
+}
