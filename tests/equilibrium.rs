@@ -642,7 +642,7 @@ fn bundled_scenes_relax() {
 }
 
 /// A tolerance below the round-off of the evaluation cannot be met: the relaxation stops as
-/// stagnated once its full Newton steps stop halving the residuals, a few steps after reaching
+/// stagnated once its Newton steps stop halving the residuals, a few steps after reaching
 /// the floor, not at its step limit, and with the floor it reached.
 #[test]
 fn an_unreachable_tolerance_stops_as_stagnated_near_its_floor() {

@@ -111,7 +111,7 @@ pub enum SolverError {
     FilmMustVanish { step: usize, film: FilmId, bubbles: [crate::network::BubbleId; 2], position: Vec2, length: f64 },
     #[error(
         "the residuals stopped improving at force {force_residual:.3e} and area {area_residual:.3e} \
-         (tolerances {force_tolerance:.1e} and {area_tolerance:.1e}) over {stale} full Newton steps in a row \
+         (tolerances {force_tolerance:.1e} and {area_tolerance:.1e}) over {stale} Newton steps in a row \
          (Newton step {step}): the round-off floor of this foam lies above the tolerances (raise \
          solver.force_tolerance or solver.area_tolerance)"
     )]
