@@ -97,4 +97,6 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
     r.write_text(&mut text).unwrap();
     let text = String::from_utf8(text).unwrap();
     assert!(text.contains("preparation:") && text.contains("peak memory:"), "{text}");
+    let e = foamflow::run::bench::scale(1, 1, &mut |_| {}).unwrap_err();
+    assert_eq!(e.to_string(), "--scale: 1 bubbles is too few (need at least 2)");
 }

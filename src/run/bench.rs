@@ -106,7 +106,7 @@ impl ScaleReport {
 /// (10,000 bubbles: the channel 3.714 by 2.971 of issue 17).
 pub fn scale_spec(bubbles: usize) -> Result<FlowSpec, RunError> {
     if bubbles < 2 {
-        return Err(RunError::TooFewBubbles(bubbles));
+        return Err(RunError::ScaleTooFewBubbles(bubbles));
     }
     let source = load_scene(None, Embedded::Flow)?;
     let mut spec = source.scene.flow_spec();

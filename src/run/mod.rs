@@ -103,6 +103,8 @@ pub enum RunError {
     Records(String),
     #[error("--sizes: {0} bubbles is too few (need at least 2)")]
     TooFewBubbles(usize),
+    #[error("--scale: {0} bubbles is too few (need at least 2)")]
+    ScaleTooFewBubbles(usize),
     #[error("cannot generate {bubbles} bubbles")]
     BenchGenerate {
         bubbles: usize,
