@@ -6,6 +6,7 @@
 //! spread of the force, not the uncertainty of its mean.
 use crate::flow::IterationRecord;
 pub use foamstats::Stat;
+pub use foamstats::stationarity::{self, Stationarity};
 use serde::Serialize;
 
 /// Why a summary cannot be made.
@@ -96,6 +97,11 @@ pub struct Summary {
     pub newton_steps: Stat,
     /// Wall-clock seconds per iteration.
     pub seconds: Stat,
+    /// Whether the drag (the energy without obstacle) still drifts over the averaged iterations:
+    /// the test of `foamreplay stats` (`foamstats::stationarity`); absent with fewer than 20.
+    pub stationarity: Option<Stationarity>,
+    /// Set when the run is not steady or too short to tell, in the words of `foamreplay stats`.
+    pub stationarity_warning: Option<String>,
 }
 
 /// Every number of `record` is finite, or the first that is not, named.
@@ -203,6 +209,14 @@ impl Summary {
             });
             t
         });
+        let (tested, series): (&str, Vec<f64>) = match &forces {
+            Some(_) => ("drag", kept.iter().filter_map(|r| r.forces.map(|f| f.drag)).collect()),
+            None => ("energy", kept.iter().map(|r| r.energy).collect()),
+        };
+        // The records are consecutive iterations (numbered from 1), so the blocks' middles are
+        // iterations, as in `foamreplay stats`.
+        let stationarity = stationarity::test(tested, kept[0].iteration as u32, &series);
+        let stationarity_warning = stationarity::warning(tested, stationarity.as_ref(), kept.len());
         let summary = Summary {
             iterations: records.len(),
             transient,
@@ -220,6 +234,8 @@ impl Summary {
             },
             newton_steps: stat(&|r| r.newton_steps as f64),
             seconds: stat(&|r| r.seconds),
+            stationarity,
+            stationarity_warning,
         };
         // Finite inputs can still overflow in a sum of squares; report that rather than print it.
         if let Some((quantity, _)) = summary.stats().into_iter().find(|(_, s)| !s.is_finite()) {

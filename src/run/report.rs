@@ -213,6 +213,10 @@ impl RunReport {
             s.averaged,
             s.transient
         )?;
+        writeln!(out, "stationarity: {}", crate::statistics::stationarity::describe(s.stationarity.as_ref()))?;
+        if let Some(w) = &s.stationarity_warning {
+            writeln!(out, "warning:     {w}")?;
+        }
         let t = &s.topology;
         writeln!(
             out,
@@ -380,14 +384,18 @@ mod tests {
     }
 
     fn report(with_obstacle: bool) -> RunReport {
-        let records: Vec<IterationRecord> = (1..=40).map(|i| record(i, with_obstacle)).collect();
-        let summary = Summary::of(&records, 10).unwrap();
+        report_of((1..=40).map(|i| record(i, with_obstacle)).collect(), 10)
+    }
+
+    fn report_of(records: Vec<IterationRecord>, transient: usize) -> RunReport {
+        let with_obstacle = records[0].forces.is_some();
+        let summary = Summary::of(&records, transient).unwrap();
         RunReport {
             error_budget: ErrorBudget::of(&records, Some(&summary)),
             scene: "scenes/x.toml".into(),
             obstacle: with_obstacle.then_some("circle"),
-            iterations_requested: 40,
-            iterations_done: 40,
+            iterations_requested: records.len(),
+            iterations_done: records.len(),
             transient_requested: 10,
             prepare_seconds: 0.5,
             wall_seconds: 2.1,
@@ -449,6 +457,59 @@ mod tests {
         let v = serde_json::to_value(report(false)).unwrap();
         assert!(v["error_budget"]["max_momentum_residual"].is_null() && v["error_budget"]["drag_stderr"].is_null());
         assert!(ErrorBudget::of(&[], None).is_none());
+    }
+
+    /// 300 iterations after a transient of 100, the drag a correlated saw-tooth (period 7) plus
+    /// `ramp` per iteration.
+    fn drifting(ramp: f64) -> RunReport {
+        let records = (1..=400)
+            .map(|i| {
+                let mut r = record(i, true);
+                let f = r.forces.as_mut().unwrap();
+                f.drag = 2.0 + 0.1 * (i % 7) as f64 + ramp * i as f64;
+                r
+            })
+            .collect();
+        report_of(records, 100)
+    }
+
+    #[test]
+    fn the_report_warns_when_the_drag_still_drifts() {
+        let text = |r: &RunReport| {
+            let mut out = Vec::new();
+            r.write_text(&mut out).unwrap();
+            String::from_utf8(out).unwrap()
+        };
+        // Steady: no warning, the verdict in the text, the test in the JSON.
+        let steady = drifting(0.0);
+        let t = text(&steady);
+        assert!(t.contains("stationarity: drag drifts by ") && t.contains("(10 blocks of 30): steady"), "{t}");
+        assert!(!t.contains("warning:"), "{t}");
+        let v = serde_json::to_value(&steady).unwrap();
+        assert_eq!(v["summary"]["stationarity"]["steady"], true);
+        assert_eq!(v["summary"]["stationarity"]["block_iterations"], 30);
+        assert!(v["summary"]["stationarity_warning"].is_null());
+        // 1e-3 per iteration: 0.27 between the first and last block's middles (iterations 115.5
+        // and 385.5), within 0.02 (the saw-tooth's own block-mean differences, by hand).
+        let rising = drifting(1e-3);
+        let t = text(&rising);
+        assert!(
+            t.contains("NOT steady") && t.contains("warning:     the drag still drifts after the transient: 0.2"),
+            "{t}"
+        );
+        let v = serde_json::to_value(&rising).unwrap();
+        let st = &v["summary"]["stationarity"];
+        assert_eq!(st["steady"], false);
+        assert!((st["drift"].as_f64().unwrap() - 0.27).abs() < 0.02, "{st}");
+        assert!(v["summary"]["stationarity_warning"].as_str().unwrap().contains("still drifts"));
+        // Too short to test: 12 averaged iterations.
+        let short = report_of((1..=20).map(|i| record(i, true)).collect(), 8);
+        let t = text(&short);
+        assert!(t.contains("stationarity: not tested") && t.contains("only 12 iterations averaged"), "{t}");
+        // The same test as foamreplay's: the same numbers from the same series.
+        let drag: Vec<f64> = (101..=400).map(|i| 2.0 + 0.1 * (i % 7) as f64 + 1e-3 * i as f64).collect();
+        let direct = crate::statistics::stationarity::test("drag", 101, &drag).unwrap();
+        assert_eq!(rising.summary.as_ref().unwrap().stationarity.as_ref(), Some(&direct));
     }
 
     #[test]

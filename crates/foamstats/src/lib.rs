@@ -14,6 +14,8 @@
 use serde::Serialize;
 
 pub mod ensemble;
+pub mod number;
+pub mod stationarity;
 pub use ensemble::Ensemble;
 
 /// Fewest blocks a blocking level may have: with fewer, the estimate's own relative error

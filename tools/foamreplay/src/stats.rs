@@ -410,19 +410,7 @@ impl Report {
             ("drag", forces_kept.iter().map(|f| f.drag).collect())
         };
         let stationarity = kept_its.first().and_then(|&a| stationarity::test(tested, a, &values));
-        let warning = match &stationarity {
-            Some(st) if !st.steady => Some(format!(
-                "the {tested} still drifts after the transient: {} +- {} over the averaged iterations ({:.1} standard errors; a longer run or transient is needed)",
-                crate::number::plain(st.drift, 3),
-                crate::number::plain(st.drift_stderr, 2),
-                (st.slope / st.slope_stderr).abs()
-            )),
-            None if len >= 2 => Some(format!(
-                "only {len} iterations averaged: too few to test whether the run is steady (at least {} needed)",
-                2 * stationarity::BLOCKS
-            )),
-            _ => None,
-        };
+        let warning = stationarity::warning(tested, stationarity.as_ref(), len);
         let report = Report {
             file: file.to_string(),
             scene: run.scene_name.clone(),
@@ -571,27 +559,7 @@ impl Report {
         if let Some(n) = &self.note {
             let _ = writeln!(out, "note: {n}");
         }
-        match &self.stationarity {
-            Some(st) => {
-                let _ = writeln!(
-                    out,
-                    "stationarity: {} drifts by {} +- {} over the averaged iterations ({} blocks of {}): {}",
-                    st.quantity,
-                    plain(st.drift, 3),
-                    plain(st.drift_stderr, 2),
-                    st.blocks,
-                    st.block_iterations,
-                    if st.steady { "steady" } else { "NOT steady" }
-                );
-            }
-            None => {
-                let _ = writeln!(
-                    out,
-                    "stationarity: not tested (fewer than {} averaged iterations)",
-                    2 * crate::stationarity::BLOCKS
-                );
-            }
-        }
+        let _ = writeln!(out, "stationarity: {}", stationarity::describe(self.stationarity.as_ref()));
         if let Some(w) = &self.warning {
             let _ = writeln!(out, "warning: {w}");
         }

@@ -7,6 +7,9 @@
 //! independent. A slope beyond three standard errors (about a 2 % false alarm for a steady run,
 //! Student's t with 8 degrees of freedom) means the quantity still drifts: the run is too short,
 //! or its transient is.
+//!
+//! One implementation for `foamflow run`'s summary and `foamreplay stats`, so that the two give
+//! the same verdict, in the same words ([`warning`]), on the same series.
 
 use serde::Serialize;
 
@@ -66,9 +69,71 @@ pub fn test(quantity: &str, first: u32, values: &[f64]) -> Option<Stationarity> 
     })
 }
 
+/// The warning for a run whose `quantity` was tested (`test` the result) over `averaged`
+/// iterations: the drift with its error when it is not steady, "too few" when there were too
+/// few iterations to test (but at least 2, so that there was something to average), else none.
+pub fn warning(quantity: &str, test: Option<&Stationarity>, averaged: usize) -> Option<String> {
+    match test {
+        Some(st) if !st.steady => Some(format!(
+            "the {quantity} still drifts after the transient: {} +- {} over the averaged iterations ({:.1} standard errors; a longer run or transient is needed)",
+            crate::number::plain(st.drift, 3),
+            crate::number::plain(st.drift_stderr, 2),
+            (st.slope / st.slope_stderr).abs()
+        )),
+        None if averaged >= 2 => Some(format!(
+            "only {averaged} iterations averaged: too few to test whether the run is steady (at least {} needed)",
+            2 * BLOCKS
+        )),
+        _ => None,
+    }
+}
+
+/// One line for a text report: the drift, its error, the blocks and the verdict.
+pub fn describe(test: Option<&Stationarity>) -> String {
+    match test {
+        Some(st) => format!(
+            "{} drifts by {} +- {} over the averaged iterations ({} blocks of {}): {}",
+            st.quantity,
+            crate::number::plain(st.drift, 3),
+            crate::number::plain(st.drift_stderr, 2),
+            st.blocks,
+            st.block_iterations,
+            if st.steady { "steady" } else { "NOT steady" }
+        ),
+        None => format!("not tested (fewer than {} averaged iterations)", 2 * BLOCKS),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A saw-tooth of period 7 (correlated, like loading then an avalanche) plus `ramp` per
+    /// iteration, 300 values from iteration 101.
+    fn sawtooth(ramp: f64) -> Vec<f64> {
+        (0..300).map(|i| 2.0 + 0.1 * (i % 7) as f64 + ramp * i as f64).collect()
+    }
+
+    #[test]
+    fn a_drifting_series_warns_and_a_stationary_one_does_not() {
+        let steady = test("drag", 101, &sawtooth(0.0)).unwrap();
+        assert!(steady.steady, "{steady:?}");
+        assert_eq!(warning("drag", Some(&steady), 300), None);
+        assert!(describe(Some(&steady)).ends_with("(10 blocks of 30): steady"), "{}", describe(Some(&steady)));
+        // 1e-3 per iteration: 0.27 over the 270 iterations between the first and last block's
+        // middles, plus the saw-tooth's own trend (its block means differ by at most 0.1 * 6 / 30
+        // = 0.02, a bound by hand).
+        let rising = test("drag", 101, &sawtooth(1e-3)).unwrap();
+        assert!(!rising.steady && (rising.drift - 0.27).abs() < 0.02, "{rising:?}");
+        let w = warning("drag", Some(&rising), 300).unwrap();
+        assert!(w.starts_with("the drag still drifts after the transient: 0.27"), "{w}");
+        assert!(describe(Some(&rising)).ends_with("NOT steady"));
+        // Too short: 19 values make blocks of one.
+        assert_eq!(test("drag", 1, &sawtooth(0.0)[..19]), None);
+        let w = warning("drag", None, 19).unwrap();
+        assert!(w.contains("only 19 iterations averaged") && w.contains("at least 20"), "{w}");
+        assert_eq!(warning("drag", None, 1), None);
+    }
 
     #[test]
     fn a_ramp_drifts_and_alternating_noise_does_not() {
