@@ -115,6 +115,17 @@ fn stats_equal_the_simulators_own_summary() {
     ));
     // The residual reached is the solver's tolerance or better.
     assert!(r["solver"]["force_residual"]["worst"].as_f64().unwrap() < 1e-6);
+    // One stationarity test (crates/foamstats) on the same drag: the same verdict and numbers
+    // (to 1e-12 relative: the recorded drag is the simulator's, bit for bit) and the same warning.
+    let (a, b) = (&r["stationarity"], &sim["stationarity"]);
+    assert!(a.is_object(), "no stationarity in foamreplay stats: {r}");
+    for k in ["quantity", "blocks", "block_iterations", "steady"] {
+        assert_eq!(a[k], b[k], "stationarity.{k}");
+    }
+    for k in ["slope", "slope_stderr", "drift", "drift_stderr"] {
+        assert!(close(a[k].as_f64().unwrap(), b[k].as_f64().unwrap(), 1e-12), "stationarity.{k}: {a} vs {b}");
+    }
+    assert_eq!(r["warning"], sim["stationarity_warning"]);
 }
 
 #[test]
