@@ -196,10 +196,11 @@ const PRECONDITIONED_RENEW: usize = 4;
 const RESCUE_SHIFT_START: f64 = 1e-2;
 const RESCUE_SHIFT_LIMIT: f64 = 1e4;
 /// A step cut below this is short; so many short steps in a row crawl, and are rescued as a
-/// failed search is (a settling foam's steps are cut for a few steps at most, while films shrink
-/// to their T1s).
+/// failed search is. A settling foam can cut its steps for a stretch while films shrink to their
+/// T1s (the jittered brick foam of tests/evolver_crosscheck.rs does, and a rescue after 16 such
+/// steps kept it from converging); the crawls at a fold last hundreds of steps.
 const SHORT_STEP: f64 = 1e-2;
-const CRAWL_STEPS: usize = 16;
+const CRAWL_STEPS: usize = 50;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 /// Accuracy of a Newton step's solve relative to the residual it removes (see
