@@ -201,6 +201,10 @@ const RESCUE_SHIFT_LIMIT: f64 = 1e4;
 /// steps kept it from converging); the crawls at a fold last hundreds of steps.
 const SHORT_STEP: f64 = 1e-2;
 const CRAWL_STEPS: usize = 50;
+/// Rescues of one relaxation. The folds at the obstacle's corners take two to four; a relaxation
+/// that needs more is left to fail as before, and the run's own retries (smaller pushes, a
+/// pinch-off) take over rather than the relaxation spending its Newton steps in rescues.
+const RESCUE_BUDGET: usize = 8;
 /// Refinement sweeps after each KKT solve.
 pub(crate) const REFINEMENT_SWEEPS: usize = 2;
 /// Accuracy of a Newton step's solve relative to the residual it removes (see
@@ -464,6 +468,10 @@ struct LineSearch {
     slope: f64,
     /// What blocked it and can change topology instead.
     blockers: Blockers,
+    /// Whether its shortest trial was refused as unsafe (a film or vertex entering the
+    /// obstacle, a film inverting), not for its merit: the run's pinch-off answers that, not a
+    /// rescue.
+    blocked: bool,
     /// The trace's energy and worst area error before the step.
     base_trace: Option<String>,
 }
@@ -499,6 +507,7 @@ fn newton(
         // Forced T1s (films the Newton step wants to invert) are bounded, so that no pair of
         // films can swap back and forth for ever.
         forced_budget: 16 + net.films.len() / 4,
+        rescue_budget: RESCUE_BUDGET,
         net,
         opts,
         p,
@@ -538,6 +547,8 @@ struct Newton<'a> {
     /// forced ones), in order.
     pass_sets: Vec<Vec<u64>>,
     forced_budget: usize,
+    /// Rescues left to this relaxation (see `Newton::rescue`).
+    rescue_budget: usize,
 }
 
 impl Newton<'_> {
@@ -606,7 +617,7 @@ impl Newton<'_> {
                 {
                     return Err(e);
                 }
-                if self.rescue(&mut t) {
+                if !search.blocked && self.rescue(&mut t) {
                     continue;
                 }
                 return Err(SolverError::LineSearch {
@@ -785,9 +796,10 @@ impl Newton<'_> {
     fn rescue(&mut self, t: &mut TopologySteps) -> bool {
         let scale = self.ws.kkt.kkt.as_ref().map_or(0.0, KktPattern::primal_diagonal_scale);
         let least = (10.0 * t.shift).max(RESCUE_SHIFT_START * scale);
-        if !(least <= RESCUE_SHIFT_LIMIT * scale) {
+        if !(least <= RESCUE_SHIFT_LIMIT * scale) || self.rescue_budget == 0 {
             return false;
         }
+        self.rescue_budget -= 1;
         t.rescue_shift = least;
         t.at_trial = false;
         t.fresh_factor = false;
@@ -980,9 +992,12 @@ impl Newton<'_> {
         let mut blockers = Blockers::default();
         let short_film = INVERSION_T1_FACTOR * self.opts.t1_length;
         let base_trace = self.trace.capture(|| trace_line(net, ev, self.moment_scale));
+        // Whether the last trial refused was refused as unsafe (not for its merit).
+        let mut unsafe_last;
         let accepted = loop {
             dofs.apply(net, base, dz, alpha);
             if !step_is_safe(net, base, short_film, &mut blockers.films) {
+                unsafe_last = true;
                 alpha *= 0.5;
                 if alpha < 1e-12 {
                     break false;
@@ -994,7 +1009,8 @@ impl Newton<'_> {
             dofs.refresh(net);
             ev.evaluate_gradient_with_push(net, dofs, p, push_target);
             let areas_positive = ev.area_error.iter().zip(&net.bubbles).all(|(e, b)| e + b.target_area > 0.0);
-            if areas_positive && contacts_are_safe(net, base, short_film, &mut blockers) {
+            unsafe_last = !(areas_positive && contacts_are_safe(net, base, short_film, &mut blockers));
+            if !unsafe_last {
                 let violation = constraint_violation(dofs, &ev.area_error) + ev.push_error.abs();
                 let merit = ev.energy + merit_weight * violation;
                 if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
@@ -1007,7 +1023,7 @@ impl Newton<'_> {
             }
         };
         self.ws.counters.line_search.pause();
-        LineSearch { accepted, alpha, slope, blockers, base_trace }
+        LineSearch { accepted, alpha, slope, blockers, base_trace, blocked: unsafe_last }
     }
 
     /// The topological changes after an accepted step: whether any was made (which ends the
