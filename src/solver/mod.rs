@@ -568,6 +568,7 @@ impl Newton<'_> {
             rescue_shift: 0.0,
             short_steps: 0,
         };
+        let mut alpha_last = 0.0;
         self.ws.ev.forget_push_constant_if_changed(self.net, self.push.as_ref().map(|c| &c.offsets[..]));
         loop {
             if !t.at_trial {
@@ -581,7 +582,7 @@ impl Newton<'_> {
             if self.converged(r) {
                 return Ok(Some(self.report(r)));
             }
-            if t.at_trial && self.progress(&mut t, r)? {
+            if t.at_trial && self.progress(&mut t, r, alpha_last)? {
                 self.at_floor = true;
                 return Ok(Some(self.report(r)));
             }
@@ -630,6 +631,7 @@ impl Newton<'_> {
             }
             t.at_trial = true;
             let alpha = search.alpha;
+            alpha_last = alpha;
             self.adapt_rescue(&mut t, alpha);
             if let Some(line) = &search.base_trace {
                 let kind = if chord { " (chord)" } else { "" };
@@ -689,9 +691,12 @@ impl Newton<'_> {
     /// the line search fighting round-off, as much as a full one. At [`STAGNATION_STEPS`] the
     /// relaxation ends (see [`stagnation_verdict`]): converged at its floor (`Ok(true)`) or the
     /// stagnation error.
-    fn progress(&mut self, t: &mut TopologySteps, r: Residuals) -> Result<bool, SolverError> {
+    fn progress(&mut self, t: &mut TopologySteps, r: Residuals, alpha: f64) -> Result<bool, SolverError> {
         let ratio = (r.force / self.opts.force_tolerance).max(r.area / self.area_tolerance);
-        let band = r.force < CHORD_FORCE && r.area < CHORD_AREA;
+        // Only full, unshifted steps count: a step that the line search cut or a shift damped
+        // says nothing about round-off (an iteration of the rounded square at a_r = 5 on foam 1
+        // was stopped as stagnated at force 1.6e-4 when cut steps counted).
+        let band = alpha == 1.0 && t.shift == 0.0 && r.force < CHORD_FORCE && r.area < CHORD_AREA;
         if !band || ratio < 0.5 * t.best_ratio {
             t.best_ratio = t.best_ratio.min(ratio);
             t.stale_steps = 0;
