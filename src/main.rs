@@ -159,6 +159,14 @@ enum Command {
         /// Overwrite the study files in the folder if they exist.
         #[arg(long)]
         force: bool,
+        /// Run nothing: write part 2's runs as one sweep file, DIR/physics.toml, to run with
+        /// `foamflow sweep` (with --jobs, or on a Slurm cluster with --slurm).
+        #[arg(long, conflicts_with_all = ["from_sweep", "json"])]
+        plan: bool,
+        /// Take part 2's runs from the recordings of the sweep that --plan wrote (its runs'
+        /// folder is beside it: DIR/physics for DIR/physics.toml); part 1 runs here.
+        #[arg(long, value_name = "DIR/physics.toml")]
+        from_sweep: Option<PathBuf>,
     },
     /// Measure speed: the default scene's relaxation from its Voronoi state, and one Newton step
     /// by stage for channels of the paper's bubble size with the given numbers of bubbles.
@@ -399,35 +407,58 @@ fn export_evolver(scene_path: Option<PathBuf>, output: Option<PathBuf>, segments
     Ok(())
 }
 
-/// `foamflow study`: the ladders, the files, the report.
-fn run_study(
-    scene_path: Option<PathBuf>,
+/// How `foamflow study` runs: its flags other than the scene and the folder.
+struct StudyHow {
     quick: bool,
     iterations: Option<u64>,
     json: bool,
-    output: Option<PathBuf>,
     force: bool,
-) -> Result<ExitCode> {
+    plan: bool,
+    from_sweep: Option<PathBuf>,
+}
+
+/// `foamflow study`: the ladders, the files, the report (or, with `--plan`, part 2's sweep file).
+fn run_study(scene_path: Option<PathBuf>, output: Option<PathBuf>, how: StudyHow) -> Result<ExitCode> {
+    let StudyHow { quick, iterations, json, force, plan: plan_only, from_sweep } = how;
     let dir = output.unwrap_or_else(|| {
         let stem = scene_path.as_deref().and_then(Path::file_stem).map(|s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("study-{}", stem.as_deref().unwrap_or(Embedded::Flow.stem())))
     });
-    // Refuse before the (long) study; checked again when each file is put in place.
-    study::files::refuse_existing(&dir, force)?;
     let mut source = run::load_scene(scene_path.as_deref(), Embedded::Flow)?;
     if let Some(n) = iterations {
         source = study::with_iterations(&source, usize::try_from(n).context("--iterations is too large")?)?;
     }
     let plan = if quick { study::Plan::quick() } else { study::Plan::full() };
-    let stop = Stop::install().context("cannot install the signal handlers")?;
-    let report = match study::study(&source, &plan, quick, &stop, &mut |line| eprintln!("study: {line}")) {
-        Ok(r) => r,
-        Err(study::StudyError::Interrupted(sig)) => {
-            eprintln!("foamflow: {}", study::StudyError::Interrupted(sig));
-            return Ok(ExitCode::from((128 + sig) as u8));
+    if plan_only {
+        // The command that reads the sweep back: this one, with --from-sweep for --plan.
+        let mut again = vec!["foamflow study".to_string()];
+        again.extend(scene_path.iter().map(|p| p.display().to_string()));
+        again.extend(quick.then(|| "--quick".to_string()));
+        again.extend(iterations.map(|n| format!("--iterations {n}")));
+        let planned = study::sweep::write_plan(&source, &plan, &dir, &again.join(" "), force)?;
+        eprintln!(
+            "wrote {}: part 2's {} runs as one sweep; run it, then read it back:",
+            planned.file.display(),
+            planned.runs
+        );
+        for c in &planned.commands {
+            eprintln!("  {c}");
         }
-        Err(e) => return Err(e.into()),
-    };
+        return Ok(ExitCode::SUCCESS);
+    }
+    // Refuse before the (long) study; checked again when each file is put in place.
+    study::files::refuse_existing(&dir, force)?;
+    let stop = Stop::install().context("cannot install the signal handlers")?;
+    let report =
+        match study::study(&source, &plan, quick, from_sweep.as_deref(), &stop, &mut |line| eprintln!("study: {line}"))
+        {
+            Ok(r) => r,
+            Err(study::StudyError::Interrupted(sig)) => {
+                eprintln!("foamflow: {}", study::StudyError::Interrupted(sig));
+                return Ok(ExitCode::from((128 + sig) as u8));
+            }
+            Err(e) => return Err(e.into()),
+        };
     let written = study::files::write(&report, &dir, force)?;
     if let Some(note) = &written.plot_note {
         eprintln!("note: {note}");
@@ -880,8 +911,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         }
         Command::Bench { scale: Some(n), iterations, json, .. } => done(bench_scale(n, iterations, json)),
         Command::Bench { sizes, repeats, json, .. } => done(bench(&sizes, repeats, json)),
-        Command::Study { scene, quick, iterations, json, output, force } => {
-            run_study(scene, quick, iterations, json, output, force)
+        Command::Study { scene, quick, iterations, json, output, force, plan, from_sweep } => {
+            let how = StudyHow { quick, iterations, json, force, plan, from_sweep };
+            run_study(scene, output, how)
         }
         Command::Sweep(args) => sweep_command(args),
         Command::Schema => {

@@ -110,7 +110,7 @@ fn failing_settings_are_listed_and_the_files_are_complete() {
         knobs: vec![Knob::T1Length(vec![-1.0, 1.0])],
     };
     let mut lines = Vec::new();
-    let report = study::study(&source, &plan, true, &Stop::new(), &mut |l| lines.push(l)).unwrap();
+    let report = study::study(&source, &plan, true, None, &Stop::new(), &mut |l| lines.push(l)).unwrap();
     let t = &report.equilibrium.tolerances;
     assert!(t[0].error.is_none() && t[0].reference && t[0].energy_error == Some(0.0), "{:?}", t[0]);
     let e = t[1].error.as_deref().unwrap();
@@ -283,6 +283,63 @@ fn quick_study_physics_has_every_knob_with_references_and_verdicts() {
     let area_per_bubble = value("channel.length") * value("channel.width") / 200.0;
     assert!((area_per_bubble / (0.4 * 0.3 / 100.0) - 1.0).abs() < 1e-12, "{wide:?}");
     assert!((value("run.area_step") / (5e-4 * 2f64.sqrt()) - 1.0).abs() < 1e-12, "{wide:?}");
+}
+
+/// Part 2 as a sweep, as a user on a cluster runs it: `--plan` writes the sweep file, `foamflow
+/// sweep` runs it (here two at a time; `--slurm` runs the same tasks), and `--from-sweep` reads
+/// the runs back: every mean, standard error and difference equals the quick study's that ran
+/// its flows itself (exactly: the runs are deterministic). Before the sweep ran, each setting is
+/// a failed one that names the command; a sweep planned for another scene is refused.
+#[test]
+fn quick_study_from_its_planned_sweep_has_the_same_numbers() {
+    let (_, direct) = quick();
+    let dir = fresh_dir("study-planned");
+    let scene = small_flow();
+    let foamflow = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_foamflow")).args(args).output().unwrap();
+    let out = foamflow(&["study", scene.to_str().unwrap(), "--quick", "--plan", "-o", dir.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && out.stdout.is_empty(), "{stderr}");
+    let file = dir.join("physics.toml");
+    let runs = dir.join("physics");
+    assert!(stderr.contains("part 2's 10 runs as one sweep"), "{stderr}");
+    assert!(stderr.contains(&format!("foamflow sweep {} -o {}", file.display(), runs.display())), "{stderr}");
+
+    // Part 2 only (part 1 is the same as ever): the quick knobs without the tolerance ladder.
+    let source = load_scene(Some(&scene), Embedded::Flow).unwrap();
+    let plan = Plan { tolerances: vec![1e-4], segments: vec![], ..Plan::quick() };
+    let part2 = |source| study::study(source, &plan, true, Some(&file), &Stop::new(), &mut |_| {});
+    let pending = part2(&source).unwrap();
+    let settings = || pending.physics.as_ref().unwrap().knobs.iter().flat_map(|k| &k.settings);
+    assert_eq!(pending.failed_settings, settings().count());
+    for s in settings() {
+        let e = s.error.as_deref().unwrap();
+        assert!(e.contains("is pending") && e.contains("run `foamflow sweep"), "{e}");
+    }
+
+    let out = foamflow(&["sweep", file.to_str().unwrap(), "-o", runs.to_str().unwrap(), "--jobs", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report = part2(&source).unwrap();
+    assert_eq!(report.failed_settings, 0);
+    // Through JSON text as the quick study's stdout, so that both are parsed alike (serde_json's
+    // default parser may round the last bit).
+    let from_sweep: Value =
+        serde_json::from_str(&serde_json::to_string(report.physics.as_ref().unwrap()).unwrap()).unwrap();
+    let knobs = |v: &Value| v["knobs"].as_array().unwrap().clone();
+    let (ours, theirs) = (knobs(&from_sweep), knobs(&direct["physics"]));
+    assert_eq!(ours.len(), theirs.len());
+    let mut compared = 0;
+    for (a, b) in ours.iter().zip(&theirs) {
+        for (sa, sb) in a["settings"].as_array().unwrap().iter().zip(b["settings"].as_array().unwrap()) {
+            assert_eq!(sa["label"], sb["label"]);
+            assert_eq!(sa["quantities"], sb["quantities"], "{} {}", a["key"], sa["label"]);
+            compared += sa["quantities"].as_array().unwrap().len();
+        }
+    }
+    assert!(compared >= 5 * 3 * 5, "only {compared} quantities compared");
+
+    let other = study::with_iterations(&source, 24).unwrap();
+    let e = part2(&other).unwrap_err().to_string();
+    assert!(e.contains("cannot take part 2's runs from the sweep") && e.contains("base scene is not the scene"), "{e}");
 }
 
 /// Run `foamflow ARGS` and expect a clean failure before any study runs: exit 1, `error: ...`

@@ -302,116 +302,146 @@ fn num(x: Option<f64>) -> String {
 /// The CSV columns.
 pub const CSV_HEADER: &str = "part,knob,setting,value,default,reference,seconds,newton_steps,iterations,foams,quantity,mean,stderr,difference,difference_error,error";
 
+/// The columns of `study.csv` that describe one setting of a knob (all but the quantity's).
+struct SettingColumns {
+    part: &'static str,
+    knob: String,
+    setting: String,
+    value: String,
+    default: bool,
+    reference: bool,
+    seconds: Option<f64>,
+    newton_steps: Option<usize>,
+    iterations: Option<usize>,
+    foams: usize,
+    error: Option<String>,
+}
+
+/// The columns of one quantity of a setting.
+#[derive(Default)]
+struct QuantityColumns<'a> {
+    quantity: &'a str,
+    mean: Option<f64>,
+    stderr: Option<f64>,
+    difference: Option<f64>,
+    difference_error: Option<f64>,
+}
+
+/// One line of `study.csv`, in the order of [`CSV_HEADER`].
+fn csv_line(s: &SettingColumns, q: &QuantityColumns) -> String {
+    let count = |n: Option<usize>| n.map_or(String::new(), |n| n.to_string());
+    let cols = [
+        s.part.to_string(),
+        s.knob.clone(),
+        s.setting.clone(),
+        s.value.clone(),
+        s.default.to_string(),
+        s.reference.to_string(),
+        num(s.seconds),
+        count(s.newton_steps),
+        count(s.iterations),
+        s.foams.to_string(),
+        q.quantity.to_string(),
+        num(q.mean),
+        num(q.stderr),
+        num(q.difference),
+        num(q.difference_error),
+        s.error.clone().unwrap_or_default(),
+    ];
+    let line: Vec<String> = cols.iter().map(|c| field(c)).collect();
+    line.join(",") + "\n"
+}
+
 /// `study.csv`: a row per setting and quantity (part 1: the energy error and residuals as
 /// `mean`; part 2: the means, standard errors and differences); a failed setting is one row with
 /// its error.
 pub fn csv(report: &StudyReport) -> String {
     let mut s = String::from(CSV_HEADER);
     s.push('\n');
-    let mut row = |cols: [String; 16]| {
-        let line: Vec<String> = cols.iter().map(|c| field(c)).collect();
-        s.push_str(&line.join(","));
-        s.push('\n');
+    // A setting's rows: one per quantity, or one with its error.
+    let mut rows = |setting: SettingColumns, quantities: Vec<QuantityColumns>| {
+        if setting.error.is_some() || quantities.is_empty() {
+            s.push_str(&csv_line(&setting, &QuantityColumns::default()));
+        } else {
+            for q in &quantities {
+                s.push_str(&csv_line(&setting, q));
+            }
+        }
+    };
+    let measured = |pairs: &[(&'static str, Option<f64>)]| -> Vec<QuantityColumns<'static>> {
+        pairs.iter().map(|&(quantity, mean)| QuantityColumns { quantity, mean, ..Default::default() }).collect()
     };
     let e = &report.equilibrium;
     for r in &e.tolerances {
-        let base = |quantity: &str, value: Option<f64>| {
-            [
-                "equilibrium".into(),
-                "solver.force_tolerance".into(),
-                format!("{:.0e}", r.tolerance),
-                num(Some(r.tolerance)),
-                (r.tolerance == report.default_tolerance).to_string(),
-                r.reference.to_string(),
-                num(r.seconds),
-                r.newton_steps.map_or(String::new(), |n| n.to_string()),
-                String::new(),
-                "1".into(),
-                quantity.to_string(),
-                num(value),
-                String::new(),
-                String::new(),
-                String::new(),
-                r.error.clone().unwrap_or_default(),
-            ]
+        let setting = SettingColumns {
+            part: "equilibrium",
+            knob: "solver.force_tolerance".into(),
+            setting: format!("{:.0e}", r.tolerance),
+            value: num(Some(r.tolerance)),
+            default: r.tolerance == report.default_tolerance,
+            reference: r.reference,
+            seconds: r.seconds,
+            newton_steps: r.newton_steps,
+            iterations: None,
+            foams: 1,
+            error: r.error.clone(),
         };
-        if r.error.is_some() {
-            row(base("", None));
-            continue;
-        }
-        for (quantity, value) in [
-            ("energy", r.energy),
-            ("energy_error", r.energy_error),
-            ("force_residual", r.force_residual),
-            ("area_residual", r.area_residual),
-            ("angle", r.angle),
-            ("laplace", r.laplace),
-            ("area", r.area),
-        ] {
-            row(base(quantity, value));
-        }
+        rows(
+            setting,
+            measured(&[
+                ("energy", r.energy),
+                ("energy_error", r.energy_error),
+                ("force_residual", r.force_residual),
+                ("area_residual", r.area_residual),
+                ("angle", r.angle),
+                ("laplace", r.laplace),
+                ("area", r.area),
+            ]),
+        );
     }
     for r in &e.evolver {
-        let base = |quantity: &str, value: Option<f64>| {
-            [
-                "equilibrium".into(),
-                "evolver.segments".into(),
-                format!("K = {}", r.segments),
-                r.segments.to_string(),
-                String::new(),
-                "false".into(),
-                num(r.seconds),
-                String::new(),
-                r.chunks.map_or(String::new(), |n| n.to_string()),
-                "1".into(),
-                quantity.to_string(),
-                num(value),
-                String::new(),
-                String::new(),
-                String::new(),
-                r.error.clone().unwrap_or_default(),
-            ]
+        let setting = SettingColumns {
+            part: "equilibrium",
+            knob: "evolver.segments".into(),
+            setting: format!("K = {}", r.segments),
+            value: r.segments.to_string(),
+            default: false,
+            reference: false,
+            seconds: r.seconds,
+            newton_steps: None,
+            iterations: r.chunks,
+            foams: 1,
+            error: r.error.clone(),
         };
-        if r.error.is_some() {
-            row(base("", None));
-        } else {
-            row(base("energy", r.energy));
-            row(base("energy_error", r.energy_error));
-        }
+        rows(setting, measured(&[("energy", r.energy), ("energy_error", r.energy_error)]));
     }
     for k in report.physics.iter().flat_map(|p| &p.knobs) {
         for r in &k.settings {
-            let base = |quantity: &str| {
-                [
-                    "physics".into(),
-                    k.key.to_string(),
-                    r.label.clone(),
-                    num(Some(r.value)),
-                    r.default.to_string(),
-                    r.reference.to_string(),
-                    num(r.seconds),
-                    String::new(),
-                    r.iterations.map_or(String::new(), |n| n.to_string()),
-                    r.foams.to_string(),
-                    quantity.to_string(),
-                    String::new(),
-                    String::new(),
-                    String::new(),
-                    String::new(),
-                    r.error.clone().unwrap_or_default(),
-                ]
+            let setting = SettingColumns {
+                part: "physics",
+                knob: k.key.to_string(),
+                setting: r.label.clone(),
+                value: num(Some(r.value)),
+                default: r.default,
+                reference: r.reference,
+                seconds: r.seconds,
+                newton_steps: None,
+                iterations: r.iterations,
+                foams: r.foams,
+                error: r.error.clone(),
             };
-            if r.quantities.is_empty() {
-                row(base(""));
-            }
-            for q in &r.quantities {
-                let mut cols = base(q.name);
-                cols[11] = num(Some(q.mean));
-                cols[12] = num(Some(q.stderr));
-                cols[13] = num(q.difference.map(|d| d.value));
-                cols[14] = num(q.difference.map(|d| d.error));
-                row(cols);
-            }
+            let quantities = r
+                .quantities
+                .iter()
+                .map(|q| QuantityColumns {
+                    quantity: q.name,
+                    mean: Some(q.mean),
+                    stderr: Some(q.stderr),
+                    difference: q.difference.map(|d| d.value),
+                    difference_error: q.difference.map(|d| d.error),
+                })
+                .collect();
+            rows(setting, quantities);
         }
     }
     s

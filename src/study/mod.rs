@@ -14,13 +14,14 @@ pub mod bias;
 pub mod equilibrium;
 pub mod files;
 pub mod physics;
+pub mod sweep;
 
 use crate::output::OutputError;
 use crate::run::{SceneSource, Stop};
 use crate::scene::{Scene, SceneError};
 use physics::Knob;
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use toml::Value;
 
@@ -44,6 +45,10 @@ pub enum StudyError {
     },
     #[error("--iterations {iterations}: the scene's run.transient {transient} scaled to it leaves nothing to average")]
     Iterations { iterations: usize, transient: usize },
+    #[error("cannot take part 2's runs from the sweep `{}`: {why}", file.display())]
+    Sweep { file: PathBuf, why: String },
+    #[error("the scene `{0}` has no [obstacle]: part 2 has no runs to plan")]
+    NothingToPlan(String),
 }
 
 fn signal(sig: &i32) -> &'static str {
@@ -156,15 +161,18 @@ pub struct StudyReport {
     pub seconds: Seconds,
 }
 
-/// Run the study of `source` with the ladders of `plan`; `quick` only names the ladder in the
-/// report. `progress` hears a line per setting; `stop` ends it early (an error).
+/// Run the study of `source` with the ladders of `plan`, part 2's runs made here or, with
+/// `from_sweep`, read from the sweep that [`plan_sweep`] wrote; `quick` only names the ladder in
+/// the report. `progress` hears a line per setting; `stop` ends it early (an error).
 pub fn study(
     source: &SceneSource,
     plan: &Plan,
     quick: bool,
+    from_sweep: Option<&Path>,
     stop: &Stop,
     progress: &mut dyn FnMut(String),
 ) -> Result<StudyReport, StudyError> {
+    let runs = from_sweep.map(|file| sweep::SweepRuns::open(file, source)).transpose()?;
     let start = Instant::now();
     let equilibrium =
         equilibrium::run(source, &plan.tolerances, &plan.segments, plan.evolver_timeout, stop, &mut *progress)?;
@@ -172,7 +180,12 @@ pub fn study(
     let (physics, physics_note) = if source.scene.obstacle.is_none() {
         (None, Some("the scene has no [obstacle]: no forces to study (part 2 left out)".to_string()))
     } else {
-        (Some(physics::run(source, &plan.knobs, stop, &mut *progress)?), None)
+        let origin = runs.as_ref().map_or(physics::Origin::Here, physics::Origin::Sweep);
+        let (physics, listed) = physics::run(source, &plan.knobs, origin, stop, &mut *progress)?;
+        if let Some(runs) = &runs {
+            runs.check_count(listed.len())?;
+        }
+        (Some(physics), None)
     };
     let total = start.elapsed().as_secs_f64();
     let failed_settings = equilibrium.tolerances.iter().filter(|r| r.error.is_some()).count()

@@ -135,19 +135,40 @@ pub struct Physics {
 }
 
 /// A finished run of the flow: its summary or why it has none.
-struct RunResult {
-    seconds: f64,
-    prepare_seconds: f64,
-    summary: Result<Summary, String>,
-    records: Vec<IterationRecord>,
-    transient: usize,
+pub(super) struct RunResult {
+    pub seconds: f64,
+    pub prepare_seconds: f64,
+    pub summary: Result<Summary, String>,
+    pub records: Vec<IterationRecord>,
+    pub transient: usize,
+}
+
+impl RunResult {
+    pub fn failed(error: String) -> RunResult {
+        RunResult { seconds: 0.0, prepare_seconds: 0.0, summary: Err(error), records: Vec::new(), transient: 0 }
+    }
+}
+
+/// Where the runs of part 2 come from.
+#[derive(Clone, Copy)]
+pub enum Origin<'a> {
+    /// Each made here, one after the other.
+    Here,
+    /// None made: each is only listed (the settings are left without results), for
+    /// [`super::sweep::write_plan`].
+    Listed,
+    /// Read from the recordings of the sweep that `foamflow study --plan` wrote.
+    Sweep(&'a super::sweep::SweepRuns),
 }
 
 /// The runs of a study, each made once.
 struct Runs<'a> {
     source: &'a SceneSource,
+    origin: Origin<'a>,
     stop: &'a Stop,
     done: HashMap<String, RunResult>,
+    /// Each distinct run's scene, in the order first asked for (the sweep's cases).
+    listed: Vec<SceneSource>,
     progress: &'a mut dyn FnMut(String),
 }
 
@@ -158,9 +179,10 @@ impl Runs<'_> {
         if !self.done.contains_key(&id) {
             let result = self.make(overrides)?;
             let shown = if id.is_empty() { "the scene as it is".to_string() } else { id.clone() };
-            match &result.summary {
-                Ok(_) => (self.progress)(format!("part 2: run with {shown}: {:.1} s", result.seconds)),
-                Err(e) => (self.progress)(format!("part 2: run with {shown}: failed: {e}")),
+            match (&result.summary, self.origin) {
+                (_, Origin::Listed) => {}
+                (Ok(_), _) => (self.progress)(format!("part 2: run with {shown}: {:.1} s", result.seconds)),
+                (Err(e), _) => (self.progress)(format!("part 2: run with {shown}: failed: {e}")),
             }
             self.done.insert(id.clone(), result);
         }
@@ -168,17 +190,19 @@ impl Runs<'_> {
     }
 
     fn make(&mut self, overrides: &[(&str, Value)]) -> Result<RunResult, StudyError> {
-        let failed = |e: String| RunResult {
-            seconds: 0.0,
-            prepare_seconds: 0.0,
-            summary: Err(e),
-            records: Vec::new(),
-            transient: 0,
-        };
+        let failed = RunResult::failed;
+        // A setting the scene validator refuses is a failed setting, in every origin alike.
         let source = match apply(self.source, overrides) {
             Ok(s) => s,
             Err(e) => return Ok(failed(messages(&e).join(": "))),
         };
+        let case = self.listed.len();
+        self.listed.push(source.clone());
+        match self.origin {
+            Origin::Here => {}
+            Origin::Listed => return Ok(failed("listed only (foamflow study --plan)".into())),
+            Origin::Sweep(runs) => return runs.result(case, &source),
+        }
         let outcome = run::run_scene(&source, None, None, &mut (), self.stop);
         let (outcome, records) = match outcome {
             Ok(x) => x,
@@ -256,18 +280,20 @@ fn from_run(mut row: SettingRow, run: &RunResult) -> Measured {
     }
 }
 
-/// Part 2 on `source` (which has an obstacle): each knob's ladder.
+/// Part 2 on `source` (which has an obstacle): each knob's ladder, with its runs from `origin`;
+/// also the scene of each distinct run, in the order of the ladders.
 pub fn run(
     source: &SceneSource,
     knobs: &[Knob],
+    origin: Origin,
     stop: &Stop,
     progress: &mut dyn FnMut(String),
-) -> Result<Physics, StudyError> {
+) -> Result<(Physics, Vec<SceneSource>), StudyError> {
     let scene = &source.scene;
     let base_run = scene.run_settings();
     let base_t1 = scene.topology.clone().unwrap_or_default().t1_length;
     let seed = scene.foam.seed;
-    let mut runs = Runs { source, stop, done: HashMap::new(), progress };
+    let mut runs = Runs { source, origin, stop, done: HashMap::new(), listed: Vec::new(), progress };
     let mut results = Vec::new();
     for knob in knobs {
         let mut measured = Vec::new();
@@ -345,13 +371,16 @@ pub fn run(
         }
         results.push(finish(knob, measured));
     }
-    Ok(Physics { knobs: results })
+    Ok((Physics { knobs: results }, runs.listed))
 }
 
 /// The mean over the foams of `seeds`: each quantity's [`Ensemble`] of the runs' estimates.
 fn foams_setting(runs: &mut Runs<'_>, mut row: SettingRow, seeds: &[u64], seed: u64) -> Result<Measured, StudyError> {
     let (mut seconds, mut iterations, mut averaged) = (0.0, 0, 0);
     let mut per_run: Vec<Vec<(&'static str, Estimate)>> = Vec::new();
+    // Every foam's run is asked for, even after one has failed: the same runs whatever their
+    // outcome, so that a planned sweep ([`Origin::Listed`]) holds them all.
+    let mut first_error = None;
     for &s in seeds {
         let overrides: Vec<(&str, Value)> =
             if s == seed { Vec::new() } else { vec![("foam.seed", Value::Integer(s as i64))] };
@@ -364,10 +393,13 @@ fn foams_setting(runs: &mut Runs<'_>, mut row: SettingRow, seeds: &[u64], seed: 
                 per_run.push(estimates(summary));
             }
             Err(e) => {
-                row.error = Some(format!("the foam of seed {s}: {e}"));
-                return Ok(Measured { row, estimates: Vec::new() });
+                first_error.get_or_insert_with(|| format!("the foam of seed {s}: {e}"));
             }
         }
+    }
+    if let Some(e) = first_error {
+        row.error = Some(e);
+        return Ok(Measured { row, estimates: Vec::new() });
     }
     let Some(first) = per_run.first() else {
         row.error = Some("no foams".into());

@@ -7,6 +7,7 @@
 use super::expand::SEED_KEY;
 use super::state::{CaseFiles, RunState, state_of};
 use super::{Case, Expanded};
+use crate::flow::IterationRecord;
 use crate::run::resume::records_from;
 use crate::statistics::{Stat, Summary, effective_transient};
 use foamproto::Recording;
@@ -117,6 +118,18 @@ fn params_json(params: &[(String, toml::Value)], skip_seed: bool) -> serde_json:
 
 /// What a done run's recording gives: iterations, transient, summary, seconds.
 fn read_run(mcap: &Path) -> Result<(usize, usize, Summary, f64), String> {
+    let (records, transient) = read_records(mcap)?;
+    let summary = Summary::of(&records, transient).map_err(|e| e.to_string())?;
+    if summary.forces.is_none() {
+        return Err("the run has no forces (no obstacle)".into());
+    }
+    let seconds = records.iter().map(|r| r.seconds).sum();
+    Ok((records.len(), transient, summary, seconds))
+}
+
+/// A done run's iteration records (from `/solver` and `/forces`) and the transient its summary
+/// discards (the scene's, or less for a short run).
+pub fn read_records(mcap: &Path) -> Result<(Vec<IterationRecord>, usize), String> {
     let rec = Recording::read(mcap).map_err(|e| e.to_string())?;
     let info: proto::RunInfo = rec
         .decode(foamproto::topics::RUN)
@@ -132,12 +145,7 @@ fn read_run(mcap: &Path) -> Result<(usize, usize, Summary, f64), String> {
     let records = records_from(&rec, done, true)?
         .ok_or("the recording lacks `/solver` or `/forces` for some iterations: record both to collect a run")?;
     let transient = effective_transient(info.transient as usize, records.len());
-    let summary = Summary::of(&records, transient).map_err(|e| e.to_string())?;
-    if summary.forces.is_none() {
-        return Err("the run has no forces (no obstacle)".into());
-    }
-    let seconds = records.iter().map(|r| r.seconds).sum();
-    Ok((records.len(), transient, summary, seconds))
+    Ok((records, transient))
 }
 
 fn row(case: &Case, dir: &Path) -> RunRow {
