@@ -201,6 +201,9 @@ const RESCUE_SHIFT_LIMIT: f64 = 1e4;
 /// steps kept it from converging); the crawls at a fold last hundreds of steps.
 const SHORT_STEP: f64 = 1e-2;
 const CRAWL_STEPS: usize = 50;
+/// While rescued, a step cut below this (two halvings) means the shift is too small for the
+/// merit to accept its steps (see `Newton::adapt_rescue`).
+const RESCUE_CUT: f64 = 0.25;
 /// Rescues of one relaxation. The folds at the obstacle's corners take two to four; a relaxation
 /// that needs more is left to fail as before, and the run's own retries (smaller pushes, a
 /// pinch-off) take over rather than the relaxation spending its Newton steps in rescues.
@@ -815,9 +818,14 @@ impl Newton<'_> {
 
     /// After a step accepted at `alpha` while rescued: the shift adapts as Levenberg-Marquardt's
     /// does. A full step relaxes it tenfold (it ends below [`RESCUE_SHIFT_START`] / 1e4 of the
-    /// primal diagonal, where it no longer damps anything), a step cut below 1e-2 stiffens it
-    /// tenfold (within [`RESCUE_SHIFT_LIMIT`]), others keep it: the least shift that gives a
-    /// minimum's inertia still leaves the soft mode nearly singular, and its steps crawl at 1e-6.
+    /// primal diagonal, where it no longer damps anything); a step that its merit cut below
+    /// [`RESCUE_CUT`] stiffens it threefold from the shift that factorised (within
+    /// [`RESCUE_SHIFT_LIMIT`]); others keep it. The least shift that gives a minimum's inertia
+    /// still leaves the soft mode nearly singular: its steps crawl at 1e-6. A shift kept while
+    /// every step is cut to 1/16 crawls too: past a fold where the foam snaps to another
+    /// minimum without any topological change (`diamond`, `a_r = 2`, seed 1, iteration 416 of
+    /// `sweeps/fig3.toml`), that took 500 steps and more, and 288 with the threefold rule; a
+    /// tenfold one overshoots to steps that are full but ten times too short.
     fn adapt_rescue(&mut self, t: &mut TopologySteps, alpha: f64) {
         t.short_steps = if alpha < SHORT_STEP { t.short_steps + 1 } else { 0 };
         if t.rescue_shift == 0.0 {
@@ -835,8 +843,8 @@ impl Newton<'_> {
             if t.rescue_shift < 1e-4 * RESCUE_SHIFT_START * scale {
                 t.rescue_shift = 0.0;
             }
-        } else if alpha < SHORT_STEP {
-            t.rescue_shift = (10.0 * t.rescue_shift).min(RESCUE_SHIFT_LIMIT * scale);
+        } else if alpha < RESCUE_CUT {
+            t.rescue_shift = (3.0 * t.rescue_shift.max(t.shift)).min(RESCUE_SHIFT_LIMIT * scale);
         }
     }
 
