@@ -14,6 +14,7 @@
 
 pub mod area;
 pub mod boxes;
+pub mod pairs;
 pub mod plastic;
 pub mod t1;
 pub mod texture;

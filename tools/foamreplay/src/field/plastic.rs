@@ -12,75 +12,53 @@
 
 use std::collections::HashMap;
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 
 use super::boxes::Boxes;
+use super::pairs::{Content, frame_pairs};
 use super::texture::{Link, links};
-use super::{FieldMap, Overlay, Quantity, Scale, Setup, outline_of};
-use crate::series::{self, McapFile};
+use super::{FieldMap, Overlay, Quantity, Setup};
+use crate::series::McapFile;
 use crate::tensor::Sym2;
+use foamproto::v1::Frame;
 
 /// A frame's links by their bubbles' ids.
 type Links = HashMap<(u64, u64), Link>;
 
 pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
-    let run = s.series.run().clone();
-    if !(run.area_step.is_finite() && run.area_step > 0.0) {
-        bail!(
-            "{}: the run's area_step is {}: no push, so no plastic rate (a `{}` recording)",
-            file.path.display(),
-            run.area_step,
-            run.command
-        );
-    }
     let boxes = Boxes::new(&s.cell, s.periodic_y, s.nx, s.ny);
     let cells = s.nx * s.ny;
     let (mut texture, mut counts, mut topological) =
         (vec![Sym2::default(); cells], vec![0usize; cells], vec![Sym2::default(); cells]);
-    let mut previous: Option<(u32, Links)> = None;
-    let (mut first, mut last, mut pairs, mut pushed, mut changes) = (u32::MAX, 0, 0usize, 0.0, 0usize);
+    let (mut pushed, mut changes) = (0.0, 0usize);
     let mut scratch = Vec::new();
-    let status = series::for_each_frame(file, |frame| {
-        if frame.iteration < s.transient {
-            return Ok(());
-        }
-        links(&frame, &boxes, &mut scratch).with_context(|| format!("frame of iteration {}", frame.iteration))?;
-        let now: Links = scratch.iter().map(|l| (l.ids, *l)).collect();
-        if let Some((it, before)) = &previous {
-            for link in now.values() {
-                if let Some(k) = boxes.index(link.mid) {
-                    texture[k].add(Sym2::outer(link.l));
-                    counts[k] += 1;
-                    if !before.contains_key(&link.ids) {
-                        topological[k].add(Sym2::outer(link.l));
-                        changes += 1;
-                    }
-                }
-            }
-            for link in before.values() {
-                if !now.contains_key(&link.ids)
-                    && let Some(k) = boxes.index(link.mid)
-                {
-                    topological[k].add(Sym2::outer(link.l).scaled(-1.0));
+    let read = |frame: &Frame| -> Result<Links> {
+        links(frame, &boxes, &mut scratch)?;
+        Ok(scratch.iter().map(|l| (l.ids, *l)).collect())
+    };
+    let window = frame_pairs(file, &s, "a plastic rate", read, |before, now, step| {
+        for link in now.values() {
+            if let Some(k) = boxes.index(link.mid) {
+                texture[k].add(Sym2::outer(link.l));
+                counts[k] += 1;
+                if !before.contains_key(&link.ids) {
+                    topological[k].add(Sym2::outer(link.l));
                     changes += 1;
                 }
             }
-            pushed += run.area_step * (frame.iteration - it) as f64;
-            pairs += 1;
-            first = first.min(*it);
-            last = frame.iteration;
         }
-        previous = Some((frame.iteration, now));
+        for link in before.values() {
+            if !now.contains_key(&link.ids)
+                && let Some(k) = boxes.index(link.mid)
+            {
+                topological[k].add(Sym2::outer(link.l).scaled(-1.0));
+                changes += 1;
+            }
+        }
+        pushed += step;
         Ok(())
     })?;
-    if pairs == 0 {
-        bail!(
-            "{}: fewer than two frames from the transient (iteration {}) on could be read ({}): a plastic rate needs two",
-            file.path.display(),
-            s.transient,
-            series::describe(&status, "frames")
-        );
-    }
+    let pairs = window.samples;
     let rows: Vec<Vec<Option<f64>>> = (0..cells)
         .map(|k| {
             let n = counts[k];
@@ -103,31 +81,15 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
             ]
         })
         .collect();
-    let mut map = FieldMap {
+    let content = Content {
         quantity: Quantity::Plastic,
-        nx: s.nx,
-        ny: s.ny,
-        region: s.region(),
-        pixels: s.pixels,
         columns: vec!["links", "t_xx", "t_xy", "t_yy", "p_xx", "p_xy", "p_yy", "p_shear"],
         rows,
         shown: 7,
-        scale: Scale::Sequential { max: 1.0 },
         what: format!("plastic shear rate |P dev| per unit pushed area ({changes} link changes)"),
         unit: "L^-2",
         min_count: Some((0, 0.5 * pairs as f64)),
         overlay: Overlay::None,
-        transient: s.transient,
-        first,
-        last,
-        samples: pairs,
-        sample_kind: "frame pairs",
-        scene: run.scene_name.clone(),
-        outline: outline_of(&s.cell),
-        length: s.cell.length,
-        status,
     };
-    // The scale of what the picture shows (sparse boxes left out).
-    map.scale = Scale::Sequential { max: map.largest_shown() };
-    Ok(map)
+    Ok(s.sequential_map(content, window))
 }

@@ -14,7 +14,8 @@ use std::collections::HashSet;
 use anyhow::{Context, Result, bail};
 
 use super::boxes::Boxes;
-use super::{FieldMap, Overlay, Quantity, Scale, Setup, outline_of, short};
+use super::pairs::{Content, Window};
+use super::{FieldMap, Overlay, Quantity, Setup, short};
 use crate::series::{self, McapFile};
 use crate::tensor::Sym2;
 use foamproto::v1::Frame;
@@ -62,6 +63,16 @@ pub fn links(frame: &Frame, boxes: &Boxes, out: &mut Vec<Link>) -> Result<()> {
     Ok(())
 }
 
+/// The isotropic rest texture m0 of a frame's links, m0 = tr <l (x) l> / 2 (`None` without
+/// links).
+pub fn rest_texture(links: &[Link]) -> Option<f64> {
+    let mut all = Sym2::default();
+    for link in links {
+        all.add(Sym2::outer(link.l));
+    }
+    (!links.is_empty()).then(|| all.trace() / (2.0 * links.len() as f64))
+}
+
 pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
     let run = s.series.run().clone();
     let boxes = Boxes::new(&s.cell, s.periodic_y, s.nx, s.ny);
@@ -77,14 +88,10 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
         }
         links(&frame, &boxes, &mut scratch).with_context(|| format!("frame of iteration {}", frame.iteration))?;
         if rest.is_none() {
-            let mut all = Sym2::default();
-            for link in &scratch {
-                all.add(Sym2::outer(link.l));
-            }
-            if scratch.is_empty() {
+            let Some(m0) = rest_texture(&scratch) else {
                 bail!("frame of iteration {}: no links (no film between two bubbles)", frame.iteration);
-            }
-            rest = Some((frame.iteration, all.trace() / (2.0 * scratch.len() as f64)));
+            };
+            rest = Some((frame.iteration, m0));
         }
         if !averaged {
             return Ok(());
@@ -136,16 +143,11 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
             ]
         })
         .collect();
-    let mut map = FieldMap {
+    let content = Content {
         quantity: Quantity::Texture,
-        nx: s.nx,
-        ny: s.ny,
-        region: s.region(),
-        pixels: s.pixels,
         columns: vec!["links", "m_xx", "m_xy", "m_yy", "u_xx", "u_xy", "u_yy", "u_shear"],
         rows,
         shown: 7,
-        scale: Scale::Sequential { max: 1.0 },
         what: format!(
             "elastic shear strain |U dev| (colour), texture M (ellipses); rest: iteration {rest_iteration}, m0 = {}",
             short(m0)
@@ -153,17 +155,6 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
         unit: "strain 1",
         min_count: Some((0, 0.5 * frames as f64)),
         overlay: Overlay::Ellipses(textures, m0),
-        transient: s.transient,
-        first,
-        last,
-        samples: frames,
-        sample_kind: "frames",
-        scene: run.scene_name.clone(),
-        outline: outline_of(&s.cell),
-        length: s.cell.length,
-        status,
     };
-    // The scale of what the picture shows (sparse boxes left out).
-    map.scale = Scale::Sequential { max: map.largest_shown() };
-    Ok(map)
+    Ok(s.sequential_map(content, Window { first, last, samples: frames, sample_kind: "frames", status }))
 }

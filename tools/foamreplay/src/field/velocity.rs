@@ -10,9 +10,10 @@ use std::collections::HashMap;
 use anyhow::{Context, Result, bail};
 
 use super::boxes::Boxes;
-use super::{FieldMap, Overlay, Quantity, Scale, Setup, outline_of, short};
+use super::pairs::{Content, frame_pairs};
+use super::{FieldMap, Overlay, Quantity, Setup, short};
 use crate::geometry::P;
-use crate::series::{self, McapFile};
+use crate::series::McapFile;
 use foamproto::v1::Frame;
 
 /// The bubbles of a frame by id: their centroids, checked.
@@ -36,51 +37,34 @@ pub fn centroids(frame: &Frame) -> Result<HashMap<u64, P>> {
     Ok(out)
 }
 
+/// The displacement of every bubble present in both frames per unit pushed area, by id, with
+/// the midpoint of the displacement (x unwrapped to the nearest image, y too if periodic).
+pub fn displacements<'a>(
+    boxes: &'a Boxes,
+    before: &'a HashMap<u64, P>,
+    now: &'a HashMap<u64, P>,
+    pushed: f64,
+) -> impl Iterator<Item = (u64, P, [f64; 2])> + 'a {
+    now.iter().filter_map(move |(&id, &b)| {
+        let a = *before.get(&id)?;
+        let d = boxes.nearest(a, b);
+        Some((id, [a[0] + 0.5 * d[0], a[1] + 0.5 * d[1]], [d[0] / pushed, d[1] / pushed]))
+    })
+}
+
 pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
-    let run = s.series.run().clone();
-    if !(run.area_step.is_finite() && run.area_step > 0.0) {
-        bail!(
-            "{}: the run's area_step is {}: no push, so no velocity (a `{}` recording)",
-            file.path.display(),
-            run.area_step,
-            run.command
-        );
-    }
     let boxes = Boxes::new(&s.cell, s.periodic_y, s.nx, s.ny);
     let mut sums = vec![[0.0f64; 2]; s.nx * s.ny];
     let mut counts = vec![0usize; s.nx * s.ny];
-    let mut previous: Option<(u32, HashMap<u64, P>)> = None;
-    let (mut first, mut last, mut pairs) = (u32::MAX, 0, 0usize);
-    let status = series::for_each_frame(file, |frame| {
-        if frame.iteration < s.transient {
-            return Ok(());
+    let window = frame_pairs(file, &s, "a velocity", centroids, |before, now, pushed| {
+        for (_, mid, v) in displacements(&boxes, before, now, pushed) {
+            let Some(k) = boxes.index(mid) else { continue };
+            sums[k][0] += v[0];
+            sums[k][1] += v[1];
+            counts[k] += 1;
         }
-        let now = centroids(&frame).with_context(|| format!("frame of iteration {}", frame.iteration))?;
-        if let Some((it, before)) = &previous {
-            let pushed = run.area_step * (frame.iteration - it) as f64;
-            for (id, &b) in &now {
-                let Some(&a) = before.get(id) else { continue };
-                let d = boxes.nearest(a, b);
-                let Some(k) = boxes.index([a[0] + 0.5 * d[0], a[1] + 0.5 * d[1]]) else { continue };
-                sums[k][0] += d[0] / pushed;
-                sums[k][1] += d[1] / pushed;
-                counts[k] += 1;
-            }
-            pairs += 1;
-            first = first.min(*it);
-            last = frame.iteration;
-        }
-        previous = Some((frame.iteration, now));
         Ok(())
     })?;
-    if pairs == 0 {
-        bail!(
-            "{}: fewer than two frames from the transient (iteration {}) on could be read ({}): a velocity needs two",
-            file.path.display(),
-            s.transient,
-            series::describe(&status, "frames")
-        );
-    }
     let mean_flow = 1.0 / s.cell.period_y;
     let v: Vec<Option<[f64; 2]>> =
         sums.iter().zip(&counts).map(|(s, &n)| (n > 0).then(|| [s[0] / n as f64, s[1] / n as f64])).collect();
@@ -92,31 +76,16 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
             vec![v.map(|v| v[0]), v.map(|v| v[1]), speed, Some(n as f64)]
         })
         .collect();
-    let mut map = FieldMap {
+    let pairs = window.samples;
+    let content = Content {
         quantity: Quantity::Velocity,
-        nx: s.nx,
-        ny: s.ny,
-        region: s.region(),
-        pixels: s.pixels,
         columns: vec!["vx", "vy", "speed_over_mean_flow", "samples"],
         rows,
         shown: 2,
-        scale: Scale::Sequential { max: 1.0 },
         what: format!("bubble speed |v| / V, V = 1/width = {} the mean flow per pushed area", short(mean_flow)),
         unit: "V",
         min_count: Some((3, 0.5 * pairs as f64)),
         overlay: Overlay::Arrows(v),
-        transient: s.transient,
-        first,
-        last,
-        samples: pairs,
-        sample_kind: "frame pairs",
-        scene: run.scene_name.clone(),
-        outline: outline_of(&s.cell),
-        length: s.cell.length,
-        status,
     };
-    // The scale of what the picture shows (sparse boxes left out).
-    map.scale = Scale::Sequential { max: map.largest_shown() };
-    Ok(map)
+    Ok(s.sequential_map(content, window))
 }
