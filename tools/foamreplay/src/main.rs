@@ -3,11 +3,15 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
+use foamreplay::colouring::ColourBy;
 use foamreplay::field::{FieldOptions, Quantity, field};
+use foamreplay::histogram::{Histograms, PLOT_FILES};
+use foamreplay::layers::Layer;
 use foamreplay::series::{self, McapFile, Series};
+use foamreplay::shot::Look;
 use foamreplay::stats::Report;
 use foamreplay::view::{self, Options, Target};
 
@@ -41,6 +45,13 @@ enum Command {
         /// be set from outside).
         #[arg(long, value_name = "N")]
         iteration: Option<u32>,
+        /// What the bubbles are coloured by.
+        #[arg(long, value_enum, default_value_t = ColourBy::Pressure)]
+        colour_by: ColourBy,
+        /// Field layers drawn over the foam, comma-separated: velocity (arrows), strain (texture
+        /// ellipses), t1 (T1 events, fading).
+        #[arg(long, value_enum, value_delimiter = ',', value_name = "LAYER,...")]
+        layers: Vec<Layer>,
         /// Overwrite an existing --save file.
         #[arg(long)]
         force: bool,
@@ -58,6 +69,13 @@ enum Command {
         /// The viewer's window size.
         #[arg(long, value_name = "WIDTHxHEIGHT", default_value = "1280x800", value_parser = foamreplay::shot::parse_size)]
         size: (u32, u32),
+        /// What the bubbles are coloured by.
+        #[arg(long, value_enum, default_value_t = ColourBy::Pressure)]
+        colour_by: ColourBy,
+        /// Field layers drawn over the foam, comma-separated: velocity (arrows), strain (texture
+        /// ellipses), t1 (T1 events, fading).
+        #[arg(long, value_enum, value_delimiter = ',', value_name = "LAYER,...")]
+        layers: Vec<Layer>,
         /// Overwrite an existing output.
         #[arg(long)]
         force: bool,
@@ -75,6 +93,13 @@ enum Command {
         /// CSV on stdout: one row per quantity.
         #[arg(long)]
         csv: bool,
+        /// Also draw the histograms (bubble pressure, side number, avalanche size, T1 rate
+        /// against iteration) as PNGs into DIR (created if missing).
+        #[arg(long, value_name = "DIR")]
+        plots: Option<PathBuf>,
+        /// Overwrite existing PNGs in the --plots directory.
+        #[arg(long, requires = "plots")]
+        force: bool,
     },
     /// A continuum field averaged after the transient on a grid of boxes (pressure, velocity,
     /// texture and elastic strain, T1 density, side number), as CSV and a PNG map.
@@ -129,9 +154,23 @@ fn warn_incomplete(status: &series::ReadStatus, file: &Path, what: &str) {
     }
 }
 
+/// The PNG paths of `stats --plots DIR`, DIR created if missing; an error if DIR cannot be a
+/// directory or a PNG exists (without `force`), before anything is computed.
+fn plot_paths(dir: &Path, force: bool) -> Result<Vec<PathBuf>> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("--plots {}: exists and is not a directory", dir.display());
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("--plots {}: cannot create the directory", dir.display()))?;
+    let paths: Vec<PathBuf> = PLOT_FILES.iter().map(|f| dir.join(f)).collect();
+    for p in &paths {
+        foamfiles::refuse_existing(p, force)?;
+    }
+    Ok(paths)
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Shot { file, iteration, output, size, force } => {
+        Command::Shot { file, iteration, output, size, colour_by, layers, force } => {
             let out = output.unwrap_or_else(|| {
                 let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into());
                 PathBuf::from(format!("{stem}-shot.png"))
@@ -139,7 +178,8 @@ fn run(cli: Cli) -> Result<()> {
             foamfiles::refuse_existing(&out, force)?;
             let mcap = McapFile::open(&file)?;
             let start = std::time::Instant::now();
-            let (png, sent) = foamreplay::shot::shot(&mcap, iteration, size, &std::env::temp_dir())?;
+            let (png, sent) =
+                foamreplay::shot::shot(&mcap, iteration, size, Look { colour_by, layers }, &std::env::temp_dir())?;
             foamfiles::write_new(&out, &png, force)?;
             eprintln!(
                 "shot iteration {} ({}x{} window) in {:.2} s; wrote {}",
@@ -150,7 +190,7 @@ fn run(cli: Cli) -> Result<()> {
                 out.display()
             );
         }
-        Command::View { file, save, connect, frame_step, iteration, force } => {
+        Command::View { file, save, connect, frame_step, iteration, colour_by, layers, force } => {
             if frame_step == 0 {
                 bail!("--frame-step must be at least 1");
             }
@@ -171,7 +211,10 @@ fn run(cli: Cli) -> Result<()> {
             };
             let mcap = McapFile::open(&file)?;
             let start = std::time::Instant::now();
-            let sent = view::view(&mcap, &Options { target, frame_step, until: iteration, last_frame_only: false })?;
+            let sent = view::view(
+                &mcap,
+                &Options { target, frame_step, until: iteration, last_frame_only: false, colour_by, layers },
+            )?;
             if let (Some(path), Some((_lock, tmp))) = (&save, saving) {
                 tmp.place(path, force)?;
             }
@@ -180,20 +223,43 @@ fn run(cli: Cli) -> Result<()> {
                 warn_incomplete(&sent.frames_status, &file, "frames");
             }
             eprintln!(
-                "sent {} frames, {} force and {} solver messages, {} event messages in {:.2} s (bubble colour saturates at |p| = {:.4})",
+                "sent {} frames, {} force and {} solver messages, {} event messages in {:.2} s (bubbles coloured by {}: white at {}, saturating {} either side)",
                 sent.frames,
                 sent.forces,
                 sent.solver,
                 sent.events,
                 start.elapsed().as_secs_f64(),
-                sent.pressure_scale
+                sent.colouring.by.name(),
+                foamreplay::number::plain(sent.colouring.centre, 4),
+                foamreplay::number::plain(sent.colouring.half, 4)
             );
         }
-        Command::Stats { file, transient, json, csv } => {
+        Command::Stats { file, transient, json, csv, plots, force } => {
+            let outputs = match &plots {
+                Some(dir) => plot_paths(dir, force)?,
+                None => Vec::new(),
+            };
             let mcap = McapFile::open(&file)?;
             let series = Series::read(&mcap)?;
-            let report = Report::of(&series, &file.display().to_string(), transient)?;
+            let mut report = Report::of(&series, &file.display().to_string(), transient)?;
             warn_incomplete(&series.status, &file, "all topics");
+            if json || plots.is_some() {
+                let h = Histograms::of(&mcap, &series, &report)?;
+                if h.frames_status != series.status {
+                    warn_incomplete(&h.frames_status, &file, "frames");
+                }
+                report.histograms = Some(h);
+            }
+            if let Some(h) = &report.histograms
+                && !outputs.is_empty()
+            {
+                let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                for (file_name, chart) in h.charts(&name, &report) {
+                    let path = outputs.iter().find(|p| p.ends_with(file_name)).expect("a path for every plot");
+                    foamfiles::write_new(path, &chart.png()?, force)?;
+                    eprintln!("wrote {}", path.display());
+                }
+            }
             if let Some(n) = &report.note {
                 eprintln!("note: {n}");
             }

@@ -10,6 +10,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 
+use crate::colouring::ColourBy;
+use crate::layers::Layer;
 use crate::series::McapFile;
 use crate::view::{self, Options, Sent, Target};
 
@@ -17,14 +19,33 @@ use crate::view::{self, Options, Sent, Target};
 pub const TIMEOUT_SECONDS: u64 = 120;
 
 /// Writes the PNG bytes of the screenshot of `file` at `iteration` (default: the last) in a
-/// `width x height` window; `scratch` is a directory for the temporary files.
-pub fn shot(file: &McapFile, iteration: Option<u32>, size: (u32, u32), scratch: &Path) -> Result<(Vec<u8>, Sent)> {
+/// `width x height` window, as `look` asks; `scratch` is a directory for the temporary files.
+/// What a shot shows: the bubbles' colouring and the field layers drawn over them.
+pub struct Look {
+    pub colour_by: ColourBy,
+    pub layers: Vec<Layer>,
+}
+
+pub fn shot(
+    file: &McapFile,
+    iteration: Option<u32>,
+    size: (u32, u32),
+    look: Look,
+    scratch: &Path,
+) -> Result<(Vec<u8>, Sent)> {
     let rrd = scratch.join(format!("foamreplay-shot-{}.rrd", std::process::id()));
     let png = scratch.join(format!("foamreplay-shot-{}.png", std::process::id()));
     let result = (|| {
         let sent = view::view(
             file,
-            &Options { target: Target::Save(rrd.clone()), frame_step: 1, until: iteration, last_frame_only: true },
+            &Options {
+                target: Target::Save(rrd.clone()),
+                frame_step: 1,
+                until: iteration,
+                last_frame_only: true,
+                colour_by: look.colour_by,
+                layers: look.layers,
+            },
         )?;
         if sent.frames == 0 {
             bail!("{}: no frame at or before iteration {} could be read", file.path.display(), iteration.unwrap_or(0));

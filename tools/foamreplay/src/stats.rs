@@ -146,6 +146,9 @@ pub struct Report {
     pub stationarity: Option<Stationarity>,
     /// A warning for the user (the run does not look steady), if any.
     pub warning: Option<String>,
+    /// The histograms of the averaging window (`--json` and `--plots`: they read every frame).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub histograms: Option<crate::histogram::Histograms>,
 }
 
 /// `transient = N` of the `[run]` table of a recorded scene text, if it sets one. Read line by
@@ -442,6 +445,7 @@ impl Report {
             solver: solver_summary,
             stationarity,
             warning,
+            histograms: None,
         };
         report.check_finite()?;
         Ok(report)

@@ -4,11 +4,13 @@
 //! - `foam/walls`, `foam/obstacle`, `foam/obstacle_fill`, `foam/push_line`, `foam/flow` (an
 //!   arrow along the flow): static geometry.
 //! - `foam/films`: every film of a frame as one batch of line strips (arcs sampled as curves).
-//! - `foam/bubbles`: every bubble of a frame as one triangle mesh, coloured by its pressure.
+//! - `foam/bubbles`: every bubble of a frame as one triangle mesh, coloured by its pressure,
+//!   side number or area (`--colour-by`, [`crate::colouring`]); `foam/colour_bar` is its scale.
 //! - `foam/forces`: the network, pressure and total force on the obstacle, as arrows.
 //! - `foam/events`: the topological changes of each iteration, as markers.
 //! - `foam/bubble_info`: a point per bubble centroid whose label (shown on hover) gives its id,
 //!   pressure, area and sides.
+//! - `foam/layers/...`: the field layers asked for (`--layers`, [`crate::layers`]).
 //! - `plots/...`: time series, sent as columns.
 
 use std::path::PathBuf;
@@ -19,7 +21,9 @@ use rerun::external::re_sdk_types::blueprint::{archetypes as bpa, components as 
 use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, TimeColumn};
 
 use crate::colormap::diverging;
+use crate::colouring::{ColourBy, Colouring};
 use crate::geometry::{Cell, Outline, P, area_centroid};
+use crate::layers::{FrameLayers, Layer, Rest};
 use crate::series::{self, McapFile, ReadStatus, Series};
 use foamproto::v1::{EventKind, Frame, RunInfo};
 
@@ -52,6 +56,9 @@ pub struct Options {
     pub until: Option<u32>,
     /// Send only the last frame (up to `until`): for a screenshot.
     pub last_frame_only: bool,
+    pub colour_by: ColourBy,
+    /// The field layers to draw over the foam.
+    pub layers: Vec<Layer>,
 }
 
 /// What was sent.
@@ -63,8 +70,8 @@ pub struct Sent {
     pub forces: usize,
     pub solver: usize,
     pub events: usize,
-    /// Pressure at which the bubble colour saturates (tension per length).
-    pub pressure_scale: f64,
+    /// The bubbles' colour scale.
+    pub colouring: Colouring,
     pub series_status: ReadStatus,
     pub frames_status: ReadStatus,
 }
@@ -74,7 +81,7 @@ fn p3(p: P, z: f32) -> [f32; 3] {
 }
 
 /// Rows of one entity at one iteration, as a column chunk (no other timeline is attached).
-fn send_row(rec: &RecordingStream, path: &str, iteration: i64, arch: &dyn AsComponents) -> Result<()> {
+pub(crate) fn send_row(rec: &RecordingStream, path: &str, iteration: i64, arch: &dyn AsComponents) -> Result<()> {
     let columns = arch
         .as_serialized_batches()
         .into_iter()
@@ -95,7 +102,7 @@ pub struct FrameGeometry {
     pub mesh_triangles: Vec<[u32; 3]>,
 }
 
-pub fn frame_geometry(cell: &Cell, periodic_y: bool, frame: &Frame, pressure_scale: f64) -> Result<FrameGeometry> {
+pub fn frame_geometry(cell: &Cell, periodic_y: bool, frame: &Frame, colouring: &Colouring) -> Result<FrameGeometry> {
     let network = frame.network.as_ref().context("the frame has no network")?;
     let films = cell.films(network)?;
     let mut clipped = Vec::new();
@@ -105,16 +112,15 @@ pub fn frame_geometry(cell: &Cell, periodic_y: bool, frame: &Frame, pressure_sca
     let films = clipped.iter().map(|f| f.iter().map(|&p| p3(p, 0.002)).collect()).collect();
 
     let bubbles = cell.bubbles(network)?;
-    let pressure = frame.bubbles.as_ref().map(|b| b.pressure.as_slice()).unwrap_or(&[]);
-    let mean = if pressure.is_empty() { 0.0 } else { pressure.iter().sum::<f64>() / pressure.len() as f64 };
+    // A bubble without its value (a frame lacking the quantity) is drawn in the centre colour.
+    let values = colouring.by.values(frame);
     let (mut positions, mut colors, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
     let mut pieces = Vec::new();
     for (b, poly) in bubbles.iter().enumerate() {
         if poly.len() < 3 {
             continue;
         }
-        let p = pressure.get(b).copied().unwrap_or(mean) - mean;
-        let [r, g, bl] = diverging(p, pressure_scale);
+        let [r, g, bl] = colouring.colour(values.get(b).copied().unwrap_or(colouring.centre));
         let color = rerun::Color::from_rgb(r, g, bl);
         pieces.clear();
         cell.clip_polygon_to_cell(poly, periodic_y, &mut pieces);
@@ -164,32 +170,33 @@ pub fn cell_of(run: &RunInfo) -> Result<(Cell, bool)> {
     Ok((Cell { length: domain.length, period_y: domain.width, outline }, domain.periodic_y))
 }
 
-/// 98th percentile of |p - mean| over the sampled frames' bubbles.
-fn pressure_scale(samples: &mut [f64]) -> f64 {
-    if samples.is_empty() {
-        return 1.0;
-    }
-    samples.sort_by(f64::total_cmp);
-    let s = samples[((samples.len() - 1) as f64 * 0.98) as usize];
-    if s > 0.0 && s.is_finite() { s } else { 1.0 }
-}
-
 pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
-    // Pass 1: everything but the frames, and the pressures of every 10th frame for the colour scale.
+    // Pass 1: everything but the frames, the coloured quantity of every 10th frame for the
+    // colour scale, and the first frame's rest texture for the layers' sizes.
     let mut samples = Vec::new();
+    let mut first_frame = None;
     let mut series = Series::read_with(file, |index, data| {
         if index.is_multiple_of(10) {
             let frame: Frame = series::decode(data, "Frame")?;
-            if let Some(b) = &frame.bubbles {
-                let m = b.pressure.iter().sum::<f64>() / b.pressure.len().max(1) as f64;
-                samples.extend(b.pressure.iter().map(|p| (p - m).abs()).filter(|p| p.is_finite()));
+            samples.extend(options.colour_by.values(&frame));
+            if index == 0 {
+                first_frame = Some(frame);
             }
         }
         Ok(())
     })?;
-    let scale = pressure_scale(&mut samples);
+    let colouring = Colouring::of_samples(options.colour_by, &samples);
     let run = series.run().clone();
     let (cell, periodic_y) = cell_of(&run)?;
+    let mut layers = if options.layers.iter().any(|l| *l != Layer::T1) {
+        let Some(first) = &first_frame else {
+            bail!("{}: no frame could be read, so no --layers", file.path.display());
+        };
+        let rest = Rest::of(first, &cell, periodic_y)?;
+        Some(FrameLayers::new(&options.layers, &cell, periodic_y, &run, rest)?)
+    } else {
+        None
+    };
 
     let builder = RecordingStreamBuilder::new("foamreplay").recording_name(format!(
         "{} ({})",
@@ -212,16 +219,20 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     }
     send_blueprint(&rec, &run)?;
     log_static(&rec, &run, &cell, periodic_y)?;
-    log_pressure_scale(&rec, &cell, scale)?;
+    log_colour_bar(&rec, &cell, &colouring)?;
     log_series(&rec, &series, &run)?;
+    if options.layers.contains(&Layer::T1) {
+        crate::layers::send_t1(&rec, &series)?;
+    }
 
     // Pass 2: the frames, one at a time (for `last_frame_only`, the last one up to `until`).
     let mut frames = 0usize;
     let mut index = 0usize;
     let mut last_frame = None;
     let step = options.frame_step.max(1);
-    let send = |frame: &Frame| -> Result<()> {
-        let g = frame_geometry(&cell, periodic_y, frame, scale)
+    // `before`: the frame before this one when it was not sent (a shot), for the velocity layer.
+    let mut send = |frame: &Frame, before: Option<&Frame>| -> Result<()> {
+        let g = frame_geometry(&cell, periodic_y, frame, &colouring)
             .with_context(|| format!("frame of iteration {}", frame.iteration))?;
         let it = frame.iteration as i64;
         // Bubbles first: a viewer that is still loading shows films over their own bubbles.
@@ -254,28 +265,35 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
                 .with_radii([rerun::Radius::new_ui_points(1.5)])
                 .with_colors([rerun::Color::from_unmultiplied_rgba(40, 40, 40, 70)]),
         )?;
+        if let Some(l) = &mut layers {
+            if let Some(b) = before {
+                l.remember(b).with_context(|| format!("frame of iteration {}", b.iteration))?;
+            }
+            l.send(&rec, frame).with_context(|| format!("frame of iteration {}", frame.iteration))?;
+        }
         Ok(())
     };
-    let mut held: Option<Frame> = None;
+    // For `last_frame_only`: the last frame, and the one before it (the velocity layer's).
+    let (mut held, mut before_held): (Option<Frame>, Option<Frame>) = (None, None);
     let frames_status = series::for_each_frame(file, |frame| {
         if options.until.is_some_and(|n| frame.iteration > n) {
             return Ok(());
         }
         index += 1;
         if options.last_frame_only {
-            held = Some(frame);
+            before_held = held.replace(frame);
             return Ok(());
         }
         if !(index - 1).is_multiple_of(step) {
             return Ok(());
         }
-        send(&frame)?;
+        send(&frame, None)?;
         last_frame = Some(frame.iteration);
         frames += 1;
         Ok(())
     })?;
     if let Some(frame) = held {
-        send(&frame)?;
+        send(&frame, before_held.as_ref())?;
         last_frame = Some(frame.iteration);
         frames += 1;
     }
@@ -314,37 +332,40 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
         forces: series.forces.len(),
         solver: series.solver.len(),
         events: series.events.len(),
-        pressure_scale: scale,
+        colouring,
         series_status: series.status,
         frames_status,
     })
 }
 
-/// The pressure shading's scale beside the channel: a bar of the diverging colours from -s to
-/// +s (s: where the colour saturates) with its values and unit as labels.
-fn log_pressure_scale(rec: &RecordingStream, cell: &Cell, scale: f64) -> Result<()> {
+/// The bubbles' colour scale beside the channel: a bar of the diverging colours from
+/// centre - half to centre + half (where the colour saturates), its ends and centre labelled, and
+/// the quantity with its unit above it.
+fn log_colour_bar(rec: &RecordingStream, cell: &Cell, colouring: &Colouring) -> Result<()> {
     let (l, w) = (cell.length as f32, cell.period_y as f32);
     let (x0, x1) = (1.03 * l, 1.03 * l + 0.03 * w);
     let steps = 32;
     let (mut positions, mut colors, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..steps {
         let (y0, y1) = (w * k as f32 / steps as f32, w * (k + 1) as f32 / steps as f32);
-        let v = scale * (2.0 * (k as f64 + 0.5) / steps as f64 - 1.0);
-        let [r, g, b] = diverging(v, scale);
+        let v = colouring.half * (2.0 * (k as f64 + 0.5) / steps as f64 - 1.0);
+        let [r, g, b] = diverging(v, colouring.half);
         let base = positions.len() as u32;
         positions.extend([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]);
         colors.extend([rerun::Color::from_rgb(r, g, b); 4]);
         triangles.extend([[base, base + 1, base + 2], [base, base + 2, base + 3]]);
     }
     rec.log_static(
-        "foam/pressure_scale",
+        "foam/colour_bar",
         &rerun::Mesh3D::new(positions).with_vertex_colors(colors).with_triangle_indices(triangles),
     )?;
-    let s = crate::number::plain(scale, 3);
+    let [lo, centre, hi] = colouring.ticks().map(|v| crate::number::plain(v, 3));
+    // A signed pressure's upper end with its sign.
+    let hi = if colouring.by == ColourBy::Pressure { format!("+{hi}") } else { hi };
     rec.log_static(
-        "foam/pressure_scale/labels",
+        "foam/colour_bar/labels",
         &rerun::Points3D::new([[x1, 0.0, 0.0], [x1, 0.5 * w, 0.0], [x1, w, 0.0], [x0, 1.06 * w, 0.0]])
-            .with_labels([format!("-{s}"), "0".to_string(), format!("+{s}"), "p - <p> (gamma/L)".to_string()])
+            .with_labels([lo, centre, hi, colouring.by.label().to_string()])
             .with_show_labels(true)
             .with_radii([rerun::Radius::new_ui_points(1.0)])
             .with_colors([rerun::Color::from_rgb(0, 0, 0)]),

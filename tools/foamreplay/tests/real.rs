@@ -148,30 +148,6 @@ fn a_cut_real_recording_gives_a_partial_report() {
     }
 }
 
-/// `rerun rrd print` lines `Chunk(...) with N rows (...) - /entity - data columns: [...]`:
-/// rows per entity.
-fn rrd_rows(rrd: &Path) -> std::collections::BTreeMap<String, usize> {
-    let out = Command::new("rerun").args(["rrd", "print", rrd.to_str().unwrap()]).output().unwrap();
-    assert!(out.status.success(), "rerun rrd print: {}", text(&out).1);
-    let mut rows = std::collections::BTreeMap::new();
-    for line in text(&out).0.lines() {
-        let Some(rest) = line.strip_prefix("Chunk(") else { continue };
-        let Some((_, rest)) = rest.split_once(" with ") else { continue };
-        let Some((n, rest)) = rest.split_once(" rows") else { continue };
-        let Some(entity) = rest.split(" - ").nth(1) else { continue };
-        *rows.entry(entity.trim().to_string()).or_insert(0) += n.trim().parse::<usize>().unwrap();
-    }
-    rows
-}
-
-fn rerun_cli() -> bool {
-    let ok = Command::new("rerun")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success() && String::from_utf8_lossy(&o.stdout).contains("0.36.3"));
-    require("the rerun CLI 0.36.3 (pip install rerun-sdk==0.36.3)", ok)
-}
-
 fn save_rrd(rec: &Recorded, name: &str) -> PathBuf {
     let rrd = scratch("rrd").join(format!("{name}.rrd"));
     let out = foamreplay()
@@ -200,7 +176,7 @@ fn saved_rrd_reads_back_with_the_entities_and_frames() {
     assert_eq!(rows.get("/foam/films"), Some(&frames), "{rows:?}");
     assert_eq!(rows.get("/foam/bubbles"), Some(&frames), "{rows:?}");
     assert_eq!(rows.get("/foam/bubble_info"), Some(&frames), "one hover point batch a frame: {rows:?}");
-    for e in ["/foam/flow", "/foam/pressure_scale", "/foam/pressure_scale/labels"] {
+    for e in ["/foam/flow", "/foam/colour_bar", "/foam/colour_bar/labels"] {
         assert!(rows.get(e).is_some_and(|&n| n >= 1), "{e} missing: {rows:?}");
     }
     for e in ["/foam/walls", "/foam/obstacle", "/foam/obstacle_fill", "/foam/push_line"] {

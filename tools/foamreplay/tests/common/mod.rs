@@ -297,3 +297,27 @@ pub fn output_within(cmd: &mut Command, seconds: u64, scratch_dir: &Path) -> Opt
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
 }
+
+/// `rerun rrd print` lines `Chunk(...) with N rows (...) - /entity - data columns: [...]`:
+/// rows per entity.
+pub fn rrd_rows(rrd: &Path) -> std::collections::BTreeMap<String, usize> {
+    let out = Command::new("rerun").args(["rrd", "print", rrd.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "rerun rrd print: {}", text(&out).1);
+    let mut rows = std::collections::BTreeMap::new();
+    for line in text(&out).0.lines() {
+        let Some(rest) = line.strip_prefix("Chunk(") else { continue };
+        let Some((_, rest)) = rest.split_once(" with ") else { continue };
+        let Some((n, rest)) = rest.split_once(" rows") else { continue };
+        let Some(entity) = rest.split(" - ").nth(1) else { continue };
+        *rows.entry(entity.trim().to_string()).or_insert(0) += n.trim().parse::<usize>().unwrap();
+    }
+    rows
+}
+
+pub fn rerun_cli() -> bool {
+    let ok = Command::new("rerun")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success() && String::from_utf8_lossy(&o.stdout).contains("0.36.3"));
+    require("the rerun CLI 0.36.3 (pip install rerun-sdk==0.36.3)", ok)
+}
