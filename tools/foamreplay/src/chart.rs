@@ -5,11 +5,9 @@
 
 use anyhow::Result;
 
-use crate::figure::{label, ticks};
+use crate::figure::{LINE, SCALE, label, ticks};
 use crate::raster::{BLACK, Canvas, Rgb, WHITE, text_width};
 
-const SCALE: usize = 2;
-const LINE: i64 = (7 * SCALE + 6) as i64;
 const LEFT: usize = 96;
 const RIGHT: usize = 40;
 /// Two title lines and the y axis's label above the plot.

@@ -58,20 +58,21 @@ pub struct Colouring {
     pub half: f64,
 }
 
-/// The 98th percentile of `values` (1 if there is none or it is not positive).
+/// The 98th percentile of `values` (0 if there is none).
 fn percentile_98(values: &mut [f64]) -> f64 {
     if values.is_empty() {
-        return 1.0;
+        return 0.0;
     }
     values.sort_by(f64::total_cmp);
-    let s = values[((values.len() - 1) as f64 * 0.98) as usize];
-    if s > 0.0 && s.is_finite() { s } else { 1.0 }
+    values[((values.len() - 1) as f64 * 0.98) as usize]
 }
 
 impl Colouring {
     /// The scale for bubble values sampled over the recording: pressure about 0 and area about
-    /// the mean, each out to the 98th percentile of the distance from the centre; sides about 6,
-    /// out to 3 (3 and 9 sides saturate), so that one side more or less is always visible.
+    /// the mean, each out to the 98th percentile of the distance from the centre (the area at
+    /// least 1 % of the mean either side, so that a monodisperse foam's round-off stays white);
+    /// sides about 6, out to 3 (3 and 9 sides saturate), so that one side more or less is always
+    /// visible.
     pub fn of_samples(by: ColourBy, samples: &[f64]) -> Colouring {
         let finite: Vec<f64> = samples.iter().copied().filter(|v| v.is_finite()).collect();
         let centre = match by {
@@ -79,10 +80,14 @@ impl Colouring {
             ColourBy::Sides => 6.0,
             ColourBy::Area => finite.iter().sum::<f64>() / finite.len().max(1) as f64,
         };
+        let spread = || percentile_98(&mut finite.iter().map(|v| (v - centre).abs()).collect::<Vec<_>>());
         let half = match by {
             ColourBy::Sides => 3.0,
-            _ => percentile_98(&mut finite.iter().map(|v| (v - centre).abs()).collect::<Vec<_>>()),
+            ColourBy::Pressure => spread(),
+            ColourBy::Area => spread().max(0.01 * centre.abs()),
         };
+        // No spread at all (no samples, or all at the centre): any positive scale will do.
+        let half = if half > 0.0 && half.is_finite() { half } else { 1.0 };
         Colouring { by, centre, half }
     }
 
@@ -108,6 +113,10 @@ mod tests {
         assert_eq!(c.colour(6.0), diverging(0.0, 1.0));
         let a = Colouring::of_samples(ColourBy::Area, &[1.0, 2.0, 3.0]);
         assert_eq!((a.centre, a.half), (2.0, 1.0));
+        // Equal areas up to round-off: white, the scale 1 % of the mean.
+        let a = Colouring::of_samples(ColourBy::Area, &[0.5, 0.5 + 1e-15, 0.5 - 1e-15]);
+        assert!((a.half - 0.005).abs() < 1e-12, "{a:?}");
+        assert_eq!(a.colour(0.5 + 1e-15), diverging(0.0, 1.0));
         let p = Colouring::of_samples(ColourBy::Pressure, &[]);
         assert_eq!((p.centre, p.half), (0.0, 1.0));
     }

@@ -7,9 +7,11 @@ use anyhow::Result;
 
 use crate::raster::{BLACK, Canvas, Rgb, text_width};
 
-/// Font scale of all labels: 5 x 7 glyphs drawn 2 x 2, 12 pixels a character.
-const SCALE: usize = 2;
-const LINE: i64 = (7 * SCALE + 6) as i64;
+/// Font scale of all labels (here and in the charts of [`crate::chart`]): 5 x 7 glyphs drawn
+/// 2 x 2, 12 pixels a character.
+pub const SCALE: usize = 2;
+/// Height of a line of labels, pixels.
+pub const LINE: i64 = (7 * SCALE + 6) as i64;
 const LEFT: usize = 84;
 const RIGHT: usize = 150;
 const TOP: usize = 2 * (7 * SCALE + 6) + 14;

@@ -2,7 +2,7 @@
 //! iteration timeline as the foam, computed with the field module's own pieces:
 //! - `foam/layers/velocity`: an arrow per bubble, its centroid's displacement between
 //!   consecutive sent frames per unit pushed area ([`crate::field::velocity`]); the mean flow
-//!   V = 1 / width is drawn half a bubble diameter long.
+//!   V = 1 / width is drawn 0.6 bubble diameter long.
 //! - `foam/layers/strain`: the texture of each bubble's links, M = <l (x) l> over the links to its
 //!   neighbours ([`crate::field::texture`]), as an ellipse (semi-axes along M's eigenvectors, as
 //!   the square roots of its eigenvalues); the rest texture m0 I of the first frame is a circle
@@ -26,6 +26,7 @@ use foamproto::v1::{EventKind, Frame, RunInfo};
 pub const VELOCITY: &str = "foam/layers/velocity";
 pub const STRAIN: &str = "foam/layers/strain";
 pub const T1: &str = "foam/layers/t1";
+const ELLIPSE_SEGMENTS: usize = 16;
 /// Iterations over which a T1 event fades out.
 pub const T1_FADE: u32 = 100;
 
@@ -116,10 +117,10 @@ impl FrameLayers {
                 && frame.iteration > *before_it
             {
                 let pushed = self.area_step * (frame.iteration - before_it) as f64;
-                // The mean flow V = 1 / width drawn half a bubble diameter long.
-                let k = 0.5 * self.rest.diameter() * self.width;
+                // The mean flow V = 1 / width drawn 0.6 bubble diameter long.
+                let k = 0.6 * self.rest.diameter() * self.width;
                 for (id, _, v) in displacements(&self.boxes, before, &now, pushed) {
-                    let c = now[&id];
+                    let c = self.wrapped(now[&id]);
                     origins.push([c[0] as f32, c[1] as f32, 0.008]);
                     vectors.push([(k * v[0]) as f32, (k * v[1]) as f32, 0.0]);
                 }
@@ -130,8 +131,8 @@ impl FrameLayers {
                 it,
                 &rerun::Arrows3D::from_vectors(vectors)
                     .with_origins(origins)
-                    .with_colors([rerun::Color::from_rgb(0, 60, 160)])
-                    .with_radii([rerun::Radius::new_ui_points(1.0)]),
+                    .with_colors([rerun::Color::from_rgb(0, 30, 120)])
+                    .with_radii([rerun::Radius::new_ui_points(1.2)]),
             )?;
             self.previous = Some((frame.iteration, now));
         }
@@ -149,6 +150,12 @@ impl FrameLayers {
         Ok(())
     }
 
+    /// A centroid moved into the cell (a bubble across a periodic boundary has it outside).
+    fn wrapped(&self, p: P) -> P {
+        let y = if self.boxes.periodic_y { p[1].rem_euclid(self.boxes.width) } else { p[1] };
+        [p[0].rem_euclid(self.boxes.length), y]
+    }
+
     /// Each bubble's texture ellipse, centred on its centroid.
     fn ellipses(&mut self, frame: &Frame) -> Result<Vec<Vec<[f32; 3]>>> {
         let centres = centroids(frame)?;
@@ -164,17 +171,19 @@ impl FrameLayers {
         let r0 = 0.3 * self.rest.diameter();
         let mut strips = Vec::with_capacity(texture.len());
         for (id, (sum, n)) in &texture {
-            let (Some(c), true) = (centres.get(id), self.rest.m0 > 0.0) else { continue };
+            let (Some(&c), true) = (centres.get(id), self.rest.m0 > 0.0) else { continue };
+            let c = self.wrapped(c);
             let (a, b, angle) = sum.scaled(1.0 / *n as f64).eigen();
             if !(a > 0.0 && b > 0.0) {
                 continue;
             }
             let (ra, rb) = (r0 * (a / self.rest.m0).sqrt(), r0 * (b / self.rest.m0).sqrt());
             let (s, co) = angle.sin_cos();
+            // 16 segments: a smooth enough ellipse at a bubble's size, and half the .rrd of 32.
             strips.push(
-                (0..=32)
+                (0..=ELLIPSE_SEGMENTS)
                     .map(|k| {
-                        let t = std::f64::consts::TAU * k as f64 / 32.0;
+                        let t = std::f64::consts::TAU * k as f64 / ELLIPSE_SEGMENTS as f64;
                         let (x, y) = (ra * t.cos(), rb * t.sin());
                         [(c[0] + co * x - s * y) as f32, (c[1] + s * x + co * y) as f32, 0.008]
                     })

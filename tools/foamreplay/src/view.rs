@@ -359,7 +359,10 @@ fn log_colour_bar(rec: &RecordingStream, cell: &Cell, colouring: &Colouring) -> 
         "foam/colour_bar",
         &rerun::Mesh3D::new(positions).with_vertex_colors(colors).with_triangle_indices(triangles),
     )?;
-    let [lo, centre, hi] = colouring.ticks().map(|v| crate::number::plain(v, 3));
+    let [lo, centre, hi] = colouring.ticks().map(|v| match colouring.by {
+        ColourBy::Sides => format!("{}", v.round()),
+        _ => crate::number::plain(v, 3),
+    });
     // A signed pressure's upper end with its sign.
     let hi = if colouring.by == ColourBy::Pressure { format!("+{hi}") } else { hi };
     rec.log_static(

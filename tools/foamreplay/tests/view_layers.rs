@@ -89,18 +89,18 @@ fn saved_rrd_holds_the_layers_asked_for_and_no_others() {
     assert!(stderr.contains("coloured by sides"), "{stderr}");
     let rows = rrd_rows(&rrd);
     assert_eq!(rows.get(LAYERS[0]), Some(&frames), "a velocity row per frame: {rows:?}");
-    assert!(rows.get(LAYERS[1]).is_none() && rows.get(LAYERS[2]).is_none(), "{rows:?}");
-    assert!(rows.get("/foam/colour_bar").is_some() && rows.get("/foam/colour_bar/labels").is_some(), "{rows:?}");
+    assert!(!rows.contains_key(LAYERS[1]) && !rows.contains_key(LAYERS[2]), "{rows:?}");
+    assert!(rows.contains_key("/foam/colour_bar") && rows.contains_key("/foam/colour_bar/labels"), "{rows:?}");
 
     let (rrd, _) = save(&path, "strain-t1", &["--layers", "strain,t1"]);
     let rows = rrd_rows(&rrd);
-    assert!(rows.get(LAYERS[0]).is_none(), "{rows:?}");
+    assert!(!rows.contains_key(LAYERS[0]), "{rows:?}");
     assert_eq!(rows.get(LAYERS[1]), Some(&frames), "a strain row per frame: {rows:?}");
     assert_eq!(rows.get(LAYERS[2]), Some(&s.solver.len()), "a T1 row per iteration: {rows:?}");
 
     let (rrd, _) = save(&path, "none", &[]);
     let rows = rrd_rows(&rrd);
-    assert!(LAYERS.iter().all(|l| rows.get(*l).is_none()), "no layer unless asked: {rows:?}");
+    assert!(LAYERS.iter().all(|l| !rows.contains_key(*l)), "no layer unless asked: {rows:?}");
 
     let out = foamreplay().arg("view").arg(&path).args(["--save", "x.rrd", "--layers", "speed"]).output().unwrap();
     assert!(!out.status.success());
