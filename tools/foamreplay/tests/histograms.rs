@@ -1,7 +1,7 @@
 //! `foamreplay stats --json`'s histograms and `stats --plots DIR`'s PNGs on a synthetic
 //! recording whose counts are known by hand: four bubbles of known pressures, frames alternating
-//! between a hexagonal patch (all six-sided) and one with a 5-7 dislocation, the T1 events the
-//! generator wrote.
+//! between a hexagonal patch (all six-sided) and one with a 5-7 dislocation, the T1 events
+//! written (one avalanche fewer than `/solver` counts).
 
 mod common;
 
@@ -28,6 +28,10 @@ fn recording(name: &str) -> (Synthetic, PathBuf) {
             sides: if f.iteration % 2 == 0 { vec![6, 6, 6, 6] } else { vec![5, 6, 6, 7] },
         });
     }
+    // One avalanche of the window left out of /events (its T1s stay in /solver's counts), so
+    // that counts from /solver would differ from those of the events written.
+    let k = s.events.iter().position(|m| m.iteration > TRANSIENT).expect("an avalanche after the transient");
+    s.events.remove(k);
     let path = scratch(name).join("run.mcap");
     std::fs::write(&path, write_mcap(&s)).unwrap();
     (s, path)

@@ -7,6 +7,15 @@ use common::*;
 use foamreplay::geometry::{Cell, area_centroid};
 use serde_json::Value;
 
+/// Held by the tests that start a viewer (`shot`'s headless one listens on rerun's default port,
+/// 9876) and by the one that needs nothing there: a spawn finding a viewer on that port streams to
+/// it instead of failing, so the two must not overlap.
+static VIEWER_PORT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn viewer_port() -> std::sync::MutexGuard<'static, ()> {
+    VIEWER_PORT.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn segment_area(c: f64, phi: f64) -> f64 {
     let r = c / (2.0 * phi.sin());
     0.5 * r * r * (2.0 * phi - (2.0 * phi).sin())
@@ -335,6 +344,7 @@ fn field_averages_pressures_over_covered_area() {
 
 #[test]
 fn view_without_a_viewer_on_the_path_says_how_to_install_it() {
+    let _port = viewer_port();
     let s = synthetic(20, 5, 5);
     let dir = scratch("spawn");
     let path = dir.join("run.mcap");
@@ -722,6 +732,7 @@ fn stats_warns_when_the_drag_still_drifts() {
 /// what comes after it.
 #[test]
 fn shot_and_view_stop_at_the_iteration_asked_for() {
+    let _port = viewer_port();
     let s = synthetic(30, 5, 3);
     let dir = scratch("shot");
     let path = dir.join("run.mcap");
