@@ -254,10 +254,14 @@ fn run(cli: Cli) -> Result<()> {
                 && !outputs.is_empty()
             {
                 let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                for (file_name, chart) in h.charts(&name, &report) {
+                let charts = h.charts(&name, &report);
+                for (file_name, chart) in &charts {
                     let path = outputs.iter().find(|p| p.ends_with(file_name)).expect("a path for every plot");
                     foamfiles::write_new(path, &chart.png()?, force)?;
                     eprintln!("wrote {}", path.display());
+                }
+                for missing in PLOT_FILES.iter().filter(|f| !charts.iter().any(|(c, _)| c == *f)) {
+                    eprintln!("note: no {missing}: nothing to count (no frame, T1 or /events in the window)");
                 }
             }
             if let Some(n) = &report.note {

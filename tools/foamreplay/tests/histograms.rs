@@ -176,3 +176,24 @@ fn a_plots_directory_that_cannot_be_one_is_a_clear_error() {
     assert!(err.contains("cannot create") && err.contains("sub"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn a_window_without_avalanches_draws_the_rest_and_says_so() {
+    let mut s = synthetic(ITERATIONS, TRANSIENT, 1);
+    s.events.clear();
+    let dir = scratch("no-avalanches");
+    let path = dir.join("run.mcap");
+    std::fs::write(&path, write_mcap(&s)).unwrap();
+    let plots = dir.join("plots");
+    let _ = std::fs::remove_dir_all(&plots);
+    let out = stats(&path, &["--plots", plots.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let r: Value = serde_json::from_str(&text(&out).0).unwrap();
+    assert!(r["histograms"]["avalanche_size"].is_null(), "{}", r["histograms"]);
+    assert_eq!(numbers(&r["histograms"]["t1_rate"]["t1"]).iter().sum::<f64>(), 0.0);
+    assert!(text(&out).1.contains("note: no avalanche-size.png"), "{}", text(&out).1);
+    assert!(!plots.join("avalanche-size.png").exists());
+    for name in ["bubble-pressure.png", "side-number.png", "t1-rate.png"] {
+        assert!(plots.join(name).exists(), "{name}");
+    }
+}
