@@ -365,17 +365,62 @@ fn the_sweep_schema_equals_the_committed_file() {
     }
 }
 
-/// `tools/analysis/fig3_sweep.py` draws the collected table: its points are the groups' ensemble
-/// means, at H/d_b = sqrt(a_r) for a circle (H = 2 r with pi r^2 = a_r A_b, d_b^2 = 4 A_b / pi).
+/// Whether python3 has what the figure scripts need; without it the figure tests print a notice
+/// and skip, except under CI, where they fail.
+fn python_or_skip(test: &str) -> bool {
+    let probe = Command::new("python3").args(["-c", "import mcap, mcap_protobuf, matplotlib"]).output();
+    if probe.is_ok_and(|o| o.status.success()) {
+        return true;
+    }
+    assert!(
+        !common::under_ci(),
+        "{test}: python3 with mcap, mcap-protobuf-support and matplotlib is missing and CI is set"
+    );
+    eprintln!("SKIPPED {test}: python3 with mcap, mcap-protobuf-support and matplotlib not found");
+    false
+}
+
+/// `tools/analysis/sweep_figure.py` on the collected table `collected` (a file in `dir`), with
+/// `args`; returns what the figure shows (`--describe`).
+fn draw_figure(dir: &Path, collected: &str, args: &[&str]) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/analysis/sweep_figure.py");
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(collected)
+        .args(args)
+        .args(["-o", "figure.png", "--describe", "figure.json"])
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    assert!(std::fs::metadata(dir.join("figure.png")).unwrap().len() > 1000);
+    serde_json::from_str(&std::fs::read_to_string(dir.join("figure.json")).unwrap()).unwrap()
+}
+
+/// A group's collected ensemble of quantity `name`.
+fn ensemble<'a>(group: &'a Value, name: &str) -> &'a Value {
+    group["quantities"].as_array().unwrap().iter().find(|q| q["name"] == name).unwrap()
+}
+
+/// The figure's series `label` in `axes`: its x, y and error bars.
+fn series<'a>(axes: &'a Value, label: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let s = &axes["lines"][label];
+    let v = |k: &str| {
+        s[k].as_array().unwrap_or_else(|| panic!("{label}.{k}: {axes}")).iter().map(|x| x.as_f64().unwrap()).collect()
+    };
+    (v("x"), v("y"), v("yerr"))
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * (1.0 + b.abs())
+}
+
+/// The figures of a real (tiny) sweep: fig3's points are the groups' ensemble means at H/d_b =
+/// sqrt(a_r) for a circle (H = 2 r with pi r^2 = a_r A_b, d_b^2 = 4 A_b / pi), read from the
+/// recordings; the generic layout puts them at the varied key's values.
 #[test]
 fn the_figure_script_draws_the_collected_ensembles() {
-    let probe = Command::new("python3").args(["-c", "import mcap, mcap_protobuf, matplotlib"]).output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        assert!(
-            !common::under_ci(),
-            "python3 with mcap, mcap-protobuf-support and matplotlib is missing and CI is set"
-        );
-        eprintln!("SKIPPED: python3 with mcap, mcap-protobuf-support and matplotlib not found");
+    if !python_or_skip("the_figure_script_draws_the_collected_ensembles") {
         return;
     }
     let dir = scratch("figure");
@@ -389,29 +434,197 @@ fn the_figure_script_draws_the_collected_ensembles() {
     let collected = foamflow(&["sweep", "collect", f, "-o", dir.join("fig").to_str().unwrap(), "--json"]);
     std::fs::write(dir.join("fig.json"), &collected.stdout).unwrap();
     let table = json(&collected);
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/analysis/fig3_sweep.py");
-    let out = Command::new("python3")
-        .arg(&script)
-        .args(["fig.json", "fig", "-o", "fig.png", "--csv", "points.csv"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(std::fs::metadata(dir.join("fig.png")).unwrap().len() > 1000);
-    let csv = std::fs::read_to_string(dir.join("points.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows.len(), 2, "{csv}");
-    for (row, group) in rows.iter().zip(table["groups"].as_array().unwrap()) {
-        let a_r = group["params"]["obstacle.area_ratio"].as_f64().unwrap();
-        let drag = group["quantities"].as_array().unwrap().iter().find(|q| q["name"] == "drag").unwrap();
-        let value = |k: usize| row[k].parse::<f64>().unwrap();
-        assert_eq!(row[0], "circle");
-        // Printed to 6 and 9 significant digits.
-        assert!((value(1) - a_r.sqrt()).abs() <= 1e-5 * a_r.sqrt(), "{row:?}");
-        for (k, key) in [(2, "mean"), (3, "stderr"), (4, "spread")] {
-            let expected = drag[key].as_f64().unwrap();
-            assert!((value(k) - expected).abs() <= 1e-8 * expected.abs(), "{key}: {row:?} vs {drag}");
+    let groups = table["groups"].as_array().unwrap();
+    let a_r: Vec<f64> = groups.iter().map(|g| g["params"]["obstacle.area_ratio"].as_f64().unwrap()).collect();
+    let d = draw_figure(&dir, "fig.json", &["--figure", "fig3", "--folder", "fig"]);
+    let axes = &d["axes"][0];
+    assert_eq!(axes["xlabel"], "$H / d_b$");
+    assert!(axes["ylabel"].as_str().unwrap().starts_with("drag"), "{axes}");
+    let legend: Vec<&str> = axes["legend"].as_array().unwrap().iter().map(|l| l.as_str().unwrap()).collect();
+    assert_eq!(legend, ["circle", "standard error of the ensemble mean", "spread between foams (std)"]);
+    let (x, y, stderr) = series(axes, "circle");
+    let (_, _, spread) = series(axes, "circle: spread between foams");
+    for (k, g) in groups.iter().enumerate() {
+        let drag = ensemble(g, "drag");
+        // H from the outline's arcs, sampled every 0.01 radians.
+        assert!((x[k] - a_r[k].sqrt()).abs() <= 1e-4 * a_r[k].sqrt(), "{x:?}");
+        assert_eq!(y[k], drag["mean"].as_f64().unwrap());
+        assert!(
+            close(stderr[k], drag["stderr"].as_f64().unwrap()) && close(spread[k], drag["spread"].as_f64().unwrap())
+        );
+    }
+    assert_eq!(d["texts"].as_array().unwrap().len(), 0, "every run done: no note");
+    let d = draw_figure(
+        &dir,
+        "fig.json",
+        &["--figure", "generic", "--x", "obstacle.area_ratio", "--quantities", "drag,lift"],
+    );
+    for (label, name) in [("total drag", "drag"), ("total lift", "lift")] {
+        let (x, y, stderr) = series(&d["axes"][0], label);
+        assert_eq!(x, a_r);
+        for (k, g) in groups.iter().enumerate() {
+            assert_eq!(y[k], ensemble(g, name)["mean"].as_f64().unwrap());
+            assert!(close(stderr[k], ensemble(g, name)["stderr"].as_f64().unwrap()));
         }
+    }
+}
+
+/// The collected table of bundled sweep `name` with no run done (collect on an empty folder),
+/// given made-up ensembles: group k's quantity i has mean 1 + k + i / 10 (so every point tells
+/// its group and quantity), except that the last group has no run done and the first one run
+/// failed.
+fn synthetic_collect(name: &str, empty: &Path) -> Value {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("sweeps/{name}.toml"));
+    let mut table =
+        json(&foamflow(&["sweep", "collect", file.to_str().unwrap(), "-o", empty.to_str().unwrap(), "--json"]));
+    let names = ["drag", "lift", "network_drag", "network_lift", "pressure_drag", "pressure_lift", "t1_rate"];
+    let groups = table["groups"].as_array().unwrap().len();
+    let mut done = vec![];
+    for (k, g) in table["groups"].as_array_mut().unwrap().iter_mut().enumerate() {
+        if k + 1 == groups {
+            continue;
+        }
+        let cases: Vec<String> =
+            g["cases"].as_array().unwrap().iter().map(|c| c.as_str().unwrap().to_string()).collect();
+        let foams = if k == 0 { cases.len() - 1 } else { cases.len() };
+        done.extend(cases[..foams].iter().cloned());
+        g["foams"] = foams.into();
+        g["quantities"] = names
+            .iter()
+            .enumerate()
+            .map(|(i, q)| {
+                let kf = k as f64;
+                serde_json::json!({ "name": q, "foams": foams, "mean": 1.0 + kf + 0.1 * i as f64,
+                    "stderr": 0.01 * (kf + 1.0) + 0.001 * i as f64, "spread": 0.02 * (kf + 1.0) + 0.001 * i as f64,
+                    "within_stderr": 0.005, "within_bound": false })
+            })
+            .collect();
+    }
+    let failed = table["groups"][0]["cases"].as_array().unwrap().last().unwrap().clone();
+    for r in table["runs"].as_array_mut().unwrap() {
+        if done.iter().any(|c| r["case"] == c.as_str()) {
+            r["state"] = "done".into();
+            r["quantities"] = serde_json::json!([{ "name": "drag", "mean": 1.0 }]);
+        } else if r["case"] == failed {
+            r["state"] = "failed".into();
+            r["error"] = "no convergence after 500 Newton steps".into();
+        }
+    }
+    table
+}
+
+/// Every bundled figure from a collected table: its axes, the paper's x values, a series per
+/// part of the force with both error bars, each point equal to the collected numbers, and the
+/// runs not done named in the note.
+#[test]
+fn every_bundled_figure_plots_the_collected_numbers() {
+    if !python_or_skip("every_bundled_figure_plots_the_collected_numbers") {
+        return;
+    }
+    let dir = scratch("figures");
+    let drag = ["total drag", "network drag $F_x^T$", "pressure drag $F_x^P$"];
+    let lift = ["total lift", "network lift $F_y^T$", "pressure lift $F_y^P$"];
+    let quantity = |label: &str| match label.split(' ').take(2).collect::<Vec<_>>()[..] {
+        ["total", q] => q.to_string(),
+        [part, q] => format!("{part}_{q}"),
+        _ => unreachable!(),
+    };
+    // The x values the sweep files' headers give (fig4b: roundness f / (1 - f) and the circle;
+    // fig4c: (l + 2) 1.05 d_b), or the varied values themselves; categories by name.
+    let r = |f: f64| f / (1.0 - f);
+    let figures: [(&str, &str, Vec<&[&str]>, Vec<f64>, Vec<&str>); 7] = [
+        (
+            "fig4a",
+            "shape",
+            vec![&drag],
+            vec![],
+            vec!["circle", "horizontal stadium", "vertical stadium", "rounded square", "diamond"],
+        ),
+        ("fig4b", "roundness $R/(L+R)$", vec![&drag], vec![r(0.125), r(0.2), r(0.3), r(0.4), r(0.45), 1.0], vec![]),
+        ("fig4c", "$(L+2R)/d_b$", vec![&drag], vec![2.1, 3.15, 4.2, 6.3, 8.4, 10.5], vec![]),
+        ("fig4d", "$R_2/R_1$", vec![&drag], vec![1.0, 0.75, 0.5, 0.25], vec![]),
+        ("fig5", "arc length", vec![&lift, &drag], vec![], vec![]),
+        ("fig8a", "diamond-circle", vec![&drag], vec![], vec!["tip downstream (0°)", "tip upstream (180°)"]),
+        ("aerofoil-position", "$y$", vec![&drag, &lift], vec![0.2, 0.4, 0.6], vec![]),
+    ];
+    for (name, xlabel, panels, xs, categories) in figures {
+        let table = synthetic_collect(name, &dir.join("none"));
+        std::fs::write(dir.join(format!("{name}.json")), table.to_string()).unwrap();
+        let d = draw_figure(&dir, &format!("{name}.json"), &[]);
+        let groups = table["groups"].as_array().unwrap();
+        let drawn = &groups[..groups.len() - 1];
+        assert_eq!(d["axes"].as_array().unwrap().len(), panels.len(), "{name}");
+        for (axes, labels) in d["axes"].as_array().unwrap().iter().zip(&panels) {
+            assert!(axes["xlabel"].as_str().unwrap().contains(xlabel), "{name}: {axes}");
+            let kind = if labels[0] == "total lift" { "lift" } else { "drag" };
+            assert!(axes["ylabel"].as_str().unwrap().starts_with(kind), "{name}: {axes}");
+            let legend: Vec<&str> = axes["legend"].as_array().unwrap().iter().map(|l| l.as_str().unwrap()).collect();
+            let mut expected = labels.to_vec();
+            expected.extend(["standard error of the ensemble mean", "spread between foams (std)"]);
+            assert_eq!(legend, expected, "{name}");
+            if !categories.is_empty() {
+                let ticks: Vec<&str> =
+                    axes["xticklabels"].as_array().unwrap().iter().map(|t| t.as_str().unwrap()).collect();
+                assert_eq!(ticks, categories[..drawn.len()], "{name}");
+            }
+            for label in labels.iter() {
+                let q = quantity(label);
+                let (x, y, stderr) = series(axes, label);
+                let (_, _, spread) = series(axes, &format!("{label}: spread between foams"));
+                assert_eq!(y.len(), drawn.len(), "{name} {label}: a point per group with a run done");
+                for (k, g) in drawn.iter().enumerate() {
+                    let e = ensemble(g, &q);
+                    let at = y
+                        .iter()
+                        .position(|&v| v == e["mean"].as_f64().unwrap())
+                        .unwrap_or_else(|| panic!("{name} {label}: {y:?}"));
+                    assert!(
+                        close(stderr[at], e["stderr"].as_f64().unwrap())
+                            && close(spread[at], e["spread"].as_f64().unwrap()),
+                        "{name} {label}"
+                    );
+                    if !xs.is_empty() {
+                        assert!(
+                            (x[at] - xs[k]).abs() <= 1e-5 * xs[k],
+                            "{name} {label}: group {k} at {} not {}",
+                            x[at],
+                            xs[k]
+                        );
+                    } else if !categories.is_empty() {
+                        // Side by side around the category's place.
+                        assert!((x[at] - k as f64).abs() < 0.5, "{name} {label}: {x:?}");
+                    }
+                }
+            }
+        }
+        let note = d["texts"][0].as_str().unwrap_or_else(|| panic!("{name}: no note: {d}"));
+        let failed = groups[0]["cases"].as_array().unwrap().last().unwrap().as_str().unwrap();
+        assert!(note.contains(&format!("{failed}: failed (no convergence after 500 Newton steps)")), "{name}: {note}");
+        let last = groups.last().unwrap();
+        assert!(
+            note.contains(&format!("no point (no run done): {}", last["group"].as_str().unwrap())),
+            "{name}: {note}"
+        );
+    }
+    // A sweep that is not a bundled figure needs --figure; a bad table is refused by name.
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/analysis/sweep_figure.py");
+    let mut other = synthetic_collect("fig4d", &dir.join("none"));
+    other["sweep"] = "mine".into();
+    std::fs::write(dir.join("mine.json"), other.to_string()).unwrap();
+    std::fs::write(dir.join("bad.json"), "{\"runs\": []}").unwrap();
+    for (file, args, needle) in [
+        ("mine.json", vec![], "sweep `mine` is not a bundled figure: give --figure"),
+        (
+            "mine.json",
+            vec!["--figure", "fig4b"],
+            "roundness is for the rounded square and the circle, not symmetric_aerofoil",
+        ),
+        ("mine.json", vec!["--figure", "generic"], "needs --x KEY"),
+        ("bad.json", vec![], "bad.json: not the output of `foamflow sweep collect --json`"),
+    ] {
+        let out = Command::new("python3").arg(&script).arg(file).args(&args).current_dir(&dir).output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        assert!(text(&out.stderr).contains(needle), "{args:?}: {}", text(&out.stderr));
     }
 }
 

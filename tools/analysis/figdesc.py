@@ -21,17 +21,30 @@ def describe(fig, path: str) -> None:
         for container in ax.containers:
             label = container.get_label()
             if label and not label.startswith("_") and hasattr(container, "lines"):
-                data_line = container.lines[0]
-                lines[label] = {
-                    "x": [float(v) for v in data_line.get_xdata()],
-                    "y": [float(v) for v in data_line.get_ydata()],
-                }
+                lines[label] = error_bars(container)
         axes.append({
             "title": ax.get_title(),
             "xlabel": ax.get_xlabel(),
             "ylabel": ax.get_ylabel(),
+            "xticklabels": [t.get_text() for t in ax.get_xticklabels()],
             "legend": [t.get_text() for t in legend.get_texts()] if legend else [],
             "lines": lines,
         })
+    texts = [t.get_text() for t in fig.texts]
     with open(path, "w") as f:
-        json.dump({"suptitle": fig.get_suptitle(), "axes": axes}, f, indent=1)
+        json.dump({"suptitle": fig.get_suptitle(), "texts": texts, "axes": axes}, f, indent=1)
+
+
+def error_bars(container) -> dict:
+    """An error-bar series: its points and, when it has vertical bars, each bar's half-length
+    (`yerr`). Drawn without markers (`fmt="none"`), its points are the bars' midpoints."""
+    data_line, _caps, bar_lines = container.lines
+    segments = [s for bars in bar_lines for s in bars.get_segments()] if container.has_yerr else []
+    if data_line is not None:
+        x, y = data_line.get_xdata(), data_line.get_ydata()
+    else:
+        x, y = [s[0][0] for s in segments], [(s[0][1] + s[1][1]) / 2 for s in segments]
+    out = {"x": [float(v) for v in x], "y": [float(v) for v in y]}
+    if container.has_yerr:
+        out["yerr"] = [float(abs(s[1][1] - s[0][1]) / 2) for s in segments]
+    return out
