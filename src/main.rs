@@ -130,8 +130,8 @@ enum Command {
     Schema,
     /// Run a sweep: many runs of a base scene with keys varied (docs/sweeps.md), N at a time,
     /// each recorded to DIR/CASE.mcap; running it again skips complete runs, resumes interrupted
-    /// ones and reruns failed ones only with --retry-failed; --slurm submits them as one Slurm job
-    /// array instead. `sweep status`, `sweep collect` and `sweep schema` show its state, collect
+    /// ones and reruns failed ones only with --retry-failed; --slurm submits them as Slurm job
+    /// arrays instead. `sweep status`, `sweep collect` and `sweep schema` show its state, collect
     /// its table and print the sweep file schema.
     Sweep(SweepArgs),
     /// Error against run time (docs/accuracy.md): the scene's equilibrium at a ladder of solver
@@ -201,8 +201,9 @@ struct SweepArgs {
     /// Run the failed cases again (from scratch).
     #[arg(long)]
     retry_failed: bool,
-    /// Submit the runs still to do as one Slurm job array (sbatch) instead of running them here;
-    /// prints the job id. `sweep status` shows what Slurm says.
+    /// Submit the runs still to do as a Slurm job array (sbatch) instead of running them here,
+    /// several if they exceed the cluster's MaxArraySize; prints the job ids, one a line. `sweep
+    /// status` shows what Slurm says.
     #[arg(long, conflicts_with_all = ["jobs", "task"])]
     slurm: bool,
     /// The Slurm partition (with --slurm); default: the cluster's.
@@ -211,7 +212,8 @@ struct SweepArgs {
     /// The time limit of each run's task, in Slurm's format: `30` (minutes), `1:00:00`, `1-0` (with --slurm).
     #[arg(long, value_name = "T", requires = "slurm")]
     time: Option<String>,
-    /// At most K tasks of the array at a time (with --slurm; `--array=0-(n-1)%K`).
+    /// At most K tasks at a time (with --slurm; `--array=0-(n-1)%K`, and each array after the first
+    /// waits for the one before).
     #[arg(long, value_name = "K", requires = "slurm", value_parser = clap::value_parser!(u32).range(1..))]
     throttle: Option<u32>,
     /// Run task I of the array that --slurm submitted into DIR, in the foreground: one case (what
@@ -693,7 +695,7 @@ impl local::Watcher for SweepProgress {
     }
 }
 
-/// `sweep FILE --slurm`: submit the runs left as one job array.
+/// `sweep FILE --slurm`: submit the runs left as job arrays (one unless they exceed MaxArraySize).
 fn submit_sweep(file: &Path, expanded: &sweep::Expanded, dir: PathBuf, args: &SweepArgs) -> Result<ExitCode> {
     let exe = std::env::current_exe().context("cannot find the foamflow binary for the tasks")?;
     let options = sweep::slurm::SubmitOptions {
@@ -708,19 +710,25 @@ fn submit_sweep(file: &Path, expanded: &sweep::Expanded, dir: PathBuf, args: &Sw
     let submitted = sweep::slurm::submit(expanded, &options)?;
     let plan = &submitted.plan;
     eprintln!("{}", plan.summary(&expanded.name, &dir, args.retry_failed, "left", "submits them"));
-    match &submitted.job {
-        None => eprintln!("nothing to submit"),
-        Some(job) => {
-            eprintln!(
-                "submitted job array {job} ({} tasks): {}
-`foamflow sweep status {}{}` shows its progress",
-                plan.to_run.len(),
-                submitted.command,
-                file.display(),
-                args.output.as_ref().map_or(String::new(), |d| format!(" -o {}", d.display()))
-            );
-            println!("{job}");
-        }
+    if submitted.arrays.is_empty() {
+        eprintln!("nothing to submit");
+    }
+    for (array, command) in submitted.arrays.iter().zip(&submitted.commands) {
+        eprintln!(
+            "submitted job array {} (tasks {} to {} of {}): {command}",
+            array.job,
+            array.offset,
+            array.offset + array.tasks - 1,
+            plan.to_run.len()
+        );
+        println!("{}", array.job);
+    }
+    if !submitted.arrays.is_empty() {
+        eprintln!(
+            "`foamflow sweep status {}{}` shows its progress",
+            file.display(),
+            args.output.as_ref().map_or(String::new(), |d| format!(" -o {}", d.display()))
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

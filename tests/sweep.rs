@@ -403,7 +403,7 @@ fn ensemble<'a>(group: &'a Value, name: &str) -> &'a Value {
 }
 
 /// The figure's series `label` in `axes`: its x, y and error bars.
-fn series<'a>(axes: &'a Value, label: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+fn series(axes: &Value, label: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let s = &axes["lines"][label];
     let v = |k: &str| {
         s[k].as_array().unwrap_or_else(|| panic!("{label}.{k}: {axes}")).iter().map(|x| x.as_f64().unwrap()).collect()
@@ -513,6 +513,26 @@ fn synthetic_collect(name: &str, empty: &Path) -> Value {
     table
 }
 
+/// What one bundled figure must show: its x label (a part of it), its panels' series, and the
+/// x of each group in order (numbers, or categories by name; none when not checked).
+struct Expected<'a> {
+    name: &'a str,
+    xlabel: &'a str,
+    panels: Vec<&'a [&'a str]>,
+    xs: Vec<f64>,
+    categories: Vec<&'a str>,
+}
+
+fn expected<'a>(
+    name: &'a str,
+    xlabel: &'a str,
+    panels: Vec<&'a [&'a str]>,
+    xs: Vec<f64>,
+    categories: Vec<&'a str>,
+) -> Expected<'a> {
+    Expected { name, xlabel, panels, xs, categories }
+}
+
 /// Every bundled figure from a collected table: its axes, the paper's x values, a series per
 /// part of the force with both error bars, each point equal to the collected numbers, and the
 /// runs not done named in the note.
@@ -531,23 +551,34 @@ fn every_bundled_figure_plots_the_collected_numbers() {
     };
     // The x values the sweep files' headers give (fig4b: roundness f / (1 - f) and the circle;
     // fig4c: (l + 2) 1.05 d_b), or the varied values themselves; categories by name.
+    // fig5: the area ratios make the shapes' lengths those of d_b (to the 3 digits of a_r), so
+    // the arc length is 2 theta1 (R1 + R2) of the file's values.
     let r = |f: f64| f / (1.0 - f);
-    let figures: [(&str, &str, Vec<&[&str]>, Vec<f64>, Vec<&str>); 7] = [
-        (
+    let arcs = [(1.8, 0.45, 18f64), (2.4, 0.6, 24.0), (3.0, 0.75, 30.0), (3.6, 0.9, 36.0), (4.2, 1.05, 42.0)]
+        .map(|(r1, r2, theta1)| 2.0 * theta1.to_radians() * (r1 + r2))
+        .to_vec();
+    let figures: [Expected; 7] = [
+        expected(
             "fig4a",
             "shape",
             vec![&drag],
             vec![],
             vec!["circle", "horizontal stadium", "vertical stadium", "rounded square", "diamond"],
         ),
-        ("fig4b", "roundness $R/(L+R)$", vec![&drag], vec![r(0.125), r(0.2), r(0.3), r(0.4), r(0.45), 1.0], vec![]),
-        ("fig4c", "$(L+2R)/d_b$", vec![&drag], vec![2.1, 3.15, 4.2, 6.3, 8.4, 10.5], vec![]),
-        ("fig4d", "$R_2/R_1$", vec![&drag], vec![1.0, 0.75, 0.5, 0.25], vec![]),
-        ("fig5", "arc length", vec![&lift, &drag], vec![], vec![]),
-        ("fig8a", "diamond-circle", vec![&drag], vec![], vec!["tip downstream (0°)", "tip upstream (180°)"]),
-        ("aerofoil-position", "$y$", vec![&drag, &lift], vec![0.2, 0.4, 0.6], vec![]),
+        expected(
+            "fig4b",
+            "roundness $R/(L+R)$",
+            vec![&drag],
+            vec![r(0.125), r(0.2), r(0.3), r(0.4), r(0.45), 1.0],
+            vec![],
+        ),
+        expected("fig4c", "$(L+2R)/d_b$", vec![&drag], vec![2.1, 3.15, 4.2, 6.3, 8.4, 10.5], vec![]),
+        expected("fig4d", "$R_2/R_1$", vec![&drag], vec![1.0, 0.75, 0.5, 0.25], vec![]),
+        expected("fig5", "arc length", vec![&lift, &drag], arcs, vec![]),
+        expected("fig8a", "diamond-circle", vec![&drag], vec![], vec!["tip downstream (0°)", "tip upstream (180°)"]),
+        expected("aerofoil-position", "$y$", vec![&drag, &lift], vec![0.2, 0.4, 0.6], vec![]),
     ];
-    for (name, xlabel, panels, xs, categories) in figures {
+    for Expected { name, xlabel, panels, xs, categories } in figures {
         let table = synthetic_collect(name, &dir.join("none"));
         std::fs::write(dir.join(format!("{name}.json")), table.to_string()).unwrap();
         let d = draw_figure(&dir, &format!("{name}.json"), &[]);
@@ -584,8 +615,9 @@ fn every_bundled_figure_plots_the_collected_numbers() {
                         "{name} {label}"
                     );
                     if !xs.is_empty() {
+                        let tolerance = if name == "fig5" { 3e-3 } else { 1e-5 };
                         assert!(
-                            (x[at] - xs[k]).abs() <= 1e-5 * xs[k],
+                            (x[at] - xs[k]).abs() <= tolerance * xs[k],
                             "{name} {label}: group {k} at {} not {}",
                             x[at],
                             xs[k]
@@ -680,18 +712,49 @@ fn a_sweep_through_slurm_equals_the_local_one() {
     let (on_slurm, here) = (dir.join("slurm"), dir.join("local"));
     let d = on_slurm.to_str().unwrap();
     let t = Instant::now();
-    let out = foamflow(&["sweep", f, "--slurm", "--throttle", "4", "-o", d]);
+    // Arrays of at most 4 tasks (as a cluster whose MaxArraySize is 4): two, the second waiting
+    // for the first (the throttle bounds the whole sweep), its tasks from line 4 of the list.
+    let out = Command::new(exe())
+        .args(["sweep", f, "--slurm", "--throttle", "4", "-o", d])
+        .env(sweep::slurm::MAX_ARRAY_SIZE_ENV, "4")
+        .output()
+        .unwrap();
     let err = text(&out.stderr);
     assert!(out.status.success(), "{err}");
-    let job = text(&out.stdout).trim().to_string();
-    assert!(!job.is_empty() && job.bytes().all(|b| b.is_ascii_digit()), "job id {job:?}: {err}");
-    assert!(err.contains("0 done, 6 to run") && err.contains("--array=0-5%4"), "{err}");
+    let jobs: Vec<String> = text(&out.stdout).lines().map(String::from).collect();
+    assert_eq!(jobs.len(), 2, "two job ids: {err}");
+    assert!(jobs.iter().all(|j| !j.is_empty() && j.bytes().all(|b| b.is_ascii_digit())), "job ids {jobs:?}: {err}");
+    assert!(err.contains("0 done, 6 to run"), "{err}");
+    assert!(
+        err.contains(&format!("submitted job array {} (tasks 0 to 3 of 6)", jobs[0])) && err.contains("--array=0-3%4"),
+        "{err}"
+    );
+    assert!(err.contains(&format!("submitted job array {} (tasks 4 to 5 of 6)", jobs[1])), "{err}");
+    assert!(
+        err.contains(&format!(
+            "--array=0-1%4 --job-name=foamflow-small --output={d}/.slurm-%A_%a.out --dependency=afterany:{}",
+            jobs[0]
+        )),
+        "{err}"
+    );
+    assert!(err.contains(".sweep-slurm.sh 4\n"), "the second array's offset: {err}");
     let script = std::fs::read_to_string(on_slurm.join(".sweep-slurm.sh")).unwrap();
-    assert!(script.contains("--task \"$SLURM_ARRAY_TASK_ID\""), "{script}");
+    assert!(script.contains("--task \"$((SLURM_ARRAY_TASK_ID + ${1:-0}))\""), "{script}");
     let status = wait_for_sweep(f, d, 6);
     eprintln!("6 runs through Slurm in {:.2} s", t.elapsed().as_secs_f64());
     assert_eq!(status["counts"]["done"], 6, "{status}");
-    assert_eq!(status["slurm"]["job"], job.as_str(), "{status}");
+    assert_eq!(status["slurm"]["jobs"], serde_json::json!(jobs), "{status}");
+    // Status follows both arrays: every case's task, named by its array (scontrol remembers
+    // ended tasks for MinJobAge, 300 s).
+    for (k, case) in status["cases"].as_array().unwrap().iter().enumerate() {
+        let (job, index) = if k < 4 { (&jobs[0], k) } else { (&jobs[1], k - 4) };
+        assert_eq!(case["slurm"]["job"], format!("{job}_{index}"), "{status}");
+        assert_eq!(
+            (case["slurm"]["task"].as_u64(), &case["slurm"]["state"]),
+            (Some(k as u64), &Value::from("COMPLETED")),
+            "{status}"
+        );
+    }
     // A resubmission after a partial completion numbers only what is left.
     std::fs::remove_file(on_slurm.join("ar2-seed2.mcap")).unwrap();
     let out = foamflow(&["sweep", f, "--slurm", "-o", d]);

@@ -4,12 +4,16 @@
 //! `foamflow sweep FILE --slurm` plans the sweep as a local one does (the same folder, scenes and
 //! case states), writes the cases still to run, one name per line, to `DIR/.sweep-slurm.tasks`
 //! (array index i is line i, so a resubmission after a partial completion numbers only what is
-//! left), writes the batch script `DIR/.sweep-slurm.sh` and submits one job array with `sbatch
-//! --parsable --array=0-(n-1)%K`; the job id goes to `DIR/.sweep-slurm.job`. Each task runs
-//! `foamflow sweep FILE --task $SLURM_ARRAY_TASK_ID -o DIR`, which decides and runs its one case
-//! with the local sweep's own rules and code ([`local::decide`], [`local::run`]). `status` adds
-//! what `squeue` (pending, running) and `scontrol show job` (recently ended) say of the tasks;
-//! there is no accounting (`sacct`) to rely on.
+//! left), writes the batch script `DIR/.sweep-slurm.sh` and submits it as job arrays with `sbatch
+//! --parsable --array=0-(m-1)%K SCRIPT OFFSET`: one array while the cases fit the cluster's
+//! `MaxArraySize`, else several of at most that many tasks, array j's task i being line
+//! OFFSET_j + i ([`split`]); with a throttle each array waits for the one before
+//! (`--dependency=afterany`), so that K bounds the whole sweep. The job ids and offsets go to
+//! `DIR/.sweep-slurm.job`. Each task runs `foamflow sweep FILE --task I -o DIR` (I = OFFSET +
+//! `$SLURM_ARRAY_TASK_ID`), which decides and runs its one case with the local sweep's own rules
+//! and code ([`local::decide`], [`local::run`]). `status` adds what `squeue` (pending, running)
+//! and `scontrol show job` (recently ended) say of every array's tasks; there is no accounting
+//! (`sacct`) to rely on.
 use super::{Expanded, SweepError, local};
 use crate::output;
 use crate::run::Stop;
@@ -21,10 +25,13 @@ use std::process::{Command, Stdio};
 pub const SCRIPT: &str = ".sweep-slurm.sh";
 /// The cases of the submitted array, one per line, by array index.
 pub const TASKS: &str = ".sweep-slurm.tasks";
-/// The id of the submitted job array.
+/// The submitted job arrays, one a line: `JOBID OFFSET TASKS` (a line of a lone id, as an
+/// older foamflow wrote, is one array of the whole list).
 pub const JOB: &str = ".sweep-slurm.job";
 /// Slurm's default `MaxArraySize`, used when `scontrol show config` does not say.
 pub const DEFAULT_MAX_ARRAY_SIZE: usize = 1001;
+/// Replaces the cluster's `MaxArraySize`, for tests of the split on a small cluster only.
+pub const MAX_ARRAY_SIZE_ENV: &str = "FOAMFLOW_SLURM_MAX_ARRAY_SIZE";
 
 /// Why Slurm could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -50,11 +57,21 @@ pub enum SlurmError {
     Failed { command: String, status: String, stderr: String },
     #[error("`{command}` printed `{stdout}`, not a job id")]
     NoJobId { command: String, stdout: String },
+    #[error("this cluster's MaxArraySize is 0: it allows no job arrays, which `--slurm` submits")]
+    NoArrays,
+    #[error("{name} is `{value}`: not a positive whole number of tasks")]
+    BadMaxArraySize { name: &'static str, value: String },
     #[error(
-        "{runs} runs to submit, but this cluster's job arrays hold at most {max} tasks (MaxArraySize): \
-         split the sweep into smaller sweep files, or submit again once part of it is done"
+        "{source}; job arrays {} were submitted before it and have been cancelled{}",
+        jobs.join(", "),
+        cancel_error.as_ref().map_or(String::new(), |e| format!(" (scancel failed: {e}: cancel them by hand)"))
     )]
-    TooMany { runs: usize, max: usize },
+    Partial {
+        jobs: Vec<String>,
+        cancel_error: Option<String>,
+        #[source]
+        source: Box<SlurmError>,
+    },
     #[error(
         "Slurm job {job} of `{}` still has tasks pending or running (squeue): wait for it to end, or \
          `scancel {job}`, before submitting again",
@@ -92,14 +109,23 @@ pub struct SubmitOptions {
     pub retry_failed: bool,
 }
 
+/// One submitted job array: its id, and the lines of the task list its tasks run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Array {
+    pub job: String,
+    /// Task i of the array runs line `offset + i` of the task list.
+    pub offset: usize,
+    pub tasks: usize,
+}
+
 /// What a submission did.
 #[derive(Clone, Debug)]
 pub struct Submitted {
     pub plan: local::Plan,
-    /// The job id; `None` when nothing was left to run (nothing was submitted).
-    pub job: Option<String>,
-    /// The sbatch command, as run.
-    pub command: String,
+    /// The job arrays, in order; none when nothing was left to run.
+    pub arrays: Vec<Array>,
+    /// The sbatch commands, as run, one per array.
+    pub commands: Vec<String>,
     pub script: PathBuf,
 }
 
@@ -143,23 +169,59 @@ fn quote(word: &str) -> String {
     format!("'{}'", word.replace('\'', r"'\''"))
 }
 
-/// The cluster's `MaxArraySize` (`scontrol show config`), or Slurm's default if it does not say.
-pub fn max_array_size() -> usize {
-    let Ok(config) = query("scontrol", &["show".into(), "config".into()]) else { return DEFAULT_MAX_ARRAY_SIZE };
-    config
-        .lines()
-        .find_map(|l| {
-            let (key, value) = l.split_once('=')?;
-            (key.trim() == "MaxArraySize").then(|| value.trim().parse().ok())?
-        })
-        .unwrap_or(DEFAULT_MAX_ARRAY_SIZE)
+/// The most tasks one job array may hold: `FOAMFLOW_SLURM_MAX_ARRAY_SIZE` if set (tests), else
+/// the cluster's `MaxArraySize` (`scontrol show config`; array indices run from 0 to one less),
+/// else Slurm's default.
+pub fn max_array_size() -> Result<usize, SlurmError> {
+    if let Some(value) = std::env::var_os(MAX_ARRAY_SIZE_ENV) {
+        let value = value.to_string_lossy().into_owned();
+        return match value.trim().parse::<usize>() {
+            Ok(n) if n > 0 => Ok(n),
+            _ => Err(SlurmError::BadMaxArraySize { name: MAX_ARRAY_SIZE_ENV, value }),
+        };
+    }
+    let config = query("scontrol", &["show".into(), "config".into()]).ok();
+    match config.as_deref().and_then(config_max_array_size).unwrap_or(DEFAULT_MAX_ARRAY_SIZE) {
+        0 => Err(SlurmError::NoArrays),
+        n => Ok(n),
+    }
 }
 
-/// The job id saved in the folder by the last submission.
-pub fn submitted_job(dir: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(dir.join(JOB)).ok()?;
-    let job = text.trim();
-    (!job.is_empty()).then(|| job.to_string())
+/// `MaxArraySize` in the output of `scontrol show config` (`MaxArraySize           = 1001`).
+fn config_max_array_size(config: &str) -> Option<usize> {
+    config.lines().find_map(|l| {
+        let (key, value) = l.split_once('=')?;
+        (key.trim() == "MaxArraySize").then(|| value.trim().parse().ok())?
+    })
+}
+
+/// `tasks` tasks as arrays of at most `cap`: each array's offset in the task list and its size.
+pub fn split(tasks: usize, cap: usize) -> Vec<(usize, usize)> {
+    assert!(cap > 0, "a job array holds at least one task");
+    (0..tasks).step_by(cap).map(|offset| (offset, cap.min(tasks - offset))).collect()
+}
+
+/// The job arrays saved in the folder by the last submission (none if it has no readable record).
+pub fn submitted_arrays(dir: &Path) -> Vec<Array> {
+    let text = std::fs::read_to_string(dir.join(JOB)).unwrap_or_default();
+    let whole = || std::fs::read_to_string(dir.join(TASKS)).map_or(0, |t| t.lines().count());
+    text.lines()
+        .filter_map(|line| {
+            let words: Vec<&str> = line.split_whitespace().collect();
+            let job = words.first()?.to_string();
+            match words[1..] {
+                [] => Some(Array { job, offset: 0, tasks: whole() }),
+                [offset, tasks] => Some(Array { job, offset: offset.parse().ok()?, tasks: tasks.parse().ok()? }),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
+fn write_arrays(dir: &Path, arrays: &[Array]) -> Result<(), SweepError> {
+    let text: String = arrays.iter().map(|a| format!("{} {} {}\n", a.job, a.offset, a.tasks)).collect();
+    output::write_new(&dir.join(JOB), text.as_bytes(), true)?;
+    Ok(())
 }
 
 /// Whether Slurm's answer means it no longer knows the job (it ended more than `MinJobAge` ago).
@@ -189,8 +251,8 @@ pub fn submit(expanded: &Expanded, options: &SubmitOptions) -> Result<Submitted,
     std::fs::create_dir_all(dir).map_err(|source| SweepError::Folder { dir: dir.clone(), source })?;
     // No local sweep or other submission in the folder meanwhile.
     let _lock = local::lock_folder(dir)?;
-    if let Some(job) = submitted_job(dir) {
-        // A pending task of the old array would read the new task list.
+    for Array { job, .. } in submitted_arrays(dir) {
+        // A pending task of an old array would read the new task list.
         if !queued(&job)?.is_empty() {
             return Err(SlurmError::Active { job, dir: dir.clone() }.into());
         }
@@ -206,20 +268,18 @@ pub fn submit(expanded: &Expanded, options: &SubmitOptions) -> Result<Submitted,
     let script = dir.join(SCRIPT);
     let n = plan.to_run.len();
     if n == 0 {
-        return Ok(Submitted { plan, job: None, command: String::new(), script });
+        return Ok(Submitted { plan, arrays: vec![], commands: vec![], script });
     }
-    let max = max_array_size();
-    if n > max {
-        return Err(SlurmError::TooMany { runs: n, max }.into());
-    }
+    let cap = max_array_size()?;
     let names: String = plan.to_run.iter().map(|&(i, _)| format!("{}\n", expanded.cases[i].name)).collect();
     output::write_new(&dir.join(TASKS), names.as_bytes(), true)?;
     let (exe, file, abs_dir) = (script_path(&options.exe)?, script_path(&options.sweep_file)?, script_path(dir)?);
     let text = format!(
         "#!/bin/sh\n\
-         # Written by `foamflow sweep --slurm` (docs/sweeps.md) for sweep `{name}`: task I of the job\n\
-         # array runs the case on line I (from 0) of {TASKS}; Slurm sets SLURM_ARRAY_TASK_ID to I.\n\
-         exec {exe} sweep {file} --task \"$SLURM_ARRAY_TASK_ID\" -o {dir}{retry}\n",
+         # Written by `foamflow sweep --slurm` (docs/sweeps.md) for sweep `{name}`: task I of a job\n\
+         # array submitted with the argument OFFSET runs the case on line OFFSET + I (from 0) of\n\
+         # {TASKS}; Slurm sets SLURM_ARRAY_TASK_ID to I.\n\
+         exec {exe} sweep {file} --task \"$((SLURM_ARRAY_TASK_ID + ${{1:-0}}))\" -o {dir}{retry}\n",
         name = expanded.name,
         exe = quote(&exe),
         file = quote(&file),
@@ -227,30 +287,53 @@ pub fn submit(expanded: &Expanded, options: &SubmitOptions) -> Result<Submitted,
         retry = if options.retry_failed { " --retry-failed" } else { "" },
     );
     output::write_new(&script, text.as_bytes(), true)?;
-    let mut args = vec![
-        "--parsable".to_string(),
-        match options.throttle {
-            Some(k) => format!("--array=0-{}%{k}", n - 1),
-            None => format!("--array=0-{}", n - 1),
-        },
-        format!("--job-name=foamflow-{}", expanded.name),
-        format!("--output={abs_dir}/.slurm-%A_%a.out"),
-    ];
-    args.extend(options.partition.iter().map(|p| format!("--partition={p}")));
-    args.extend(options.time.iter().map(|t| format!("--time={t}")));
-    args.push(script_path(&script)?);
-    let command = format!("sbatch {}", args.join(" "));
-    let stdout = query("sbatch", &args).inspect_err(|_| {
-        // Nothing was submitted: no task list for `--task` to find.
-        let _ = std::fs::remove_file(dir.join(TASKS));
-    })?;
-    // `--parsable` prints `JOBID` or `JOBID;CLUSTER`.
+    let script_arg = script_path(&script)?;
+    let (mut arrays, mut commands) = (Vec::<Array>::new(), vec![]);
+    for (offset, tasks) in split(n, cap) {
+        let mut args = vec![
+            "--parsable".to_string(),
+            match options.throttle {
+                Some(k) => format!("--array=0-{}%{k}", tasks - 1),
+                None => format!("--array=0-{}", tasks - 1),
+            },
+            format!("--job-name=foamflow-{}", expanded.name),
+            format!("--output={abs_dir}/.slurm-%A_%a.out"),
+        ];
+        // One array after the other, so that the throttle bounds the whole sweep.
+        if let (Some(_), Some(previous)) = (options.throttle, arrays.last()) {
+            args.push(format!("--dependency=afterany:{}", previous.job));
+        }
+        args.extend(options.partition.iter().map(|p| format!("--partition={p}")));
+        args.extend(options.time.iter().map(|t| format!("--time={t}")));
+        args.extend([script_arg.clone(), offset.to_string()]);
+        let command = format!("sbatch {}", args.join(" "));
+        match submit_array(&args, &command) {
+            Ok(job) => arrays.push(Array { job, offset, tasks }),
+            Err(e) => {
+                // Nothing half-submitted: no task list for `--task` to find, no array left.
+                let _ = std::fs::remove_file(dir.join(TASKS));
+                if arrays.is_empty() {
+                    return Err(e.into());
+                }
+                let jobs: Vec<String> = arrays.iter().map(|a| a.job.clone()).collect();
+                let cancel_error = query("scancel", &jobs).err().map(|c| crate::run::messages(&c).join(": "));
+                return Err(SlurmError::Partial { jobs, cancel_error, source: Box::new(e) }.into());
+            }
+        }
+        commands.push(command);
+    }
+    write_arrays(dir, &arrays)?;
+    Ok(Submitted { plan, arrays, commands, script })
+}
+
+/// Run one `sbatch --parsable` and return the job id it prints (`JOBID` or `JOBID;CLUSTER`).
+fn submit_array(args: &[String], command: &str) -> Result<String, SlurmError> {
+    let stdout = query("sbatch", args)?;
     let job = stdout.trim().split(';').next().unwrap_or("").to_string();
     if job.is_empty() || !job.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(SlurmError::NoJobId { command, stdout: stdout.trim().to_string() }.into());
+        return Err(SlurmError::NoJobId { command: command.to_string(), stdout: stdout.trim().to_string() });
     }
-    output::write_new(&dir.join(JOB), format!("{job}\n").as_bytes(), true)?;
-    Ok(Submitted { plan, job: Some(job), command, script })
+    Ok(job)
 }
 
 /// What a task did with its case.
@@ -315,55 +398,67 @@ pub fn task(
 /// What Slurm says of one task.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TaskState {
-    /// Its array index.
+    /// Its line in the task list (the array's offset plus its array index).
     pub task: usize,
+    /// Slurm's name of it: `JOBID_INDEX`.
+    pub job: String,
     /// Slurm's word (`PENDING`, `RUNNING`, `COMPLETED`, `FAILED`, `CANCELLED`, `TIMEOUT`, ...).
     pub state: String,
     /// `squeue` or `scontrol`.
     pub source: &'static str,
 }
 
-/// What Slurm says of the job array submitted into a folder, for `foamflow sweep status`.
+/// What Slurm says of the job arrays submitted into a folder, for `foamflow sweep status`.
 #[derive(Clone, Debug)]
 pub struct SlurmView {
-    pub job: String,
+    /// The arrays' job ids, in order.
+    pub jobs: Vec<String>,
     /// By case name.
     pub tasks: BTreeMap<String, TaskState>,
     /// What could not be asked, or that Slurm no longer knows the job.
     pub note: Option<String>,
 }
 
-/// The Slurm view of `dir`, if a job array was submitted into it: pending and running tasks from
+/// The Slurm view of `dir`, if job arrays were submitted into it: pending and running tasks from
 /// `squeue`, ended ones from `scontrol show job` (while the controller remembers them, `MinJobAge`,
-/// 300 s by default); the files remain the judge of done and failed.
+/// 300 s by default), of every array; the files remain the judge of done and failed.
 pub fn view(dir: &Path) -> Option<SlurmView> {
-    let job = submitted_job(dir)?;
+    let arrays = submitted_arrays(dir);
+    if arrays.is_empty() {
+        return None;
+    }
     let names: Vec<String> =
         std::fs::read_to_string(dir.join(TASKS)).unwrap_or_default().lines().map(String::from).collect();
-    let mut view = SlurmView { job: job.clone(), tasks: BTreeMap::new(), note: None };
-    let mut put = |index: usize, state: String, source: &'static str| {
-        if let Some(name) = names.get(index) {
-            view.tasks.entry(name.clone()).or_insert(TaskState { task: index, state, source });
-        }
-    };
+    let mut view =
+        SlurmView { jobs: arrays.iter().map(|a| a.job.clone()).collect(), tasks: BTreeMap::new(), note: None };
     let mut notes = vec![];
-    match queued(&job) {
-        Ok(tasks) => tasks.into_iter().for_each(|(i, s)| put(i, s, "squeue")),
-        Err(e) => notes.push(format!("squeue: {}", crate::run::messages(&e).join(": "))),
-    }
-    match query("scontrol", &["--oneliner".into(), "show".into(), "job".into(), job.clone()]) {
-        Ok(text) => {
-            for line in text.lines() {
-                let field = |key: &str| line.split_whitespace().find_map(|w| w.strip_prefix(key));
-                if let (Some(ids), Some(state)) = (field("ArrayTaskId="), field("JobState=")) {
-                    task_ids(ids).into_iter().for_each(|i| put(i, state.to_string(), "scontrol"));
+    for array in &arrays {
+        let mut put = |index: usize, state: String, source: &'static str| {
+            let task = array.offset + index;
+            if let (true, Some(name)) = (index < array.tasks, names.get(task)) {
+                let job = format!("{}_{index}", array.job);
+                view.tasks.entry(name.clone()).or_insert(TaskState { task, job, state, source });
+            }
+        };
+        let job = &array.job;
+        match queued(job) {
+            Ok(tasks) => tasks.into_iter().for_each(|(i, s)| put(i, s, "squeue")),
+            Err(e) => notes.push(format!("squeue: {}", crate::run::messages(&e).join(": "))),
+        }
+        match query("scontrol", &["--oneliner".into(), "show".into(), "job".into(), job.clone()]) {
+            Ok(text) => {
+                for line in text.lines() {
+                    let field = |key: &str| line.split_whitespace().find_map(|w| w.strip_prefix(key));
+                    if let (Some(ids), Some(state)) = (field("ArrayTaskId="), field("JobState=")) {
+                        task_ids(ids).into_iter().for_each(|i| put(i, state.to_string(), "scontrol"));
+                    }
                 }
             }
+            Err(e) if unknown_job(&e) => {
+                notes.push(format!("Slurm no longer knows job {job} (it ended more than MinJobAge ago)"))
+            }
+            Err(e) => notes.push(format!("scontrol: {}", crate::run::messages(&e).join(": "))),
         }
-        Err(e) if unknown_job(&e) => {
-            notes.push(format!("Slurm no longer knows job {job} (it ended more than MinJobAge ago)"))
-        }
-        Err(e) => notes.push(format!("scontrol: {}", crate::run::messages(&e).join(": "))),
     }
     if !notes.is_empty() {
         view.note = Some(format!("{}; the states are the files'", notes.join("; ")));
@@ -404,8 +499,8 @@ impl SlurmView {
             .collect();
         let tasks = if parts.is_empty() { "no tasks listed".to_string() } else { parts.join("; ") };
         match &self.note {
-            Some(note) => format!("slurm job {}: {tasks}; {note}", self.job),
-            None => format!("slurm job {}: {tasks}", self.job),
+            Some(note) => format!("slurm job {}: {tasks}; {note}", self.jobs.join(", ")),
+            None => format!("slurm job {}: {tasks}", self.jobs.join(", ")),
         }
     }
 }
@@ -421,5 +516,46 @@ mod tests {
         assert_eq!(task_ids("1,4-5"), [1, 4, 5]);
         assert!(task_ids("N/A").is_empty() && task_ids("5-2").is_empty());
         assert_eq!(quote("it's"), r"'it'\''s'");
+    }
+
+    #[test]
+    fn arrays_of_at_most_the_cap() {
+        assert_eq!(split(6, 1001), [(0, 6)]);
+        assert_eq!(split(1001, 1001), [(0, 1001)]);
+        assert_eq!(split(2500, 1001), [(0, 1001), (1001, 1001), (2002, 498)]);
+        assert_eq!(split(6, 4), [(0, 4), (4, 2)]);
+        assert_eq!(split(3, 1), [(0, 1), (1, 1), (2, 1)]);
+        assert!(split(0, 5).is_empty());
+        // Every task in exactly one array, in order.
+        for (n, cap) in [(10_000, 1001), (17, 5), (5, 17)] {
+            let arrays = split(n, cap);
+            assert!(arrays.iter().all(|&(_, m)| (1..=cap).contains(&m)));
+            let lines: Vec<usize> = arrays.iter().flat_map(|&(o, m)| o..o + m).collect();
+            assert_eq!(lines, (0..n).collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
+    fn max_array_size_of_scontrol_show_config() {
+        let config = "Configuration data as of 2026-12-24T13:00:00\nMailProg                = /bin/mail\n\
+                      MaxArraySize            = 40\nMaxJobCount             = 10000\n";
+        assert_eq!(config_max_array_size(config), Some(40));
+        assert_eq!(config_max_array_size("MaxJobCount = 5\n"), None);
+        assert_eq!(config_max_array_size("MaxArraySize = lots\n"), None);
+    }
+
+    #[test]
+    fn submitted_arrays_read_back() {
+        let dir = std::env::temp_dir().join(format!("foamflow-arrays-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let arrays =
+            vec![Array { job: "17".into(), offset: 0, tasks: 4 }, Array { job: "18".into(), offset: 4, tasks: 2 }];
+        write_arrays(&dir, &arrays).unwrap();
+        assert_eq!(submitted_arrays(&dir), arrays);
+        // An older folder: a lone job id, one array of the whole task list.
+        std::fs::write(dir.join(JOB), "12\n").unwrap();
+        std::fs::write(dir.join(TASKS), "a\nb\nc\n").unwrap();
+        assert_eq!(submitted_arrays(&dir), [Array { job: "12".into(), offset: 0, tasks: 3 }]);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -178,7 +178,7 @@ impl Status {
                 _ => String::new(),
             };
             let slurm = match self.slurm.as_ref().and_then(|v| v.tasks.get(name)) {
-                Some(t) => format!("  slurm task {}: {} ({})", t.task, t.state, t.source),
+                Some(t) => format!("  slurm task {} ({}): {} ({})", t.task, t.job, t.state, t.source),
                 None => String::new(),
             };
             writeln!(out, "{name:<width$}  {:<11}{detail}{slurm}", state.word())?;
@@ -202,25 +202,24 @@ impl Status {
 
 impl Status {
     /// The status as JSON: `sweep`, `dir`, `cases` (`case`, `state`, `error`, `slurm`: its task's
-    /// `task`, `state` and `source` or null), `counts`, `slurm` (`job`, `note`, or null).
+    /// `task`, `job`, `state` and `source` or null), `counts`, `slurm` (`jobs`, the ids of the
+    /// submitted arrays, and `note`; or null).
     pub fn to_json(&self) -> serde_json::Value {
-        let cases: Vec<serde_json::Value> = self
-            .cases
-            .iter()
-            .map(|(name, s)| {
-                let error = match s {
-                    RunState::Failed { error } => Some(error.clone()),
-                    RunState::Interrupted { why, .. } => Some(why.clone()),
-                    _ => None,
-                };
-                let slurm = self
-                    .slurm
-                    .as_ref()
-                    .and_then(|v| v.tasks.get(name))
-                    .map(|t| serde_json::json!({ "task": t.task, "state": t.state, "source": t.source }));
-                serde_json::json!({ "case": name, "state": s.word(), "error": error, "slurm": slurm })
-            })
-            .collect();
+        let cases: Vec<serde_json::Value> =
+            self.cases
+                .iter()
+                .map(|(name, s)| {
+                    let error = match s {
+                        RunState::Failed { error } => Some(error.clone()),
+                        RunState::Interrupted { why, .. } => Some(why.clone()),
+                        _ => None,
+                    };
+                    let slurm = self.slurm.as_ref().and_then(|v| v.tasks.get(name)).map(
+                        |t| serde_json::json!({ "task": t.task, "job": t.job, "state": t.state, "source": t.source }),
+                    );
+                    serde_json::json!({ "case": name, "state": s.word(), "error": error, "slurm": slurm })
+                })
+                .collect();
         let counts: serde_json::Map<String, serde_json::Value> =
             self.counts().iter().map(|(w, n)| (w.to_string(), (*n).into())).collect();
         serde_json::json!({
@@ -229,7 +228,7 @@ impl Status {
             "sweep_running": self.sweep_running,
             "cases": cases,
             "counts": counts,
-            "slurm": self.slurm.as_ref().map(|v| serde_json::json!({ "job": v.job, "note": v.note })),
+            "slurm": self.slurm.as_ref().map(|v| serde_json::json!({ "jobs": v.jobs, "note": v.note })),
         })
     }
 }
