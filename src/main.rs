@@ -760,6 +760,10 @@ fn sweep_task(expanded: &sweep::Expanded, dir: &Path, index: usize, retry_failed
         TaskOutcome::Ran(_, outcome) => match outcome.interrupted {
             Some(sig) => ExitCode::from((128 + sig) as u8),
             None if outcome.failed.is_empty() && outcome.done == 1 => ExitCode::SUCCESS,
+            None if !outcome.stopped_outside.is_empty() => {
+                eprintln!("task {index}: {case} was stopped by a signal to its run: the next submission resumes it");
+                ExitCode::FAILURE
+            }
             None if outcome.failed.is_empty() => {
                 eprintln!("task {index}: {case} was not finished (another process holds its recording)");
                 ExitCode::FAILURE
@@ -817,20 +821,28 @@ fn run_sweep(args: SweepArgs) -> Result<ExitCode> {
              continue",
             run::signal_name(sig),
             outcome.done,
-            outcome.stopped
+            outcome.stopped + outcome.stopped_outside.len()
         );
         return Ok(ExitCode::from((128 + sig) as u8));
     }
     let failed = outcome.failed.len() + if args.retry_failed { 0 } else { plan.failed_skipped.len() };
+    let stopped = match &outcome.stopped_outside[..] {
+        [] => String::new(),
+        cases => format!(
+            ", {} stopped from outside the sweep ({}: run the same command again to resume)",
+            cases.len(),
+            cases.join(", ")
+        ),
+    };
     eprintln!(
-        "sweep {}: {} runs done in {:.1} s, {failed} failed{}; `foamflow sweep collect {}` gives the table",
+        "sweep {}: {} runs done in {:.1} s, {failed} failed{}{stopped}; `foamflow sweep collect {}` gives the table",
         expanded.name,
         plan.done + outcome.done,
         outcome.seconds,
         if failed > 0 { format!(" (`foamflow sweep status {}` shows why)", file.display()) } else { String::new() },
         file.display()
     );
-    Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+    Ok(if failed > 0 || !outcome.stopped_outside.is_empty() { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
 fn sweep_command(args: SweepArgs) -> Result<ExitCode> {

@@ -267,8 +267,7 @@ fn an_interrupted_sweep_resumes_to_the_same_table() {
     let body = tiny_sweep("long", 400, "[grid]\n\"foam.seed\" = [1, 2, 3]\n");
     let file = write(&dir, "long.toml", &body);
     let f = file.to_str().unwrap();
-    let mut child =
-        Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(&dir).stderr(Stdio::piped()).spawn().unwrap();
+    let mut child = start_sweep(&dir, f);
     // Mid-run: after the first checkpoints of the first runs.
     let out_dir = dir.join("long");
     let t = Instant::now();
@@ -294,19 +293,123 @@ fn an_interrupted_sweep_resumes_to_the_same_table() {
     assert!(counts["interrupted"].as_u64().unwrap() >= 1, "a run stopped mid-way: {status}");
     assert_eq!(counts["running"], 0, "{status}");
     assert_eq!(counts["failed"], 0, "{status}");
-    // The second sweep resumes the interrupted runs and runs the rest.
-    let out = Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(&dir).output().unwrap();
+    resumes_to_the_uninterrupted_table(&dir, f, &out_dir, 3);
+}
+
+/// `foamflow sweep FILE --jobs 2` started in `dir`, in the background, its stderr piped.
+fn start_sweep(dir: &Path, f: &str) -> std::process::Child {
+    Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(dir).stderr(Stdio::piped()).spawn().unwrap()
+}
+
+/// Run the interrupted sweep `f` again in `dir` (it resumes the interrupted runs and runs the
+/// rest), and the same sweep uninterrupted into `DIR/whole`: both tables hold the same numbers.
+fn resumes_to_the_uninterrupted_table(dir: &Path, f: &str, out_dir: &Path, runs: usize) {
+    let d = out_dir.to_str().unwrap();
+    let out = Command::new(exe()).args(["sweep", f, "--jobs", "2"]).current_dir(dir).output().unwrap();
     let err = text(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(!err.contains("(0 resumed)"), "{err}");
     let resumed = json(&foamflow(&["sweep", "collect", f, "-o", d, "--json"]));
-    // An uninterrupted sweep of the same file elsewhere gives the same numbers.
     let whole = dir.join("whole");
     let out = foamflow(&["sweep", f, "--jobs", "2", "-o", whole.to_str().unwrap()]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let uninterrupted = json(&foamflow(&["sweep", "collect", f, "-o", whole.to_str().unwrap(), "--json"]));
     assert_eq!(numbers(&resumed), numbers(&uninterrupted));
-    assert_eq!(resumed["runs"].as_array().unwrap().len(), 3);
+    assert_eq!(resumed["runs"].as_array().unwrap().len(), runs);
+    assert_eq!(resumed["groups"][0]["foams"].as_u64(), Some(runs as u64), "{resumed}");
+}
+
+/// Poll `sweep status` of `dir` until `until` holds of its counts; the limit only guards
+/// against a hang.
+fn status_until(f: &str, d: &str, until: impl Fn(&Value) -> bool) -> Value {
+    let t = Instant::now();
+    loop {
+        let status = json(&foamflow(&["sweep", "status", f, "-o", d, "--json"]));
+        if until(&status["counts"]) {
+            return status;
+        }
+        assert!(t.elapsed() < Duration::from_secs(60), "the sweep never reached the state awaited: {status}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The processes whose parent is `pid` (from /proc).
+fn children_of(pid: u32) -> Vec<i32> {
+    let mut out = vec![];
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else { continue };
+        // `PID (COMM) STATE PPID ...`: COMM may hold spaces, so read after its last `)`.
+        let after = &stat[stat.rfind(')').map_or(0, |i| i + 1)..];
+        if after.split_whitespace().nth(1).and_then(|p| p.parse::<u32>().ok()) == Some(pid) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+/// The temporary files left in `dir` (`.CASE.json.part-PID`, `.CASE.mcap.resume-PID`).
+fn temporaries(dir: &Path) -> Vec<String> {
+    let names = std::fs::read_dir(dir).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned());
+    names.filter(|n| n.contains(".part-") || n.contains(".resume-")).collect()
+}
+
+/// SIGKILL, twice: the sweep alone (its runs stop by themselves, their recordings closed), then
+/// the rerun's runs alone (interrupted, not failed); the third sweep resumes what is left,
+/// removes what the killed processes left under temporary names, and the table equals an
+/// uninterrupted sweep's.
+#[test]
+fn a_killed_sweep_resumes_to_the_same_table() {
+    let dir = scratch("killed");
+    let file = write(&dir, "killed.toml", &tiny_sweep("killed", 400, "[grid]\n\"foam.seed\" = [1, 2, 3, 4]\n"));
+    let f = file.to_str().unwrap();
+    let out_dir = dir.join("killed");
+    let d = out_dir.to_str().unwrap();
+    let busy = |c: &Value| c["done"].as_u64().unwrap() >= 1 && c["running"].as_u64().unwrap() >= 1;
+    let mut sweep = start_sweep(&dir, f);
+    status_until(f, d, busy);
+    // SAFETY: kill(2) on our child.
+    unsafe { libc::kill(sweep.id() as i32, libc::SIGKILL) };
+    assert_eq!(std::os::unix::process::ExitStatusExt::signal(&wait(&mut sweep, Duration::from_secs(20))), Some(9));
+    // Its runs are told (SIGTERM) and stop after their iteration, closing their recordings.
+    let status = status_until(f, d, |c| c["running"] == 0);
+    assert!(status["counts"]["interrupted"].as_u64().unwrap() >= 1, "{status}");
+    for case in status["cases"].as_array().unwrap().iter().filter(|c| c["state"] == "interrupted") {
+        assert!(case["error"].as_str().unwrap().starts_with("interrupted after iteration"), "closed: {status}");
+    }
+    assert!(!temporaries(&out_dir).is_empty(), "the killed sweep's reports and logs, never put in place");
+    // The rerun's runs killed (as by the out-of-memory killer: a fresh run's recording is cut
+    // mid-write, a resume leaves its temporary copy): the sweep goes on with the rest and ends
+    // with an error naming them, left to resume, not failed.
+    let mut sweep = start_sweep(&dir, f);
+    status_until(f, d, |c| c["running"].as_u64().unwrap() >= 1);
+    let t = Instant::now();
+    let runs = loop {
+        let runs = children_of(sweep.id());
+        if !runs.is_empty() {
+            break runs;
+        }
+        assert!(t.elapsed() < Duration::from_secs(20), "the sweep runs nothing");
+    };
+    for run in runs {
+        // SAFETY: kill(2) on a process of this test's.
+        unsafe { libc::kill(run, libc::SIGKILL) };
+    }
+    let ended = wait(&mut sweep, Duration::from_secs(60));
+    let mut err = String::new();
+    std::io::Read::read_to_string(sweep.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert_eq!(ended.code(), Some(1), "{err}");
+    assert!(
+        err.contains("stopped from outside the sweep (seed") && err.contains("run the same command again"),
+        "{err}"
+    );
+    let status = json(&foamflow(&["sweep", "status", f, "-o", d, "--json"]));
+    let counts = &status["counts"];
+    assert_eq!((counts["running"].as_u64(), counts["failed"].as_u64()), (Some(0), Some(0)), "not failed: {status}");
+    assert!(counts["interrupted"].as_u64().unwrap() >= 1, "{status}");
+    eprintln!("after the runs were killed: {}", status["cases"]);
+    resumes_to_the_uninterrupted_table(&dir, f, &out_dir, 4);
+    assert_eq!(temporaries(&out_dir), Vec::<String>::new(), "the stale temporaries are removed");
 }
 
 #[test]

@@ -7,7 +7,11 @@
 //!
 //! The children run in their own process groups, so that a Ctrl-C at the terminal reaches them
 //! only through the sweep, once (a second signal would end a run at once, without closing its
-//! recording).
+//! recording). A sweep killed outright (SIGKILL, which it cannot forward) leaves no run behind:
+//! each child asks the kernel for SIGTERM when the sweep dies (Linux's `PR_SET_PDEATHSIG`), so it
+//! stops as if forwarded a stop, its recording closed for the next sweep to resume. What killed
+//! processes left under temporary names (a sweep's reports and logs, a resume's copy of the
+//! recording) the next sweep's plan removes, for every case that no process runs.
 use super::state::{CaseFiles, RunState, state_of};
 use super::{Case, Expanded, SweepError};
 use crate::output::{self, OutputError, OutputLock};
@@ -137,6 +141,8 @@ pub fn plan(expanded: &Expanded, options: &Options) -> Result<Plan, SweepError> 
             }
         }
     }
+    let cases: std::collections::HashSet<&str> = expanded.cases.iter().map(|c| c.name.as_str()).collect();
+    remove_stale_temporaries(dir, |case| cases.contains(case) && !plan.running_elsewhere.iter().any(|r| r == case));
     Ok(plan)
 }
 
@@ -226,8 +232,11 @@ pub struct Outcome {
     pub done: usize,
     /// Cases that failed in this sweep.
     pub failed: Vec<String>,
-    /// Cases stopped by the signal, or not started because of it.
+    /// Cases stopped by the signal, or not started because of it; or written by another process.
     pub stopped: usize,
+    /// Runs stopped from outside while the sweep itself was not asked to stop (a signal to the
+    /// run alone, such as the out-of-memory killer's): left interrupted, to resume.
+    pub stopped_outside: Vec<String>,
     pub interrupted: Option<i32>,
     pub seconds: f64,
 }
@@ -304,6 +313,7 @@ pub fn run(
                     counts.failed += 1;
                     outcome.failed.push(case.name.clone());
                 }
+                Finished::Interrupted if forwarded.is_none() => outcome.stopped_outside.push(case.name.clone()),
                 Finished::Interrupted | Finished::Busy => outcome.stopped += 1,
             }
             watcher.finished(case, &how, seconds, &counts);
@@ -341,8 +351,66 @@ fn spawn(case: &Case, action: Action, options: &Options, index: usize) -> Result
     if options.forward_signals {
         cmd.process_group(0);
     }
+    stop_with_parent(&mut cmd);
     let child = cmd.spawn().map_err(|source| SweepError::Spawn { exe: options.exe.clone(), source })?;
     Ok(Running { index, child, start: Instant::now(), report_tmp, log_tmp })
+}
+
+/// Make the child stop (SIGTERM) when this process dies, however it dies.
+#[cfg(target_os = "linux")]
+fn stop_with_parent(cmd: &mut Command) {
+    let parent = std::process::id();
+    // SAFETY: between fork and exec the closure calls only async-signal-safe functions (prctl,
+    // getppid, raise) and allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The sweep may have died before the prctl, when no signal would come.
+            if libc::getppid() as u32 != parent {
+                libc::raise(libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn stop_with_parent(_cmd: &mut Command) {}
+
+/// Remove what killed processes left under temporary names beside the files of the cases that
+/// `stale` accepts (the sweep's report and log, `.CASE.json.part-PID`; a resume's recording,
+/// `.CASE.mcap.resume-PID`). Called for cases whose recording's lock is free, which no process
+/// writes, so they belong to no one; the folder is read once.
+pub fn remove_stale_temporaries(dir: &Path, stale: impl Fn(&str) -> bool) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(case) = name.to_str().and_then(temporary_of) else { continue };
+        if stale(case) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// The case whose report, log or recording the file `name` is a temporary of.
+fn temporary_of(name: &str) -> Option<&str> {
+    let (file, suffix) = name.strip_prefix('.')?.rsplit_once('.')?;
+    if !is_temporary_suffix(suffix) {
+        return None;
+    }
+    ["json", "log", "mcap"].iter().find_map(|ext| file.strip_suffix(ext)?.strip_suffix('.'))
+}
+
+/// `PURPOSE-PID` (letters, a dash, digits): what [`output::temporary_path`] appends.
+fn is_temporary_suffix(suffix: &str) -> bool {
+    suffix.split_once('-').is_some_and(|(purpose, pid)| {
+        !purpose.is_empty()
+            && purpose.bytes().all(|b| b.is_ascii_lowercase())
+            && !pid.is_empty()
+            && pid.bytes().all(|b| b.is_ascii_digit())
+    })
 }
 
 /// Put an ended run's report and log in place and say how it ended (a failure's error written
@@ -355,7 +423,10 @@ fn settle(case: &Case, r: &Running, status: std::process::ExitStatus, dir: &Path
         let _ = std::fs::remove_file(&files.error);
         return Ok(Finished::Done);
     }
-    let stopped = |s: i32| s == libc::SIGINT || s == libc::SIGTERM;
+    // Stopped from outside, not failed: SIGINT and SIGTERM close the recording; SIGKILL (the
+    // out-of-memory killer, a user's `kill -9`) cuts it short. Either way the next sweep resumes
+    // the run from its last checkpoint, where a failure would be left alone.
+    let stopped = |s: i32| s == libc::SIGINT || s == libc::SIGTERM || s == libc::SIGKILL;
     if status.code().is_some_and(|c| c > 128 && stopped(c - 128)) || status.signal().is_some_and(stopped) {
         return Ok(Finished::Interrupted);
     }
@@ -376,4 +447,21 @@ fn settle(case: &Case, r: &Running, status: std::process::ExitStatus, dir: &Path
     };
     output::write_new(&files.error, format!("{error}\n").as_bytes(), true)?;
     Ok(Finished::Failed(error))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn temporaries_are_told_from_locks_and_other_files() {
+        assert!(is_temporary_suffix("part-1234") && is_temporary_suffix("resume-7"));
+        assert!(!is_temporary_suffix("lock") && !is_temporary_suffix("part-") && !is_temporary_suffix("-12"));
+        assert!(!is_temporary_suffix("part-12x") && !is_temporary_suffix("Part-12"));
+        assert_eq!(temporary_of(".ar2-seed1.json.part-991"), Some("ar2-seed1"));
+        assert_eq!(temporary_of(".ar2.5-seed1.mcap.resume-7"), Some("ar2.5-seed1"));
+        assert_eq!(temporary_of(".ar2-seed1.mcap.lock"), None);
+        assert_eq!(temporary_of("ar2-seed1.json"), None);
+        assert_eq!(temporary_of(".ar2-seed1.toml.tmp-5"), None);
+    }
 }

@@ -381,6 +381,7 @@ pub fn task(
         local::Decision::RunningElsewhere => return skipped(TaskOutcome::RunningElsewhere),
         local::Decision::FailedSkipped(error) => return skipped(TaskOutcome::FailedBefore(error)),
     };
+    local::remove_stale_temporaries(dir, |name| name == case.name);
     let options = local::Options { dir: dir.to_path_buf(), jobs: 1, retry_failed, exe, forward_signals: false };
     let plan = local::Plan {
         total: 1,
