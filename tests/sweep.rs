@@ -878,6 +878,61 @@ fn a_sweep_through_slurm_equals_the_local_one() {
     assert!(out.status.success() && text(&out.stderr).contains("ar2-seed2 is done already"), "{}", text(&out.stderr));
 }
 
+/// A failed sbatch after an array went in (a submission limit, say): the arrays submitted are
+/// cancelled and named, and nothing is left for `--task` or `status` to follow. Fake `sbatch`
+/// and `scancel` on PATH stand for the cluster.
+#[test]
+fn a_half_submitted_sweep_is_cancelled() {
+    let dir = scratch("slurm-partial");
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let calls = dir.join("calls");
+    let fake = |name: &str, body: &str| {
+        use std::os::unix::fs::PermissionsExt;
+        let path = write(&bin, name, &format!("#!/bin/sh\necho \"{name} $*\" >> '{}'\n{body}", calls.display()));
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    };
+    // The first array is accepted as job 101, the second refused.
+    fake(
+        "sbatch",
+        &format!(
+            "if [ -e '{0}.first' ]; then echo 'sbatch: error: QOSMaxSubmitJobPerUserLimit' >&2; exit 1; fi\n\
+             touch '{0}.first'; echo 101\n",
+            calls.display()
+        ),
+    );
+    fake("scancel", "exit 0\n");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/small.toml");
+    let d = dir.join("s");
+    let out = Command::new(exe())
+        .args(["sweep", file.to_str().unwrap(), "--slurm", "-o", d.to_str().unwrap()])
+        .env(sweep::slurm::MAX_ARRAY_SIZE_ENV, "4")
+        .env("PATH", format!("{}:/usr/bin:/bin", bin.display()))
+        .env_remove("SLURM_CONF")
+        .output()
+        .unwrap();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("QOSMaxSubmitJobPerUserLimit"), "{err}");
+    assert!(err.contains("the job arrays submitted before it, 101, were cancelled"), "{err}");
+    assert!(out.stdout.is_empty(), "no job id printed: {}", text(&out.stdout));
+    let calls = std::fs::read_to_string(&calls).unwrap();
+    let lines: Vec<&str> = calls.lines().collect();
+    assert_eq!(lines.len(), 3, "{calls}");
+    assert!(
+        lines[0].starts_with("sbatch --parsable --array=0-3 ") && lines[0].ends_with(".sweep-slurm.sh 0"),
+        "{calls}"
+    );
+    assert!(
+        lines[1].starts_with("sbatch --parsable --array=0-1 ") && lines[1].ends_with(".sweep-slurm.sh 4"),
+        "{calls}"
+    );
+    assert_eq!(lines[2], "scancel 101");
+    for left in [sweep::slurm::TASKS, sweep::slurm::JOB] {
+        assert!(!d.join(left).exists(), "{left} is left");
+    }
+}
+
 #[test]
 fn slurm_errors_are_clear_without_a_cluster() {
     let dir = scratch("slurm-errors");

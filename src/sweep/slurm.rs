@@ -62,9 +62,9 @@ pub enum SlurmError {
     #[error("{name} is `{value}`: not a positive whole number of tasks")]
     BadMaxArraySize { name: &'static str, value: String },
     #[error(
-        "{source}; job arrays {} were submitted before it and have been cancelled{}",
+        "{source}; the job arrays submitted before it, {}, {}",
         jobs.join(", "),
-        cancel_error.as_ref().map_or(String::new(), |e| format!(" (scancel failed: {e}: cancel them by hand)"))
+        cancel_error.as_ref().map_or("were cancelled".to_string(), |e| format!("could not be cancelled ({e}): scancel them"))
     )]
     Partial {
         jobs: Vec<String>,
