@@ -1,11 +1,40 @@
 """What a matplotlib figure shows, as JSON: for each axes its title, axis labels, legend
-entries and the data of every labelled line and error-bar series. The figure scripts write it
+entries, the data of every labelled line and error-bar series, and of maps the coloured boxes
+(values row by row from the bottom, null where no data, box edges and colour limits), arrows and
+ellipses; a colour bar's axes are marked `colorbar` (its label is the axes' label). The figure scripts write it
 with `--describe FILE.json`, so that a test can check a figure's axes, legend and data points
 against the recording's numbers without reading pixels."""
 
 from __future__ import annotations
 
 import json
+import math
+
+import numpy as np
+from matplotlib.collections import EllipseCollection, QuadMesh
+from matplotlib.quiver import Quiver
+
+
+def _numbers(values) -> list:
+    return [float(v) if math.isfinite(v) else None for v in np.ravel(np.ma.filled(np.ma.asarray(values, float), np.nan))]
+
+
+def _overlays(ax) -> dict:
+    """Maps, arrows and ellipses drawn in `ax`."""
+    meshes, arrows, ellipses = [], [], []
+    for c in ax.collections:
+        if isinstance(c, QuadMesh):
+            coords = c.get_coordinates()
+            ny, nx = coords.shape[0] - 1, coords.shape[1] - 1
+            values = _numbers(c.get_array())
+            meshes.append({"x_edges": _numbers(coords[0, :, 0]), "y_edges": _numbers(coords[:, 0, 1]),
+                           "values": [values[j * nx:(j + 1) * nx] for j in range(ny)],
+                           "clim": _numbers(c.get_clim()), "cmap": c.get_cmap().name})
+        elif isinstance(c, Quiver):
+            arrows.append({"x": _numbers(c.X), "y": _numbers(c.Y), "u": _numbers(c.U), "v": _numbers(c.V)})
+        elif isinstance(c, EllipseCollection):
+            ellipses.append({"offsets": [_numbers(o) for o in c.get_offsets()], "count": len(c.get_offsets())})
+    return {"meshes": meshes, "arrows": arrows, "ellipses": ellipses}
 
 
 def describe(fig, path: str) -> None:
@@ -32,6 +61,8 @@ def describe(fig, path: str) -> None:
             "ylabel": ax.get_ylabel(),
             "legend": [t.get_text() for t in legend.get_texts()] if legend else [],
             "lines": lines,
+            "colorbar": hasattr(ax, "_colorbar"),
+            **_overlays(ax),
         })
     with open(path, "w") as f:
         json.dump({"suptitle": fig.get_suptitle(), "axes": axes}, f, indent=1)

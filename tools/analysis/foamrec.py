@@ -5,6 +5,7 @@ imported."""
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 
 from mcap.reader import NonSeekingReader
@@ -23,6 +24,9 @@ class Run:
     drag: list = field(default_factory=list)
     lift: list = field(default_factory=list)
     torque: list = field(default_factory=list)
+    # Iterations of the /solver messages (one per push iteration) and the /events messages.
+    solver_iterations: list = field(default_factory=list)
+    events: list = field(default_factory=list)  # foamflow.v1.TopologyEvents
     truncated: str | None = None
 
     def after(self, name: str, transient: int | None = None) -> list[float]:
@@ -49,36 +53,62 @@ class Run:
         return math.sqrt(4.0 * area / math.pi)
 
 
-def read_run(path: str) -> Run:
-    """The /run message and every /forces message of a recording; a truncated file gives what
-    could be read (`truncated` says why it stopped)."""
-    run = Run(path)
+def _messages(path: str, topics: list[str]):
+    """(topic, decoded message) of `topics` in file order, read linearly so that a file cut
+    short (no summary) gives every message before the cut; a read error propagates."""
     try:
         f = open(path, "rb")
     except OSError as e:
         raise SystemExit(f"error: cannot read {path}: {e}")
     with f:
-        # Read linearly, so that a file cut short (no summary) gives every message before the cut.
         reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
-        try:
-            for _schema, channel, _message, m in reader.iter_decoded_messages(topics=["/run", "/forces"], log_time_order=False):
-                if channel.topic == "/run":
-                    run.info = m
-                    continue
-                run.iterations.append(m.iteration)
-                run.network_drag.append(m.network.x)
-                run.network_lift.append(m.network.y)
-                run.pressure_drag.append(m.pressure_exact.x)
-                run.pressure_lift.append(m.pressure_exact.y)
-                run.drag.append(m.drag)
-                run.lift.append(m.lift)
-                run.torque.append(m.torque)
-        except Exception as e:  # a cut or corrupt file: keep what was read
-            run.truncated = f"{type(e).__name__}: {e}"
+        for _schema, channel, _message, m in reader.iter_decoded_messages(topics=topics, log_time_order=False):
+            yield channel.topic, m
+
+
+def read_run(path: str) -> Run:
+    """The /run message and every /forces, /solver and /events message of a recording; a
+    truncated file gives what could be read (`truncated` says why it stopped)."""
+    run = Run(path)
+    messages = _messages(path, ["/run", "/forces", "/solver", "/events"])
+    try:
+        for topic, m in messages:
+            if topic == "/run":
+                run.info = m
+                continue
+            if topic == "/solver":
+                run.solver_iterations.append(m.iteration)
+                continue
+            if topic == "/events":
+                run.events.append(m)
+                continue
+            run.iterations.append(m.iteration)
+            run.network_drag.append(m.network.x)
+            run.network_lift.append(m.network.y)
+            run.pressure_drag.append(m.pressure_exact.x)
+            run.pressure_lift.append(m.pressure_exact.y)
+            run.drag.append(m.drag)
+            run.lift.append(m.lift)
+            run.torque.append(m.torque)
+    except Exception as e:  # a cut or corrupt file: keep what was read
+        run.truncated = f"{type(e).__name__}: {e}"
     if run.info is None:
         why = f" ({run.truncated})" if run.truncated else ""
         raise SystemExit(f"error: {path}: no /run message could be read: not a foamflow recording?{why}")
     return run
+
+
+def frames(path: str):
+    """The recording's /frame messages (foamflow.v1.Frame) in file order, one at a time, so that
+    memory does not grow with the run; a cut or corrupt file ends them early with a warning on
+    stderr."""
+    try:
+        for _topic, m in _messages(path, ["/frame"]):
+            yield m
+    except SystemExit:
+        raise
+    except Exception as e:  # a cut or corrupt file: the frames before the damage
+        print(f"warning: {path}: the frames stop early ({type(e).__name__}: {e})", file=sys.stderr)
 
 
 def mean_std(x: list[float]) -> tuple[float, float]:

@@ -8,63 +8,18 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 
+use common::recorded::*;
 use common::*;
 use foamreplay::geometry::Cell;
 use foamreplay::series::{McapFile, for_each_frame};
 use serde_json::Value;
-
-struct Recorded {
-    mcap: PathBuf,
-    /// `foamflow run --json`'s report.
-    report: Value,
-}
-
-/// Records `scene` (text) with foamflow once per test process.
-fn record(name: &str, scene: &str) -> Option<Recorded> {
-    let bin = foamflow_bin();
-    if !require("the foamflow binary (built by cargo test --workspace, or FOAMFLOW_BIN)", bin.is_some()) {
-        return None;
-    }
-    let bin = bin.unwrap();
-    let dir = scratch("real");
-    let toml = dir.join(format!("{name}.toml"));
-    std::fs::write(&toml, scene).unwrap();
-    let mcap = dir.join(format!("{name}.mcap"));
-    let out = Command::new(&bin)
-        // `--check`: the recording passes `foamflow check` before anything replays it.
-        .args(["run", toml.to_str().unwrap(), "-o", mcap.to_str().unwrap(), "--force", "--json", "--quiet", "--check"])
-        .output()
-        .unwrap();
-    let (stdout, stderr) = text(&out);
-    let recorded = out.status.success() && mcap.exists();
-    if !require(&format!("a foamflow that records (`foamflow run -o`): {}", stderr.trim()), recorded) {
-        return None;
-    }
-    let report =
-        serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("foamflow's --json is not JSON ({e}): {stdout}"));
-    Some(Recorded { mcap, report })
-}
-
-fn small_scene() -> String {
-    std::fs::read_to_string(repo_root().join("scenes/small-flow.toml")).unwrap()
-}
-
-fn small() -> Option<&'static Recorded> {
-    static SMALL: OnceLock<Option<Recorded>> = OnceLock::new();
-    SMALL.get_or_init(|| record("small-flow", &small_scene())).as_ref()
-}
 
 fn stats_json(path: &Path) -> Value {
     let out = foamreplay().args(["stats", path.to_str().unwrap(), "--json"]).output().unwrap();
     let (stdout, stderr) = text(&out);
     assert!(out.status.success(), "{stderr}");
     serde_json::from_str(&stdout).unwrap()
-}
-
-fn close(a: f64, b: f64, rel: f64) -> bool {
-    (a - b).abs() <= rel * a.abs().max(b.abs()) + 1e-300
 }
 
 #[test]
@@ -222,16 +177,6 @@ fn saved_rrd_reads_back_with_the_entities_and_frames() {
     assert_eq!(rows.get("/plots/solver/newton_steps"), Some(&(solver + 1)), "{rows:?}");
     assert_eq!(rows.get("/foam/events"), Some(&solver), "{rows:?}");
     assert!(rows.get("/foam/forces").is_some_and(|&n| n == forces + 1), "{rows:?}");
-}
-
-fn decode_png(path: &Path) -> (usize, usize, Vec<[u8; 3]>) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let channels = info.color_type.samples();
-    let px = buf[..info.buffer_size()].chunks(channels).map(|c| [c[0], c[1], c[2]]).collect();
-    (info.width as usize, info.height as usize, px)
 }
 
 #[test]
@@ -398,14 +343,6 @@ fn field_of_a_real_run_has_no_gaps_but_the_obstacle() {
     }
     assert_eq!(rows, 40 * 30);
     assert!(prefix.with_extension("png").exists());
-}
-
-fn python_ready() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import mcap, mcap_protobuf, matplotlib, numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    require("python3 with tools/analysis/requirements.txt", ok)
 }
 
 #[test]

@@ -10,6 +10,8 @@ use std::process::{Command, Output};
 use foamproto::v1::*;
 use prost::Message;
 
+pub mod recorded;
+
 /// A channel 1 long and 1 wide with two bubbles: A on x in [0, 0.5], B on x in [0.5, 1], split by
 /// a vertical film at x = 0.5 (half-angle `phi`, bulging into B for phi > 0) and a straight one
 /// at x = 0 (crossing the periodic boundary for B).
