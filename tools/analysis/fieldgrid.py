@@ -11,6 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# Most boxes of a map, foamreplay's limit: its arrays stay within about 100 MB.
+MAX_CELLS = 4_000_000
+
 
 @dataclass
 class Grid:
@@ -33,6 +36,8 @@ class Grid:
             ny = max(1, math.floor(nx * d.width / d.length + 0.5))
         if not 1 <= ny <= 10_000:
             raise SystemExit(f"error: --ny must be between 1 and 10000 (got {ny})")
+        if nx * ny > MAX_CELLS:
+            raise SystemExit(f"error: --nx {nx} by --ny {ny} is {nx * ny} boxes, more than the {MAX_CELLS} a map may have")
         return Grid(nx, ny, d.length, d.width, d.periodic_y)
 
     @property
