@@ -120,11 +120,11 @@ def pressure(run, grid: Grid, transient: int) -> FieldMap:
 
 def _centroids(frame, path: str):
     ids = np.asarray(frame.network.bubble_id, dtype=np.uint64)
-    c = np.column_stack([np.asarray(frame.bubbles.centroid_x), np.asarray(frame.bubbles.centroid_y)])
     where = f"frame of iteration {frame.iteration}"
-    if c.shape[0] != len(ids) or len(frame.bubbles.centroid_y) != len(ids):
+    if len(frame.bubbles.centroid_x) != len(ids) or len(frame.bubbles.centroid_y) != len(ids):
         _fail(path, f"{where}: {len(frame.bubbles.centroid_x)} centroids (x) and {len(frame.bubbles.centroid_y)} "
                     f"(y) for {len(ids)} bubble ids")
+    c = np.column_stack([np.asarray(frame.bubbles.centroid_x), np.asarray(frame.bubbles.centroid_y)])
     if not np.isfinite(c).all():
         _fail(path, f"{where}: a bubble centroid is not finite")
     if len(np.unique(ids)) != len(ids):

@@ -153,10 +153,13 @@ def bubble_edges(network, length: float, width: float, outline: Outline | None):
         raise ValueError("a film refers to a vertex that does not exist")
     if counts.sum() != len(sides) or (len(sides) and np.abs(sides).max() > nf):
         raise ValueError("the bubble cycles do not match the films")
-    if (sides == 0).sum() != nc or not (len(n.contact_to) == len(n.contact_shift_x) == len(c_shift_y) == nc):
+    if (sides == 0).sum() != nc or not (len(n.contact_to) == len(n.contact_shift_x) == len(c_shift_y)
+                                        == len(n.contact_boundary) == nc):
         raise ValueError("the bubble cycles do not match the contacts")
     if nc and max(max(n.contact_from), max(n.contact_to)) >= nv:
         raise ValueError("a contact refers to a vertex that does not exist")
+    if len(n.vertex_boundary_coordinate) not in (0, nv):
+        raise ValueError("vertex arrays of different lengths")
     if not (np.isfinite(vx).all() and np.isfinite(vy).all() and np.isfinite(phi).all()):
         raise ValueError("a vertex position or arc angle is not finite")
     shift = np.column_stack([shift_x * length, shift_y * width])
