@@ -320,3 +320,54 @@ fn scripts_refuse_bad_input_with_a_clear_error() {
     assert!(!out.status.success() && err.contains("--nx must be between 1 and 10000 (got 0)"), "{err}");
     assert!(!png.exists(), "no figure for bad options");
 }
+
+/// A hand computation, independent of foamreplay: two bubbles split by straight films at x = 0
+/// and x = 0.5, of pressures -0.1 and +0.1 (mean 0), give -0.1 in every box of x < 0.5 and +0.1
+/// in every box of x > 0.5 (an area-weighted mean of one bubble), and a box the film cuts in
+/// half gives 0. A frame whose arrays do not match is an error naming the frame.
+#[test]
+fn fig6_of_two_bubbles_is_their_pressures_and_bad_frames_are_errors() {
+    if !python_ready() {
+        return;
+    }
+    let dir = scratch("scripts-two-bubbles");
+    let mut s = synthetic(20, 10, 1);
+    for f in &mut s.frames {
+        let (network, bubbles) = two_bubbles(0.0, [-0.1, 0.1]);
+        (f.network, f.bubbles) = (Some(network), Some(bubbles));
+    }
+    let mcap = dir.join("two.mcap");
+    std::fs::write(&mcap, write_mcap(&s)).unwrap();
+    let csv = dir.join("two.csv");
+    let script = repo_root().join("tools/analysis/fig6.py");
+    // 5 boxes along: box 2 ([0.4, 0.6]) is cut in half by the film at x = 0.5.
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(&mcap)
+        .args(["--nx", "5", "-o", dir.join("two.png").to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "fig6.py: {}", text(&out).1);
+    let columns = read_csv(&csv);
+    assert_eq!(columns["pressure"].len(), 25);
+    for (k, (p, c)) in columns["pressure"].iter().zip(&columns["coverage"]).enumerate() {
+        let expected = [-0.1, -0.1, 0.0, 0.1, 0.1][k % 5];
+        // Round-off of the areas (each box 0.04) and of the pressures: 1e-15 of 0.1 and more.
+        assert!((p.unwrap() - expected).abs() < 1e-14, "box {k}: {p:?}, not {expected}");
+        assert!((c.unwrap() - 1.0).abs() < 1e-14, "box {k} is covered in full: {c:?}");
+    }
+
+    // A frame with one centroid too few.
+    s.frames[15].bubbles.as_mut().unwrap().centroid_y.pop();
+    let bad = dir.join("bad.mcap");
+    std::fs::write(&bad, write_mcap(&s)).unwrap();
+    let out = Command::new("python3")
+        .arg(repo_root().join("tools/analysis/fieldmap.py"))
+        .arg(&bad)
+        .args(["-q", "velocity", "-o", dir.join("bad.png").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = text(&out).1;
+    assert!(!out.status.success() && err.contains("bad.mcap") && err.contains("frame of iteration 15"), "{err}");
+    assert!(err.contains("2 centroids (x) and 1 (y) for 2 bubble ids") && !err.contains("Traceback"), "{err}");
+}

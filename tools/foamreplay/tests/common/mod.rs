@@ -185,7 +185,10 @@ pub fn write_mcap_with(
     let mut w = mcap::WriteOptions::new().chunk_size(Some(4096)).create(&mut out).unwrap();
     let channel = |w: &mut mcap::Writer<_>, topic: &str, name: &str| {
         let (name, encoding) = schema(topic, name);
-        let id = w.add_schema(&name, &encoding, b"").unwrap();
+        // foamflow's descriptors, as it records them: readers that decode by the schema (the
+        // Python scripts) need them.
+        let data = if encoding == "protobuf" { foamproto::DESCRIPTORS } else { b"" };
+        let id = w.add_schema(&name, &encoding, data).unwrap();
         w.add_channel(id, topic, &encoding, &BTreeMap::new()).unwrap()
     };
     let run = channel(&mut w, "/run", "foamflow.v1.RunInfo");
