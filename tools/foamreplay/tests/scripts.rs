@@ -304,7 +304,7 @@ fn scripts_refuse_bad_input_with_a_clear_error() {
     let garbage = dir.join("garbage.mcap");
     std::fs::write(&garbage, b"not an mcap file at all").unwrap();
     let script = |name: &str| repo_root().join("tools/analysis").join(name);
-    let out = Command::new("python3").arg(script("fig6.py")).arg(&garbage).output().unwrap();
+    let out = Command::new("python3").arg(script("fig6.py")).arg(garbage).output().unwrap();
     let err = text(&out).1;
     assert!(!out.status.success() && err.contains("error:") && err.contains("garbage.mcap"), "{err}");
     assert!(!err.contains("Traceback"), "{err}");
@@ -342,8 +342,8 @@ fn fig6_of_two_bubbles_is_their_pressures_and_bad_frames_are_errors() {
     let script = repo_root().join("tools/analysis/fig6.py");
     // 5 boxes along: box 2 ([0.4, 0.6]) is cut in half by the film at x = 0.5.
     let out = Command::new("python3")
-        .arg(&script)
-        .arg(&mcap)
+        .arg(script)
+        .arg(mcap)
         .args(["--nx", "5", "-o", dir.join("two.png").to_str().unwrap(), "--csv", csv.to_str().unwrap()])
         .output()
         .unwrap();
@@ -363,7 +363,7 @@ fn fig6_of_two_bubbles_is_their_pressures_and_bad_frames_are_errors() {
     std::fs::write(&bad, write_mcap(&s)).unwrap();
     let out = Command::new("python3")
         .arg(repo_root().join("tools/analysis/fieldmap.py"))
-        .arg(&bad)
+        .arg(bad)
         .args(["-q", "velocity", "-o", dir.join("bad.png").to_str().unwrap()])
         .output()
         .unwrap();
