@@ -140,7 +140,7 @@ fn check_layout(d: &Drawn, window: &str, unit: &str) {
     let rec = small().unwrap();
     let series = Series::read(&McapFile::open(&rec.mcap).unwrap()).unwrap();
     let obstacle = series.run().obstacle.clone().unwrap();
-    let Some(foamproto::v1::outline_piece::Piece::Arc(arc)) = obstacle.outline[0].piece.clone() else {
+    let Some(foamproto::v1::outline_piece::Piece::Arc(arc)) = obstacle.outline[0].piece else {
         panic!("the small scene's obstacle is a circle")
     };
     let centre = arc.centre.unwrap();
