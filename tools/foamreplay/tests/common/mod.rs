@@ -10,6 +10,8 @@ use std::process::{Command, Output};
 use foamproto::v1::*;
 use prost::Message;
 
+pub mod recorded;
+
 /// A channel 1 long and 1 wide with two bubbles: A on x in [0, 0.5], B on x in [0.5, 1], split by
 /// a vertical film at x = 0.5 (half-angle `phi`, bulging into B for phi > 0) and a straight one
 /// at x = 0 (crossing the periodic boundary for B).
@@ -183,7 +185,10 @@ pub fn write_mcap_with(
     let mut w = mcap::WriteOptions::new().chunk_size(Some(4096)).create(&mut out).unwrap();
     let channel = |w: &mut mcap::Writer<_>, topic: &str, name: &str| {
         let (name, encoding) = schema(topic, name);
-        let id = w.add_schema(&name, &encoding, b"").unwrap();
+        // foamflow's descriptors, as it records them: readers that decode by the schema (the
+        // Python scripts) need them.
+        let data = if encoding == "protobuf" { foamproto::DESCRIPTORS } else { b"" };
+        let id = w.add_schema(&name, &encoding, data).unwrap();
         w.add_channel(id, topic, &encoding, &BTreeMap::new()).unwrap()
     };
     let run = channel(&mut w, "/run", "foamflow.v1.RunInfo");
