@@ -696,6 +696,11 @@ fn send_blueprint(rec: &RecordingStream, run: &RunInfo) -> Result<()> {
             path.clone(),
             &bpa::ViewBlueprint::new(bpc::ViewClass(class.into())).with_display_name(name).with_space_origin(origin),
         )?;
+        if class == "TimeSeries" {
+            // Top left, over the start of the run (the obstacle's growth and the transient's
+            // rise), where the curves are lowest: rerun's default corner covers the steady part.
+            bp.log(format!("{path}/PlotLegend"), &bpa::PlotLegend::new().with_corner(bpc::Corner2D::LeftTop))?;
+        }
         Ok(path)
     };
     let foam = view("3D", "foam", "/foam")?;
