@@ -818,8 +818,8 @@ impl Newton<'_> {
 
     /// After a step accepted at `alpha` while rescued: the shift adapts as Levenberg-Marquardt's
     /// does. A full step relaxes it tenfold (it ends below [`RESCUE_SHIFT_START`] / 1e4 of the
-    /// primal diagonal, where it no longer damps anything); a step that its merit cut below
-    /// [`RESCUE_CUT`] stiffens it threefold from the shift that factorised (within
+    /// primal diagonal, where it no longer damps anything); a step cut below [`RESCUE_CUT`] (at
+    /// the fold of iteration 416 below, by its merit) stiffens it threefold from the shift that factorised (within
     /// [`RESCUE_SHIFT_LIMIT`]); others keep it. The least shift that gives a minimum's inertia
     /// still leaves the soft mode nearly singular: its steps crawl at 1e-6. A shift kept while
     /// every step is cut to 1/16 crawls too: past a fold where the foam snaps to another

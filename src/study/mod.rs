@@ -61,11 +61,7 @@ pub fn apply(source: &SceneSource, overrides: &[(&str, Value)]) -> Result<SceneS
     if overrides.is_empty() {
         return Ok(source.clone());
     }
-    let mut table: toml::Table = toml::from_str(&source.text).map_err(|e| StudyError::Override {
-        scene: source.name.clone(),
-        key: String::new(),
-        message: e.to_string(),
-    })?;
+    let mut table = scene_table(source)?;
     for (key, value) in overrides {
         crate::sweep::expand::set_path(&mut table, key, value.clone()).map_err(|message| StudyError::Override {
             scene: source.name.clone(),
@@ -80,6 +76,15 @@ pub fn apply(source: &SceneSource, overrides: &[(&str, Value)]) -> Result<SceneS
     })?;
     let scene = Scene::from_toml_str(&text, &source.name)?;
     Ok(SceneSource { scene, name: source.name.clone(), recorded_name: source.recorded_name.clone(), text })
+}
+
+/// The TOML table of `source`'s scene text.
+pub(super) fn scene_table(source: &SceneSource) -> Result<toml::Table, StudyError> {
+    toml::from_str(&source.text).map_err(|e| StudyError::Override {
+        scene: source.name.clone(),
+        key: String::new(),
+        message: e.to_string(),
+    })
 }
 
 /// The ladders of a study.

@@ -10,8 +10,8 @@
 //! over as they are. Case `k` is the study's `k`-th distinct run; reading them back checks that
 //! each case still holds its run's sections (a sweep planned for another scene or ladder is
 //! refused).
-use super::StudyError;
 use super::physics::{Origin, RunResult};
+use super::{StudyError, scene_table};
 use crate::run::SceneSource;
 use crate::statistics::Summary;
 use crate::sweep::collect::read_records;
@@ -27,14 +27,6 @@ pub const SWEEP_NAME: &str = "physics";
 /// `DIR/physics`), as `--plan` tells the user to run it.
 pub fn runs_dir(file: &Path) -> PathBuf {
     file.with_extension("")
-}
-
-fn table_of(source: &SceneSource) -> Result<Table, StudyError> {
-    toml::from_str(&source.text).map_err(|e| StudyError::Override {
-        scene: source.name.clone(),
-        key: String::new(),
-        message: e.to_string(),
-    })
 }
 
 /// The sections that some run sets differently from the base, in a fixed order.
@@ -61,9 +53,9 @@ fn zipped(sections: &[String], runs: &[Table]) -> Table {
 /// The sweep file of the runs `runs` (listed by [`super::physics::run`]) of a study of `base`;
 /// `commands` are the comment lines that say how to run it and read it back.
 fn plan_text(base: &SceneSource, runs: &[SceneSource], commands: &[String]) -> Result<String, StudyError> {
-    let mut base_table = table_of(base)?;
+    let mut base_table = scene_table(base)?;
     base_table.remove("recording");
-    let tables = runs.iter().map(table_of).collect::<Result<Vec<_>, _>>()?;
+    let tables = runs.iter().map(scene_table).collect::<Result<Vec<_>, _>>()?;
     let sections = varied_sections(&base_table, &tables);
     let mut file = Table::new();
     file.insert("name".into(), Value::String(SWEEP_NAME.into()));
@@ -150,7 +142,7 @@ impl SweepRuns {
             loaded.file.base.scene.clone().ok_or_else(|| {
                 refused("it names no [base.scene]: it was not written by `foamflow study --plan`".into())
             })?;
-        let mut own = table_of(source)?;
+        let mut own = scene_table(source)?;
         own.remove("recording");
         if base != own {
             return Err(refused(format!("its base scene is not the scene `{}` of this study", source.name)));
@@ -183,7 +175,7 @@ impl SweepRuns {
                 self.cases.len()
             )));
         };
-        let mut run = table_of(source)?;
+        let mut run = scene_table(source)?;
         run.remove("recording");
         let mut sections: Vec<&str> = run.keys().chain(self.base.keys()).map(String::as_str).collect();
         sections.extend(case.params.iter().map(|(k, _)| k.as_str()));
@@ -223,9 +215,8 @@ impl SweepRuns {
             RunState::Running => return not_run("running"),
             RunState::Interrupted { why, .. } => return not_run(&format!("interrupted ({why})")),
         }
-        let read =
+        let (records, transient) =
             read_records(&files.mcap).map_err(|e| refused(format!("cannot read `{}`: {e}", files.mcap.display())))?;
-        let (records, transient) = read;
         let summary = Summary::of(&records, transient).map_err(|e| e.to_string());
         let prepare_seconds = prepare_seconds(&files.report).unwrap_or(0.0);
         let seconds = prepare_seconds + records.iter().map(|r| r.seconds).sum::<f64>();

@@ -396,21 +396,8 @@ pub fn remove_stale_temporaries(dir: &Path, stale: impl Fn(&str) -> bool) {
 
 /// The case whose report, log or recording the file `name` is a temporary of.
 fn temporary_of(name: &str) -> Option<&str> {
-    let (file, suffix) = name.strip_prefix('.')?.rsplit_once('.')?;
-    if !is_temporary_suffix(suffix) {
-        return None;
-    }
+    let file = output::temporary_target(name)?;
     ["json", "log", "mcap"].iter().find_map(|ext| file.strip_suffix(ext)?.strip_suffix('.'))
-}
-
-/// `PURPOSE-PID` (letters, a dash, digits): what [`output::temporary_path`] appends.
-fn is_temporary_suffix(suffix: &str) -> bool {
-    suffix.split_once('-').is_some_and(|(purpose, pid)| {
-        !purpose.is_empty()
-            && purpose.bytes().all(|b| b.is_ascii_lowercase())
-            && !pid.is_empty()
-            && pid.bytes().all(|b| b.is_ascii_digit())
-    })
 }
 
 /// Put an ended run's report and log in place and say how it ended (a failure's error written
@@ -455,9 +442,9 @@ mod tests {
 
     #[test]
     fn temporaries_are_told_from_locks_and_other_files() {
-        assert!(is_temporary_suffix("part-1234") && is_temporary_suffix("resume-7"));
-        assert!(!is_temporary_suffix("lock") && !is_temporary_suffix("part-") && !is_temporary_suffix("-12"));
-        assert!(!is_temporary_suffix("part-12x") && !is_temporary_suffix("Part-12"));
+        assert_eq!(temporary_of(".ar2-seed1.log.part-1234"), Some("ar2-seed1"));
+        assert_eq!(temporary_of(".ar2-seed1.log.part-"), None);
+        assert_eq!(temporary_of(".ar2-seed1.log.Part-12"), None);
         assert_eq!(temporary_of(".ar2-seed1.json.part-991"), Some("ar2-seed1"));
         assert_eq!(temporary_of(".ar2.5-seed1.mcap.resume-7"), Some("ar2.5-seed1"));
         assert_eq!(temporary_of(".ar2-seed1.mcap.lock"), None);

@@ -98,6 +98,17 @@ pub fn temporary_path(path: &Path, purpose: &str) -> Result<PathBuf, OutputError
     Ok(dir.join(name))
 }
 
+/// The file name that a temporary of [`temporary_path`] named `name` stands for (`b.mcap` for
+/// `.b.mcap.resume-42`), or `None` for any other name: how a later process tells what a killed
+/// one left behind.
+pub fn temporary_target(name: &str) -> Option<&str> {
+    let (file, suffix) = name.strip_prefix('.')?.rsplit_once('.')?;
+    let (purpose, pid) = suffix.split_once('-')?;
+    let letters = !purpose.is_empty() && purpose.bytes().all(|b| b.is_ascii_lowercase());
+    let digits = !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit());
+    (letters && digits).then_some(file)
+}
+
 /// Write `bytes` to `path` through a temporary file put in place with [`place`], holding the
 /// output's lock meanwhile.
 pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), OutputError> {
@@ -251,6 +262,12 @@ mod tests {
             Path::new(&format!("a/.b.mcap.resume-{pid}"))
         );
         assert_eq!(temporary_path(Path::new("b.fe"), "tmp").unwrap(), Path::new(&format!("./.b.fe.tmp-{pid}")));
+        assert_eq!(temporary_target(&format!(".b.mcap.resume-{pid}")), Some("b.mcap"));
+        for other in
+            [".b.mcap.lock", ".b.mcap.part-", ".b.mcap.-12", ".b.mcap.part-12x", ".b.mcap.Part-12", "b.mcap.part-1"]
+        {
+            assert_eq!(temporary_target(other), None, "{other}");
+        }
     }
 
     #[test]
