@@ -484,7 +484,8 @@ struct Mutation {
 }
 
 /// Deterministic (seeded) damage to `bytes`: cuts at `cuts` offsets and at every chunk's end and
-/// one byte either side, `flips` single bit flips, `blocks` zeroed blocks of 1 to 4096 bytes.
+/// one byte either side, `flips` single bit flips, flips in every chunk's inner length fields,
+/// `blocks` zeroed blocks of 1 to 4096 bytes.
 fn mutations(bytes: &[u8], spans: &[(usize, usize, usize)], cuts: usize, flips: usize, blocks: usize) -> Vec<Mutation> {
     let mut out = Vec::new();
     let chunk_ends = spans.iter().flat_map(|&(_, end, _)| [end - 1, end, end + 1]);
@@ -495,6 +496,23 @@ fn mutations(bytes: &[u8], spans: &[(usize, usize, usize)], cuts: usize, flips: 
         let mut damaged = bytes.to_vec();
         damaged[at] ^= 1 << (k % 8);
         out.push(Mutation { what: format!("bit {} flipped at {at}", k % 8), at, bytes: damaged });
+    }
+    // The inner lengths of every chunk (its compression's name, its records), one bit up and one
+    // down: the record still frames, but a field would run past its end or leave bytes over.
+    for &(after_times, _, _) in spans {
+        let fields = after_times + 8 + 4;
+        let name_len = u32::from_le_bytes(bytes[fields..fields + 4].try_into().unwrap()) as usize;
+        for (at, bit, field) in
+            [(fields, 1, "compression"), (fields + 4 + name_len, 0, "records"), (fields + 6 + name_len, 4, "records")]
+        {
+            let mut damaged = bytes.to_vec();
+            damaged[at] ^= 1 << bit;
+            out.push(Mutation {
+                what: format!("bit {bit} flipped at {at} in a chunk's {field} length field"),
+                at,
+                bytes: damaged,
+            });
+        }
     }
     let lengths = cut_offsets(4096, blocks + 7);
     for (at, len) in cut_offsets(bytes.len(), blocks + 3).into_iter().skip(3).zip(lengths.into_iter().skip(7)) {
@@ -537,7 +555,8 @@ fn assert_a_sound_prefix(
 /// Damaged recordings (cut anywhere, a bit flipped, a block zeroed) never panic our reader and
 /// read as a prefix of the undamaged file's messages (topic, times, data): never a message of a
 /// chunk that fails its CRC, never a damaged file called complete. The Python reader, given a
-/// quarter of them, reads the same number of messages, the same prefix.
+/// quarter of them and every damaged chunk length, reads the same number of messages, the same
+/// prefix.
 #[test]
 fn damaged_files_read_as_a_prefix_never_using_a_failing_chunk() {
     let (path, full) = recorded("damaged");
@@ -567,7 +586,12 @@ fn damaged_files_read_as_a_prefix_never_using_a_failing_chunk() {
     }
     let dir = path.parent().unwrap().join("damaged-copies");
     std::fs::create_dir_all(&dir).unwrap();
-    let chosen: Vec<&Mutation> = mutations.iter().step_by(4).collect();
+    let chosen: Vec<&Mutation> = mutations
+        .iter()
+        .enumerate()
+        .filter(|(k, m)| k % 4 == 0 || m.what.contains("length field"))
+        .map(|(_, m)| m)
+        .collect();
     let mut files = vec![path.clone()];
     for (k, m) in chosen.iter().enumerate() {
         files.push(dir.join(format!("{k}.mcap")));

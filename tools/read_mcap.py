@@ -173,6 +173,18 @@ class Cut(Exception):
     """Why the reading stops before the end of a complete file."""
 
 
+class WholeFields(ReadDataStream):
+    """A record's fields, each read whole: the mcap library slices a field whose length prefix
+    runs past the record's end to what is left, which would take a chunk whose records length
+    was damaged as sound (foamproto's reader calls that a length beyond the record's end)."""
+
+    def read(self, length):
+        data = super().read(length)
+        if len(data) != length:
+            raise Cut("the file is damaged: a field's length runs beyond its record's end")
+        return data
+
+
 # The records a data section holds, parsed by the mcap library (a Message takes its length).
 DATA_RECORDS = {
     Opcode.HEADER: Header,
@@ -206,9 +218,11 @@ def data_records(data):
         kind = DATA_RECORDS.get(opcode)
         if kind is None:
             raise Cut(f"the file is damaged: a record of opcode {opcode:#04x}, which no data section holds")
-        stream = ReadDataStream(BytesIO(data[at + 9 : end]))
+        stream = WholeFields(BytesIO(data[at + 9 : end]))
         try:
             record = kind.read(stream, length) if kind is Message else kind.read(stream)
+        except Cut:
+            raise
         except Exception as e:
             raise Cut(f"the file is damaged: a record of opcode {opcode:#04x}: {type(e).__name__}: {e}")
         if stream.count != length:
