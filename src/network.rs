@@ -19,6 +19,10 @@ use crate::geometry::outline::Outline;
 /// ([`Network::film_enters_obstacle`]): a film crossing a part thinner than its length over this
 /// is seen.
 pub const OBSTACLE_SAMPLES: usize = 32;
+/// Where a film ending on the obstacle meets it, relative to the film's chord: meeting the
+/// outline closer than this to an end is that end's own contact, not an entry (round-off puts the
+/// computed intersection some 1e-16 of the chord from it).
+pub const OBSTACLE_END_GAP: f64 = 1e-9;
 
 pub type VertexId = usize;
 pub type FilmId = usize;
@@ -184,12 +188,14 @@ impl Network {
         self.vertices[f.ends[1]].pos + self.domain.offset(f.shift) - self.vertices[f.ends[0]].pos
     }
 
-    /// Whether an interior point of film `film`, of [`OBSTACLE_SAMPLES`] equally spaced along its
-    /// arc, lies inside the obstacle. Its midpoint alone is not enough: a film can cross a thin
-    /// part (an aspect-8 ellipse away from its tip) with its ends and midpoint outside, and a
-    /// later change that moves its midpoint in leaves a state no step can leave. The arc lies
-    /// within its sagitta of the chord, so films whose box so widened misses the obstacle's are
-    /// not sampled.
+    /// Whether film `film` runs into the obstacle: an interior point of [`OBSTACLE_SAMPLES`]
+    /// equally spaced along its arc lies inside it (a film ending on the obstacle and bending into
+    /// it), or the arc meets the outline away from its ends (a film across a part too thin for
+    /// the samples: the tail of an aerofoil of `a_r = 16`, where a crossing that the samples
+    /// missed left a state no step could leave, each trial seen to cross as its samples moved).
+    /// Its midpoint alone is not enough either: a film can cross a thin part (an aspect-8
+    /// ellipse away from its tip) with its ends and midpoint outside. The arc lies within its
+    /// sagitta of the chord, so films whose box so widened misses the obstacle's are not tested.
     pub fn film_enters_obstacle(&self, film: FilmId) -> bool {
         let Some(outline) = &self.obstacle else { return false };
         let (chord, phi) = (self.chord(film), self.films[film].phi);
@@ -213,6 +219,7 @@ impl Network {
         }
         (1..OBSTACLE_SAMPLES)
             .any(|k| outline.contains(a + arc::point_at(chord, phi, k as f64 / OBSTACLE_SAMPLES as f64)))
+            || outline.meets_arc(a, chord, phi, OBSTACLE_END_GAP * chord.norm())
     }
 
     /// Give a film that runs into the obstacle the least-bent arc that keeps it clear (straight

@@ -163,10 +163,11 @@ def main():
                       iterations=iterations, transient=100 if first_fold else 600,
                       in_ci="a foot-on at a corner at iteration 146 leaves the foam at a fold" if first_fold else None)
     # Foam 1's diamond of 2 bubble areas, as in the figure-3 sweep: past a fold at iteration 416 the foam snaps to
-    # another minimum without any topological change, in some 300 shifted Newton steps.
-    scene("corner-diamond-2-seed-1", "the diamond of 2 bubble areas in foam 1, 430 iterations",
-          shape='{ kind = "diamond" }', area_ratio=2.0, iterations=430, transient=200,
-          in_ci="past a fold at iteration 416 the foam snaps to another minimum without a topological change")
+    # another minimum without any topological change, in some 100 shifted Newton steps; at the fold of iteration 549
+    # the rescued steps need their second-order correction (without it, each was cut to 1/4 for 500 steps).
+    scene("corner-diamond-2-seed-1", "the diamond of 2 bubble areas in foam 1, 560 iterations",
+          shape='{ kind = "diamond" }', area_ratio=2.0, iterations=560, transient=200,
+          in_ci="past folds at iterations 416 and 549 the foam snaps to another minimum without a topological change")
     # T1s disabled: the model cannot go on once a film must vanish.
     scene("t1-disabled", "T1s disabled (t1_length = 0) in a foam smoothed by 100 Lloyd steps, which prepares and "
           "flows without T1s until a film must vanish", t1=0.0, lloyd=100, iterations=100, transient=20,

@@ -286,6 +286,10 @@ pub struct Workspace {
     grad: Vec<f64>,
     rhs: Vec<f64>,
     p_new: Vec<f64>,
+    /// A second-order correction of a trial step and the corrected step (see
+    /// [`Newton::line_search`]).
+    correction: Vec<f64>,
+    corrected: Vec<f64>,
     base: State,
     kkt: KktState,
     /// Wall time of the last relaxation by stage.
@@ -462,6 +466,36 @@ struct TopologySteps {
     rescue_shift: f64,
     /// Accepted steps in a row cut below [`SHORT_STEP`].
     short_steps: usize,
+}
+
+/// What the merit of a line search's trial point needs besides the point itself.
+struct Trial<'a> {
+    base: &'a State,
+    p: &'a [f64],
+    push_target: Option<(&'a [i32], f64)>,
+    /// Films shorter than this must not invert (see [`step_is_safe`]).
+    short_film: f64,
+    merit_weight: f64,
+}
+
+impl Trial<'_> {
+    /// The l1 merit of the network's trial point, evaluated with first derivatives into `ev`
+    /// (so that an accepted trial is the next step's evaluation), or `None` when the trial is
+    /// unsafe: a film inverted, a bubble's area not positive, a contact unsafe (their films and
+    /// contacts go to `blockers`).
+    fn merit(&self, net: &Network, dofs: &mut DofMap, ev: &mut Evaluation, blockers: &mut Blockers) -> Option<f64> {
+        if !step_is_safe(net, self.base, self.short_film, &mut blockers.films) {
+            return None;
+        }
+        dofs.refresh(net);
+        ev.evaluate_gradient_with_push(net, dofs, self.p, self.push_target);
+        let areas_positive = ev.area_error.iter().zip(&net.bubbles).all(|(e, b)| e + b.target_area > 0.0);
+        if !(areas_positive && contacts_are_safe(net, self.base, self.short_film, blockers)) {
+            return None;
+        }
+        let violation = constraint_violation(dofs, &ev.area_error) + ev.push_error.abs();
+        Some(ev.energy + self.merit_weight * violation)
+    }
 }
 
 /// How a line search ended.
@@ -982,8 +1016,12 @@ impl Newton<'_> {
         self.ws.counters.line_search.start();
         let (net, p, nb) = (&mut *self.net, &*self.p, self.nb);
         let push_target = push_target(self.push);
-        let Workspace { ev, rhs, p_new, base, .. } = &mut *self.ws;
+        let Workspace { ev, rhs, p_new, base, correction, corrected, kkt: state, .. } = &mut *self.ws;
         let dofs = &mut t.dofs;
+        // Only rescued steps are corrected: searches that succeed never take a correction, so
+        // their results are unchanged (correcting every refused trial sends the default foam's
+        // relaxation through another T1 to another minimum).
+        let correct = t.rescue_shift > 0.0;
         let dz = &rhs[..dofs.n_primal];
         p_new.clear();
         p_new.extend(dofs.dual.iter().enumerate().map(|(b, d)| d.map_or(0.0, |d| p[b] - rhs[d])));
@@ -1005,29 +1043,41 @@ impl Newton<'_> {
         let mut blockers = Blockers::default();
         let short_film = INVERSION_T1_FACTOR * self.opts.t1_length;
         let base_trace = self.trace.capture(|| trace_line(net, ev, self.moment_scale));
+        let trial = Trial { base, p, push_target, short_film, merit_weight };
         // Whether the last trial refused was refused as unsafe (not for its merit).
         let mut unsafe_last;
         let accepted = loop {
             dofs.apply(net, base, dz, alpha);
-            if !step_is_safe(net, base, short_film, &mut blockers.films) {
-                unsafe_last = true;
-                alpha *= 0.5;
-                if alpha < 1e-12 {
-                    break false;
-                }
-                continue;
-            }
-            // Each trial is evaluated with first derivatives, so that the accepted one is
-            // the next step's evaluation.
-            dofs.refresh(net);
-            ev.evaluate_gradient_with_push(net, dofs, p, push_target);
-            let areas_positive = ev.area_error.iter().zip(&net.bubbles).all(|(e, b)| e + b.target_area > 0.0);
-            unsafe_last = !(areas_positive && contacts_are_safe(net, base, short_film, &mut blockers));
-            if !unsafe_last {
-                let violation = constraint_violation(dofs, &ev.area_error) + ev.push_error.abs();
-                let merit = ev.energy + merit_weight * violation;
+            let merit = trial.merit(net, dofs, ev, &mut blockers);
+            unsafe_last = merit.is_none();
+            if let Some(merit) = merit {
                 if merit <= merit0 + ARMIJO * alpha * slope.min(0.0) || (alpha == 1.0 && merit - merit0 <= noise) {
                     break true;
+                }
+                if correct {
+                    // The second-order correction: the least change (in the step's metric) that
+                    // removes the trial's area errors to first order, solved with the step's own
+                    // factorisation. A step along a soft mode bends the films, and their areas
+                    // err to second order in its length; the l1 merit then refuses all but a
+                    // sliver of the step (the Maratos effect): at the fold of iteration 549
+                    // below, every step was cut to 1/4 with the violation's rise four times the
+                    // energy's fall.
+                    correction.clear();
+                    correction.resize(dofs.n_primal, 0.0);
+                    correction.extend(dofs.dual.iter().enumerate().filter_map(|(b, d)| d.map(|_| -ev.area_error[b])));
+                    if dofs.push.is_some() {
+                        correction.push(-ev.push_error);
+                    }
+                    let kkt = state.kkt.as_mut().expect("a step is solved before its search");
+                    kkt.solve_increment(correction, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
+                    corrected.clear();
+                    corrected.extend(dz.iter().zip(&correction[..dofs.n_primal]).map(|(d, c)| alpha * d + c));
+                    dofs.apply(net, base, corrected, 1.0);
+                    // Its blockers are not the step's: a film it would invert is not one to change.
+                    let merit = trial.merit(net, dofs, ev, &mut Blockers::default());
+                    if merit.is_some_and(|merit| merit <= merit0 + ARMIJO * alpha * slope.min(0.0)) {
+                        break true;
+                    }
                 }
             }
             alpha *= 0.5;

@@ -339,6 +339,42 @@ impl Outline {
         self.pieces.iter().map(|piece| piece.winding(p)).sum::<i32>() != 0
     }
 
+    /// Whether the circular arc from `a` with chord `chord` and half-angle `phi` (the films'
+    /// convention, [`crate::geometry::arc::point_at`]) meets the outline anywhere but within
+    /// `end_gap` of its two ends: exactly, by the intersections of its circle (or line) with each
+    /// piece's. A film that crosses a part of the obstacle thinner than any spacing of samples
+    /// along it (the tail of a thin aerofoil) meets the outline twice, where samples may all lie
+    /// outside; a film ending on the outline meets it there only, and that end is left out.
+    pub fn meets_arc(&self, a: Vec2, chord: Vec2, phi: f64, end_gap: f64) -> bool {
+        let d = chord.norm();
+        if !(d > 0.0) {
+            return false;
+        }
+        let film = if phi.abs() < 1e-12 {
+            Piece::Segment { from: a, to: a + chord }
+        } else {
+            // The centre as `point_at` places it; the arc runs from `a` through the angle 2 phi.
+            let u = chord / d;
+            let n = Vec2::new(u.y, -u.x);
+            let r = d / (2.0 * phi.sin());
+            let centre = a + chord * 0.5 - n * (r * phi.cos());
+            let start = a - centre;
+            Piece::Arc { centre, radius: r.abs(), start_angle: start.y.atan2(start.x), sweep: 2.0 * phi }
+        };
+        let b = a + chord;
+        // Lengths within round-off of the obstacle's size count as on a piece.
+        let eps = 1e-12 * (self.bbox.1 - self.bbox.0).norm().max(d);
+        self.pieces.iter().any(|piece| {
+            !same_circle(&film, piece, eps)
+                && carrier_intersections(&film, piece, eps).into_iter().any(|x| {
+                    film.contains(x, eps)
+                        && piece.contains(x, eps)
+                        && (x - a).norm() > end_gap
+                        && (x - b).norm() > end_gap
+                })
+        })
+    }
+
     /// Distance from `p` to the outline, negative inside (nearest point by [`Outline::project`],
     /// sign by [`Outline::contains`]).
     pub fn signed_distance(&self, p: Vec2) -> f64 {
@@ -606,6 +642,78 @@ mod tests {
                     assert_eq!(o.contains(p), dist < 0.0, "{shape:?}: {p:?} at distance {dist:e}");
                 }
             }
+        }
+    }
+
+    /// `meets_arc` against dense sampling, for random films (straight and bent, long and short)
+    /// around every shape: a film whose ends lie outside and whose dense samples go deeper than
+    /// 1e-6 inside meets the outline; one whose samples all stay 1e-6 clear does not. Films that
+    /// graze within 1e-6 are left out (the samples cannot tell).
+    #[test]
+    fn arcs_meet_the_outline_exactly_where_dense_samples_say() {
+        let mut rng = Rng(0x5eed_ab1e);
+        for (name, shape) in all_shapes() {
+            let o = built(&shape);
+            let (lo, hi) = o.bounds();
+            let size = (hi - lo).norm();
+            let (mut met, mut clear) = (0, 0);
+            for _ in 0..400 {
+                let pick = |rng: &mut Rng| {
+                    lo + (hi - lo).component_mul(&Vec2::new(rng.next(), rng.next())) * 1.6 - (hi - lo) * 0.3
+                };
+                let a = pick(&mut rng);
+                let chord = pick(&mut rng) - a;
+                let phi = (rng.next() - 0.5) * 2.0;
+                if o.signed_distance(a) < 1e-6 || o.signed_distance(a + chord) < 1e-6 {
+                    continue;
+                }
+                let deepest = (1..4000)
+                    .map(|k| o.signed_distance(a + crate::geometry::arc::point_at(chord, phi, k as f64 / 4000.0)))
+                    .fold(f64::INFINITY, f64::min);
+                if deepest.abs() < 1e-6 * size {
+                    continue;
+                }
+                let meets = o.meets_arc(a, chord, phi, 0.0);
+                assert_eq!(meets, deepest < 0.0, "{name}: a {a:?} chord {chord:?} phi {phi}: deepest {deepest:e}");
+                if meets { met += 1 } else { clear += 1 }
+            }
+            assert!(met > 20 && clear > 20, "{name}: {met} films meet it, {clear} clear");
+        }
+    }
+
+    /// A straight film across the thin tail of an aerofoil, between any two of 32 samples along
+    /// it, meets the outline; a film that ends on the outline, at right angles, meets it at that
+    /// end only, which the end gap leaves out.
+    #[test]
+    fn a_film_across_a_thin_tail_meets_it_and_one_ending_on_the_outline_does_not() {
+        let o = built(&Shape::AsymmetricAerofoil { r1: 3.0, r2: 0.05, theta1: PI / 6.0 });
+        let (lo, hi) = o.bounds();
+        // The tail is the point of the outline furthest from its centroid.
+        let c = o.centroid();
+        let per = o.perimeter();
+        let tail = (0..20000)
+            .map(|k| o.point(per * k as f64 / 20000.0))
+            .max_by(|p, q| (p - c).norm().total_cmp(&(q - c).norm()))
+            .unwrap();
+        let inward = (c - tail) / (c - tail).norm();
+        let across = Vec2::new(-inward.y, inward.x);
+        let at = tail + inward * 1e-4 * (hi - lo).norm();
+        let span = 0.5 * (hi - lo).norm();
+        // The tail midway between samples 15 and 16.
+        let (a, chord) = (at - across * (2.0 * span * 15.5 / 32.0), across * 2.0 * span);
+        let inside = (1..32).filter(|&k| o.contains(a + chord * (k as f64 / 32.0))).count();
+        assert_eq!(inside, 0, "the test film should cross between the samples");
+        assert!(o.meets_arc(a, chord, 0.0, 1e-9 * chord.norm()));
+        assert!(o.meets_arc(a, chord, 0.05, 1e-9 * chord.norm()) || o.meets_arc(a, chord, -0.05, 1e-9 * chord.norm()));
+        for k in 0..16 {
+            let s = per * k as f64 / 16.0;
+            let (p, n) = (o.point(s), o.normal(s));
+            let chord = n * 0.2 * (hi - lo).norm();
+            assert!(!o.meets_arc(p, chord, 0.0, 1e-9 * chord.norm()), "the film from s = {s} out along the normal");
+            assert!(
+                o.meets_arc(p, -chord, 0.0, 1e-9 * chord.norm()) || o.contains(p - chord * 0.5),
+                "inward from s = {s}"
+            );
         }
     }
 
