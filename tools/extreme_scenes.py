@@ -104,6 +104,14 @@ def main():
     # Area ratios.
     for a_r in (0.5, 1.0, 20.0, 30.0, 40.0):
         scene(f"area-ratio-{a_r:g}", f"a circle of area ratio {a_r:g}", area_ratio=a_r)
+    # Figure 5's longest asymmetric aerofoil on foam 2: at iteration 610 a fold's steps press a long film against
+    # its thin tail; the relaxation runs out of steps and the bubble between film and tail is pinched off.
+    scene("area-ratio-16.2-aerofoil-seed-2", "the asymmetric aerofoil of figure 5 (r1 3.6, r2 0.9, 36 degrees) of "
+          "16.2 bubble areas in foam 2, 620 iterations",
+          shape='{ kind = "asymmetric_aerofoil", r1 = 3.6, r2 = 0.9, theta1_degrees = 36.0 }', area_ratio=16.2, seed=2,
+          iterations=620, transient=200,
+          in_ci="at iteration 610 a film pressed against the thin tail is pinched off after its relaxation runs out "
+                "of steps")
     # Foams.
     for spread in (0.5, 1.0):
         scene(f"polydisperse-{spread:g}", f"a polydisperse foam of spread {spread:g} (four-sided bubbles at the walls)",

@@ -292,7 +292,10 @@ impl Flow {
 
     /// Stage relax, with topology repair: relax under `push` (T1s and contact changes happen
     /// inside); a relaxation stuck against the obstacle, where a thin bubble is being pinched
-    /// in two, is retried after the pinch-off (at most [`MAX_PINCHES`]). The pinch-offs go to
+    /// in two, is retried after the pinch-off (at most [`MAX_PINCHES`]). Stuck means a search
+    /// blocked there, or the steps run out: a fold's steps that press a film against a thin tail
+    /// are cut to slivers, each trial safe only just short of it (figure 5's longest asymmetric
+    /// aerofoil, iteration 610 on foam 2), and no search ends blocked. The pinch-offs go to
     /// `changes`; the multipliers become the relaxation's and `self.push` its carried offsets
     /// with the new target.
     fn relax(
@@ -308,7 +311,7 @@ impl Flow {
             counters.add(self.workspace.counters());
             match relaxed {
                 Ok(report) => break report,
-                Err(e @ SolverError::LineSearch { .. }) => {
+                Err(e @ (SolverError::LineSearch { .. } | SolverError::NoConvergence { .. })) => {
                     let event =
                         if pinches < MAX_PINCHES { counters.pinch_off.time(|| self.pinch(&mut push)) } else { None };
                     let Some(event) = event else { return Err(e) };
