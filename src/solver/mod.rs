@@ -852,14 +852,15 @@ impl Newton<'_> {
 
     /// After a step accepted at `alpha` while rescued: the shift adapts as Levenberg-Marquardt's
     /// does. A full step relaxes it tenfold (it ends below [`RESCUE_SHIFT_START`] / 1e4 of the
-    /// primal diagonal, where it no longer damps anything); a step cut below [`RESCUE_CUT`] (at
-    /// the fold of iteration 416 below, by its merit) stiffens it threefold from the shift that factorised (within
+    /// primal diagonal, where it no longer damps anything); a step cut below [`RESCUE_CUT`] by its
+    /// merit stiffens it threefold from the shift that factorised (within
     /// [`RESCUE_SHIFT_LIMIT`]); others keep it. The least shift that gives a minimum's inertia
     /// still leaves the soft mode nearly singular: its steps crawl at 1e-6. A shift kept while
     /// every step is cut to 1/16 crawls too: past a fold where the foam snaps to another
     /// minimum without any topological change (`diamond`, `a_r = 2`, seed 1, iteration 416 of
-    /// `sweeps/fig3.toml`), that took 500 steps and more, and 288 with the threefold rule; a
-    /// tenfold one overshoots to steps that are full but ten times too short.
+    /// `sweeps/fig3.toml`), that took 500 steps and more, and 288 with the threefold rule (116
+    /// with the second-order correction of [`Newton::line_search`] as well); a tenfold one
+    /// overshoots to steps that are full but ten times too short.
     fn adapt_rescue(&mut self, t: &mut TopologySteps, alpha: f64) {
         t.short_steps = if alpha < SHORT_STEP { t.short_steps + 1 } else { 0 };
         if t.rescue_shift == 0.0 {
@@ -1059,9 +1060,9 @@ impl Newton<'_> {
                     // removes the trial's area errors to first order, solved with the step's own
                     // factorisation. A step along a soft mode bends the films, and their areas
                     // err to second order in its length; the l1 merit then refuses all but a
-                    // sliver of the step (the Maratos effect): at the fold of iteration 549
-                    // below, every step was cut to 1/4 with the violation's rise four times the
-                    // energy's fall.
+                    // sliver of the step (the Maratos effect): at the fold of iteration 549 of
+                    // the run of `adapt_rescue`, every step was cut to 1/4 with the violation's
+                    // rise four times the energy's fall, for 500 steps (76 with the correction).
                     correction.clear();
                     correction.resize(dofs.n_primal, 0.0);
                     correction.extend(dofs.dual.iter().enumerate().filter_map(|(b, d)| d.map(|_| -ev.area_error[b])));
