@@ -1,7 +1,9 @@
 //! Issue 17's scale path at small size: the round-off floor rule of the solver (a relaxation
 //! stuck at round-off ends within a bounded number of Newton steps, converged at its floor or
-//! with the stagnation error) at 725 and 2,000 bubbles, and `foamflow bench --scale` at 2,000.
-//! The 10,000-bubble figures are a benchmark (docs/benchmarks.md), not a test.
+//! with the stagnation error) at 725, 2,000 and 10,000 bubbles, and `foamflow bench --scale` at
+//! 2,000 (whose floor probe checks the rule on a prepared flow; at 100,000 bubbles that probe is
+//! a benchmark, docs/benchmarks.md). The flows at 10,000 and 100,000 bubbles are benchmarks, not
+//! tests.
 
 use foamflow::generate::{AreaDistribution, FoamSpec, voronoi_foam};
 use foamflow::geometry::domain::Domain;
@@ -77,6 +79,12 @@ fn the_floor_rule_at_2000_bubbles() {
     floor_rule_at(2000);
 }
 
+/// The size of issue 17's channel (about 40 s here: the relaxation from the Voronoi state).
+#[test]
+fn the_floor_rule_at_10000_bubbles() {
+    floor_rule_at(10_000);
+}
+
 /// `foamflow bench --scale 2000` for a few iterations: the scaled channel prepares (foam,
 /// relaxation, obstacle growth) and flows, each iteration within a bounded number of Newton
 /// steps (50: the paper's run takes at most 33), and the peak memory is read.
@@ -90,13 +98,25 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
     assert!((r.length - s).abs() < 1e-12 && (r.width - 0.8 * s).abs() < 1e-12, "{} by {}", r.length, r.width);
     assert!(r.newton_steps.iter().all(|&n| (1..50).contains(&n)), "{:?}", r.newton_steps);
     assert!(r.prepare_seconds > 0.0);
+    assert_eq!(r.topological_changes.len(), 4);
+    assert_eq!(r.topological_changes.iter().sum::<usize>(), r.t1s);
+    assert!(r.iterations_at_floor <= 4);
+    // The floor probe: the prepared foam at force tolerance 1e-20 stops as stagnated within
+    // STAGNATION_STEPS + 2 Newton steps (it starts at equilibrium: its first steps are already at
+    // round-off), at a converged foam's residuals.
+    let p = &r.floor_probe;
+    assert_eq!(p.outcome, "stagnated", "{p:?}");
+    assert!(p.newton_steps <= STAGNATION_STEPS + 2 && p.stale_steps == STAGNATION_STEPS, "{p:?}");
+    assert!(p.force_residual < 1e-11 && p.area_residual < 1e-11, "{p:?}");
     if std::path::Path::new("/proc/self/status").exists() {
         assert!(r.peak_rss_kib.is_some_and(|k| k > 0), "{:?}", r.peak_rss_kib);
     }
     let mut text = Vec::new();
     r.write_text(&mut text).unwrap();
     let text = String::from_utf8(text).unwrap();
-    assert!(text.contains("preparation:") && text.contains("peak memory:"), "{text}");
+    for line in ["preparation:", "avalanches:", "at the floor:", "floor probe:", "peak memory:"] {
+        assert!(text.contains(line), "{line} missing from {text}");
+    }
     let e = foamflow::run::bench::scale(1, 1, &mut |_| {}).unwrap_err();
     assert_eq!(e.to_string(), "--scale: 1 bubbles is too few (need at least 2)");
 }

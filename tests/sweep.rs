@@ -676,9 +676,15 @@ fn every_bundled_figure_plots_the_collected_numbers() {
             vec![],
         ),
         expected("fig4c", "$(L+2R)/d_b$", vec![&drag], vec![2.1, 3.15, 4.2, 6.3, 8.4, 10.5], vec![]),
-        expected("fig4d", "$R_2/R_1$", vec![&drag], vec![1.0, 0.75, 0.5, 0.25], vec![]),
+        expected("fig4d", "$R_2/R_1$", vec![&drag], vec![1.0, 0.75, 0.5, 0.25, 4.0 / 3.0, 2.0, 4.0], vec![]),
         expected("fig5", "arc length", vec![&lift, &drag], arcs, vec![]),
-        expected("fig8a", "diamond-circle", vec![&drag], vec![], vec!["tip downstream (0°)", "tip upstream (180°)"]),
+        expected(
+            "fig8a",
+            "diamond-circle",
+            vec![&drag, &lift],
+            vec![],
+            vec!["tip downstream (0°)", "tip upstream (180°)"],
+        ),
         expected("aerofoil-position", "$y$", vec![&drag, &lift], vec![0.2, 0.4, 0.6], vec![]),
     ];
     for Expected { name, xlabel, panels, xs, categories } in figures {

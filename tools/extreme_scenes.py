@@ -142,7 +142,7 @@ def main():
     scene("nearly-straight-films", "a foam smoothed by 100 Lloyd steps (nearly hexagonal: nearly straight films)",
           lloyd=100, covers="straight 1e-6")
     # The T1 length, in bubble diameters.
-    for frac in (1e-6, 1e-4, 1e-2):
+    for frac in (1e-6, 1e-4, 1e-2, 0.1, 0.2):
         scene(f"t1-length-{frac:g}-db", f"l_c = {frac:g} bubble diameters", t1=float(f"{frac * D_B:.3g}"))
     # The area step, in units of the paper's.
     for k in (1e-5, 20.0):

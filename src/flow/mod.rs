@@ -164,6 +164,47 @@ struct Pushed {
     topology: PassCounts,
 }
 
+/// How many times [`relax_initial`] halves `t1_length` before giving up.
+const INITIAL_T1_HALVINGS: u32 = 4;
+
+/// Relaxes a generated foam. A Voronoi foam's cells are far from their target areas (up to 95 %
+/// off), so its first Newton steps are long, and a long step inverts films: their T1s place new
+/// films [`topology::NEW_FILM_FACTOR`] times `t1_length` long, which, when `t1_length` is long,
+/// the next long step inverts again (the default scene at `l_c = 4e-3`, a tenth of a bubble
+/// diameter, thrashed so for 72 Newton steps, at steps of 1e-3 to 1e-12). The generated foam is
+/// kept (one copy of the network) to start again from. When the relaxation at the scene's
+/// `t1_length` fails, the foam is relaxed from its generated state with `t1_length` halved (up
+/// to [`INITIAL_T1_HALVINGS`] times), and from that equilibrium at the scene's `t1_length`: a
+/// foam at equilibrium moves little, so its films shorter than `l_c` change locally. The result
+/// is an equilibrium at the scene's settings like any other; a foam that relaxes at once is
+/// untouched by this. If every halving fails too, the first error is the one reported; errors
+/// that no `t1_length` changes (a round-off floor, a film that must vanish) are reported at once.
+fn relax_initial(net: &mut Network, opts: &SolverOptions) -> Result<RelaxReport, SolverError> {
+    let generated = net.clone();
+    let first = match relax(net, opts) {
+        Ok(report) => return Ok(report),
+        // Only a search that found no way forward can be the thrash; a round-off floor, a film
+        // that must vanish or a broken network is the same at any `t1_length`.
+        Err(e @ (SolverError::LineSearch { .. } | SolverError::NoConvergence { .. } | SolverError::Staging { .. })) => {
+            e
+        }
+        Err(e) => return Err(e),
+    };
+    for halvings in 1..=INITIAL_T1_HALVINGS {
+        let mut foam = generated.clone();
+        let shorter = SolverOptions { t1_length: opts.t1_length / f64::from(1u32 << halvings), ..opts.clone() };
+        let Ok(before) = relax(&mut foam, &shorter) else { continue };
+        if let Ok(mut report) = relax(&mut foam, opts) {
+            // The report counts both relaxations that made the foam.
+            report.newton_steps += before.newton_steps;
+            report.topology.add(before.topology);
+            *net = foam;
+            return Ok(report);
+        }
+    }
+    Err(first)
+}
+
 impl Flow {
     /// Generate and relax the foam, insert and grow the obstacle: the state before iteration 1.
     pub fn prepare(spec: &FlowSpec) -> Result<Flow, FlowError> {
@@ -178,7 +219,7 @@ impl Flow {
     /// the obstacle.
     pub fn from_foam(mut net: Network, spec: &FlowSpec) -> Result<Flow, FlowError> {
         let opts = SolverOptions { push: None, ..spec.solver.clone() };
-        let mut pressures = relax(&mut net, &opts).map_err(FlowError::InitialRelaxation)?.pressures;
+        let mut pressures = relax_initial(&mut net, &opts).map_err(FlowError::InitialRelaxation)?.pressures;
         let x_cut = match &spec.obstacle {
             Some(obstacle) => {
                 pressures = insertion::insert_obstacle(&mut net, obstacle, &opts)?;

@@ -409,18 +409,25 @@ pub fn tangent_at_end(chord: Vec2, phi: f64) -> Vec2 {
 /// Point on the arc at parameter `t` in `[0, 1]` (by angle), relative to the start `a`.
 pub fn point_at(chord: Vec2, phi: f64, t: f64) -> Vec2 {
     // Sagitta-free form: the arc point at angle fraction t is a + chord-frame coordinates.
-    let d = chord.norm();
-    let u = chord / d;
-    let n = Vec2::new(u.y, -u.x); // right-hand normal: phi > 0 bulges this way
     if phi.abs() < 1e-12 {
         return chord * t;
     }
-    let r = d / (2.0 * phi.sin());
-    // Centre at the chord midpoint minus n * r cos(phi) (on the left for phi > 0).
-    let centre = chord * 0.5 - n * (r * phi.cos());
+    let (centre, _) = centre(Vec2::zeros(), chord, phi);
     let start = -centre;
     let angle = 2.0 * phi * t; // about a centre on the left, a -> b runs counter-clockwise
     centre + rotate(start, angle)
+}
+
+/// The centre of the arc from `a` with chord `chord` and half-angle `phi != 0`, and its signed
+/// radius `|chord| / (2 sin phi)`: the centre lies at the chord's midpoint minus the right-hand
+/// normal times `r cos phi` (on the left for `phi > 0`, where the arc bulges right), so that the
+/// arc runs from `a` through the angle `2 phi` about it.
+pub fn centre(a: Vec2, chord: Vec2, phi: f64) -> (Vec2, f64) {
+    let d = chord.norm();
+    let u = chord / d;
+    let n = Vec2::new(u.y, -u.x); // right-hand normal: phi > 0 bulges this way
+    let r = d / (2.0 * phi.sin());
+    (a + chord * 0.5 - n * (r * phi.cos()), r)
 }
 
 pub fn rotate(v: Vec2, angle: f64) -> Vec2 {

@@ -6,7 +6,9 @@ use super::{Embedded, RunError, load_scene};
 use crate::flow::{Flow, FlowSpec, IterationRecord};
 use crate::generate;
 use crate::geometry::domain::YBoundary;
+use crate::network::Network;
 use crate::solver::timing::{self, StepTimes};
+use crate::solver::{self, SolverError, SolverOptions};
 
 /// Measure the default relaxation `repeats` times and one Newton step for each number of
 /// bubbles in `sizes` (medians); `on_size` sees each size's times as they come.
@@ -67,9 +69,73 @@ pub struct ScaleReport {
     pub newton_steps: Vec<usize>,
     /// Topological changes in all the iterations.
     pub t1s: usize,
+    /// Topological changes of each iteration, in order (an iteration with any is an avalanche).
+    pub topological_changes: Vec<usize>,
+    /// Iterations whose last relaxation accepted its areas at their round-off floor.
+    pub iterations_at_floor: usize,
+    /// The round-off floor rule on the prepared foam; see [`FloorProbe`].
+    pub floor_probe: FloorProbe,
     /// Peak resident memory of the process (VmHWM in /proc/self/status), KiB; absent where the
     /// file is not there.
     pub peak_rss_kib: Option<u64>,
+}
+
+/// The prepared foam (obstacle grown, at equilibrium without push) relaxed once more at a force
+/// tolerance of [`FLOOR_PROBE_TOLERANCE`], below any foam's round-off: the floor rule must stop it
+/// as stagnated within [`crate::solver::STAGNATION_STEPS`] steps of reaching its floor, never at
+/// the step limit.
+#[derive(serde::Serialize, Debug)]
+pub struct FloorProbe {
+    /// How the probe ended: `stagnated` (the rule), or the solver's other error or outcome.
+    pub outcome: String,
+    /// Newton step at which it ended, and the stale steps counted there.
+    pub newton_steps: usize,
+    pub stale_steps: usize,
+    pub force_residual: f64,
+    pub area_residual: f64,
+    /// Wall time of the probe, seconds.
+    pub seconds: f64,
+}
+
+/// The force tolerance of [`FloorProbe`]: far below the round-off of any foam's forces (1e-13
+/// and more), so only the floor rule can end it.
+pub const FLOOR_PROBE_TOLERANCE: f64 = 1e-20;
+
+impl FloorProbe {
+    /// Relax a copy of `net` (no push) at force tolerance [`FLOOR_PROBE_TOLERANCE`].
+    fn run(net: &Network, opts: &SolverOptions) -> FloorProbe {
+        let opts = SolverOptions { force_tolerance: FLOOR_PROBE_TOLERANCE, push: None, ..opts.clone() };
+        let mut net = net.clone();
+        let start = std::time::Instant::now();
+        let result = solver::relax(&mut net, &opts);
+        let seconds = start.elapsed().as_secs_f64();
+        match result {
+            Err(SolverError::Stagnated { step, stale, force_residual, area_residual, .. }) => FloorProbe {
+                outcome: "stagnated".into(),
+                newton_steps: step,
+                stale_steps: stale,
+                force_residual,
+                area_residual,
+                seconds,
+            },
+            Ok(r) => FloorProbe {
+                outcome: "converged".into(),
+                newton_steps: r.newton_steps,
+                stale_steps: 0,
+                force_residual: r.force_residual,
+                area_residual: r.area_residual,
+                seconds,
+            },
+            Err(e) => FloorProbe {
+                outcome: e.to_string(),
+                newton_steps: 0,
+                stale_steps: 0,
+                force_residual: f64::NAN,
+                area_residual: f64::NAN,
+                seconds,
+            },
+        }
+    }
 }
 
 impl ScaleReport {
@@ -87,6 +153,26 @@ impl ScaleReport {
             steps,
             self.t1s
         )?;
+        let avalanche = self.avalanche_seconds();
+        writeln!(
+            out,
+            "avalanches:     {} iterations with topological changes, median {:.3} s ({:.1} times the median iteration), longest {:.3} s",
+            avalanche.len(),
+            median(&avalanche),
+            median(&avalanche) / self.median_iteration_seconds(),
+            avalanche.iter().copied().fold(0.0, f64::max),
+        )?;
+        writeln!(
+            out,
+            "at the floor:   {} iterations accepted their areas at the round-off floor",
+            self.iterations_at_floor
+        )?;
+        let p = &self.floor_probe;
+        writeln!(
+            out,
+            "floor probe:    force tolerance {FLOOR_PROBE_TOLERANCE:e} on the prepared foam: {} at Newton step {} ({} stale steps; force {:.1e}, area {:.1e}) in {:.2} s",
+            p.outcome, p.newton_steps, p.stale_steps, p.force_residual, p.area_residual, p.seconds
+        )?;
         match self.peak_rss_kib {
             Some(k) => writeln!(out, "peak memory:    {:.1} MiB (VmHWM)", k as f64 / 1024.0),
             None => writeln!(out, "peak memory:    unknown (no /proc/self/status)"),
@@ -95,10 +181,20 @@ impl ScaleReport {
 
     /// The median iteration time, seconds (0 without iterations).
     pub fn median_iteration_seconds(&self) -> f64 {
-        let mut t = self.iteration_seconds.clone();
-        t.sort_by(f64::total_cmp);
-        t.get(t.len() / 2).copied().unwrap_or(0.0)
+        median(&self.iteration_seconds)
     }
+
+    /// The times of the iterations with topological changes (avalanches), in order.
+    pub fn avalanche_seconds(&self) -> Vec<f64> {
+        self.iteration_seconds.iter().zip(&self.topological_changes).filter(|(_, c)| **c > 0).map(|(&t, _)| t).collect()
+    }
+}
+
+/// The median of `values` (the upper one of an even count; 0 when empty).
+fn median(values: &[f64]) -> f64 {
+    let mut t = values.to_vec();
+    t.sort_by(f64::total_cmp);
+    t.get(t.len() / 2).copied().unwrap_or(0.0)
 }
 
 /// The embedded circle scene (the paper's flow) scaled to `bubbles` bubbles: channel and obstacle
@@ -135,6 +231,7 @@ pub fn scale(
     let start = std::time::Instant::now();
     let mut flow = Flow::prepare(&spec)?;
     let prepare_seconds = start.elapsed().as_secs_f64();
+    let floor_probe = FloorProbe::run(&flow.net, &spec.solver);
     let mut report = ScaleReport {
         bubbles,
         length: spec.foam.domain.lx,
@@ -143,6 +240,9 @@ pub fn scale(
         iteration_seconds: Vec::with_capacity(iterations),
         newton_steps: Vec::with_capacity(iterations),
         t1s: 0,
+        topological_changes: Vec::with_capacity(iterations),
+        iterations_at_floor: 0,
+        floor_probe,
         peak_rss_kib: None,
     };
     for _ in 0..iterations {
@@ -151,6 +251,8 @@ pub fn scale(
         report.iteration_seconds.push(start.elapsed().as_secs_f64());
         report.newton_steps.push(r.newton_steps);
         report.t1s += r.topology.total();
+        report.topological_changes.push(r.topology.total());
+        report.iterations_at_floor += usize::from(r.area_at_floor);
         on_iteration(&r);
     }
     report.peak_rss_kib = peak_rss_kib();

@@ -1065,10 +1065,7 @@ impl Newton<'_> {
                     // rise four times the energy's fall, for 500 steps (76 with the correction).
                     correction.clear();
                     correction.resize(dofs.n_primal, 0.0);
-                    correction.extend(dofs.dual.iter().enumerate().filter_map(|(b, d)| d.map(|_| -ev.area_error[b])));
-                    if dofs.push.is_some() {
-                        correction.push(-ev.push_error);
-                    }
+                    extend_with_constraint_errors(correction, dofs, ev);
                     let kkt = state.kkt.as_mut().expect("a step is solved before its search");
                     kkt.solve_increment(correction, REFINEMENT_SWEEPS, INCREMENT_ACCURACY);
                     corrected.clear();
@@ -1176,9 +1173,15 @@ impl Newton<'_> {
 fn fill_rhs(rhs: &mut Vec<f64>, grad: &[f64], dofs: &DofMap, ev: &Evaluation) {
     rhs.clear();
     rhs.extend(grad.iter().map(|g| -g));
-    rhs.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
+    extend_with_constraint_errors(rhs, dofs, ev);
+}
+
+/// The constraints' rows of a right-hand side: minus each constrained bubble's area error, then
+/// minus the push's error when the push is a constraint.
+fn extend_with_constraint_errors(out: &mut Vec<f64>, dofs: &DofMap, ev: &Evaluation) {
+    out.extend(dofs.dual.iter().enumerate().filter(|(_, d)| d.is_some()).map(|(b, _)| -ev.area_error[b]));
     if dofs.push.is_some() {
-        rhs.push(-ev.push_error);
+        out.push(-ev.push_error);
     }
 }
 

@@ -7,7 +7,7 @@ field's definitions (docs/replay.md):
   strain    the elastic strain U = (log M - log M0) / 2 of the texture M of the links between
             neighbouring bubbles against the relaxed foam's M0 (colour: its shear part; the
             ellipses draw M);
-  t1        T1s per unit area per unit pushed area.
+  t1        T1s per unit foam area per unit pushed area.
 
     python3 tools/analysis/fieldmap.py run.mcap -q velocity|strain|t1 -o map.png [--nx 25]
                                        [--ny NY] [--transient N] [--csv boxes.csv] [--describe map.json]

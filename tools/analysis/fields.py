@@ -253,10 +253,29 @@ def strain(run, grid: Grid, transient: int) -> FieldMap:
                     textures=m, m0=m0)
 
 
+# foamreplay's (field/t1.rs): the outline's sampling for its area in each box, and the least foam
+# fraction of a box whose T1 density is shown.
+OBSTACLE_TURN = 0.005
+MIN_FOAM_FRACTION = 0.25
+
+
+def foam_areas(info, grid: Grid) -> np.ndarray:
+    """Per box its area outside the obstacle: the box's area minus that of the outline's polygon
+    (sampled every OBSTACLE_TURN radians) in it, as foamreplay computes it."""
+    outline = outline_of(info)
+    whole = np.full(grid.cells, grid.box_area)
+    if outline is None:
+        return whole
+    points = outline.drawn(OBSTACLE_TURN)
+    inside = grid.covered_areas(points[:-1], points[1:], np.ones((len(points) - 1, 1)))[:, 0]
+    return np.maximum(whole - np.abs(inside), 0.0)
+
+
 def t1_density(run, grid: Grid, transient: int) -> FieldMap:
     """The T1s of /events (each at the midpoint of the film that vanished) after the transient
-    up to the last /solver iteration, per box, per unit box area and per unit area pushed over
-    that window: length^-4. Boxes cut by the obstacle are divided by their whole area."""
+    up to the last /solver iteration, per box, per unit foam area of the box (its area outside the
+    obstacle) and per unit area pushed over that window: length^-4. A box less than
+    MIN_FOAM_FRACTION foam is blank (its counts stay)."""
     step = _pushed_area_step(run)
     last = max(run.solver_iterations, default=0)
     if last <= transient:
@@ -268,9 +287,12 @@ def t1_density(run, grid: Grid, transient: int) -> FieldMap:
     box = grid.index(np.array(points, dtype=float).reshape(-1, 2))
     counts = np.bincount(box[box >= 0], minlength=grid.cells).astype(float)
     notes = [f"{int((box < 0).sum())} T1 events without a position in the channel were not counted"] if (box < 0).any() else []
-    return FieldMap("t1", grid, {"t1": counts, "t1_per_pushed_area": counts / pushed,
-                                 "t1_density": counts / (grid.box_area * pushed)}, "t1_density", "T1s / L^4",
-                    f"T1 density: T1s per unit area per unit pushed area ({int(counts.sum())} T1s)", transient,
+    foam = foam_areas(run.info, grid)
+    fraction = foam / grid.box_area
+    density = np.where(fraction >= MIN_FOAM_FRACTION, counts / (np.maximum(foam, 1e-300) * pushed), np.nan)
+    return FieldMap("t1", grid, {"t1": counts, "t1_per_pushed_area": counts / pushed, "foam_fraction": fraction,
+                                 "t1_density": density}, "t1_density", "T1s / L^4",
+                    f"T1 density: T1s per unit foam area per unit pushed area ({int(counts.sum())} T1s)", transient,
                     transient + 1, last, last - transient, "iterations", scene_name(run.info), notes=notes)
 
 

@@ -10,8 +10,8 @@
 fig3 (drag against H/d_b, a curve per shape; H is read from a recording in `--folder`, the
 sweep's output folder), fig4a (drag per shape), fig4b (drag against the roundness R/(L+R)),
 fig4c (drag against the symmetric aerofoil's length (L+2R)/d_b), fig4d (drag against R2/R1),
-fig5 (lift and drag against the asymmetric aerofoil's arc length / d_b), fig8a (drag of the
-diamond-circle, tip downstream and upstream), aerofoil-position (drag and lift against the
+fig5 (lift and drag against the asymmetric aerofoil's arc length / d_b), fig8a (drag and lift
+of the diamond-circle, tip downstream and upstream), aerofoil-position (drag and lift against the
 aerofoil's y), or generic (the quantities of `--quantities` against the varied key `--x`).
 
 Each point is a group of runs that differ only in the foam (seed): the ensemble mean, with two
@@ -150,6 +150,8 @@ class Layout:
     title: str
     # A curve per value of this (fig3: per shape) instead of a series per quantity.
     curve: Callable[[dict], str] | None = None
+    # A logarithmic x axis (fig4d: a ratio and its inverse equally far from 1).
+    xlog: bool = False
 
 
 LAYOUTS = {
@@ -159,12 +161,12 @@ LAYOUTS = {
                     "Fig. 4b: drag against roundness, square ($R = L/8$) to circle, $a_r = 10$"),
     "fig4c": Layout(symmetric_aerofoil_length, "obstacle length $(L+2R)/d_b$", [DRAG_PARTS],
                     "Fig. 4c: drag of symmetric aerofoils ($R_1 = R_2$) against length, $H/d_b \\approx 2.1$"),
-    "fig4d": Layout(radius_ratio, "radius ratio $R_2/R_1$", [DRAG_PARTS],
-                    "Fig. 4d: drag of symmetric aerofoils against $R_2/R_1$, $a_r = 10$"),
+    "fig4d": Layout(radius_ratio, "radius ratio $R_2/R_1$ (trailing over leading radius)", [DRAG_PARTS],
+                    "Fig. 4d: drag of symmetric aerofoils against $R_2/R_1$, $a_r = 10$", xlog=True),
     "fig5": Layout(asymmetric_aerofoil_arc, "aerofoil arc length $2\\theta_1(R_1+R_2)/d_b$", [LIFT_PARTS, DRAG_PARTS],
                    "Fig. 5: lift and drag of the asymmetric aerofoil against its length"),
-    "fig8a": Layout(incidence_name, "diamond-circle, $a_r = 10$", [DRAG_PARTS],
-                    "Fig. 8a: drag of the diamond-circle, tip downstream and upstream"),
+    "fig8a": Layout(incidence_name, "diamond-circle, $a_r = 10$", [DRAG_PARTS, LIFT_PARTS],
+                    "Fig. 8a: drag and lift of the diamond-circle, tip downstream and upstream"),
     "aerofoil-position": Layout(centre_y, "$y$ of the aerofoil's centre (channel length units)", [DRAG_PARTS, LIFT_PARTS],
                                 "The asymmetric aerofoil across the channel: drag and lift"),
 }
@@ -279,6 +281,11 @@ def draw(collected: dict, layout: Layout, figure: str):
         ax.set_ylabel(f"{kind} {FORCE_UNIT}" if kind in ("drag", "lift") else QUANTITY_NAMES.get(kind, kind))
         ax.set_xlabel(layout.xlabel)
         ax.axhline(0.0, color="black", linewidth=0.5)
+        if layout.xlog:
+            ax.set_xscale("log")
+            ticks = sorted({position(p.x) for pts in series.values() for p in pts})
+            ax.set_xticks(ticks, [f"{t:.3g}" for t in ticks], fontsize=8)
+            ax.minorticks_off()
         if categorical:
             ax.set_xticks(range(len(categories)), categories, fontsize=8)
             ax.set_xlim(-0.5, len(categories) - 0.5)

@@ -353,11 +353,7 @@ impl Outline {
         let film = if phi.abs() < 1e-12 {
             Piece::Segment { from: a, to: a + chord }
         } else {
-            // The centre as `point_at` places it; the arc runs from `a` through the angle 2 phi.
-            let u = chord / d;
-            let n = Vec2::new(u.y, -u.x);
-            let r = d / (2.0 * phi.sin());
-            let centre = a + chord * 0.5 - n * (r * phi.cos());
+            let (centre, r) = crate::geometry::arc::centre(a, chord, phi);
             let start = a - centre;
             Piece::Arc { centre, radius: r.abs(), start_angle: start.y.atan2(start.x), sweep: 2.0 * phi }
         };

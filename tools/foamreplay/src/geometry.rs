@@ -122,9 +122,15 @@ impl Outline {
 
     /// The closed outline as points (first point repeated at the end).
     pub fn closed_points(&self) -> Vec<P> {
+        self.closed_points_every(ARC_STEP / 2.0)
+    }
+
+    /// The closed outline as points, arcs sampled every `max_turn` radians or less (first point
+    /// repeated at the end), as `foamgeom.Outline.drawn` samples it.
+    pub fn closed_points_every(&self, max_turn: f64) -> Vec<P> {
         let mut out = Vec::new();
         for p in &self.pieces {
-            let n = (p.turning() / ARC_STEP * 2.0).ceil().max(1.0) as usize;
+            let n = (p.turning() / max_turn).ceil().max(1.0) as usize;
             for i in 0..n {
                 out.push(p.at(i as f64 / n as f64));
             }

@@ -237,7 +237,49 @@ fn t1_density_is_events_per_box_area_per_pushed_area() {
             (r[column(&h, "t1_density")] - n / (0.04 * pushed)).abs() < 1e-9 * (1.0 + n / 0.04 / pushed),
             "box {k}"
         );
+        assert_eq!(r[column(&h, "foam_fraction")], 1.0, "box {k}: no obstacle");
     }
+
+    // A square obstacle [0.2, 0.5]^2: box (i, j) keeps 1 - o(i) o(j) / 0.04 of its area as foam,
+    // o = 0, 0.2, 0.1, 0, 0 the overlap along each axis; the density is over that foam area, and
+    // box (1, 1), inside the obstacle, and any box below a quarter foam, are blank. Tolerance:
+    // the polygon clipping's round-off on areas of 0.04.
+    let corners = [[0.2, 0.2], [0.5, 0.2], [0.5, 0.5], [0.2, 0.5]];
+    let outline = (0..4)
+        .map(|k| {
+            let (a, b) = (corners[k], corners[(k + 1) % 4]);
+            let segment =
+                outline_piece::Segment { from: Some(Vec2 { x: a[0], y: a[1] }), to: Some(Vec2 { x: b[0], y: b[1] }) };
+            OutlinePiece { piece: Some(outline_piece::Piece::Segment(segment)) }
+        })
+        .collect();
+    s.run.obstacle = Some(Obstacle {
+        shape: "square".into(),
+        outline,
+        area: 0.09,
+        centre: Some(Vec2 { x: 0.35, y: 0.35 }),
+        perimeter: 1.2,
+        ..Obstacle::default()
+    });
+    let (path, prefix) = write("t1-obstacle", &s);
+    let (h, rows, _) = run_field(&path, &prefix, &["-q", "t1", "--nx", "5"]);
+    let overlap = [0.0, 0.2, 0.1, 0.0, 0.0];
+    for (k, r) in rows.iter().enumerate() {
+        let (i, j, n) = (k % 5, k / 5, expected[k] as f64);
+        let fraction = 1.0 - overlap[i] * overlap[j] / 0.04;
+        assert!((r[column(&h, "foam_fraction")] - fraction).abs() < 1e-12, "box {k}: {r:?}");
+        assert_eq!(r[column(&h, "t1")], n, "box {k}: the counts keep every event");
+        let density = r[column(&h, "t1_density")];
+        if fraction < 0.25 {
+            assert!(density.is_nan(), "box {k}: {fraction} foam is blank, not {density}");
+        } else {
+            let want = n / (0.04 * fraction * pushed);
+            assert!((density - want).abs() < 1e-9 * (1.0 + want), "box {k}: {density} against {want}");
+        }
+    }
+    let cut = |k: usize| overlap[k % 5] * overlap[k / 5] > 0.0 && overlap[k % 5] * overlap[k / 5] < 0.04;
+    let cut_with_t1s = (0..25).filter(|&k| expected[k] > 0 && cut(k));
+    assert!(cut_with_t1s.count() > 0, "a box cut by the obstacle, not inside it, has T1s: {expected:?}");
 }
 
 #[test]

@@ -161,15 +161,14 @@ fn headless_screenshot_shows_the_films_where_they_are() {
     if !rerun_cli() {
         return;
     }
-    let rrd = save_rrd(rec, "screenshot");
+    // Through `foamreplay shot`, as a user takes one: it shoots again when the viewer shot
+    // before the recording had loaded.
     let shot = scratch("rrd").join("shot.png");
-    let _ = std::fs::remove_file(&shot);
-    let mut cmd = Command::new("rerun");
-    cmd.args(["--headless", rrd.to_str().unwrap(), "--port", "auto", "--window-size", "1280x800"])
-        .args(["--screenshot-to", shot.to_str().unwrap()]);
-    let out = output_within(&mut cmd, 180, &scratch("screenshot"));
+    let mut cmd = foamreplay();
+    cmd.args(["shot", rec.mcap.to_str().unwrap(), "-o", shot.to_str().unwrap(), "--size", "1280x800", "--force"]);
+    let out = output_within(&mut cmd, 420, &scratch("screenshot"));
     let ok = out.as_ref().is_some_and(|o| o.status.success()) && shot.exists();
-    let why = out.as_ref().map_or("no screenshot within 180 s".to_string(), |o| text(o).1.trim().to_string());
+    let why = out.as_ref().map_or("no screenshot within 420 s".to_string(), |o| text(o).1.trim().to_string());
     if !require(&format!("headless rendering (apt-get install mesa-vulkan-drivers): {why}"), ok) {
         return;
     }

@@ -293,6 +293,9 @@ fn t1_map_has_foamreplays_t1_density() {
     check_data(&d, "t1_density", None);
     let t1s: f64 = d.reference["t1"].iter().flatten().sum();
     assert!(t1s > 0.0, "the small run has T1s after its transient");
+    // The obstacle cuts some boxes: their densities are over the foam area the two tools agree on.
+    let fractions = d.reference["foam_fraction"].iter().flatten();
+    assert!(fractions.clone().any(|&f| f > 0.0 && f < 1.0), "no box is cut by the small run's obstacle");
 }
 
 #[test]
