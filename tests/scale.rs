@@ -107,7 +107,7 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
     let p = &r.floor_probe;
     assert_eq!(p.outcome, "stagnated", "{p:?}");
     assert!(p.newton_steps <= STAGNATION_STEPS + 2 && p.stale_steps == STAGNATION_STEPS, "{p:?}");
-    assert!(p.force_residual < 1e-11 && p.area_residual < 1e-11, "{p:?}");
+    assert!(p.force_residual.is_some_and(|f| f < 1e-11) && p.area_residual.is_some_and(|a| a < 1e-11), "{p:?}");
     if std::path::Path::new("/proc/self/status").exists() {
         assert!(r.peak_rss_kib.is_some_and(|k| k > 0), "{:?}", r.peak_rss_kib);
     }
@@ -117,6 +117,12 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
     for line in ["preparation:", "avalanches:", "at the floor:", "floor probe:", "peak memory:"] {
         assert!(text.contains(line), "{line} missing from {text}");
     }
-    let e = foamflow::run::bench::scale(1, 1, &mut |_| {}).unwrap_err();
-    assert_eq!(e.to_string(), "--scale: 1 bubbles is too few (need at least 2)");
+    assert!(!text.contains("NaN"), "{text}");
+    // Bubble counts outside the scenes' own range are refused before anything is allocated.
+    for bubbles in [1, foamflow::scene::MAX_BUBBLES + 1, usize::MAX] {
+        let e = foamflow::run::bench::scale(bubbles, usize::MAX, &mut |_| {}).unwrap_err();
+        let expected =
+            format!("--scale: {bubbles} bubbles is out of range (need 2 to {})", foamflow::scene::MAX_BUBBLES);
+        assert_eq!(e.to_string(), expected);
+    }
 }

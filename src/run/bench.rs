@@ -31,9 +31,7 @@ pub fn bench(
     let spec = source.scene.foam_spec();
     let mut steps = Vec::new();
     for &n in sizes {
-        if n < 2 {
-            return Err(RunError::TooFewBubbles(n));
-        }
+        check_bubbles("--sizes", n)?;
         // The paper's channel width and bubble area, the length scaled to fit.
         let bubble_area = 0.8 / 725.0;
         let mut spec = spec.clone();
@@ -91,8 +89,9 @@ pub struct FloorProbe {
     /// Newton step at which it ended, and the stale steps counted there.
     pub newton_steps: usize,
     pub stale_steps: usize,
-    pub force_residual: f64,
-    pub area_residual: f64,
+    /// Residuals where it ended; absent when the solver's error carries none.
+    pub force_residual: Option<f64>,
+    pub area_residual: Option<f64>,
     /// Wall time of the probe, seconds.
     pub seconds: f64,
 }
@@ -114,24 +113,24 @@ impl FloorProbe {
                 outcome: "stagnated".into(),
                 newton_steps: step,
                 stale_steps: stale,
-                force_residual,
-                area_residual,
+                force_residual: Some(force_residual),
+                area_residual: Some(area_residual),
                 seconds,
             },
             Ok(r) => FloorProbe {
                 outcome: "converged".into(),
                 newton_steps: r.newton_steps,
                 stale_steps: 0,
-                force_residual: r.force_residual,
-                area_residual: r.area_residual,
+                force_residual: Some(r.force_residual),
+                area_residual: Some(r.area_residual),
                 seconds,
             },
             Err(e) => FloorProbe {
                 outcome: e.to_string(),
                 newton_steps: 0,
                 stale_steps: 0,
-                force_residual: f64::NAN,
-                area_residual: f64::NAN,
+                force_residual: None,
+                area_residual: None,
                 seconds,
             },
         }
@@ -154,24 +153,32 @@ impl ScaleReport {
             self.t1s
         )?;
         let avalanche = self.avalanche_seconds();
-        writeln!(
-            out,
-            "avalanches:     {} iterations with topological changes, median {:.3} s ({:.1} times the median iteration), longest {:.3} s",
-            avalanche.len(),
-            median(&avalanche),
-            median(&avalanche) / self.median_iteration_seconds(),
-            avalanche.iter().copied().fold(0.0, f64::max),
-        )?;
+        if avalanche.is_empty() {
+            writeln!(out, "avalanches:     none (no iteration had topological changes)")?;
+        } else {
+            writeln!(
+                out,
+                "avalanches:     {} iterations with topological changes, median {:.3} s ({:.1} times the median iteration), longest {:.3} s",
+                avalanche.len(),
+                median(&avalanche),
+                median(&avalanche) / self.median_iteration_seconds(),
+                avalanche.iter().copied().fold(0.0, f64::max),
+            )?;
+        }
         writeln!(
             out,
             "at the floor:   {} iterations accepted their areas at the round-off floor",
             self.iterations_at_floor
         )?;
         let p = &self.floor_probe;
+        let residuals = match (p.force_residual, p.area_residual) {
+            (Some(f), Some(a)) => format!("; force {f:.1e}, area {a:.1e}"),
+            _ => String::new(),
+        };
         writeln!(
             out,
-            "floor probe:    force tolerance {FLOOR_PROBE_TOLERANCE:e} on the prepared foam: {} at Newton step {} ({} stale steps; force {:.1e}, area {:.1e}) in {:.2} s",
-            p.outcome, p.newton_steps, p.stale_steps, p.force_residual, p.area_residual, p.seconds
+            "floor probe:    force tolerance {FLOOR_PROBE_TOLERANCE:e} on the prepared foam: {} at Newton step {} ({} stale steps{residuals}) in {:.2} s",
+            p.outcome, p.newton_steps, p.stale_steps, p.seconds
         )?;
         match self.peak_rss_kib {
             Some(k) => writeln!(out, "peak memory:    {:.1} MiB (VmHWM)", k as f64 / 1024.0),
@@ -197,13 +204,20 @@ fn median(values: &[f64]) -> f64 {
     t.get(t.len() / 2).copied().unwrap_or(0.0)
 }
 
+/// A benchmark's bubble count within the scenes' own range, 2 to [`crate::scene::MAX_BUBBLES`].
+fn check_bubbles(option: &'static str, bubbles: usize) -> Result<(), RunError> {
+    if (2..=crate::scene::MAX_BUBBLES).contains(&bubbles) {
+        Ok(())
+    } else {
+        Err(RunError::BenchBubbles { option, bubbles })
+    }
+}
+
 /// The embedded circle scene (the paper's flow) scaled to `bubbles` bubbles: channel and obstacle
 /// centre scaled by sqrt(bubbles / 725), bubble area, area ratio and everything else kept
 /// (10,000 bubbles: the channel 3.714 by 2.971 of issue 17).
 pub fn scale_spec(bubbles: usize) -> Result<FlowSpec, RunError> {
-    if bubbles < 2 {
-        return Err(RunError::ScaleTooFewBubbles(bubbles));
-    }
+    check_bubbles("--scale", bubbles)?;
     let source = load_scene(None, Embedded::Flow)?;
     let mut spec = source.scene.flow_spec();
     let s = (bubbles as f64 / spec.foam.bubbles as f64).sqrt();
@@ -237,10 +251,11 @@ pub fn scale(
         length: spec.foam.domain.lx,
         width: spec.foam.domain.height(),
         prepare_seconds,
-        iteration_seconds: Vec::with_capacity(iterations),
-        newton_steps: Vec::with_capacity(iterations),
+        // Grown as the iterations come, never reserved from the command line's count.
+        iteration_seconds: Vec::new(),
+        newton_steps: Vec::new(),
         t1s: 0,
-        topological_changes: Vec::with_capacity(iterations),
+        topological_changes: Vec::new(),
         iterations_at_floor: 0,
         floor_probe,
         peak_rss_kib: None,

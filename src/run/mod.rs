@@ -101,10 +101,9 @@ pub enum RunError {
     /// A recording's messages that do not decode.
     #[error("{0}")]
     Records(String),
-    #[error("--sizes: {0} bubbles is too few (need at least 2)")]
-    TooFewBubbles(usize),
-    #[error("--scale: {0} bubbles is too few (need at least 2)")]
-    ScaleTooFewBubbles(usize),
+    /// A benchmark's bubble count outside 2 to [`crate::scene::MAX_BUBBLES`]; the option named.
+    #[error("{option}: {bubbles} bubbles is out of range (need 2 to {})", crate::scene::MAX_BUBBLES)]
+    BenchBubbles { option: &'static str, bubbles: usize },
     #[error("cannot generate {bubbles} bubbles")]
     BenchGenerate {
         bubbles: usize,
