@@ -118,6 +118,13 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
         assert!(text.contains(line), "{line} missing from {text}");
     }
     assert!(!text.contains("NaN"), "{text}");
+    // Without iterations: no avalanche, a total of 0 s (not the empty float sum, -0), the probe run.
+    let r = foamflow::run::bench::scale(725, 0, &mut |_| {}).unwrap();
+    let mut text = Vec::new();
+    r.write_text(&mut text).unwrap();
+    let text = String::from_utf8(text).unwrap();
+    assert!(text.contains("iterations:     0 in 0.00 s") && text.contains("avalanches:     none"), "{text}");
+    assert!(r.floor_probe.force_residual.is_some() && !text.contains("NaN"), "{text}");
     // Bubble counts outside the scenes' own range are refused before anything is allocated.
     for bubbles in [1, foamflow::scene::MAX_BUBBLES + 1, usize::MAX] {
         let e = foamflow::run::bench::scale(bubbles, usize::MAX, &mut |_| {}).unwrap_err();

@@ -147,7 +147,7 @@ impl ScaleReport {
             out,
             "iterations:     {} in {:.2} s, median {:.3} s, {} Newton steps, {} T1s",
             self.iteration_seconds.len(),
-            self.iteration_seconds.iter().sum::<f64>(),
+            self.iteration_seconds.iter().fold(0.0, |total, t| total + t), // 0, not the empty sum -0
             self.median_iteration_seconds(),
             steps,
             self.t1s
