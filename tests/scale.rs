@@ -133,3 +133,21 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
         assert_eq!(e.to_string(), expected);
     }
 }
+
+/// `foamflow bench --sizes`: the default relaxation's median over the repeats and one Newton
+/// step per size; sizes outside the scenes' range are refused.
+#[test]
+fn the_step_benchmark_times_each_size() {
+    let mut seen = Vec::new();
+    let r = foamflow::run::bench::bench(&[200], 2, &mut |n, _| seen.push(n)).unwrap();
+    assert_eq!(seen, [200]);
+    assert!(r.default_relax_seconds > 0.0 && r.default_relax_newton_steps > 0, "{r:?}");
+    assert_eq!(r.steps.len(), 1);
+    let (n, t) = &r.steps[0];
+    assert!(*n == 200 && t.unknowns > 0 && t.factorise_ms > 0.0, "{t:?}");
+    let e = foamflow::run::bench::bench(&[200, 1], 1, &mut |_, _| {}).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!("--sizes: 1 bubbles is out of range (need 2 to {})", foamflow::scene::MAX_BUBBLES)
+    );
+}

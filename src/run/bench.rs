@@ -19,14 +19,13 @@ pub fn bench(
 ) -> Result<BenchReport, RunError> {
     let source = load_scene(None, Embedded::Default)?;
     let relaxations = repeats.max(1);
-    let mut times = Vec::with_capacity(relaxations);
+    let mut times = Vec::new(); // grown, never reserved from the command line's count
     let mut last = None;
     for _ in 0..relaxations {
         let foam = relax_scene(&source.scene, &source.name)?;
         times.push(foam.relaxation_seconds);
         last = Some(foam.report);
     }
-    times.sort_by(f64::total_cmp);
     let report = last.expect("at least one repetition");
     let spec = source.scene.foam_spec();
     let mut steps = Vec::new();
@@ -43,7 +42,7 @@ pub fn bench(
         steps.push((n, t));
     }
     Ok(BenchReport {
-        default_relax_seconds: times[times.len() / 2],
+        default_relax_seconds: timing::median(&times).expect("at least one repetition"),
         default_relax_newton_steps: report.newton_steps,
         default_relax_t1s: report.t1_count(),
         steps,
@@ -153,17 +152,15 @@ impl ScaleReport {
             self.t1s
         )?;
         let avalanche = self.avalanche_seconds();
-        if avalanche.is_empty() {
-            writeln!(out, "avalanches:     none (no iteration had topological changes)")?;
-        } else {
-            writeln!(
+        match timing::median(&avalanche) {
+            None => writeln!(out, "avalanches:     none (no iteration had topological changes)")?,
+            Some(typical) => writeln!(
                 out,
-                "avalanches:     {} iterations with topological changes, median {:.3} s ({:.1} times the median iteration), longest {:.3} s",
+                "avalanches:     {} iterations with topological changes, median {typical:.3} s ({:.1} times the median iteration), longest {:.3} s",
                 avalanche.len(),
-                median(&avalanche),
-                median(&avalanche) / self.median_iteration_seconds(),
+                typical / self.median_iteration_seconds(),
                 avalanche.iter().copied().fold(0.0, f64::max),
-            )?;
+            )?,
         }
         writeln!(
             out,
@@ -188,20 +185,13 @@ impl ScaleReport {
 
     /// The median iteration time, seconds (0 without iterations).
     pub fn median_iteration_seconds(&self) -> f64 {
-        median(&self.iteration_seconds)
+        timing::median(&self.iteration_seconds).unwrap_or(0.0)
     }
 
     /// The times of the iterations with topological changes (avalanches), in order.
     pub fn avalanche_seconds(&self) -> Vec<f64> {
         self.iteration_seconds.iter().zip(&self.topological_changes).filter(|(_, c)| **c > 0).map(|(&t, _)| t).collect()
     }
-}
-
-/// The median of `values` (the upper one of an even count; 0 when empty).
-fn median(values: &[f64]) -> f64 {
-    let mut t = values.to_vec();
-    t.sort_by(f64::total_cmp);
-    t.get(t.len() / 2).copied().unwrap_or(0.0)
 }
 
 /// A benchmark's bubble count within the scenes' own range, 2 to [`crate::scene::MAX_BUBBLES`].

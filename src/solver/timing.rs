@@ -64,7 +64,9 @@ pub fn time_newton_step(net: &Network, repeats: usize) -> Result<StepTimes, Solv
         last = Some((stepped, ws));
     }
     let (stepped, mut ws) = last.expect("at least one repetition");
-    let per = |get: &dyn Fn(&StageCounters) -> f64| median(&mut samples.iter().map(get).collect::<Vec<_>>());
+    let per = |get: &dyn Fn(&StageCounters) -> f64| {
+        median(&samples.iter().map(get).collect::<Vec<_>>()).expect("at least one repetition")
+    };
     let symbolic_ms = per(&|c| c.symbolic.seconds() * 1e3);
     let evaluate_ms = per(&|c| c.evaluate.mean_ms());
     let factorise_ms = per(&|c| c.factorise.mean_ms());
@@ -151,7 +153,7 @@ fn time_t1_reanalysis(net: &Network, opts: &SolverOptions, ws: &mut Workspace) -
             _ => fresh.push(ms),
         }
     }
-    let med = |mut v: Vec<f64>| (!v.is_empty()).then(|| median(&mut v));
+    let med = |v: Vec<f64>| median(&v);
     Ok(T1Times {
         sampled,
         covered,
@@ -162,7 +164,22 @@ fn time_t1_reanalysis(net: &Network, opts: &SolverOptions, ws: &mut Workspace) -
     })
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+/// The median of `values` (the upper one of an even count); `None` when empty.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted.get(sorted.len() / 2).copied()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median;
+
+    #[test]
+    fn the_median_is_the_upper_middle_value_and_none_of_nothing() {
+        assert_eq!(median(&[]), None);
+        assert_eq!(median(&[3.0]), Some(3.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0]), Some(3.0));
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(3.0));
+    }
 }
