@@ -484,8 +484,8 @@ struct Mutation {
 }
 
 /// Deterministic (seeded) damage to `bytes`: cuts at `cuts` offsets and at every chunk's end and
-/// one byte either side, `flips` single bit flips, flips in every chunk's inner length fields,
-/// `blocks` zeroed blocks of 1 to 4096 bytes.
+/// one byte either side, `flips` single bit flips, flips in every chunk's inner length fields and
+/// in every attachment, `blocks` zeroed blocks of 1 to 4096 bytes.
 fn mutations(bytes: &[u8], spans: &[(usize, usize, usize)], cuts: usize, flips: usize, blocks: usize) -> Vec<Mutation> {
     let mut out = Vec::new();
     let chunk_ends = spans.iter().flat_map(|&(_, end, _)| [end - 1, end, end + 1]);
@@ -509,6 +509,21 @@ fn mutations(bytes: &[u8], spans: &[(usize, usize, usize)], cuts: usize, flips: 
             damaged[at] ^= 1 << bit;
             out.push(Mutation {
                 what: format!("bit {bit} flipped at {at} in a chunk's {field} length field"),
+                at,
+                bytes: damaged,
+            });
+        }
+    }
+    // The scene attachment, in its data and in its CRC (its last byte): the record still frames,
+    // so every message is read, but neither reader may call the file complete.
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    for a in &summary.attachment_indexes {
+        let (start, len) = (a.offset as usize, a.length as usize);
+        for (at, part) in [(start + len / 2, "data"), (start + len - 1, "CRC")] {
+            let mut damaged = bytes.to_vec();
+            damaged[at] ^= 1 << 2;
+            out.push(Mutation {
+                what: format!("bit 2 flipped at {at} in the attachment's {part}"),
                 at,
                 bytes: damaged,
             });
@@ -589,7 +604,7 @@ fn damaged_files_read_as_a_prefix_never_using_a_failing_chunk() {
     let chosen: Vec<&Mutation> = mutations
         .iter()
         .enumerate()
-        .filter(|(k, m)| k % 4 == 0 || m.what.contains("length field"))
+        .filter(|(k, m)| k % 4 == 0 || m.what.contains("length field") || m.what.contains("attachment"))
         .map(|(_, m)| m)
         .collect();
     let mut files = vec![path.clone()];

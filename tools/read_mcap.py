@@ -200,9 +200,9 @@ DATA_RECORDS = {
 
 
 def data_records(data):
-    """The records of the data section, in file order, as (opcode, parsed record, end offset),
-    the framing done here, as foamproto's reader does it: a record of a kind no data section
-    holds, or whose fields do not fill it exactly, is damage (skipping it could skip a chunk
+    """The records of the data section, in file order, as (opcode, parsed record, its body, end
+    offset), the framing done here, as foamproto's reader does it: a record of a kind no data
+    section holds, or whose fields do not fill it exactly, is damage (skipping it could skip a chunk
     whose opcode or length was damaged, and the messages after it would no longer be a prefix)."""
     at = len(MAGIC)
     while True:
@@ -227,7 +227,7 @@ def data_records(data):
             raise Cut(f"the file is damaged: a record of opcode {opcode:#04x}: {type(e).__name__}: {e}")
         if stream.count != length:
             raise Cut(f"the file is damaged: a record of opcode {opcode:#04x} does not fill its length")
-        yield opcode, record, end
+        yield opcode, record, data[at + 9 : end], end
         at = end
         if opcode == Opcode.DATA_END:
             return
@@ -311,9 +311,16 @@ def read(path):
                 raise Cut(f"a `{channel.topic}` message (log_time {record.log_time} ns) cannot be decoded: {e}")
             out.append((channel.topic, record.log_time, decoded))
 
+    damaged_attachment = None
     try:
-        for opcode, record, end in data_records(data):
-            if isinstance(record, Chunk):
+        for opcode, record, body, end in data_records(data):
+            if isinstance(record, Attachment):
+                # Its CRC (the record's last 4 bytes) covers the rest of it; the attachment is
+                # not used here, but a damaged one leaves the file incomplete, as foamproto says.
+                stored = int.from_bytes(body[-4:], "little")
+                if stored != 0 and zlib.crc32(body[:-4]) != stored and damaged_attachment is None:
+                    damaged_attachment = record.name
+            elif isinstance(record, Chunk):
                 # Parsed and checked whole before any of its messages is taken.
                 for r in chunk_records(record):
                     take(r)
@@ -328,6 +335,10 @@ def read(path):
                 problem = summary_problem(data, end)
                 if problem is not None:
                     raise Cut(f"the summary section is damaged or cut short: {problem}")
+                if damaged_attachment is not None:
+                    raise Cut(
+                        f"the attachment `{damaged_attachment}` fails its CRC check: it is left out (every message was read)"
+                    )
                 result["complete"] = True
             else:
                 take(record)

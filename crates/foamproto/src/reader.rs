@@ -56,6 +56,8 @@ pub enum Cut {
         "the data section fails its CRC check (stored {stored:#010x}, computed {computed:#010x}): a record outside the chunks (metadata, attachment) is damaged"
     )]
     DataCrc { stored: u32, computed: u32 },
+    #[error("the attachment `{name}` fails its CRC check: it is left out (every message was read)")]
+    AttachmentCrc { name: String },
     #[error("the file is damaged: {0}")]
     Damaged(String),
     #[error("reading the file failed: {0}")]
@@ -136,6 +138,8 @@ struct State {
     channels: BTreeMap<u16, StoredChannel>,
     metadata: Vec<(String, BTreeMap<String, String>)>,
     attachments: Vec<Attachment>,
+    /// The first attachment whose data fails its own CRC: left out, and the file is not complete.
+    damaged_attachment: Option<String>,
     /// The messages of the last chunk, not yet handed out.
     pending: VecDeque<StoredMessage>,
     /// The CRC of the data section so far. Checked here, not by the mcap crate's reader, which
@@ -206,6 +210,7 @@ impl<'a> Reader<'a> {
             channels: BTreeMap::new(),
             metadata: Vec::new(),
             attachments: Vec::new(),
+            damaged_attachment: None,
             pending: VecDeque::new(),
             data_crc,
             delivered: 0,
@@ -369,6 +374,8 @@ impl State {
             self.cut = Some(Cut::Damaged("the footer is not followed by the MCAP magic bytes".into()));
         } else if !self.chunk_index {
             self.cut = Some(Cut::Damaged("the summary has no chunk index".into()));
+        } else if let Some(name) = &self.damaged_attachment {
+            self.cut = Some(Cut::AttachmentCrc { name: name.clone() });
         } else {
             self.complete = true;
         }
@@ -402,14 +409,7 @@ impl State {
                 Record::Metadata(m) => self.metadata.push((m.name, m.metadata)),
                 _ => return Err(Cut::Damaged("a metadata record does not parse as one".into())),
             },
-            op::ATTACHMENT => match parse(opcode, body)? {
-                Record::Attachment { header, data, .. } => self.attachments.push(Attachment {
-                    name: header.name,
-                    media_type: header.media_type,
-                    data: data.into_owned(),
-                }),
-                _ => return Err(Cut::Damaged("an attachment does not parse as one".into())),
-            },
+            op::ATTACHMENT => self.attachment(body)?,
             op::HEADER | op::MESSAGE_INDEX => check_lengths(opcode, body)?,
             // Skipping it would go on after what may be a damaged chunk's opcode: messages after
             // a gap, no longer a prefix of the file's.
@@ -417,6 +417,31 @@ impl State {
                 return Err(Cut::Damaged(format!("a record of opcode {opcode:#04x}, which no data section holds")));
             }
         }
+        Ok(())
+    }
+
+    /// Keep an attachment whose data passes its CRC. One that fails it is framed soundly (its
+    /// lengths fit), so the messages after it are still the file's: it is left out, named, and
+    /// the file is not complete.
+    fn attachment(&mut self, body: &[u8]) -> Result<(), Cut> {
+        check_lengths(op::ATTACHMENT, body)?;
+        let parsed = match mcap::parse_record(op::ATTACHMENT, body) {
+            Err(mcap::McapError::BadAttachmentCrc { .. }) => {
+                // The same record without its CRC (the last 4 bytes), for the name.
+                let mut unchecked = body.to_vec();
+                let at = unchecked.len() - 4;
+                unchecked[at..].fill(0);
+                if let Ok(Record::Attachment { header, .. }) = mcap::parse_record(op::ATTACHMENT, &unchecked) {
+                    self.damaged_attachment.get_or_insert(header.name);
+                }
+                return Ok(());
+            }
+            other => other.map_err(|e| Cut::Damaged(format!("an attachment: {e}")))?,
+        };
+        let Record::Attachment { header, data, .. } = parsed else {
+            return Err(Cut::Damaged("an attachment does not parse as one".into()));
+        };
+        self.attachments.push(Attachment { name: header.name, media_type: header.media_type, data: data.into_owned() });
         Ok(())
     }
 

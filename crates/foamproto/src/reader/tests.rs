@@ -135,6 +135,39 @@ fn a_chunk_failing_its_crc_is_left_out_and_said() {
     assert!(rec.cut.unwrap().to_string().contains("CRC"));
 }
 
+/// A bit flipped in the scene attachment's data or in its CRC: the record still frames, so every
+/// message is read, but the attachment is left out and the file is not complete. With the data
+/// section's CRC stored the reading names that CRC; without it, the attachment's own.
+#[test]
+fn an_attachment_failing_its_crc_is_left_out_and_every_message_kept() {
+    let bytes = write(100, Some(mcap::Compression::Zstd), 512);
+    let full = read(&bytes);
+    let at = find(&bytes, b"name = \"test\"\n");
+    // The data end record: its opcode, its length (4) and the data section's CRC.
+    let data_crc = find(&bytes, &[0x0f, 4, 0, 0, 0, 0, 0, 0, 0]) + 9;
+    for (flip, what) in [(at + 3, "data"), (at + 14, "crc")] {
+        for data_crc_stored in [true, false] {
+            let mut damaged = bytes.clone();
+            damaged[flip] ^= 0x04;
+            if !data_crc_stored {
+                damaged[data_crc..data_crc + 4].fill(0);
+            }
+            let rec = read(&damaged);
+            assert!(!rec.complete && rec.data_complete, "{what}: {:?}", rec.cut);
+            assert_eq!(rec.messages, full.messages, "{what}");
+            assert!(rec.attachment("scene.toml").is_none(), "{what}: a damaged attachment was used");
+            assert_eq!(rec.metadata("foamflow").unwrap()["seed"], "7");
+            let cut = rec.cut.unwrap();
+            if data_crc_stored {
+                assert!(matches!(cut, Cut::DataCrc { .. }), "{what}: {cut:?}");
+            } else {
+                assert_eq!(cut, Cut::AttachmentCrc { name: "scene.toml".into() }, "{what}");
+                assert!(cut.to_string().contains("`scene.toml` fails its CRC"), "{cut}");
+            }
+        }
+    }
+}
+
 #[test]
 fn oversize_lengths_are_refused_without_allocating_them() {
     let record = |opcode: u8, len: u64, body: &[u8]| [&[opcode][..], &len.to_le_bytes(), body].concat();
