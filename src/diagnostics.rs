@@ -40,6 +40,14 @@ fn vertex_tangents(net: &Network) -> Vec<Vec<Vec2>> {
 /// # Panics
 /// If `pressures.len() != net.bubbles.len()`.
 pub fn residuals(net: &Network, pressures: &[f64]) -> Residuals {
+    residuals_with_seam(net, pressures, &[], 0.0)
+}
+
+/// [`residuals`] of a pushed equilibrium: a film `k` on the push's seam, `seam_periods[k]`
+/// periods apart in its two bubbles' images (see `PushConstraint::seam_periods`; absent films
+/// count 0), has Laplace's law `gamma kappa = p_left - p_right + K jump`, with `jump` the push
+/// pressure jump.
+pub fn residuals_with_seam(net: &Network, pressures: &[f64], seam_periods: &[i32], jump: f64) -> Residuals {
     assert_eq!(pressures.len(), net.bubbles.len(), "residuals: one pressure per bubble");
     let tangents = vertex_tangents(net);
     let (mut vertex_angle, mut wall_angle, mut obstacle_angle) = (0.0f64, 0.0f64, 0.0f64);
@@ -73,7 +81,8 @@ pub fn residuals(net: &Network, pressures: &[f64]) -> Residuals {
     let mut laplace = 0.0f64;
     for (fi, f) in net.films.iter().enumerate() {
         let kappa = arc::curvature(net.chord(fi), f.phi);
-        let expected = (pressures[f.bubbles[0]] - pressures[f.bubbles[1]]) / net.gamma;
+        let seam = seam_periods.get(fi).map_or(0.0, |&k| f64::from(k) * jump);
+        let expected = (pressures[f.bubbles[0]] - pressures[f.bubbles[1]] + seam) / net.gamma;
         laplace = laplace.max((kappa - expected).abs() / scale);
     }
     let mut area = 0.0f64;

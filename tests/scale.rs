@@ -145,6 +145,15 @@ fn the_step_benchmark_times_each_size() {
     assert_eq!(r.steps.len(), 1);
     let (n, t) = &r.steps[0];
     assert!(*n == 200 && t.unknowns > 0 && t.factorise_ms > 0.0, "{t:?}");
+    // A stage no sampled T1 needed is absent ("-", JSON null), never NaN.
+    let mut text = Vec::new();
+    r.write_text(&mut text).unwrap();
+    let text = String::from_utf8(text).unwrap();
+    assert!(!text.contains("NaN") && !serde_json::to_string(&r).unwrap().contains("NaN"), "{text}");
+    assert_eq!(
+        t.symbolic_reused_order_ms.is_none(),
+        text.lines().nth(2).unwrap().split_whitespace().nth(3) == Some("-")
+    );
     let e = foamflow::run::bench::bench(&[200, 1], 1, &mut |_, _| {}).unwrap_err();
     assert_eq!(
         e.to_string(),

@@ -128,7 +128,11 @@ fn failing_settings_are_listed_and_the_files_are_complete() {
     assert!(bad.quantities.is_empty() && !bad.reference);
     let good = &knob.settings[1];
     assert!(good.error.is_none() && good.reference && good.default && !good.quantities.is_empty(), "{good:?}");
-    assert_eq!(report.failed_settings, 2 + usize::from(evolver));
+    // The flow state's ladder fails at 1e-300 too, and is counted.
+    let flow = &report.equilibrium.flow_state.as_ref().unwrap().tolerances;
+    assert!(flow[0].error.is_none() && flow[0].reference, "{:?}", flow[0]);
+    assert!(flow[1].error.as_deref().unwrap().contains("round-off floor"), "{:?}", flow[1]);
+    assert_eq!(report.failed_settings, 3 + usize::from(evolver));
     assert!(lines.iter().any(|l| l.contains("failed")), "{lines:?}");
 
     let dir = fresh_dir("study-failing");
@@ -223,6 +227,55 @@ fn quick_study_equilibrium_errors_fall_to_the_floor() {
     assert_eq!(x["from"], serde_json::json!([4, 8]));
     let err8 = f(&ev[3], "energy_error");
     assert!(x["relative_difference"].as_f64().unwrap().abs() < err8 / 50.0, "{x}, K = 8: {err8}");
+}
+
+/// Part 1 on a flow state: the next push after the transient (iteration 20 of
+/// scenes/small-flow.toml), relaxed at each tolerance from the same equilibrium. Its energy error
+/// and its area (and push) residual fall to the round-off floor, the seam films obey Laplace's law
+/// with the push pressure jump, and the ladder is in every file.
+#[test]
+fn quick_study_flow_state_errors_fall_to_the_floor() {
+    let (dir, v) = quick();
+    let fs = &v["equilibrium"]["flow_state"];
+    assert!(fs["error"].is_null(), "{fs}");
+    assert_eq!(fs["iteration"], 20);
+    // The foam's bubbles, less those the obstacle took the place of.
+    let bubbles = fs["bubbles"].as_u64().unwrap();
+    assert!(bubbles > 0 && bubbles < v["equilibrium"]["bubbles"].as_u64().unwrap(), "{fs}");
+    let rows = fs["tolerances"].as_array().unwrap();
+    assert_eq!(rows.len(), 15, "1e-2 to 1e-16");
+    let f = |r: &Value, k: &str| r[k].as_f64().unwrap();
+    let converged: Vec<&Value> = rows.iter().filter(|r| r["error"].is_null()).collect();
+    // The same floor as the foam without obstacle (measured: 1e-14 converges, 1e-15 stagnates).
+    let tightest = converged.iter().map(|r| f(r, "tolerance")).fold(f64::INFINITY, f64::min);
+    assert!(tightest <= 1e-13, "tightest converged tolerance {tightest}");
+    assert_eq!(fs["reference_tolerance"].as_f64(), Some(tightest));
+    assert!(rows.last().unwrap()["error"].as_str().is_some_and(|m| m.contains("round-off floor")));
+    for r in &converged {
+        assert!(f(r, "force_residual") <= f(r, "tolerance"), "{r}");
+        assert!(f(r, "energy_error") <= f(r, "tolerance").max(2e-15), "{r}");
+    }
+    // Coarse to fine, the energy error and the area residual (which holds the push's) never rise
+    // by more than their round-off (2e-15 relative energy, 1e-13 area). The angles and Laplace's
+    // law are not monotone: at 1e-2 the start (the previous equilibrium, angles at round-off) is
+    // accepted without a Newton step, the push not yet done, which the other two measure.
+    for (key, floor) in [("energy_error", 2e-15), ("area_residual", 1e-13)] {
+        for w in converged.windows(2) {
+            assert!(f(w[1], key) <= f(w[0], key) + floor, "{key}: {} then {}", w[0], w[1]);
+        }
+        assert!(f(converged[0], key) > 1e3 * floor, "{key} at 1e-2: {}", converged[0]);
+    }
+    // At the reference every law holds to round-off, Laplace's on the seam films with the push
+    // pressure jump (without it, 0.5 relative: the jump is half the largest pressure here).
+    let reference = converged.iter().find(|r| r["reference"] == true).unwrap();
+    for key in ["angle", "laplace", "area"] {
+        assert!(f(reference, key) <= 1e-12, "{key}: {reference}");
+    }
+    let md = std::fs::read_to_string(dir.join("study.md")).unwrap();
+    assert!(md.contains("### On a flow state") && md.contains(&format!("iteration 20: {bubbles} bubbles")), "{md}");
+    let csv = std::fs::read_to_string(dir.join("study.csv")).unwrap();
+    let flow_rows = csv.lines().filter(|l| l.starts_with("equilibrium,flow_state.solver.force_tolerance,")).count();
+    assert_eq!(flow_rows, 7 * converged.len() + (rows.len() - converged.len()), "{csv}");
 }
 
 /// Part 2 of the quick study: every knob has its ladder, its reference, differences with errors,

@@ -447,6 +447,16 @@ impl Flow {
         }
     }
 
+    /// The next iteration's push, relaxed from the current equilibrium at `solver`'s tolerances
+    /// on a copy (no predictor, a fresh analysis, no pinch-off): the flow is unchanged. The
+    /// study's equilibrium ladder on a flow state.
+    pub fn relax_next_push(&self, solver: &SolverOptions) -> Result<(Network, RelaxReport), SolverError> {
+        let mut net = self.net.clone();
+        let opts = SolverOptions { push: Some(self.advanced_push(1)), ..solver.clone() };
+        let report = relax_in(&mut net, &opts, Some(&self.multipliers), &mut Workspace::default())?;
+        Ok((net, report))
+    }
+
     /// Iterations done so far.
     pub fn iteration(&self) -> usize {
         self.iteration

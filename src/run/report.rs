@@ -322,10 +322,10 @@ impl BenchReport {
         for (n, t) in &self.steps {
             writeln!(
                 out,
-                "{n:>9} {:>10} {:>10.2} {:>10.2} {:>10} {:>10} {:>10} {:>10} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
+                "{n:>9} {:>10} {:>10.2} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
                 t.unknowns,
                 t.symbolic_ms,
-                t.symbolic_reused_order_ms,
+                opt(t.symbolic_reused_order_ms),
                 format!("{}/{}", t.t1_covered, t.t1_sampled),
                 opt(t.t1_extend_ms),
                 opt(t.t1_remap_ms),

@@ -24,8 +24,8 @@ pub struct StepTimes {
     /// Fill-reducing order plus symbolic factorisation (a new topology).
     pub symbolic_ms: f64,
     /// Symbolic factorisation redone in the kept order after a T1 whose entries fall outside
-    /// the factor's structure; NaN when no sampled T1 needed it.
-    pub symbolic_reused_order_ms: f64,
+    /// the factor's structure; `None` when no sampled T1 needed it.
+    pub symbolic_reused_order_ms: Option<f64>,
     /// T1s sampled (the shortest films that can swap) and how many of them keep the symbolic
     /// factorisation (every new entry inside the factor's structure).
     pub t1_sampled: usize,
@@ -76,7 +76,7 @@ pub fn time_newton_step(net: &Network, repeats: usize) -> Result<StepTimes, Solv
     Ok(StepTimes {
         unknowns,
         symbolic_ms,
-        symbolic_reused_order_ms: t1.reused_order_ms.unwrap_or(f64::NAN),
+        symbolic_reused_order_ms: t1.reused_order_ms,
         t1_sampled: t1.sampled,
         t1_covered: t1.covered,
         t1_extend_ms: t1.extend_ms,

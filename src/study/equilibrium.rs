@@ -1,10 +1,16 @@
-//! Part 1 of a study: equilibrium accuracy against time, on the scene's foam without obstacle.
+//! Part 1 of a study: equilibrium accuracy against time, on the scene's foam without obstacle and
+//! (for a scene with one) on a flow state.
 //!
 //! **foamflow**: the scene's Voronoi foam relaxed at each force tolerance of a ladder (the area
 //! tolerance set to the same number, floored by the solver at the coordinates' round-off), from
 //! the same generated state; the energy error is relative to the tightest tolerance that
 //! converged, which is the reference. A tolerance below the round-off floor stops with the
 //! solver's stagnation error and is listed with it.
+//!
+//! **Flow state**: the scene's flow after its transient, and its next push (one `run.area_step`)
+//! relaxed at each tolerance of the same ladder from that equilibrium, as an iteration of the run
+//! relaxes, without its predictor. Its errors are those of one iteration of the run; the Surface
+//! Evolver is not run on it (the Evolver export has no obstacle).
 //!
 //! **Surface Evolver**: the reference equilibrium exported with `K` straight segments per film
 //! (as `foamflow export-evolver --segments K`), relaxed by conjugate gradient (`U`, `g 25`) with
@@ -19,8 +25,12 @@
 use super::{StudyError, apply};
 use crate::diagnostics;
 use crate::evolver;
+use crate::flow::Flow;
+use crate::network::Network;
+use crate::push::PushConstraint;
 use crate::run::relax::{self, RelaxedFoam};
 use crate::run::{SceneSource, Stop, messages};
+use crate::solver::{RelaxReport, SolverOptions};
 use serde::Serialize;
 use std::time::{Duration, Instant};
 use toml::Value;
@@ -41,7 +51,7 @@ pub struct ToleranceRow {
     /// The solver's residuals at the end.
     pub force_residual: Option<f64>,
     pub area_residual: Option<f64>,
-    /// Largest vertex or wall angle error, radians.
+    /// Largest vertex, wall or obstacle angle error, radians.
     pub angle: Option<f64>,
     /// Largest Laplace residual (relative to the largest pressure).
     pub laplace: Option<f64>,
@@ -99,6 +109,23 @@ pub struct Equilibrium {
     /// Why the Evolver part is empty or partial (not installed, no reference), if it is.
     pub evolver_note: Option<String>,
     pub extrapolation: Option<Extrapolation>,
+    /// The ladder on a flow state (scenes with an obstacle only).
+    pub flow_state: Option<FlowLadder>,
+}
+
+/// The tolerance ladder on a flow state: the next push after the transient, relaxed at each
+/// tolerance from the same equilibrium.
+#[derive(Clone, Debug, Serialize)]
+pub struct FlowLadder {
+    /// The iteration whose equilibrium every relaxation starts from (the transient's end).
+    pub iteration: usize,
+    pub bubbles: usize,
+    pub films: usize,
+    pub reference_tolerance: Option<f64>,
+    pub reference_energy: Option<f64>,
+    pub tolerances: Vec<ToleranceRow>,
+    /// Why there is no ladder (the preparation or the transient failed), if there is none.
+    pub error: Option<String>,
 }
 
 /// Most relaxation chunks Evolver is given.
@@ -125,8 +152,168 @@ fn relax_at(source: &SceneSource, tolerance: f64) -> Result<RelaxedFoam, String>
     relax::relax_scene(&scene.scene, &scene.name).map_err(|e| messages(&e).join(": "))
 }
 
+/// A tolerance's relaxation: the network reached, its report, its wall time.
+type Relaxed = (Network, RelaxReport, f64);
+
+/// A ladder's rows, with the index of its reference (the tightest tolerance that converged with
+/// a finite energy, whose error is 0) and the relaxations (`None` where one failed).
+struct Ladder {
+    rows: Vec<ToleranceRow>,
+    reference: Option<usize>,
+    relaxed: Vec<Option<Relaxed>>,
+}
+
+/// Relax at each tolerance with `relax`; `what` names the ladder in the progress lines.
+fn ladder(
+    tolerances: &[f64],
+    what: &str,
+    stop: &Stop,
+    progress: &mut dyn FnMut(String),
+    mut relax: impl FnMut(f64) -> Result<Relaxed, String>,
+) -> Result<Ladder, StudyError> {
+    let mut rows = Vec::new();
+    let mut relaxed = Vec::new();
+    for &tol in tolerances {
+        if let Some(sig) = stop.requested() {
+            return Err(StudyError::Interrupted(sig));
+        }
+        let mut row = ToleranceRow {
+            tolerance: tol,
+            seconds: None,
+            newton_steps: None,
+            t1_count: None,
+            energy: None,
+            energy_error: None,
+            force_residual: None,
+            area_residual: None,
+            angle: None,
+            laplace: None,
+            area: None,
+            reference: false,
+            error: None,
+        };
+        match relax(tol) {
+            Ok((net, report, seconds)) => {
+                let r = residuals(&net, &report);
+                progress(format!(
+                    "part 1: {what}: tolerance {tol:.0e}: {seconds:.3} s, {} Newton steps",
+                    report.newton_steps
+                ));
+                row.seconds = Some(seconds);
+                row.newton_steps = Some(report.newton_steps);
+                row.t1_count = Some(report.t1_count());
+                row.energy = Some(report.energy);
+                row.force_residual = Some(report.force_residual);
+                row.area_residual = Some(report.area_residual);
+                row.angle = Some(r.vertex_angle.max(r.wall_angle).max(r.obstacle_angle));
+                row.laplace = Some(r.laplace);
+                row.area = Some(r.area);
+                relaxed.push(Some((net, report, seconds)));
+            }
+            Err(e) => {
+                progress(format!("part 1: {what}: tolerance {tol:.0e}: failed: {e}"));
+                row.error = Some(e);
+                relaxed.push(None);
+            }
+        }
+        rows.push(row);
+    }
+    let reference = (0..rows.len())
+        .filter(|&i| rows[i].energy.is_some_and(f64::is_finite))
+        .min_by(|&a, &b| rows[a].tolerance.total_cmp(&rows[b].tolerance));
+    if let Some(i) = reference {
+        let e_ref = rows[i].energy.expect("the reference has an energy");
+        rows[i].reference = true;
+        for row in &mut rows {
+            row.energy_error = row.energy.map(|e| ((e - e_ref) / e_ref).abs());
+        }
+    }
+    Ok(Ladder { rows, reference, relaxed })
+}
+
+/// The residuals of a relaxation, pushed or not (on the seam, Laplace's law takes the push
+/// pressure jump).
+fn residuals(net: &Network, report: &RelaxReport) -> diagnostics::Residuals {
+    let Some(offsets) = &report.push_offsets else { return diagnostics::residuals(net, &report.pressures) };
+    let seam = PushConstraint { offsets: offsets.clone(), target: 0.0 }.seam_periods(net);
+    diagnostics::residuals_with_seam(net, &report.pressures, &seam, report.push_pressure_jump.unwrap_or(0.0))
+}
+
+impl Ladder {
+    fn reference_tolerance(&self) -> Option<f64> {
+        self.reference.map(|i| self.rows[i].tolerance)
+    }
+
+    fn reference_energy(&self) -> Option<f64> {
+        self.reference.and_then(|i| self.rows[i].energy)
+    }
+
+    /// Bubbles and films of the reference equilibrium (0 without one).
+    fn size(&self) -> (usize, usize) {
+        let net = self.reference.and_then(|i| self.relaxed[i].as_ref()).map(|(net, _, _)| net);
+        net.map_or((0, 0), |n| (n.bubbles.len(), n.films.len()))
+    }
+}
+
+/// The tolerance ladder on a flow state: the scene's flow prepared and pushed through its
+/// transient, then its next push relaxed at each tolerance from that equilibrium
+/// ([`Flow::relax_next_push`]); `None` for a scene without obstacle.
+fn flow_ladder(
+    source: &SceneSource,
+    tolerances: &[f64],
+    stop: &Stop,
+    progress: &mut dyn FnMut(String),
+) -> Result<Option<FlowLadder>, StudyError> {
+    if source.scene.obstacle.is_none() {
+        return Ok(None);
+    }
+    let spec = source.scene.flow_spec();
+    let transient = spec.transient.min(spec.iterations);
+    let failed = |error: String| FlowLadder {
+        iteration: 0,
+        bubbles: 0,
+        films: 0,
+        reference_tolerance: None,
+        reference_energy: None,
+        tolerances: Vec::new(),
+        error: Some(error),
+    };
+    let mut flow = match Flow::prepare(&spec) {
+        Ok(flow) => flow,
+        Err(e) => return Ok(Some(failed(format!("preparing the flow failed: {e}")))),
+    };
+    while flow.iteration() < transient {
+        if let Some(sig) = stop.requested() {
+            return Err(StudyError::Interrupted(sig));
+        }
+        if let Err(e) = flow.step() {
+            return Ok(Some(failed(format!("the transient failed: {e}"))));
+        }
+    }
+    progress(format!("part 1: flow state after {transient} iterations"));
+    let solver = source.scene.solver_options();
+    let what = format!("flow state at iteration {transient}");
+    let ladder = ladder(tolerances, &what, stop, progress, |tol| {
+        let opts = SolverOptions { force_tolerance: tol, area_tolerance: tol, ..solver.clone() };
+        let start = Instant::now();
+        let (net, report) = flow.relax_next_push(&opts).map_err(|e| e.to_string())?;
+        Ok((net, report, start.elapsed().as_secs_f64()))
+    })?;
+    let (bubbles, films) = ladder.size();
+    Ok(Some(FlowLadder {
+        iteration: transient,
+        bubbles,
+        films,
+        reference_tolerance: ladder.reference_tolerance(),
+        reference_energy: ladder.reference_energy(),
+        tolerances: ladder.rows,
+        error: None,
+    }))
+}
+
 /// Run part 1 on `source`'s foam: the tolerance ladder, then Evolver at each of `segments` (if
-/// installed) with at most `timeout` per run. `progress` hears a line per setting.
+/// installed) with at most `timeout` per run, then (with an obstacle) the ladder on a flow state.
+/// `progress` hears a line per setting.
 pub fn run(
     source: &SceneSource,
     tolerances: &[f64],
@@ -135,83 +322,24 @@ pub fn run(
     stop: &Stop,
     progress: &mut dyn FnMut(String),
 ) -> Result<Equilibrium, StudyError> {
-    let mut rows = Vec::new();
-    let mut foams: Vec<Option<RelaxedFoam>> = Vec::new();
-    for &tol in tolerances {
-        if let Some(sig) = stop.requested() {
-            return Err(StudyError::Interrupted(sig));
-        }
-        let relaxed = relax_at(source, tol);
-        let row = match &relaxed {
-            Ok(foam) => {
-                let r = diagnostics::residuals(&foam.net, &foam.report.pressures);
-                progress(format!(
-                    "part 1: foamflow tolerance {tol:.0e}: {:.3} s, {} Newton steps",
-                    foam.relaxation_seconds, foam.report.newton_steps
-                ));
-                ToleranceRow {
-                    tolerance: tol,
-                    seconds: Some(foam.relaxation_seconds),
-                    newton_steps: Some(foam.report.newton_steps),
-                    t1_count: Some(foam.report.t1_count()),
-                    energy: Some(foam.report.energy),
-                    energy_error: None,
-                    force_residual: Some(foam.report.force_residual),
-                    area_residual: Some(foam.report.area_residual),
-                    angle: Some(r.vertex_angle.max(r.wall_angle)),
-                    laplace: Some(r.laplace),
-                    area: Some(r.area),
-                    reference: false,
-                    error: None,
-                }
-            }
-            Err(e) => {
-                progress(format!("part 1: foamflow tolerance {tol:.0e}: failed: {e}"));
-                ToleranceRow {
-                    tolerance: tol,
-                    seconds: None,
-                    newton_steps: None,
-                    t1_count: None,
-                    energy: None,
-                    energy_error: None,
-                    force_residual: None,
-                    area_residual: None,
-                    angle: None,
-                    laplace: None,
-                    area: None,
-                    reference: false,
-                    error: Some(e.clone()),
-                }
-            }
-        };
-        rows.push(row);
-        foams.push(relaxed.ok());
-    }
-    // The reference: the tightest tolerance that converged with a finite energy.
-    let reference = (0..rows.len())
-        .filter(|&i| rows[i].energy.is_some_and(f64::is_finite))
-        .min_by(|&a, &b| rows[a].tolerance.total_cmp(&rows[b].tolerance));
-    let (mut bubbles, mut films) = (0, 0);
-    let mut reference_energy = None;
-    if let Some(i) = reference {
-        let e_ref = rows[i].energy.expect("the reference has an energy");
-        rows[i].reference = true;
-        reference_energy = Some(e_ref);
-        for row in &mut rows {
-            row.energy_error = row.energy.map(|e| ((e - e_ref) / e_ref).abs());
-        }
-        let net = &foams[i].as_ref().expect("the reference converged").net;
-        (bubbles, films) = (net.bubbles.len(), net.films.len());
-    }
+    let mut foam_ladder = ladder(tolerances, "foamflow", stop, &mut *progress, |tol| {
+        let foam = relax_at(source, tol)?;
+        Ok((foam.net, foam.report, foam.relaxation_seconds))
+    })?;
+    let flow_state = flow_ladder(source, tolerances, stop, &mut *progress)?;
+    let reference = foam_ladder.reference;
+    let reference_energy = foam_ladder.reference_energy();
+    let (bubbles, films) = foam_ladder.size();
     let mut equilibrium = Equilibrium {
         bubbles,
         films,
-        reference_tolerance: reference.map(|i| rows[i].tolerance),
+        reference_tolerance: foam_ladder.reference_tolerance(),
         reference_energy,
-        tolerances: rows,
+        tolerances: foam_ladder.rows,
         evolver: Vec::new(),
         evolver_note: None,
         extrapolation: None,
+        flow_state,
     };
     let (Some(i), Some(e_ref)) = (reference, reference_energy) else {
         equilibrium.evolver_note = Some("no tolerance converged: nothing to export to the Surface Evolver".into());
@@ -225,7 +353,8 @@ pub fn run(
         );
         return Ok(equilibrium);
     }
-    let foam = foams[i].as_ref().expect("the reference converged");
+    let (net, report, relaxation_seconds) = foam_ladder.relaxed[i].take().expect("the reference converged");
+    let foam = &RelaxedFoam { net, report, generation_seconds: 0.0, relaxation_seconds };
     let script = evolver_script();
     for &k in segments {
         if let Some(sig) = stop.requested() {

@@ -4,6 +4,7 @@
 //! embedded `tools/analysis/study_plot.py` with matplotlib. Each file is written whole through a
 //! temporary file ([`crate::output::write_new`]); without Python and matplotlib the diagrams are
 //! left out and `study.md` says why.
+use super::equilibrium::ToleranceRow;
 use super::physics::SettingRow;
 use super::{StudyError, StudyReport};
 use crate::output::{self, Temporary};
@@ -154,32 +155,7 @@ pub fn markdown(report: &StudyReport, plots: &[PathBuf], plot_note: Option<&str>
         e.reference_energy.map_or("-".into(), |x| format!("{x:.12e}")),
         sci(Some(report.default_tolerance))
     );
-    let _ = writeln!(
-        s,
-        "| force tolerance | time (s) | Newton steps | T1s | energy error | force residual | area residual | angle (rad) | Laplace | area | note |"
-    );
-    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    for r in &e.tolerances {
-        let note = match (&r.error, r.reference) {
-            (Some(err), _) => format!("failed: {}", cell(err)),
-            (None, true) => "reference".into(),
-            _ => String::new(),
-        };
-        let _ = writeln!(
-            s,
-            "| {:.0e} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {note} |",
-            r.tolerance,
-            r.seconds.map_or("-".into(), |t| format!("{t:.4}")),
-            r.newton_steps.map_or("-".into(), |n| n.to_string()),
-            r.t1_count.map_or("-".into(), |n| n.to_string()),
-            sci(r.energy_error),
-            sci(r.force_residual),
-            sci(r.area_residual),
-            sci(r.angle),
-            sci(r.laplace),
-            sci(r.area)
-        );
-    }
+    tolerance_table(&mut s, &e.tolerances);
     let _ = writeln!(s, "\n### The Surface Evolver on the same foam\n");
     if !e.evolver.is_empty() {
         let _ = writeln!(
@@ -227,6 +203,30 @@ pub fn markdown(report: &StudyReport, plots: &[PathBuf], plot_note: Option<&str>
     if let Some(note) = &e.evolver_note {
         let _ = writeln!(s, "Note: {note}.\n");
     }
+    if let Some(f) = &e.flow_state {
+        let _ = writeln!(s, "### On a flow state\n");
+        match &f.error {
+            Some(err) => {
+                let _ = writeln!(s, "Not made: {}.\n", cell(err));
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "The flow's equilibrium after its transient (iteration {}: {} bubbles, {} films), its next push \
+                     relaxed at each force tolerance from it, without the run's predictor. Energy error relative to \
+                     the tightest tolerance that converged ({}, energy {}). The Surface Evolver is not run on it: \
+                     the Evolver export has no obstacle.\n",
+                    f.iteration,
+                    f.bubbles,
+                    f.films,
+                    sci(f.reference_tolerance),
+                    f.reference_energy.map_or("-".into(), |x| format!("{x:.12e}"))
+                );
+                tolerance_table(&mut s, &f.tolerances);
+                s.push('\n');
+            }
+        }
+    }
     let _ = writeln!(s, "## Part 2: physical results against time\n");
     match &report.physics {
         None => {
@@ -254,6 +254,36 @@ pub fn markdown(report: &StudyReport, plots: &[PathBuf], plot_note: Option<&str>
         }
     }
     s
+}
+
+/// The table of a tolerance ladder.
+fn tolerance_table(s: &mut String, rows: &[ToleranceRow]) {
+    let _ = writeln!(
+        s,
+        "| force tolerance | time (s) | Newton steps | T1s | energy error | force residual | area residual | angle (rad) | Laplace | area | note |"
+    );
+    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for r in rows {
+        let note = match (&r.error, r.reference) {
+            (Some(err), _) => format!("failed: {}", cell(err)),
+            (None, true) => "reference".into(),
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            s,
+            "| {:.0e} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {note} |",
+            r.tolerance,
+            r.seconds.map_or("-".into(), |t| format!("{t:.4}")),
+            r.newton_steps.map_or("-".into(), |n| n.to_string()),
+            r.t1_count.map_or("-".into(), |n| n.to_string()),
+            sci(r.energy_error),
+            sci(r.force_residual),
+            sci(r.area_residual),
+            sci(r.angle),
+            sci(r.laplace),
+            sci(r.area)
+        );
+    }
 }
 
 fn setting_line(r: &SettingRow) -> String {
@@ -372,10 +402,12 @@ pub fn csv(report: &StudyReport) -> String {
         pairs.iter().map(|&(quantity, mean)| QuantityColumns { quantity, mean, ..Default::default() }).collect()
     };
     let e = &report.equilibrium;
-    for r in &e.tolerances {
+    let flow_rows = e.flow_state.iter().flat_map(|f| &f.tolerances);
+    let ladders = e.tolerances.iter().map(|r| ("solver.force_tolerance", r));
+    for (knob, r) in ladders.chain(flow_rows.map(|r| ("flow_state.solver.force_tolerance", r))) {
         let setting = SettingColumns {
             part: "equilibrium",
-            knob: "solver.force_tolerance".into(),
+            knob: knob.into(),
             setting: format!("{:.0e}", r.tolerance),
             value: num(Some(r.tolerance)),
             default: r.tolerance == report.default_tolerance,

@@ -2,7 +2,8 @@
 //! the Surface Evolver. Two parts, reported separately:
 //!
 //! 1. [`equilibrium`]: the equilibrium of the scene's foam at a ladder of solver tolerances, and
-//!    Evolver's at 1, 2, 4, 8 segments per film: wall time against energy error.
+//!    Evolver's at 1, 2, 4, 8 segments per film; the same ladder on a flow state: wall time
+//!    against energy error.
 //! 2. [`physics`]: the mean forces and T1 rate of the scene's flow for ladders of `run.area_step`,
 //!    `topology.t1_length`, the number of foams, the bubble count at the same bubble size and the
 //!    averaging length: wall time against the
@@ -193,7 +194,9 @@ pub fn study(
         (Some(physics), None)
     };
     let total = start.elapsed().as_secs_f64();
-    let failed_settings = equilibrium.tolerances.iter().filter(|r| r.error.is_some()).count()
+    let flow_rows = equilibrium.flow_state.iter().flat_map(|f| &f.tolerances);
+    let failed_settings = equilibrium.tolerances.iter().chain(flow_rows).filter(|r| r.error.is_some()).count()
+        + equilibrium.flow_state.iter().filter(|f| f.error.is_some()).count()
         + equilibrium.evolver.iter().filter(|r| r.error.is_some()).count()
         + physics.iter().flat_map(|p| &p.knobs).flat_map(|k| &k.settings).filter(|s| s.error.is_some()).count();
     Ok(StudyReport {

@@ -6,8 +6,9 @@
 DIR/physics.png; it needs matplotlib (tools/analysis/requirements.txt).
 
 - equilibrium.png: the relative energy error of foamflow at each force tolerance (against its
-  tightest converged tolerance, which is left out: its error is 0 by definition) and of the
-  Surface Evolver at each number of segments per film (against foamflow's exact energy), against
+  tightest converged tolerance, which is left out: its error is 0 by definition), on the relaxed
+  foam and, for a scene with an obstacle, on a flow state (the next push after the transient), and
+  of the Surface Evolver at each number of segments per film (against foamflow's exact energy), against
   the wall time; the scene's own tolerance is marked with a star.
 - physics.png: for each knob of part 2, the error of the mean drag against the ladder's finest
   setting, bias and noise together, sqrt(difference^2 + its error^2) (for the finest setting
@@ -34,19 +35,35 @@ def main(argv):
         study = json.load(f)
 
     eq = study["equilibrium"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    pts = [
-        (r["seconds"], r["energy_error"], r["tolerance"])
-        for r in eq["tolerances"]
-        if r["error"] is None and not r["reference"] and r["energy_error"] and r["seconds"]
-    ]
-    if pts:
-        ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o-", label="foamflow (force tolerance)")
-        for t, err, tol in pts:
-            ax.annotate(f"{tol:.0e}", (t, err), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        default = [p for p in pts if p[2] == study["default_tolerance"]]
-        for t, err, _ in default:
-            ax.loglog([t], [err], "*", markersize=14, color="C0", label="scene's tolerance")
+    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+
+    def ladder(rows, color, label, star_label):
+        """One tolerance ladder's curve, the scene's tolerance starred; whether it had points."""
+        pts = [
+            (r["seconds"], r["energy_error"], r["tolerance"])
+            for r in rows
+            if r["error"] is None and not r["reference"] and r["energy_error"] and r["seconds"]
+        ]
+        if pts:
+            ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o-", color=color, label=label)
+            # Tolerances that end at the same error (one Newton step meets several) are one label.
+            groups = {}
+            for t, err, tol in pts:
+                groups.setdefault(err, []).append((t, tol))
+            for err, members in groups.items():
+                t = members[0][0]
+                tols = [tol for _, tol in members]
+                text = f"{tols[0]:.0e}" if len(tols) == 1 else f"{tols[0]:.0e} to {tols[-1]:.0e}"
+                ax.annotate(text, (t, err), textcoords="offset points", xytext=(4, 4), fontsize=7)
+            for t, err, _ in (p for p in pts if p[2] == study["default_tolerance"]):
+                ax.loglog([t], [err], "*", markersize=14, color=color, label=star_label)
+        return bool(pts)
+
+    pts = ladder(eq["tolerances"], "C0", "foamflow (force tolerance)", "scene's tolerance")
+    flow = eq.get("flow_state") or {}
+    if flow.get("tolerances"):
+        label = f"foamflow, flow state (next push after iteration {flow['iteration']})"
+        pts = ladder(flow["tolerances"], "C2", label, None) or pts
     ev = [
         (r["seconds"], abs(r["energy_error"]), r["segments"])
         for r in eq["evolver"]
@@ -60,11 +77,12 @@ def main(argv):
     ax.set_ylabel("relative energy error")
     ax.set_title(f"equilibrium: {study['scene']}")
     if pts or ev:
-        ax.legend(fontsize=8)
+        # Below the axes: the curves fill every corner.
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     else:
         ax.text(0.5, 0.5, "no converged settings", transform=ax.transAxes, ha="center")
     fig.tight_layout()
-    fig.savefig(argv[2], format="png", dpi=120)
+    fig.savefig(argv[2], format="png", dpi=120, bbox_inches="tight")
     plt.close(fig)
 
     if len(argv) == 4:
