@@ -377,8 +377,18 @@ fn quick_study_from_its_planned_sweep_has_the_same_numbers() {
     // default parser may round the last bit).
     let from_sweep: Value =
         serde_json::from_str(&serde_json::to_string(report.physics.as_ref().unwrap()).unwrap()).unwrap();
+    assert_same_physics(&from_sweep, &direct["physics"]);
+
+    let other = study::with_iterations(&source, 24).unwrap();
+    let e = part2(&other).unwrap_err().to_string();
+    assert!(e.contains("cannot take part 2's runs from the sweep") && e.contains("base scene is not the scene"), "{e}");
+}
+
+/// Part 2 of two studies has the same settings with the same quantities (means, standard errors,
+/// differences), at least 5 of each of the quick ladder's 3 settings of 5 knobs.
+fn assert_same_physics(ours: &Value, theirs: &Value) {
     let knobs = |v: &Value| v["knobs"].as_array().unwrap().clone();
-    let (ours, theirs) = (knobs(&from_sweep), knobs(&direct["physics"]));
+    let (ours, theirs) = (knobs(ours), knobs(theirs));
     assert_eq!(ours.len(), theirs.len());
     let mut compared = 0;
     for (a, b) in ours.iter().zip(&theirs) {
@@ -389,10 +399,43 @@ fn quick_study_from_its_planned_sweep_has_the_same_numbers() {
         }
     }
     assert!(compared >= 5 * 3 * 5, "only {compared} quantities compared");
+}
 
-    let other = study::with_iterations(&source, 24).unwrap();
-    let e = part2(&other).unwrap_err().to_string();
-    assert!(e.contains("cannot take part 2's runs from the sweep") && e.contains("base scene is not the scene"), "{e}");
+/// The quick study on the Slurm cluster, as a user runs it: `--plan`, the sweep submitted with
+/// `--slurm` (one array task per run), then `--from-sweep`: every number of part 2 is the one of
+/// the study that ran its flows itself, and no setting failed.
+#[test]
+fn quick_study_through_slurm_has_the_same_numbers() {
+    if !common::slurm::available_or_skip("quick_study_through_slurm_has_the_same_numbers") {
+        return;
+    }
+    let (_, direct) = quick();
+    let dir = fresh_dir("study-slurm");
+    let d = dir.to_str().unwrap();
+    let scene = small_flow();
+    let scene = scene.to_str().unwrap();
+    let foamflow = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_foamflow")).args(args).output().unwrap();
+    let out = foamflow(&["study", scene, "--quick", "--plan", "-o", d]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (file, runs) = (dir.join("physics.toml"), dir.join("physics"));
+    let (file, runs) = (file.to_str().unwrap(), runs.to_str().unwrap());
+    let out = foamflow(&["sweep", file, "--slurm", "-o", runs]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && stderr.contains("0 done, 10 to run"), "{stderr}");
+    let job = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    assert!(!job.is_empty() && job.bytes().all(|b| b.is_ascii_digit()), "job id `{job}`: {stderr}");
+    let status = common::slurm::wait_for_sweep(file, runs, 10);
+    assert_eq!(status["counts"]["done"], 10, "{status}");
+    let out = foamflow(&["study", scene, "--quick", "--json", "-o", d, "--from-sweep", file]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let through_slurm: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let failed_in_part_1 = |v: &Value| {
+        let e = &v["equilibrium"];
+        let rows = e["tolerances"].as_array().unwrap().iter().chain(e["flow_state"]["tolerances"].as_array().unwrap());
+        rows.filter(|r| r["error"].is_string()).count() as u64
+    };
+    assert_eq!(through_slurm["failed_settings"].as_u64(), Some(failed_in_part_1(&through_slurm)), "{through_slurm}");
+    assert_same_physics(&through_slurm["physics"], &direct["physics"]);
 }
 
 /// Run `foamflow ARGS` and expect a clean failure before any study runs: exit 1, `error: ...`

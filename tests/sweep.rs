@@ -769,50 +769,9 @@ fn every_bundled_figure_plots_the_collected_numbers() {
     }
 }
 
-/// Whether a Slurm cluster answers (`sinfo`, with the environment's `SLURM_CONF`); without one
-/// the Slurm test prints a notice and skips, except under CI, where it fails.
-fn slurm_available_or_skip(test: &str) -> bool {
-    let conf = std::env::var_os("SLURM_CONF").map(PathBuf::from);
-    let why = match conf {
-        // Slurm's commands retry a missing configuration file for a minute.
-        Some(c) if !c.exists() => format!("SLURM_CONF is `{}`, which does not exist", c.display()),
-        _ => match Command::new("sinfo").args(["--noheader", "--format", "%T"]).output() {
-            Ok(o) if o.status.success() => return true,
-            Ok(o) => format!("`sinfo` failed: {}", text(&o.stderr).trim()),
-            Err(e) => format!("`sinfo` cannot run: {e}"),
-        },
-    };
-    if common::under_ci() {
-        panic!(
-            "{test}: no Slurm cluster ({why}) and CI is set: .ci/run starts one with .ci/slurm-up.sh and exports SLURM_CONF"
-        );
-    }
-    eprintln!(
-        "SKIPPED {test}: no Slurm cluster ({why}); as root, `.ci/slurm-up.sh` starts one, then export SLURM_CONF"
-    );
-    false
-}
-
-/// Wait (as a user would, by `sweep status`) until the sweep in `dir` has no case pending,
-/// running or interrupted, and `squeue` lists none of its tasks (a task ends a moment after its
-/// run's files say done); the limit only guards against a hang.
-fn wait_for_sweep(file: &str, dir: &str, runs: u64) -> Value {
-    let t = Instant::now();
-    loop {
-        let status = json(&foamflow(&["sweep", "status", file, "-o", dir, "--json"]));
-        let c = &status["counts"];
-        let queued = status["cases"].as_array().unwrap().iter().any(|c| c["slurm"]["source"] == "squeue");
-        if c["done"].as_u64().unwrap() + c["failed"].as_u64().unwrap() == runs && !queued {
-            return status;
-        }
-        assert!(t.elapsed() < Duration::from_secs(600), "the Slurm sweep did not end: {status}");
-        std::thread::sleep(Duration::from_millis(200));
-    }
-}
-
 #[test]
 fn a_sweep_through_slurm_equals_the_local_one() {
-    if !slurm_available_or_skip("a_sweep_through_slurm_equals_the_local_one") {
+    if !common::slurm::available_or_skip("a_sweep_through_slurm_equals_the_local_one") {
         return;
     }
     let dir = scratch("slurm");
@@ -849,7 +808,7 @@ fn a_sweep_through_slurm_equals_the_local_one() {
     assert!(err.contains(".sweep-slurm.sh 4\n"), "the second array's offset: {err}");
     let script = std::fs::read_to_string(on_slurm.join(".sweep-slurm.sh")).unwrap();
     assert!(script.contains("--task \"$((SLURM_ARRAY_TASK_ID + ${1:-0}))\""), "{script}");
-    let status = wait_for_sweep(f, d, 6);
+    let status = common::slurm::wait_for_sweep(f, d, 6);
     eprintln!("6 runs through Slurm in {:.2} s", t.elapsed().as_secs_f64());
     assert_eq!(status["counts"]["done"], 6, "{status}");
     assert_eq!(status["slurm"]["jobs"], serde_json::json!(jobs), "{status}");
@@ -870,7 +829,7 @@ fn a_sweep_through_slurm_equals_the_local_one() {
     let err = text(&out.stderr);
     assert!(out.status.success() && err.contains("5 done, 1 to run") && err.contains("--array=0-0 "), "{err}");
     assert_eq!(std::fs::read_to_string(on_slurm.join(".sweep-slurm.tasks")).unwrap(), "ar2-seed2\n");
-    wait_for_sweep(f, d, 6);
+    common::slurm::wait_for_sweep(f, d, 6);
     let through_slurm = json(&foamflow(&["sweep", "collect", f, "-o", d, "--json"]));
     let out = foamflow(&["sweep", f, "-o", here.to_str().unwrap()]);
     assert!(out.status.success(), "{}", text(&out.stderr));

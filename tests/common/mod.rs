@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 pub mod fixtures;
 pub mod recordings;
+pub mod slurm;
 
 use foamflow::flow::{FlowSpec, ObstacleSpec};
 use foamflow::generate::{AreaDistribution, FoamSpec};
