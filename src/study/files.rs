@@ -431,6 +431,23 @@ pub fn csv(report: &StudyReport) -> String {
             ]),
         );
     }
+    // A flow state that could not be made: one row with why.
+    if let Some(error) = e.flow_state.as_ref().and_then(|f| f.error.clone()) {
+        let setting = SettingColumns {
+            part: "equilibrium",
+            knob: "flow_state".into(),
+            setting: "the transient".into(),
+            value: String::new(),
+            default: false,
+            reference: false,
+            seconds: None,
+            newton_steps: None,
+            iterations: None,
+            foams: 1,
+            error: Some(error),
+        };
+        rows(setting, Vec::new());
+    }
     for r in &e.evolver {
         let setting = SettingColumns {
             part: "equilibrium",
@@ -477,4 +494,53 @@ pub fn csv(report: &StudyReport) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::Seconds;
+    use crate::study::equilibrium::{Equilibrium, FlowLadder};
+
+    /// A flow state whose transient failed is a row of `study.csv` and a line of `study.md`, with
+    /// its error, and nothing else of it is written.
+    #[test]
+    fn a_failed_flow_state_is_listed_with_its_error() {
+        let error = "the transient failed: iteration 3 failed: no convergence".to_string();
+        let report = StudyReport {
+            scene: "s".into(),
+            ladder: "quick",
+            foamflow_version: "0",
+            default_tolerance: 1e-10,
+            equilibrium: Equilibrium {
+                bubbles: 0,
+                films: 0,
+                reference_tolerance: None,
+                reference_energy: None,
+                tolerances: Vec::new(),
+                evolver: Vec::new(),
+                evolver_note: None,
+                extrapolation: None,
+                flow_state: Some(FlowLadder {
+                    iteration: 0,
+                    bubbles: 0,
+                    films: 0,
+                    reference_tolerance: None,
+                    reference_energy: None,
+                    tolerances: Vec::new(),
+                    error: Some(error.clone()),
+                }),
+            },
+            physics: None,
+            physics_note: None,
+            failed_settings: 1,
+            seconds: Seconds { equilibrium: 0.0, physics: 0.0, total: 0.0 },
+        };
+        let csv = csv(&report);
+        let rows: Vec<&str> = csv.lines().skip(1).collect();
+        assert_eq!(rows.len(), 1, "{csv}");
+        assert!(rows[0].starts_with("equilibrium,flow_state,the transient,") && rows[0].ends_with(&error), "{csv}");
+        let md = markdown(&report, &[], None);
+        assert!(md.contains(&format!("### On a flow state\n\nNot made: {error}.")), "{md}");
+    }
 }
