@@ -153,14 +153,13 @@ fn time_t1_reanalysis(net: &Network, opts: &SolverOptions, ws: &mut Workspace) -
             _ => fresh.push(ms),
         }
     }
-    let med = |v: Vec<f64>| median(&v);
     Ok(T1Times {
         sampled,
         covered,
-        extend_ms: med(extend),
-        remap_ms: med(remap),
-        fresh_ms: med(fresh),
-        reused_order_ms: med(reused),
+        extend_ms: median(&extend),
+        remap_ms: median(&remap),
+        fresh_ms: median(&fresh),
+        reused_order_ms: median(&reused),
     })
 }
 

@@ -128,6 +128,21 @@ pub struct FlowLadder {
     pub error: Option<String>,
 }
 
+impl FlowLadder {
+    /// No ladder: the flow state could not be made, for `error`.
+    pub fn failed(error: String) -> FlowLadder {
+        FlowLadder {
+            iteration: 0,
+            bubbles: 0,
+            films: 0,
+            reference_tolerance: None,
+            reference_energy: None,
+            tolerances: Vec::new(),
+            error: Some(error),
+        }
+    }
+}
+
 /// Most relaxation chunks Evolver is given.
 pub const MAX_CHUNKS: usize = 200;
 
@@ -155,12 +170,11 @@ fn relax_at(source: &SceneSource, tolerance: f64) -> Result<RelaxedFoam, String>
 /// A tolerance's relaxation: the network reached, its report, its wall time.
 type Relaxed = (Network, RelaxReport, f64);
 
-/// A ladder's rows, with the index of its reference (the tightest tolerance that converged with
-/// a finite energy, whose error is 0) and the relaxations (`None` where one failed).
+/// A ladder's rows, with its reference (the tightest tolerance that converged with a finite
+/// energy, whose error is 0): its row's index and its relaxation, the only one kept.
 struct Ladder {
     rows: Vec<ToleranceRow>,
-    reference: Option<usize>,
-    relaxed: Vec<Option<Relaxed>>,
+    reference: Option<(usize, Relaxed)>,
 }
 
 /// Relax at each tolerance with `relax`; `what` names the ladder in the progress lines.
@@ -171,8 +185,8 @@ fn ladder(
     progress: &mut dyn FnMut(String),
     mut relax: impl FnMut(f64) -> Result<Relaxed, String>,
 ) -> Result<Ladder, StudyError> {
-    let mut rows = Vec::new();
-    let mut relaxed = Vec::new();
+    let mut rows: Vec<ToleranceRow> = Vec::new();
+    let mut reference: Option<(usize, Relaxed)> = None;
     for &tol in tolerances {
         if let Some(sig) = stop.requested() {
             return Err(StudyError::Interrupted(sig));
@@ -208,27 +222,26 @@ fn ladder(
                 row.angle = Some(r.vertex_angle.max(r.wall_angle).max(r.obstacle_angle));
                 row.laplace = Some(r.laplace);
                 row.area = Some(r.area);
-                relaxed.push(Some((net, report, seconds)));
+                let tighter = reference.as_ref().is_none_or(|(i, _)| tol < rows[*i].tolerance);
+                if report.energy.is_finite() && tighter {
+                    reference = Some((rows.len(), (net, report, seconds)));
+                }
             }
             Err(e) => {
                 progress(format!("part 1: {what}: tolerance {tol:.0e}: failed: {e}"));
                 row.error = Some(e);
-                relaxed.push(None);
             }
         }
         rows.push(row);
     }
-    let reference = (0..rows.len())
-        .filter(|&i| rows[i].energy.is_some_and(f64::is_finite))
-        .min_by(|&a, &b| rows[a].tolerance.total_cmp(&rows[b].tolerance));
-    if let Some(i) = reference {
-        let e_ref = rows[i].energy.expect("the reference has an energy");
-        rows[i].reference = true;
+    if let Some((i, (_, report, _))) = &reference {
+        let e_ref = report.energy;
+        rows[*i].reference = true;
         for row in &mut rows {
             row.energy_error = row.energy.map(|e| ((e - e_ref) / e_ref).abs());
         }
     }
-    Ok(Ladder { rows, reference, relaxed })
+    Ok(Ladder { rows, reference })
 }
 
 /// The residuals of a relaxation, pushed or not (on the seam, Laplace's law takes the push
@@ -241,17 +254,16 @@ fn residuals(net: &Network, report: &RelaxReport) -> diagnostics::Residuals {
 
 impl Ladder {
     fn reference_tolerance(&self) -> Option<f64> {
-        self.reference.map(|i| self.rows[i].tolerance)
+        self.reference.as_ref().map(|(i, _)| self.rows[*i].tolerance)
     }
 
     fn reference_energy(&self) -> Option<f64> {
-        self.reference.and_then(|i| self.rows[i].energy)
+        self.reference.as_ref().map(|(_, (_, report, _))| report.energy)
     }
 
     /// Bubbles and films of the reference equilibrium (0 without one).
     fn size(&self) -> (usize, usize) {
-        let net = self.reference.and_then(|i| self.relaxed[i].as_ref()).map(|(net, _, _)| net);
-        net.map_or((0, 0), |n| (n.bubbles.len(), n.films.len()))
+        self.reference.as_ref().map_or((0, 0), |(_, (net, _, _))| (net.bubbles.len(), net.films.len()))
     }
 }
 
@@ -269,25 +281,16 @@ fn flow_ladder(
     }
     let spec = source.scene.flow_spec();
     let transient = spec.transient.min(spec.iterations);
-    let failed = |error: String| FlowLadder {
-        iteration: 0,
-        bubbles: 0,
-        films: 0,
-        reference_tolerance: None,
-        reference_energy: None,
-        tolerances: Vec::new(),
-        error: Some(error),
-    };
     let mut flow = match Flow::prepare(&spec) {
         Ok(flow) => flow,
-        Err(e) => return Ok(Some(failed(format!("preparing the flow failed: {e}")))),
+        Err(e) => return Ok(Some(FlowLadder::failed(format!("preparing the flow failed: {e}")))),
     };
     while flow.iteration() < transient {
         if let Some(sig) = stop.requested() {
             return Err(StudyError::Interrupted(sig));
         }
         if let Err(e) = flow.step() {
-            return Ok(Some(failed(format!("the transient failed: {e}"))));
+            return Ok(Some(FlowLadder::failed(format!("the transient failed: {e}"))));
         }
     }
     progress(format!("part 1: flow state after {transient} iterations"));
@@ -322,12 +325,11 @@ pub fn run(
     stop: &Stop,
     progress: &mut dyn FnMut(String),
 ) -> Result<Equilibrium, StudyError> {
-    let mut foam_ladder = ladder(tolerances, "foamflow", stop, &mut *progress, |tol| {
+    let foam_ladder = ladder(tolerances, "foamflow", stop, &mut *progress, |tol| {
         let foam = relax_at(source, tol)?;
         Ok((foam.net, foam.report, foam.relaxation_seconds))
     })?;
     let flow_state = flow_ladder(source, tolerances, stop, &mut *progress)?;
-    let reference = foam_ladder.reference;
     let reference_energy = foam_ladder.reference_energy();
     let (bubbles, films) = foam_ladder.size();
     let mut equilibrium = Equilibrium {
@@ -341,7 +343,7 @@ pub fn run(
         extrapolation: None,
         flow_state,
     };
-    let (Some(i), Some(e_ref)) = (reference, reference_energy) else {
+    let (Some((_, (net, report, relaxation_seconds))), Some(e_ref)) = (foam_ladder.reference, reference_energy) else {
         equilibrium.evolver_note = Some("no tolerance converged: nothing to export to the Surface Evolver".into());
         return Ok(equilibrium);
     };
@@ -353,7 +355,6 @@ pub fn run(
         );
         return Ok(equilibrium);
     }
-    let (net, report, relaxation_seconds) = foam_ladder.relaxed[i].take().expect("the reference converged");
     let foam = &RelaxedFoam { net, report, generation_seconds: 0.0, relaxation_seconds };
     let script = evolver_script();
     for &k in segments {
