@@ -149,7 +149,11 @@ fn the_step_benchmark_times_each_size() {
     let mut text = Vec::new();
     r.write_text(&mut text).unwrap();
     let text = String::from_utf8(text).unwrap();
-    assert!(!text.contains("NaN") && !serde_json::to_string(&r).unwrap().contains("NaN"), "{text}");
+    assert!(!text.contains("NaN"), "{text}");
+    let json = serde_json::to_value(&r).unwrap();
+    let reused = &json["steps"][0][1]["symbolic_reused_order_ms"];
+    assert_eq!(reused.is_null(), t.symbolic_reused_order_ms.is_none(), "{json}");
+    assert!(reused.is_null() || reused.as_f64().is_some_and(f64::is_finite), "{json}");
     assert_eq!(
         t.symbolic_reused_order_ms.is_none(),
         text.lines().nth(2).unwrap().split_whitespace().nth(3) == Some("-")

@@ -116,6 +116,10 @@ def main(doc: str, quantities: list[str], default_output: str) -> int:
     p.add_argument("--transient", type=int, help="iterations to leave out (default: the recorded run's)")
     p.add_argument("--csv", help="also write the boxes' values as CSV (foamreplay field's columns)")
     p.add_argument("--describe", metavar="FILE.json", help="also write the figure's axes, legend and data as JSON")
+    if "strain" in quantities:
+        p.add_argument("--rest", choices=["isotropic", "rows"],
+                       help="the strain's rest texture, from the first frame: one isotropic texture (default) or "
+                            "each row of boxes' own (takes out the walls' layering)")
     a = p.parse_args()
     quantity = a.quantity if len(quantities) > 1 else quantities[0]
     run = read_run(a.recording)
@@ -125,5 +129,9 @@ def main(doc: str, quantities: list[str], default_output: str) -> int:
     if transient < 0:
         raise SystemExit(f"error: --transient must not be negative (got {transient})")
     grid = Grid.of_run(run.info, DEFAULT_NX[quantity] if a.nx is None else a.nx, a.ny)
-    save(QUANTITIES[quantity](run, grid, transient), run.info, a.output, a.describe, a.csv)
+    rest = getattr(a, "rest", None)
+    if rest is not None and quantity != "strain":
+        raise SystemExit(f"error: --rest is the rest texture of the strain, not of -q {quantity}")
+    extra = {"rest_kind": rest} if rest is not None else {}
+    save(QUANTITIES[quantity](run, grid, transient, **extra), run.info, a.output, a.describe, a.csv)
     return 0

@@ -211,27 +211,30 @@ def _log_sym(xx, xy, yy):
     return hs + hd * c2, hd * s2, hs - hd * c2
 
 
-def strain(run, grid: Grid, transient: int) -> FieldMap:
+def strain(run, grid: Grid, transient: int, rest_kind: str = "isotropic") -> FieldMap:
     """The texture M = <l (x) l> of the links whose midpoint is in a box, over the frames after
     the transient (Aubouy et al. 2003), and the statistical elastic strain U = (log M - log M0)
-    / 2 against the foam at rest, M0 = m0 I, m0 = tr <l (x) l> / 2 over every link of the first
-    frame (the relaxed foam, before any push) (Graner et al. 2008). Coloured: the shear part
-    sqrt(((Uxx - Uyy) / 2)^2 + Uxy^2)."""
+    / 2 against the foam at rest, the first frame (the relaxed foam, before any push) (Graner et
+    al. 2008): `isotropic` M0 = m0 I, m0 = tr <l (x) l> / 2 over every link of that frame, or
+    `rows` its <l (x) l> over each row of boxes (which takes out the walls' layering), as
+    foamreplay field --rest. Coloured: the shear part sqrt(((Uxx - Uyy) / 2)^2 + Uxy^2)."""
     sums = np.zeros((grid.cells, 4))
-    m0, rest, iterations = None, None, []
+    m0, rest, rest_rows, iterations = None, None, None, []
     for frame in frames(run.path):
         averaged = frame.iteration > transient or run.info.command == "relax"
         if m0 is not None and not averaged:
             continue
         mid, l = _links(frame, grid, run.path)
+        outer = np.column_stack([np.ones(len(l)), l[:, 0] ** 2, l[:, 0] * l[:, 1], l[:, 1] ** 2])
+        box = grid.index(mid)
         if m0 is None:
             if len(l) == 0:
                 _fail(run.path, f"frame of iteration {frame.iteration}: no links (no film between two bubbles)")
             m0, rest = float((l[:, 0] ** 2 + l[:, 1] ** 2).sum() / (2.0 * len(l))), frame.iteration
+            rest_rows = grid.sums(box, outer).reshape(grid.ny, grid.nx, 4).sum(axis=1)
         if not averaged:
             continue
-        box = grid.index(mid)
-        sums += grid.sums(box, np.column_stack([np.ones(len(l)), l[:, 0] ** 2, l[:, 0] * l[:, 1], l[:, 1] ** 2]))
+        sums += grid.sums(box, outer)
         iterations.append(frame.iteration)
     if m0 is None:
         _fail(run.path, "no frame could be read")
@@ -241,14 +244,25 @@ def strain(run, grid: Grid, transient: int) -> FieldMap:
     with np.errstate(invalid="ignore", divide="ignore"):
         m = np.where(n[:, None] > 0, sums[:, 1:] / n[:, None], np.nan)
     lxx, lxy, lyy = _log_sym(m[:, 0], m[:, 1], m[:, 2])
-    log_m0 = np.log(m0)
-    uxx, uxy, uyy = 0.5 * (lxx - log_m0), 0.5 * lxy, 0.5 * (lyy - log_m0)
+    row = np.arange(grid.cells) // grid.nx
+    row_links = rest_rows[:, 0]
+    if rest_kind == "rows":
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = np.where(row_links[:, None] > 0, rest_rows[:, 1:] / row_links[:, None], np.nan)
+        l0xx, l0xy, l0yy = (v[row] for v in _log_sym(r[:, 0], r[:, 1], r[:, 2]))
+        rest_links = row_links[row]
+        rest_what = "per row of boxes"
+    else:
+        l0xx, l0xy, l0yy = np.log(m0), 0.0, np.log(m0)
+        rest_links = np.full(grid.cells, row_links.sum())
+        rest_what = f"isotropic, m0 = {m0:.4g}"
+    uxx, uxy, uyy = 0.5 * (lxx - l0xx), 0.5 * (lxy - l0xy), 0.5 * (lyy - l0yy)
     shear = np.hypot(0.5 * (uxx - uyy), uxy)
     columns = {"links": n, "m_xx": m[:, 0], "m_xy": m[:, 1], "m_yy": m[:, 2],
-               "u_xx": uxx, "u_xy": uxy, "u_yy": uyy, "u_shear": shear}
+               "u_xx": uxx, "u_xy": uxy, "u_yy": uyy, "u_shear": shear, "rest_links": rest_links}
     return FieldMap("strain", grid, columns, "u_shear", "shear strain |U dev| (1)",
                     f"elastic shear strain |U dev| (colour) and texture M (ellipses; the rest texture of "
-                    f"iteration {rest}, m0 = {m0:.4g}, a circle)", transient, min(iterations), max(iterations),
+                    f"iteration {rest}: {rest_what}; a circle: m0 I)", transient, min(iterations), max(iterations),
                     len(iterations), "frames", scene_name(run.info), hidden=n < 0.5 * len(iterations),
                     textures=m, m0=m0)
 

@@ -13,6 +13,9 @@ import numpy as np
 
 # Largest angle one straight piece of a sampled film may turn through (radians).
 ARC_STEP = 0.1
+# foamreplay's ARC_SAGITTA: the largest distance of a sampled arc from the true one, as a fraction
+# of the film's chord (so that nearly straight films keep their circular segments too).
+ARC_SAGITTA = 1e-3
 # Obstacle contacts are sampled every perimeter / OUTLINE_SAMPLES along the outline.
 OUTLINE_SAMPLES = 1024
 BOUNDARY_OBSTACLE = 3  # foamflow.v1.BoundaryKind.BOUNDARY_KIND_OBSTACLE
@@ -100,8 +103,12 @@ def _piece_at(p, t: np.ndarray) -> np.ndarray:
 def film_points(a: np.ndarray, b: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every film sampled as an arc from a[k] to b[k] with signed half-angle phi[k] (> 0 bulges
     to the right of a -> b): the points of all films one after the other (n, 2), and where each
-    film's points start (len n_films + 1). A film of |phi| < ARC_STEP / 2 is its chord."""
-    pieces = np.clip(np.ceil(2.0 * np.abs(phi) / ARC_STEP), 1.0, 64.0).astype(np.int64)
+    film's points start (len n_films + 1). Pieces as foamreplay's `arc_pieces`: at most ARC_STEP
+    of turning each and at most ARC_SAGITTA of the chord away from the arc (a piece of n lies
+    about c |phi| / (4 n^2) from it)."""
+    by_turning = 2.0 * np.abs(phi) / ARC_STEP
+    by_sagitta = np.sqrt(np.abs(phi) / (4.0 * ARC_SAGITTA))
+    pieces = np.clip(np.ceil(np.maximum(by_turning, by_sagitta)), 1.0, 64.0).astype(np.int64)
     d = b - a
     c = np.hypot(d[:, 0], d[:, 1])
     pieces[c <= 0.0] = 1
@@ -119,7 +126,8 @@ def film_points(a: np.ndarray, b: np.ndarray, phi: np.ndarray) -> tuple[np.ndarr
     sin_phi = np.where(n > 1, np.sin(phi_f), 1.0)
     alpha = (-1.0 + 2.0 * i / n) * phi_f
     along = half * np.sin(alpha) / sin_phi
-    across = half * (np.cos(alpha) - np.cos(phi_f)) / sin_phi
+    # r (cos(alpha) - cos(phi)) in the product form, which does not cancel at small phi.
+    across = 2.0 * half * np.sin(0.5 * (phi_f + alpha)) * np.sin(0.5 * (phi_f - alpha)) / sin_phi
     points = mid + u * along[:, None] + normal * across[:, None]
     # The ends are the vertices themselves, as foamreplay's.
     first, last = i == 0, i == n

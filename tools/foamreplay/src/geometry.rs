@@ -10,24 +10,57 @@ pub type P = [f64; 2];
 /// Largest angle (radians) one straight piece of a sampled arc may turn through.
 pub const ARC_STEP: f64 = 0.1;
 
+/// Largest distance of a sampled arc from the true one, as a fraction of the film's chord, where
+/// areas are computed from the samples (the field maps): a film of small curvature, which
+/// `ARC_STEP` alone leaves as its chord (up to 1.2e-2 of it away from the arc), gets the pieces
+/// that keep its circular segments (area) within about 1e-3 of its chord squared.
+pub const ARC_SAGITTA: f64 = 1e-3;
+
+/// How finely films are sampled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ArcSampling {
+    /// At most `ARC_STEP` of turning a piece: pictures (the viewer's films and bubble mesh), where
+    /// a nearly straight film drawn as its chord is indistinguishable and the finer sampling would
+    /// double the `.rrd`.
+    Drawing,
+    /// Also at most `ARC_SAGITTA` of the chord from the arc: the field maps, whose box values are
+    /// areas of the bubble polygons (and the Python scripts, which reproduce them).
+    Area,
+}
+
+/// How many straight pieces a film of half-angle `phi` is sampled with. A piece of n turns
+/// through 2 phi / n and lies r (1 - cos(phi / n)) ~ c phi / (4 n^2) from the arc (r = c / (2 sin
+/// phi)), so `Area` needs n >= sqrt(|phi| / (4 ARC_SAGITTA)).
+pub fn arc_pieces(phi: f64, sampling: ArcSampling) -> usize {
+    let by_turning = 2.0 * phi.abs() / ARC_STEP;
+    let by_sagitta = match sampling {
+        ArcSampling::Drawing => 0.0,
+        ArcSampling::Area => (phi.abs() / (4.0 * ARC_SAGITTA)).sqrt(),
+    };
+    by_turning.max(by_sagitta).ceil().clamp(1.0, 64.0) as usize
+}
+
 /// Points of a circular arc from `a` to `b` with signed half-angle `phi` (> 0 bulges to the right
-/// of a -> b), `a` and `b` included, at most `ARC_STEP` of turning per piece.
-pub fn arc_points(a: P, b: P, phi: f64, out: &mut Vec<P>) {
+/// of a -> b), `a` and `b` included, in [`arc_pieces`] straight pieces.
+pub fn arc_points(a: P, b: P, phi: f64, sampling: ArcSampling, out: &mut Vec<P>) {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let c = dx.hypot(dy);
-    let pieces = ((2.0 * phi.abs()) / ARC_STEP).ceil().clamp(1.0, 64.0) as usize;
+    let pieces = arc_pieces(phi, sampling);
     out.push(a);
     if pieces > 1 && c > 0.0 {
         let (ux, uy) = (dx / c, dy / c);
         let (nx, ny) = (uy, -ux); // right of a -> b
         let (mx, my) = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
         let half = 0.5 * c;
-        let (sin_phi, cos_phi) = phi.sin_cos();
+        let sin_phi = phi.sin();
         for i in 1..pieces {
-            // alpha from -phi to phi: along the chord r sin(alpha), across it r (cos(alpha) - cos(phi)),
-            // r = c / (2 sin phi); pieces > 1 means |phi| >= ARC_STEP / 2, so sin(phi) is not small.
+            // alpha from -phi to phi: along the chord r sin(alpha), across it r (cos(alpha) -
+            // cos(phi)) = 2 r sin((phi + alpha) / 2) sin((phi - alpha) / 2) (the product form does
+            // not cancel at small phi), r = c / (2 sin phi); pieces > 1 means |phi| > 4
+            // ARC_SAGITTA at least, so sin(phi) is not small.
             let alpha = (-1.0 + 2.0 * i as f64 / pieces as f64) * phi;
-            let (along, across) = (half * alpha.sin() / sin_phi, half * (alpha.cos() - cos_phi) / sin_phi);
+            let along = half * alpha.sin() / sin_phi;
+            let across = 2.0 * half * (0.5 * (phi + alpha)).sin() * (0.5 * (phi - alpha)).sin() / sin_phi;
             out.push([mx + ux * along + nx * across, my + uy * along + ny * across]);
         }
     }
@@ -221,7 +254,8 @@ impl Cell {
         [sx as f64 * self.length, sy as f64 * self.period_y]
     }
 
-    /// Every film as a sampled arc from its start vertex to the image of its end vertex.
+    /// Every film as a sampled arc from its start vertex to the image of its end vertex, for
+    /// drawing.
     pub fn films(&self, n: &Network) -> Result<Vec<Vec<P>>, BadNetwork> {
         check_network(n)?;
         let mut films = Vec::with_capacity(n.film_start.len());
@@ -230,15 +264,16 @@ impl Cell {
             let e = self.vertex(n, n.film_end[k]);
             let sh = self.shift(n.film_shift_x[k], n.film_shift_y.get(k).copied().unwrap_or(0));
             let mut pts = Vec::new();
-            arc_points(a, [e[0] + sh[0], e[1] + sh[1]], n.film_phi[k], &mut pts);
+            arc_points(a, [e[0] + sh[0], e[1] + sh[1]], n.film_phi[k], ArcSampling::Drawing, &mut pts);
             films.push(pts);
         }
         Ok(films)
     }
 
     /// Each bubble's boundary as a closed polygon (last point not repeated), counter-clockwise,
-    /// unwrapped: it starts at its first side's first vertex, in the fundamental cell.
-    pub fn bubbles(&self, n: &Network) -> Result<Vec<Vec<P>>, BadNetwork> {
+    /// unwrapped: it starts at its first side's first vertex, in the fundamental cell; films
+    /// sampled as `sampling` says.
+    pub fn bubbles(&self, n: &Network, sampling: ArcSampling) -> Result<Vec<Vec<P>>, BadNetwork> {
         check_network(n)?;
         let mut out = Vec::with_capacity(n.bubble_side_count.len());
         let mut next_contact = 0usize;
@@ -268,13 +303,13 @@ impl Cell {
                     if side > 0 {
                         let a = [a[0] + offset[0], a[1] + offset[1]];
                         let b = [e[0] + sh[0] + offset[0], e[1] + sh[1] + offset[1]];
-                        arc_points(a, b, n.film_phi[k], &mut scratch);
+                        arc_points(a, b, n.film_phi[k], sampling, &mut scratch);
                         offset = [offset[0] + sh[0], offset[1] + sh[1]];
                     } else {
                         // Walk end -> start: the start is at offset - shift.
                         let b = [e[0] + offset[0], e[1] + offset[1]];
                         let a = [a[0] - sh[0] + offset[0], a[1] - sh[1] + offset[1]];
-                        arc_points(a, b, n.film_phi[k], &mut scratch);
+                        arc_points(a, b, n.film_phi[k], sampling, &mut scratch);
                         scratch.reverse();
                         offset = [offset[0] - sh[0], offset[1] - sh[1]];
                     }

@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
 use foamreplay::colouring::ColourBy;
-use foamreplay::field::{FieldOptions, Quantity, field};
+use foamreplay::field::{FieldOptions, Quantity, RestTexture, field};
 use foamreplay::histogram::{Histograms, PLOT_FILES};
 use foamreplay::layers::Layer;
 use foamreplay::series::{self, McapFile, Series};
@@ -38,6 +38,10 @@ enum Command {
         /// Stream to a running viewer (default URL: rerun+http://127.0.0.1:9876/proxy).
         #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
         connect: Option<String>,
+        /// The port of the viewer to spawn: a viewer already listening there is streamed to
+        /// instead of starting another (rerun's default port 9876).
+        #[arg(long, value_name = "PORT", default_value_t = 9876, conflicts_with_all = ["save", "connect"])]
+        port: u16,
         /// Send every N-th frame only.
         #[arg(long, value_name = "N", default_value_t = 1)]
         frame_step: usize,
@@ -120,6 +124,10 @@ enum Command {
         /// Pixels per box in the PNG (default: a map about 640 pixels wide).
         #[arg(long)]
         pixels: Option<usize>,
+        /// The rest texture of `texture`'s elastic strain, from the first frame: one isotropic
+        /// texture (default) or each row of boxes' own (takes out the walls' layering).
+        #[arg(long, value_enum)]
+        rest: Option<RestTexture>,
         /// Output prefix: writes PREFIX.csv and PREFIX.png (default: the recording's name with
         /// `-QUANTITY`, in the current directory).
         #[arg(short, long, value_name = "PREFIX")]
@@ -190,7 +198,7 @@ fn run(cli: Cli) -> Result<()> {
                 out.display()
             );
         }
-        Command::View { file, save, connect, frame_step, iteration, colour_by, layers, force } => {
+        Command::View { file, save, connect, port, frame_step, iteration, colour_by, layers, force } => {
             if frame_step == 0 {
                 bail!("--frame-step must be at least 1");
             }
@@ -207,7 +215,7 @@ fn run(cli: Cli) -> Result<()> {
                     target
                 }
                 (None, Some(url)) => Target::Connect(url),
-                (None, None) => Target::Spawn,
+                (None, None) => Target::Spawn { port },
             };
             let mcap = McapFile::open(&file)?;
             let start = std::time::Instant::now();
@@ -278,7 +286,10 @@ fn run(cli: Cli) -> Result<()> {
                 print!("{}", report.to_table());
             }
         }
-        Command::Field { file, quantity, transient, nx, ny, pixels, output, force } => {
+        Command::Field { file, quantity, transient, nx, ny, pixels, rest, output, force } => {
+            if rest.is_some() && quantity != Quantity::Texture {
+                bail!("--rest is the rest texture of `-q texture`'s strain, not of `-q {}`", quantity.name());
+            }
             let prefix = output.unwrap_or_else(|| {
                 let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into());
                 PathBuf::from(format!("{stem}-{}", quantity.name()))
@@ -290,7 +301,8 @@ fn run(cli: Cli) -> Result<()> {
             foamfiles::refuse_existing(&png_path, force)?;
             let mcap = McapFile::open(&file)?;
             let start = std::time::Instant::now();
-            let map = field(&mcap, &FieldOptions { quantity, transient, nx, ny, pixels })?;
+            let map =
+                field(&mcap, &FieldOptions { quantity, transient, nx, ny, pixels, rest: rest.unwrap_or_default() })?;
             warn_incomplete(&map.status, &file, "frames");
             let png = map.png()?;
             foamfiles::write_new(&csv_path, map.to_csv().as_bytes(), force)?;

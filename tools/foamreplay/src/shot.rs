@@ -76,7 +76,9 @@ pub fn shot(
 fn shoot(rrd: &Path, png: &Path, size: (u32, u32)) -> Result<Vec<u8>> {
     let _ = std::fs::remove_file(png);
     let mut child = Command::new("rerun")
-        .arg("--headless")
+        // A viewer of its own on a free port: on rerun's default port, a viewer already running
+        // there would be handed the file instead, and no screenshot taken.
+        .args(["--headless", "--new"])
         .arg(rrd)
         .args(["--window-size", &format!("{}x{}", size.0, size.1), "--screenshot-to"])
         .arg(png)

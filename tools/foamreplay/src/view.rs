@@ -22,7 +22,7 @@ use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, TimeColumn};
 
 use crate::colormap::diverging;
 use crate::colouring::{ColourBy, Colouring};
-use crate::geometry::{Cell, Outline, P, area_centroid};
+use crate::geometry::{ArcSampling, Cell, Outline, P, area_centroid};
 use crate::layers::{FrameLayers, Layer, Rest};
 use crate::series::{self, McapFile, ReadStatus, Series};
 use foamproto::v1::{EventKind, Frame, RunInfo};
@@ -39,8 +39,9 @@ fn viewer_timeout() -> u64 {
 
 /// Where the replay goes.
 pub enum Target {
-    /// Start a viewer (the `rerun` executable on the PATH) and stream to it.
-    Spawn,
+    /// Start a viewer (the `rerun` executable on the PATH) listening on `port` and stream to it;
+    /// a viewer already listening there is streamed to instead.
+    Spawn { port: u16 },
     /// Stream to a running viewer at this gRPC URL.
     Connect(String),
     /// Write an .rrd file.
@@ -111,7 +112,7 @@ pub fn frame_geometry(cell: &Cell, periodic_y: bool, frame: &Frame, colouring: &
     }
     let films = clipped.iter().map(|f| f.iter().map(|&p| p3(p, 0.002)).collect()).collect();
 
-    let bubbles = cell.bubbles(network)?;
+    let bubbles = cell.bubbles(network, ArcSampling::Drawing)?;
     // A bubble without its value (a frame lacking the quantity) is drawn in the centre colour.
     let values = colouring.by.values(frame);
     let (mut positions, mut colors, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
@@ -205,8 +206,8 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
     ));
     let rec = match &options.target {
         Target::Save(path) => builder.save(path).with_context(|| format!("cannot write {}", path.display()))?,
-        Target::Spawn => builder
-            .spawn()
+        Target::Spawn { port } => builder
+            .spawn_opts(&rerun::SpawnOptions { port: *port, ..Default::default() })
             .context("cannot start the rerun viewer (is `rerun` on the PATH? pip install rerun-sdk==0.36.3)")?,
         Target::Connect(url) => {
             builder.connect_grpc_opts(url.clone()).with_context(|| format!("cannot connect to a viewer at {url}"))?
@@ -305,7 +306,7 @@ pub fn view(file: &McapFile, options: &Options) -> Result<Sent> {
                 bail!("{} was not written", path.display());
             }
         }
-        Target::Spawn | Target::Connect(_) => {
+        Target::Spawn { .. } | Target::Connect(_) => {
             let seconds = viewer_timeout();
             let limit = std::time::Duration::from_secs(seconds);
             if let Err(e) = rec.flush_with_timeout(limit) {

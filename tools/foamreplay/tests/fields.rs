@@ -199,6 +199,56 @@ fn a_sheared_lattice_has_the_strain_of_simple_shear() {
     assert!((get("u_shear") - s).abs() < TEXTURE_TOL, "{r:?}");
 }
 
+/// `--rest rows`: each row of boxes is measured against its own rest texture. Two lattices, one
+/// in each half of the channel: the bottom one stretched by diag(e^eps, e^-eps) already at rest
+/// and unchanged after, the top one isotropic at rest and stretched after. Against each row's
+/// rest the bottom row has no strain and the top one U = diag(eps, -eps); against the one
+/// isotropic rest texture the bottom row would show strain too.
+#[test]
+fn each_row_has_its_own_rest_texture_with_rest_rows() {
+    let (a, eps) = (0.1, 0.1f64);
+    let stretch = [eps.exp(), (-eps).exp()];
+    let (bottom, bottom_links) = triangular(20, a, [5.0, 2.5]);
+    let (top, top_links) = triangular(20, a, [5.0, 7.5]);
+    let n = bottom.len();
+    let links: Vec<(usize, usize)> =
+        bottom_links.iter().copied().chain(top_links.iter().map(|&(i, j)| (i + n, j + n))).collect();
+    let place = |p: &[f64; 2], c: [f64; 2], f: [f64; 2]| [c[0] + f[0] * (p[0] - c[0]), c[1] + f[1] * (p[1] - c[1])];
+    let frames = (0..=4u32)
+        .map(|k| {
+            let top_f = if k == 0 { [1.0, 1.0] } else { stretch };
+            let bubbles: Vec<(u64, [f64; 2])> = (bottom.iter().map(|p| place(p, [5.0, 2.5], stretch)))
+                .chain(top.iter().map(|p| place(p, [5.0, 7.5], top_f)))
+                .enumerate()
+                .map(|(b, p)| (b as u64, p))
+                .collect();
+            lattice_frame(k * 5, &bubbles, &links)
+        })
+        .collect();
+    let s = with_frames(20, 0, frames, Domain { length: 10.0, width: 10.0, periodic_y: false });
+    let (path, prefix) = write("texture-rest-rows", &s);
+    let args = ["-q", "texture", "--nx", "1", "--ny", "2", "--pixels", "64"];
+    let (h, rows, stderr) = run_field(&path, &prefix, &[&args[..], &["--rest", "rows"]].concat());
+    assert!(stderr.contains("rest: iteration 0, per row of boxes"), "{stderr}");
+    let get = |r: usize, name: &str| rows[r][column(&h, name)];
+    for name in ["u_xx", "u_xy", "u_yy", "u_shear"] {
+        assert!(get(0, name).abs() < TEXTURE_TOL, "bottom row {name}: {:?}", rows[0]);
+    }
+    assert!((get(1, "u_xx") - eps).abs() < TEXTURE_TOL && (get(1, "u_yy") + eps).abs() < TEXTURE_TOL, "{:?}", rows[1]);
+    assert!(get(1, "u_xy").abs() < TEXTURE_TOL && (get(1, "u_shear") - eps).abs() < TEXTURE_TOL, "{:?}", rows[1]);
+    assert_eq!((get(0, "rest_links"), get(1, "rest_links")), (1026.0, 1026.0));
+    // The isotropic rest (the default) is the mean of both rows' rest textures: the bottom row,
+    // unchanged since rest, shows a strain of its own.
+    let (h, rows, _) = run_field(&path, &prefix, &args);
+    assert!(rows[0][column(&h, "u_shear")] > 0.5 * eps, "{:?}", rows[0]);
+    assert_eq!(rows[0][column(&h, "rest_links")], 2052.0);
+    // --rest belongs to the texture only.
+    let out =
+        foamreplay().args(["field", path.to_str().unwrap(), "-q", "velocity", "--rest", "rows"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out).1.contains("--rest is the rest texture of `-q texture`'s strain, not of `-q velocity`"));
+}
+
 #[test]
 fn t1_density_is_events_per_box_area_per_pushed_area() {
     // Events at box centres of a 5 x 5 grid on the 1 x 1 channel: T1 k of iteration i in box

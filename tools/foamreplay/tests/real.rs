@@ -11,7 +11,7 @@ use std::process::Command;
 
 use common::recorded::*;
 use common::*;
-use foamreplay::geometry::Cell;
+use foamreplay::geometry::{ArcSampling, Cell};
 use foamreplay::series::{McapFile, for_each_frame};
 use serde_json::Value;
 
@@ -431,7 +431,7 @@ fn bubble_polygons_have_the_recorded_areas() {
     let mut worst = (0.0f64, 0, 0);
     let status = for_each_frame(&file, |f| {
         let n = f.network.as_ref().unwrap();
-        let polys = cell.bubbles(n).unwrap();
+        let polys = cell.bubbles(n, ArcSampling::Area).unwrap();
         let areas = &f.bubbles.as_ref().unwrap().area;
         assert_eq!(polys.len(), areas.len());
         let mut offset = 0;
@@ -447,7 +447,7 @@ fn bubble_polygons_have_the_recorded_areas() {
                 let dx = n.vertex_x[e] + n.film_shift_x[k] as f64 * length - n.vertex_x[s];
                 let c = dx.hypot(n.vertex_y[e] - n.vertex_y[s]);
                 let phi = n.film_phi[k];
-                let pieces = ((2.0 * phi.abs()) / foamreplay::geometry::ARC_STEP).ceil().clamp(1.0, 64.0);
+                let pieces = foamreplay::geometry::arc_pieces(phi, ArcSampling::Area) as f64;
                 if phi != 0.0 {
                     let r = c / (2.0 * phi.sin().abs());
                     let theta = 2.0 * phi.abs() / pieces;
@@ -497,8 +497,14 @@ fn damaged_real_recordings_give_the_numbers_of_a_prefix() {
             v
         })
     };
-    let options =
-        FieldOptions { quantity: Quantity::Pressure, transient: None, nx: Some(16), ny: None, pixels: Some(1) };
+    let options = FieldOptions {
+        quantity: Quantity::Pressure,
+        transient: None,
+        nx: Some(16),
+        ny: None,
+        pixels: Some(1),
+        rest: Default::default(),
+    };
     let full_field = field(&whole, &options).unwrap().to_csv();
     let dir = scratch("damaged-real");
     let path = dir.join("damaged.mcap");

@@ -67,12 +67,13 @@ struct Drawn {
     reference: BTreeMap<String, Vec<Option<f64>>>,
 }
 
-/// Runs `foamreplay field -q rust_quantity --nx nx` and the script on the small recording.
-fn draw(name: &str, script: &str, args: &[&str], rust_quantity: &str, nx: usize) -> Option<Drawn> {
-    draw_of(small()?, name, script, args, rust_quantity, nx)
+/// Runs `foamreplay field -q QUANTITY [OPTIONS] --nx nx` (`rust`: the quantity and its options)
+/// and the script with `args` on the small recording.
+fn draw(name: &str, script: &str, args: &[&str], rust: &[&str], nx: usize) -> Option<Drawn> {
+    draw_of(small()?, name, script, args, rust, nx)
 }
 
-fn draw_of(rec: &Recorded, name: &str, script: &str, args: &[&str], rust_quantity: &str, nx: usize) -> Option<Drawn> {
+fn draw_of(rec: &Recorded, name: &str, script: &str, args: &[&str], rust: &[&str], nx: usize) -> Option<Drawn> {
     if !python_ready() {
         return None;
     }
@@ -80,7 +81,9 @@ fn draw_of(rec: &Recorded, name: &str, script: &str, args: &[&str], rust_quantit
     let prefix = dir.join(format!("{name}-foamreplay"));
     let nx = nx.to_string();
     let out = foamreplay()
-        .args(["field", rec.mcap.to_str().unwrap(), "-q", rust_quantity, "--nx", &nx, "--force"])
+        .args(["field", rec.mcap.to_str().unwrap(), "-q"])
+        .args(rust)
+        .args(["--nx", &nx, "--force"])
         .args(["-o", prefix.to_str().unwrap()])
         .output()
         .unwrap();
@@ -206,7 +209,7 @@ fn check_data(d: &Drawn, column: &str, count: Option<(&str, f64)>) {
 
 #[test]
 fn fig6_is_the_averaged_pressure_field_of_foamreplay() {
-    let Some(d) = draw("fig6", "fig6.py", &[], "pressure", 40) else { return };
+    let Some(d) = draw("fig6", "fig6.py", &[], &["pressure"], 40) else { return };
     let (transient, last, _) = window(0);
     let frames = window(transient + 1).2;
     check_layout(&d, &format!("iterations {}-{last} averaged ({frames} frames", transient + 1), "gamma/L");
@@ -228,7 +231,7 @@ fn fig6_of_a_periodic_channel_is_foamreplays_too() {
     let scene = small_scene().replace("y_boundary = \"walls\"", "y_boundary = \"periodic\"");
     assert!(scene.contains("periodic"));
     let Some(rec) = record("small-flow-periodic", &scene) else { return };
-    let Some(d) = draw_of(&rec, "fig6-periodic", "fig6.py", &[], "pressure", 40) else { return };
+    let Some(d) = draw_of(&rec, "fig6-periodic", "fig6.py", &[], &["pressure"], 40) else { return };
     check_data(&d, "pressure", None);
     let legend: Vec<&str> = d.map["legend"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
     assert_eq!(legend, ["obstacle (exact outline)"], "no walls in a periodic channel");
@@ -244,7 +247,7 @@ fn fig6_of_a_periodic_channel_is_foamreplays_too() {
 
 #[test]
 fn velocity_map_has_foamreplays_velocities_and_arrows() {
-    let Some(d) = draw("velocity", "fieldmap.py", &["-q", "velocity"], "velocity", 10) else { return };
+    let Some(d) = draw("velocity", "fieldmap.py", &["-q", "velocity"], &["velocity"], 10) else { return };
     let (transient, last, _) = window(0);
     let pairs = window(transient).2 - 1;
     check_layout(&d, &format!("iterations {transient}-{last} averaged ({pairs} frame pairs"), "|v| / V");
@@ -263,27 +266,35 @@ fn velocity_map_has_foamreplays_velocities_and_arrows() {
     }
 }
 
+/// Both rest textures: the isotropic one (the default, given to neither tool) and each row's.
 #[test]
 fn strain_map_has_foamreplays_texture_and_elastic_strain() {
-    let Some(d) = draw("strain", "fieldmap.py", &["-q", "strain"], "texture", 10) else { return };
-    let (transient, last, _) = window(0);
-    let frames = window(transient + 1).2;
-    check_layout(
-        &d,
-        &format!("iterations {}-{last} averaged ({frames} frames", transient + 1),
-        "shear strain |U dev| (1)",
-    );
-    check_data(&d, "u_shear", Some(("links", 0.5 * frames as f64)));
-    assert_eq!(
-        d.map["ellipses"][0]["count"].as_u64().unwrap() as usize,
-        shown(&d).iter().flatten().count(),
-        "an ellipse per coloured box"
-    );
+    for (name, rest) in [("strain", &[][..]), ("strain-rows", &["--rest", "rows"][..])] {
+        let script = [&["-q", "strain"][..], rest].concat();
+        let Some(d) = draw(name, "fieldmap.py", &script, &[&["texture"][..], rest].concat(), 10) else { return };
+        let (transient, last, _) = window(0);
+        let frames = window(transient + 1).2;
+        check_layout(
+            &d,
+            &format!("iterations {}-{last} averaged ({frames} frames", transient + 1),
+            "shear strain |U dev| (1)",
+        );
+        check_data(&d, "u_shear", Some(("links", 0.5 * frames as f64)));
+        assert_eq!(
+            d.map["ellipses"][0]["count"].as_u64().unwrap() as usize,
+            shown(&d).iter().flatten().count(),
+            "an ellipse per coloured box"
+        );
+        let rest_links = &d.reference["rest_links"];
+        let distinct: std::collections::BTreeSet<u64> = rest_links.iter().flatten().map(|&n| n as u64).collect();
+        // Isotropic: every box names all the first frame's links; by rows, each its row's.
+        assert_eq!(distinct.len() == 1, rest.is_empty(), "{name}: rest links {distinct:?}");
+    }
 }
 
 #[test]
 fn t1_map_has_foamreplays_t1_density() {
-    let Some(d) = draw("t1", "fieldmap.py", &["-q", "t1"], "t1", 10) else { return };
+    let Some(d) = draw("t1", "fieldmap.py", &["-q", "t1"], &["t1"], 10) else { return };
     let (transient, last, _) = window(0);
     check_layout(
         &d,

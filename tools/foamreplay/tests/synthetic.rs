@@ -4,16 +4,12 @@
 mod common;
 
 use common::*;
-use foamreplay::geometry::{Cell, area_centroid};
+use foamreplay::geometry::{ArcSampling, Cell, area_centroid};
 use serde_json::Value;
 
-/// Held by the tests that start a viewer (`shot`'s headless one listens on rerun's default port,
-/// 9876) and by the one that needs nothing there: a spawn finding a viewer on that port streams to
-/// it instead of failing, so the two must not overlap.
-static VIEWER_PORT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn viewer_port() -> std::sync::MutexGuard<'static, ()> {
-    VIEWER_PORT.lock().unwrap_or_else(|e| e.into_inner())
+/// A port nobody listens on: bound, noted and released.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
 fn segment_area(c: f64, phi: f64) -> f64 {
@@ -26,11 +22,11 @@ fn bubble_polygons_follow_films_contacts_and_the_periodic_boundary() {
     let cell = Cell { length: 1.0, period_y: 1.0, outline: None };
     for phi in [0.0, 0.3, -0.4] {
         let (network, _) = two_bubbles(phi, [0.0, 0.0]);
-        let polys = cell.bubbles(&network).unwrap();
+        let polys = cell.bubbles(&network, ArcSampling::Area).unwrap();
         assert_eq!(polys.len(), 2);
         // The film is sampled as n chords of angle theta each: the polygon holds the circular
         // segment less the n small segments between chords and arc.
-        let n = ((2.0 * phi.abs()) / foamreplay::geometry::ARC_STEP).ceil().max(1.0);
+        let n = foamreplay::geometry::arc_pieces(phi, ArcSampling::Area) as f64;
         let seg = if phi == 0.0 {
             0.0
         } else {
@@ -54,22 +50,48 @@ fn bubble_polygons_follow_films_contacts_and_the_periodic_boundary() {
     }
 }
 
+/// Sampled arcs lie on the film's circle, bulge to the right and turn at most `ARC_STEP` a
+/// piece; for areas they also stay within `ARC_SAGITTA` of the chord from the arc, nearly
+/// straight films included.
 #[test]
 fn arcs_bulge_to_the_right_with_the_recorded_sagitta() {
+    use foamreplay::geometry::{ARC_SAGITTA, ARC_STEP, arc_pieces, arc_points};
     let mut pts = Vec::new();
-    let phi: f64 = 0.5;
-    foamreplay::geometry::arc_points([0.0, 0.0], [0.0, 1.0], phi, &mut pts);
-    assert_eq!(pts.first(), Some(&[0.0, 0.0]));
-    assert_eq!(pts.last(), Some(&[0.0, 1.0]));
-    let r = 1.0 / (2.0 * phi.sin());
-    let centre = [-r * phi.cos(), 0.5]; // left of the upward chord: the arc bulges to +x
-    for p in &pts {
-        let d = (p[0] - centre[0]).hypot(p[1] - centre[1]);
-        assert!((d - r).abs() < 1e-12, "{p:?} at {d}, radius {r}");
-        assert!(p[0] >= -1e-15);
+    for sampling in [ArcSampling::Drawing, ArcSampling::Area] {
+        for phi in [0.5f64, 0.049, 0.01, 0.003, 1e-9] {
+            pts.clear();
+            arc_points([0.0, 0.0], [0.0, 1.0], phi, sampling, &mut pts);
+            assert_eq!(pts.len(), arc_pieces(phi, sampling) + 1);
+            assert_eq!(pts.first(), Some(&[0.0, 0.0]));
+            assert_eq!(pts.last(), Some(&[0.0, 1.0]));
+            let r = 1.0 / (2.0 * phi.sin());
+            let centre = [-r * phi.cos(), 0.5]; // left of the upward chord: the arc bulges to +x
+            for p in &pts {
+                let d = (p[0] - centre[0]).hypot(p[1] - centre[1]);
+                assert!((d - r).abs() < 1e-12 * r.max(1.0), "phi {phi}: {p:?} at {d}, radius {r}");
+                assert!(p[0] >= -1e-15);
+            }
+            assert!(2.0 * phi / (pts.len() - 1) as f64 <= ARC_STEP + 1e-15, "phi {phi}");
+            if sampling == ArcSampling::Area {
+                // Each piece's middle is at most ARC_SAGITTA (of the chord, 1) from the arc.
+                for w in pts.windows(2) {
+                    let m = [0.5 * (w[0][0] + w[1][0]), 0.5 * (w[0][1] + w[1][1])];
+                    let off = r - (m[0] - centre[0]).hypot(m[1] - centre[1]);
+                    assert!(off <= ARC_SAGITTA + 1e-12 * r.max(1.0), "phi {phi}: a piece {off} from the arc");
+                }
+            }
+            if pts.len() % 2 == 1 {
+                // An even number of pieces has a point at the arc's middle.
+                let sagitta = pts.iter().map(|p| p[0]).fold(0.0, f64::max);
+                assert!((sagitta - r * (1.0 - phi.cos())).abs() < 1e-12, "phi {phi}: {sagitta}");
+            }
+        }
     }
-    let sagitta = pts.iter().map(|p| p[0]).fold(0.0, f64::max);
-    assert!((sagitta - r * (1.0 - phi.cos())).abs() < 1e-12);
+    // For drawing, a film of phi < 0.05 is its chord (1.2e-2 of it from the arc at 0.049); for
+    // areas it has four pieces.
+    assert_eq!((arc_pieces(0.049, ArcSampling::Drawing), arc_pieces(0.049, ArcSampling::Area)), (1, 4));
+    assert_eq!((arc_pieces(0.5, ArcSampling::Drawing), arc_pieces(0.5, ArcSampling::Area)), (10, 12));
+    assert_eq!((arc_pieces(0.0, ArcSampling::Area), arc_pieces(1e-9, ArcSampling::Area)), (1, 1));
 }
 
 fn json(args: &[&str]) -> Value {
@@ -344,14 +366,16 @@ fn field_averages_pressures_over_covered_area() {
 
 #[test]
 fn view_without_a_viewer_on_the_path_says_how_to_install_it() {
-    let _port = viewer_port();
     let s = synthetic(20, 5, 5);
     let dir = scratch("spawn");
     let path = dir.join("run.mcap");
     std::fs::write(&path, write_mcap(&s)).unwrap();
     let empty = dir.join("empty-path");
     std::fs::create_dir_all(&empty).unwrap();
-    let out = foamreplay().args(["view", path.to_str().unwrap()]).env("PATH", &empty).output().unwrap();
+    // On a free port: a viewer of another process on the default one would be streamed to.
+    let port = free_port().to_string();
+    let out =
+        foamreplay().args(["view", path.to_str().unwrap(), "--port", &port]).env("PATH", &empty).output().unwrap();
     let stderr = text(&out).1;
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("cannot start the rerun viewer") && stderr.contains("rerun-sdk==0.36.3"), "{stderr}");
@@ -409,8 +433,7 @@ fn connect_to_no_viewer_gives_up_with_a_clear_error() {
     let dir = scratch("connect");
     let path = dir.join("run.mcap");
     std::fs::write(&path, write_mcap(&s)).unwrap();
-    // A port nobody listens on: bind one, note it, release it.
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = free_port();
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
     let out = foamreplay()
         .args(["view", path.to_str().unwrap(), "--connect", &url])
@@ -728,11 +751,10 @@ fn stats_warns_when_the_drag_still_drifts() {
     }
 }
 
-/// `shot` takes a headless screenshot at the iteration asked for; `view --iteration` leaves out
-/// what comes after it.
+/// `shot` takes a headless screenshot at the iteration asked for, also while another process
+/// listens on rerun's default port; `view --iteration` leaves out what comes after it.
 #[test]
 fn shot_and_view_stop_at_the_iteration_asked_for() {
-    let _port = viewer_port();
     let s = synthetic(30, 5, 3);
     let dir = scratch("shot");
     let path = dir.join("run.mcap");
@@ -753,6 +775,10 @@ fn shot_and_view_stop_at_the_iteration_asked_for() {
         return;
     }
     let png = dir.join("shot.png");
+    // Something on port 9876 (here a listener that never answers, as a busy viewer): a viewer
+    // started on that port would hand it the recording and take no screenshot. If the port
+    // cannot be bound, another process holds it already, which is the same case.
+    let _default_port = std::net::TcpListener::bind("127.0.0.1:9876");
     let out = foamreplay()
         .args(["shot", path.to_str().unwrap(), "--iteration", "13", "-o", png.to_str().unwrap(), "--size", "640x400"])
         .output()

@@ -7,7 +7,7 @@
 use anyhow::{Context, Result, bail};
 
 use super::{FieldMap, Overlay, Quantity, Scale, Setup, outline_of};
-use crate::geometry::{P, area_centroid, bbox, clip_polygon};
+use crate::geometry::{ArcSampling, P, area_centroid, bbox, clip_polygon};
 use crate::series::{self, McapFile};
 
 pub struct Grid {
@@ -89,7 +89,10 @@ pub fn map(file: &McapFile, s: Setup, quantity: Quantity) -> Result<FieldMap> {
             return Ok(());
         }
         let network = frame.network.as_ref().context("a frame without network")?;
-        let bubbles = s.cell.bubbles(network).with_context(|| format!("frame of iteration {}", frame.iteration))?;
+        let bubbles = s
+            .cell
+            .bubbles(network, ArcSampling::Area)
+            .with_context(|| format!("frame of iteration {}", frame.iteration))?;
         let b = frame.bubbles.as_ref();
         values.clear();
         match quantity {

@@ -81,6 +81,21 @@ pub struct FieldOptions {
     pub ny: Option<usize>,
     /// Pixels per box in the PNG (default: a map about 640 pixels wide).
     pub pixels: Option<usize>,
+    /// The rest texture M0 of the elastic strain (`texture` only).
+    pub rest: RestTexture,
+}
+
+/// The foam at rest that the elastic strain U = (log M - log M0) / 2 is measured against, both
+/// from the first frame (the relaxed foam, before any push).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum RestTexture {
+    /// One isotropic texture m0 I for the whole foam, m0 = tr <l (x) l> / 2 over all links: the
+    /// least noisy, but the layering of bubbles at a wall shows as strain there.
+    #[default]
+    Isotropic,
+    /// The texture <l (x) l> of each row of boxes (all its links across the channel): takes out
+    /// the walls' layering, at the noise of the row's fewer links.
+    Rows,
 }
 
 /// Most boxes of a map (16 bytes a column each: 64 MB) and most pixels of its picture (3 bytes
@@ -197,7 +212,7 @@ pub fn field(file: &McapFile, options: &FieldOptions) -> Result<FieldMap> {
     match options.quantity {
         Quantity::Pressure | Quantity::Sides => area::map(file, s, options.quantity),
         Quantity::Velocity => velocity::map(file, s),
-        Quantity::Texture => texture::map(file, s),
+        Quantity::Texture => texture::map(file, s, options.rest),
         Quantity::T1 => t1::map(s),
         Quantity::Plastic => plastic::map(file, s),
     }

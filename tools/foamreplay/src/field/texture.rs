@@ -4,8 +4,10 @@
 //! The texture of a box is M = <l (x) l> over the links whose midpoint lies in it, over the
 //! frames after the transient. The statistical elastic strain is U = (log M - log M0) / 2 with
 //! the matrix logarithm, M0 the texture of the foam at rest: the first frame's foam (iteration 0:
-//! relaxed, before any push), taken isotropic, M0 = m0 I with m0 = tr <l (x) l> / 2 over all its
-//! links. The picture colours the shear part of U, sqrt(((Uxx - Uyy) / 2)^2 + Uxy^2), and draws
+//! relaxed, before any push), either taken isotropic, M0 = m0 I with m0 = tr <l (x) l> / 2 over
+//! all its links, or (`--rest rows`) that frame's <l (x) l> over each row of boxes, which takes
+//! out the walls' layering (links along a wall, none to it) at the noise of a row's links. The
+//! picture colours the shear part of U, sqrt(((Uxx - Uyy) / 2)^2 + Uxy^2), and draws
 //! M as an ellipse per box (semi-axes along the eigenvectors, proportional to the square roots of
 //! the eigenvalues; M0 would be a circle).
 
@@ -15,7 +17,7 @@ use anyhow::{Context, Result, bail};
 
 use super::boxes::Boxes;
 use super::pairs::{Content, Window};
-use super::{FieldMap, Overlay, Quantity, Setup, short};
+use super::{FieldMap, Overlay, Quantity, RestTexture, Setup, short};
 use crate::series::{self, McapFile};
 use crate::tensor::Sym2;
 use foamproto::v1::Frame;
@@ -73,12 +75,20 @@ pub fn rest_texture(links: &[Link]) -> Option<f64> {
     (!links.is_empty()).then(|| all.trace() / (2.0 * links.len() as f64))
 }
 
-pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
+/// The first frame's texture: isotropic over the foam, and per row of boxes.
+struct Rest {
+    iteration: u32,
+    m0: f64,
+    rows: Vec<Sym2>,
+    row_links: Vec<usize>,
+}
+
+pub fn map(file: &McapFile, s: Setup, rest_kind: RestTexture) -> Result<FieldMap> {
     let run = s.series.run().clone();
     let boxes = Boxes::new(&s.cell, s.periodic_y, s.nx, s.ny);
     let mut sums = vec![Sym2::default(); s.nx * s.ny];
     let mut counts = vec![0usize; s.nx * s.ny];
-    let mut rest: Option<(u32, f64)> = None;
+    let mut rest: Option<Rest> = None;
     let (mut first, mut last, mut frames) = (u32::MAX, 0, 0usize);
     let mut scratch = Vec::new();
     let status = series::for_each_frame(file, |frame| {
@@ -91,7 +101,14 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
             let Some(m0) = rest_texture(&scratch) else {
                 bail!("frame of iteration {}: no links (no film between two bubbles)", frame.iteration);
             };
-            rest = Some((frame.iteration, m0));
+            let (mut rows, mut row_links) = (vec![Sym2::default(); s.ny], vec![0usize; s.ny]);
+            for link in &scratch {
+                if let Some(k) = boxes.index(link.mid) {
+                    rows[k / s.nx].add(Sym2::outer(link.l));
+                    row_links[k / s.nx] += 1;
+                }
+            }
+            rest = Some(Rest { iteration: frame.iteration, m0, rows, row_links });
         }
         if !averaged {
             return Ok(());
@@ -107,7 +124,7 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
         last = last.max(frame.iteration);
         Ok(())
     })?;
-    let Some((rest_iteration, m0)) = rest else {
+    let Some(rest) = rest else {
         bail!("{}: no frame could be read ({})", file.path.display(), series::describe(&status, "frames"));
     };
     if frames == 0 {
@@ -118,19 +135,33 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
             series::describe(&status, "frames")
         );
     }
-    let log_m0 = m0.ln();
+    // log M0 of each row (the same for every row when isotropic); `None` for a row whose rest
+    // links do not span both directions.
+    let log_m0 = Sym2 { xx: rest.m0.ln(), xy: 0.0, yy: rest.m0.ln() };
+    let row_log_m0: Vec<Option<Sym2>> = match rest_kind {
+        RestTexture::Isotropic => vec![Some(log_m0); s.ny],
+        RestTexture::Rows => (rest.rows.iter().zip(&rest.row_links))
+            .map(|(m, &n)| if n > 0 { m.scaled(1.0 / n as f64).log() } else { None })
+            .collect(),
+    };
     let mut textures = Vec::with_capacity(sums.len());
     let rows: Vec<Vec<Option<f64>>> = sums
         .iter()
         .zip(&counts)
-        .map(|(sum, &n)| {
+        .enumerate()
+        .map(|(k, (sum, &n))| {
+            let row = k / s.nx;
             let m = (n > 0).then(|| sum.scaled(1.0 / n as f64));
             textures.push(m);
-            let u = m.and_then(|m| m.log()).map(|l| Sym2 {
-                xx: 0.5 * (l.xx - log_m0),
-                xy: 0.5 * l.xy,
-                yy: 0.5 * (l.yy - log_m0),
+            let u = m.and_then(|m| m.log()).zip(row_log_m0[row]).map(|(l, l0)| Sym2 {
+                xx: 0.5 * (l.xx - l0.xx),
+                xy: 0.5 * (l.xy - l0.xy),
+                yy: 0.5 * (l.yy - l0.yy),
             });
+            let rest_links = match rest_kind {
+                RestTexture::Isotropic => rest.row_links.iter().sum(),
+                RestTexture::Rows => rest.row_links[row],
+            };
             vec![
                 Some(n as f64),
                 m.map(|m| m.xx),
@@ -140,17 +171,23 @@ pub fn map(file: &McapFile, s: Setup) -> Result<FieldMap> {
                 u.map(|u| u.xy),
                 u.map(|u| u.yy),
                 u.map(|u| u.deviator_norm()),
+                Some(rest_links as f64),
             ]
         })
         .collect();
+    let rest_what = match rest_kind {
+        RestTexture::Isotropic => format!("isotropic, m0 = {}", short(rest.m0)),
+        RestTexture::Rows => "per row of boxes".to_string(),
+    };
+    let m0 = rest.m0;
     let content = Content {
         quantity: Quantity::Texture,
-        columns: vec!["links", "m_xx", "m_xy", "m_yy", "u_xx", "u_xy", "u_yy", "u_shear"],
+        columns: vec!["links", "m_xx", "m_xy", "m_yy", "u_xx", "u_xy", "u_yy", "u_shear", "rest_links"],
         rows,
         shown: 7,
         what: format!(
-            "elastic shear strain |U dev| (colour), texture M (ellipses); rest: iteration {rest_iteration}, m0 = {}",
-            short(m0)
+            "elastic shear strain |U dev| (colour), texture M (ellipses); rest: iteration {}, {rest_what}",
+            rest.iteration
         ),
         unit: "strain 1",
         min_count: Some((0, 0.5 * frames as f64)),
