@@ -451,52 +451,55 @@ impl Report {
         Ok(report)
     }
 
-    fn stats(&self) -> Vec<(&'static str, &Stat)> {
+    /// Every statistic: its key (the JSON's and the CSV's, as `foamflow run --json`'s) and its
+    /// name in the table (as `foamflow run`'s table).
+    fn stats(&self) -> Vec<(&'static str, &'static str, &Stat)> {
         let mut out = Vec::new();
         if let Some(f) = &self.forces {
             out.extend([
-                ("network_drag", &f.network_drag),
-                ("network_lift", &f.network_lift),
-                ("pressure_drag", &f.pressure_drag),
-                ("pressure_lift", &f.pressure_lift),
-                ("pressure_drag_paper", &f.pressure_drag_paper),
-                ("pressure_lift_paper", &f.pressure_lift_paper),
-                ("drag", &f.drag),
-                ("lift", &f.lift),
-                ("drag_paper", &f.drag_paper),
-                ("lift_paper", &f.lift_paper),
-                ("torque_network", &f.torque_network),
-                ("torque_pressure", &f.torque_pressure),
-                ("torque", &f.torque),
-                ("push_pressure_jump", &f.push_pressure_jump),
+                ("drag", "drag", &f.drag),
+                ("lift", "lift", &f.lift),
+                ("network_drag", "network drag", &f.network_drag),
+                ("network_lift", "network lift", &f.network_lift),
+                ("pressure_drag", "pressure drag", &f.pressure_drag),
+                ("pressure_lift", "pressure lift", &f.pressure_lift),
+                ("drag_paper", "drag (paper)", &f.drag_paper),
+                ("lift_paper", "lift (paper)", &f.lift_paper),
+                ("pressure_drag_paper", "pressure drag (paper)", &f.pressure_drag_paper),
+                ("pressure_lift_paper", "pressure lift (paper)", &f.pressure_lift_paper),
+                ("torque", "torque", &f.torque),
+                ("torque_network", "torque (network)", &f.torque_network),
+                ("torque_pressure", "torque (pressure)", &f.torque_pressure),
             ]);
             if let Some(m) = &f.momentum_residual {
-                out.push(("momentum_residual", m));
+                out.push(("momentum_residual", "momentum residual", m));
             }
+            out.push(("push_pressure_jump", "push pressure jump", &f.push_pressure_jump));
         }
-        out.push(("energy", &self.energy));
-        out.push(("t1_per_iteration", &self.topology.t1_per_iteration));
+        out.push(("energy", "energy", &self.energy));
+        out.push(("t1_per_iteration", "T1s per iteration", &self.topology.t1_per_iteration));
         out
     }
 
-    fn medians(&self) -> Vec<(&'static str, &MedianWorst)> {
+    /// The solver's medians and worst values: key and table name, as for [`Report::stats`].
+    fn medians(&self) -> Vec<(&'static str, &'static str, &MedianWorst)> {
         let s = &self.solver;
         vec![
-            ("newton_steps", &s.newton_steps),
-            ("force_residual", &s.force_residual),
-            ("area_residual", &s.area_residual),
-            ("wall_seconds", &s.wall_seconds),
+            ("newton_steps", "Newton steps", &s.newton_steps),
+            ("force_residual", "force residual", &s.force_residual),
+            ("area_residual", "area residual", &s.area_residual),
+            ("wall_seconds", "seconds per iteration", &s.wall_seconds),
         ]
     }
 
     /// Never a NaN or infinity in a report (sums of huge values can overflow).
     fn check_finite(&self) -> Result<()> {
-        for (q, s) in self.stats() {
+        for (_, q, s) in self.stats() {
             if !s.is_finite() {
                 bail!("the statistics of {q} overflow (values too large)");
             }
         }
-        for (q, m) in self.medians() {
+        for (_, q, m) in self.medians() {
             if !(m.median.is_finite() && m.worst.is_finite()) {
                 bail!("the statistics of {q} overflow (values too large)");
             }
@@ -508,7 +511,7 @@ impl Report {
         let mut out = String::from("quantity,count,mean,std,stderr,stderr_naive,block_size,plateau,median,worst\n");
         // No spread or error bar (a single value): empty cells.
         let opt = |x: Option<f64>| x.map_or(String::new(), exact);
-        for (q, s) in self.stats() {
+        for (q, _, s) in self.stats() {
             let _ = writeln!(
                 out,
                 "{q},{},{},{},{},{},{},{},,",
@@ -521,7 +524,7 @@ impl Report {
                 s.plateau
             );
         }
-        for (q, m) in self.medians() {
+        for (q, _, m) in self.medians() {
             let _ = writeln!(out, "{q},{},,,,,,,{},{}", self.solver.iterations, exact(m.median), exact(m.worst));
         }
         out
@@ -573,7 +576,7 @@ impl Report {
             "quantity", "mean", "std", "stderr", "naive", "block"
         );
         let opt = |x: Option<f64>| x.map_or("-".to_string(), |x| plain(x, 3));
-        for (q, s) in self.stats() {
+        for (_, q, s) in self.stats() {
             let _ = writeln!(
                 out,
                 "{:<22} {:>14} {:>12} {:>12} {:>12} {:>5}{}",
@@ -590,7 +593,7 @@ impl Report {
         let a = &t.avalanches;
         let _ = writeln!(
             out,
-            "\ntopology (whole run): {} T1, {} foot on, {} foot off, {} pinch-off",
+            "\ntopology (whole run): {} T1s, {} contacts made, {} broken, {} pinch-offs",
             t.t1, t.foot_on, t.foot_off, t.pinch_off
         );
         let _ = writeln!(
@@ -607,7 +610,7 @@ impl Report {
         }
         let s = &self.solver;
         let _ = writeln!(out, "\nsolver ({} push iterations): {:>12} {:>12}", s.iterations, "median", "worst");
-        for (q, m) in self.medians() {
+        for (_, q, m) in self.medians() {
             let _ = writeln!(out, "  {:<32} {:>12} {:>12}", q, auto(m.median, 4), auto(m.worst, 4));
         }
         let _ = writeln!(
@@ -616,7 +619,7 @@ impl Report {
             plain(s.wall_seconds_total, 4),
             s.pieces_max
         );
-        if self.stats().iter().any(|(_, s)| !s.plateau) {
+        if self.stats().iter().any(|(_, _, s)| !s.plateau) {
             let _ =
                 writeln!(out, "\n* the blocking estimate did not level off: the run is short for its correlation time");
         }

@@ -206,6 +206,11 @@ fn stats_equal_the_numbers_computed_from_the_messages() {
     let out = foamreplay().args(["stats", p]).output().unwrap();
     let table = text(&out).0;
     assert!(out.status.success() && table.contains("drag") && table.contains("T1 rate") && table.contains("median"));
+    // In `foamflow run`'s words, not the JSON keys.
+    for name in ["network drag", "pressure lift (paper)", "T1s per iteration", "Newton steps", "contacts made"] {
+        assert!(table.contains(name), "{name}: {table}");
+    }
+    assert!(!table.contains("network_drag") && !table.contains("foot on"), "{table}");
 }
 
 #[test]
@@ -712,9 +717,9 @@ fn stats_prints_plain_numbers_and_the_scenes_transient() {
     }
     let drag = table.lines().find(|l| l.starts_with("drag ")).unwrap();
     assert!(drag.split_whitespace().nth(1).unwrap().parse::<f64>().is_ok_and(|_| !drag.contains('e')), "{drag}");
-    let newton = table.lines().find(|l| l.trim_start().starts_with("newton_steps")).unwrap();
+    let newton = table.lines().find(|l| l.trim_start().starts_with("Newton steps")).unwrap();
     let fields: Vec<&str> = newton.split_whitespace().collect();
-    assert!(fields[1..].iter().all(|v| v.parse::<u32>().is_ok()), "integers: {newton}");
+    assert!(fields[2..].iter().all(|v| v.parse::<u32>().is_ok()), "integers: {newton}");
 }
 
 /// A drag still rising after the transient is caught; the synthetic run's saw-tooth is steady.
