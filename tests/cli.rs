@@ -119,6 +119,34 @@ fn relax_small_scene_json() {
     assert!(text.contains("energy:") && !text.contains("NaN"), "{text}");
 }
 
+/// `FOAMFLOW_TRACE=1` names, on each Newton step's line, the trials its line search refused (as
+/// unsafe, for the merit): the step length is halved once per refusal, so it is exactly 2 to the
+/// minus their number; a full step has none. The default foam's relaxation cuts several steps.
+#[test]
+fn the_trace_names_the_trials_each_line_search_refused() {
+    let out = Command::new(env!("CARGO_BIN_EXE_foamflow")).args(["relax"]).env("FOAMFLOW_TRACE", "1").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let mut cut = 0;
+    for line in stderr.lines().filter(|l| l.contains(" alpha ")) {
+        let after = |key: &str| line.split(key).nth(1).and_then(|t| t.split_whitespace().next());
+        let alpha: f64 = after(" alpha ").unwrap().parse().unwrap();
+        let refused = after("(refused: ").map(|u| {
+            let merit = line.split(" unsafe, ").nth(1).and_then(|t| t.split_whitespace().next()).unwrap();
+            u.parse::<i32>().unwrap() + merit.parse::<i32>().unwrap()
+        });
+        match refused {
+            // Traced to 4 digits: 2^-k to its printed rounding.
+            Some(k) => {
+                assert!(k > 0 && (alpha / 0.5f64.powi(k) - 1.0).abs() < 1e-3, "{line}");
+                cut += 1;
+            }
+            None => assert_eq!(alpha, 1.0, "{line}"),
+        }
+    }
+    assert!(cut > 0, "no step of the default relaxation was cut: {stderr}");
+}
+
 /// A fresh empty directory under the test scratch directory.
 fn fresh_dir(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);

@@ -511,6 +511,15 @@ struct LineSearch {
     blocked: bool,
     /// The trace's energy and worst area error before the step.
     base_trace: Option<String>,
+    /// Trials refused before the accepted (or last) one: as unsafe, and for their merit. Traced,
+    /// to tell whether a cut step is cut by a film it would invert or by the merit.
+    refused: Refusals,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Refusals {
+    unsafe_trials: usize,
+    merit_trials: usize,
 }
 
 /// Newton iterations (with topological changes) from the current state and pressure estimates
@@ -673,9 +682,15 @@ impl Newton<'_> {
             if let Some(line) = &search.base_trace {
                 let kind = if chord { " (chord)" } else { "" };
                 let (force_residual, area_residual, shift) = (r.force, r.area, t.shift);
+                let Refusals { unsafe_trials, merit_trials } = search.refused;
+                let refused = if unsafe_trials + merit_trials > 0 {
+                    format!(" (refused: {unsafe_trials} unsafe, {merit_trials} for the merit)")
+                } else {
+                    String::new()
+                };
                 self.trace.line(steps, || {
                     format!(
-                        "{line} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e} shift {shift:.3e}{kind}"
+                        "{line} force {force_residual:.3e} area {area_residual:.3e} alpha {alpha:.3e}{refused} shift {shift:.3e}{kind}"
                     )
                 });
             }
@@ -1047,6 +1062,7 @@ impl Newton<'_> {
         let trial = Trial { base, p, push_target, short_film, merit_weight };
         // Whether the last trial refused was refused as unsafe (not for its merit).
         let mut unsafe_last;
+        let mut refused = Refusals::default();
         let accepted = loop {
             dofs.apply(net, base, dz, alpha);
             let merit = trial.merit(net, dofs, ev, &mut blockers);
@@ -1078,13 +1094,18 @@ impl Newton<'_> {
                     }
                 }
             }
+            if unsafe_last {
+                refused.unsafe_trials += 1;
+            } else {
+                refused.merit_trials += 1;
+            }
             alpha *= 0.5;
             if alpha < 1e-12 {
                 break false;
             }
         };
         self.ws.counters.line_search.pause();
-        LineSearch { accepted, alpha, slope, blockers, base_trace, blocked: unsafe_last }
+        LineSearch { accepted, alpha, slope, blockers, base_trace, blocked: unsafe_last, refused }
     }
 
     /// The topological changes after an accepted step: whether any was made (which ends the
