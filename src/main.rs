@@ -395,7 +395,7 @@ fn export_evolver(scene_path: Option<PathBuf>, output: Option<PathBuf>, segments
     output::refuse_existing(&out, force)?;
     let source = run::load_scene(scene_path.as_deref(), Embedded::Default)?;
     let foam = relax::relax_scene(&source.scene, &source.name)?;
-    let text = relax::evolver_datafile(&source, &foam, segments as usize)?;
+    let text = relax::evolver_datafile(&source, &foam.net, &foam.report, segments as usize)?;
     output::write_new(&out, text.as_bytes(), force)
         .with_context(|| format!("cannot write the Evolver datafile `{}`", out.display()))?;
     println!(

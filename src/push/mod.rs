@@ -62,22 +62,28 @@ impl PushConstraint {
     /// images `K lx` apart, so the push's multiplier enters its Laplace law:
     /// `gamma kappa = p_left - p_right + K J` with `J = lx mu` the push pressure jump.
     pub fn seam_periods(&self, net: &Network) -> Vec<i32> {
-        let mut image = vec![[0i32; 2]; net.films.len()];
-        for (b, bubble) in net.bubbles.iter().enumerate() {
-            let mut offset = [0, 0];
-            for &side in &bubble.sides {
-                let d = net.side(side);
-                let next = crate::geometry::domain::add(offset, d.shift);
-                if let Side::Film { film, reversed } = side {
-                    // The period of the film's start vertex in this bubble's unwrapping.
-                    let start = if reversed { next[0] } else { offset[0] };
-                    image[film][usize::from(reversed)] = start + self.offsets[b];
-                }
-                offset = next;
-            }
-        }
-        image.iter().map(|[left, right]| left - right).collect()
+        seam_periods(&self.offsets, net)
     }
+}
+
+/// [`PushConstraint::seam_periods`] of the bubbles' period `offsets` (a relaxation's
+/// `push_offsets`), without the constraint's target.
+pub fn seam_periods(offsets: &[i32], net: &Network) -> Vec<i32> {
+    let mut image = vec![[0i32; 2]; net.films.len()];
+    for (b, bubble) in net.bubbles.iter().enumerate() {
+        let mut offset = [0, 0];
+        for &side in &bubble.sides {
+            let d = net.side(side);
+            let next = crate::geometry::domain::add(offset, d.shift);
+            if let Side::Film { film, reversed } = side {
+                // The period of the film's start vertex in this bubble's unwrapping.
+                let start = if reversed { next[0] } else { offset[0] };
+                image[film][usize::from(reversed)] = start + offsets[b];
+            }
+            offset = next;
+        }
+    }
+    image.iter().map(|[left, right]| left - right).collect()
 }
 
 /// Run `change` on the network and carry the push offsets across it (a wrap or a topological

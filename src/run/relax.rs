@@ -114,8 +114,12 @@ pub fn record(path: &Path, force: bool, source: &SceneSource, foam: &RelaxedFoam
 
 /// The Surface Evolver datafile of the relaxed foam of `source`, with `segments` straight
 /// segments per film, headed by comments naming the scene and the relaxation.
-pub fn evolver_datafile(source: &SceneSource, foam: &RelaxedFoam, segments: usize) -> Result<String, RunError> {
-    let report = &foam.report;
+pub fn evolver_datafile(
+    source: &SceneSource,
+    net: &Network,
+    report: &RelaxReport,
+    segments: usize,
+) -> Result<String, RunError> {
     if !report.energy.is_finite() {
         return Err(RunError::NotFiniteEnergy(source.name.clone()));
     }
@@ -128,6 +132,6 @@ pub fn evolver_datafile(source: &SceneSource, foam: &RelaxedFoam, segments: usiz
         report.newton_steps,
         report.t1_count()
     );
-    text.push_str(&evolver::datafile_with(&foam.net, &opts));
+    text.push_str(&evolver::datafile_with(net, &opts));
     Ok(text)
 }

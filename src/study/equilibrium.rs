@@ -27,7 +27,7 @@ use crate::diagnostics;
 use crate::evolver;
 use crate::flow::Flow;
 use crate::network::Network;
-use crate::push::PushConstraint;
+use crate::push;
 use crate::run::relax::{self, RelaxedFoam};
 use crate::run::{SceneSource, Stop, messages};
 use crate::solver::{RelaxReport, SolverOptions};
@@ -36,7 +36,7 @@ use std::time::{Duration, Instant};
 use toml::Value;
 
 /// One force tolerance of the ladder.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct ToleranceRow {
     /// `solver.force_tolerance` (and `solver.area_tolerance`).
     pub tolerance: f64,
@@ -191,21 +191,7 @@ fn ladder(
         if let Some(sig) = stop.requested() {
             return Err(StudyError::Interrupted(sig));
         }
-        let mut row = ToleranceRow {
-            tolerance: tol,
-            seconds: None,
-            newton_steps: None,
-            t1_count: None,
-            energy: None,
-            energy_error: None,
-            force_residual: None,
-            area_residual: None,
-            angle: None,
-            laplace: None,
-            area: None,
-            reference: false,
-            error: None,
-        };
+        let mut row = ToleranceRow { tolerance: tol, ..Default::default() };
         match relax(tol) {
             Ok((net, report, seconds)) => {
                 let r = residuals(&net, &report);
@@ -248,7 +234,7 @@ fn ladder(
 /// pressure jump).
 fn residuals(net: &Network, report: &RelaxReport) -> diagnostics::Residuals {
     let Some(offsets) = &report.push_offsets else { return diagnostics::residuals(net, &report.pressures) };
-    let seam = PushConstraint { offsets: offsets.clone(), target: 0.0 }.seam_periods(net);
+    let seam = push::seam_periods(offsets, net);
     diagnostics::residuals_with_seam(net, &report.pressures, &seam, report.push_pressure_jump.unwrap_or(0.0))
 }
 
@@ -343,7 +329,7 @@ pub fn run(
         extrapolation: None,
         flow_state,
     };
-    let (Some((_, (net, report, relaxation_seconds))), Some(e_ref)) = (foam_ladder.reference, reference_energy) else {
+    let (Some((_, (net, report, _))), Some(e_ref)) = (foam_ladder.reference, reference_energy) else {
         equilibrium.evolver_note = Some("no tolerance converged: nothing to export to the Surface Evolver".into());
         return Ok(equilibrium);
     };
@@ -355,13 +341,12 @@ pub fn run(
         );
         return Ok(equilibrium);
     }
-    let foam = &RelaxedFoam { net, report, generation_seconds: 0.0, relaxation_seconds };
     let script = evolver_script();
     for &k in segments {
         if let Some(sig) = stop.requested() {
             return Err(StudyError::Interrupted(sig));
         }
-        let row = evolver_row(source, foam, k, &script, timeout, e_ref);
+        let row = evolver_row(source, &net, &report, k, &script, timeout, e_ref);
         match (&row.error, row.seconds) {
             (Some(e), _) => progress(format!("part 1: Evolver K = {k}: failed: {}", e.lines().next().unwrap_or(""))),
             (None, Some(t)) => progress(format!("part 1: Evolver K = {k}: {t:.2} s")),
@@ -375,7 +360,8 @@ pub fn run(
 
 fn evolver_row(
     source: &SceneSource,
-    foam: &RelaxedFoam,
+    net: &Network,
+    report: &RelaxReport,
     k: usize,
     script: &str,
     timeout: Duration,
@@ -384,14 +370,14 @@ fn evolver_row(
     let mut row = EvolverRow {
         segments: k,
         seconds: None,
-        start_energy: Some(evolver::polygonal_energy(&foam.net, k)),
+        start_energy: Some(evolver::polygonal_energy(net, k)),
         energy: None,
         energy_error: None,
         chunks: None,
         converged: None,
         error: None,
     };
-    let datafile = match relax::evolver_datafile(source, foam, k) {
+    let datafile = match relax::evolver_datafile(source, net, report, k) {
         Ok(d) => d,
         Err(e) => {
             row.error = Some(messages(&e).join(": "));
