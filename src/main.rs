@@ -189,6 +189,10 @@ enum Command {
         /// Iterations of the --scale flow.
         #[arg(long, value_name = "K", default_value_t = 20, requires = "scale")]
         iterations: usize,
+        /// Lloyd steps of the --scale foam (default: the paper's 2; rounder cells relax faster
+        /// at 100,000 bubbles).
+        #[arg(long, value_name = "K", requires = "scale")]
+        lloyd_steps: Option<usize>,
     },
 }
 
@@ -471,8 +475,8 @@ fn run_study(scene_path: Option<PathBuf>, output: Option<PathBuf>, how: StudyHow
     Ok(ExitCode::SUCCESS)
 }
 
-fn bench_scale(bubbles: usize, iterations: usize, json: bool) -> Result<()> {
-    let report = run::bench::scale(bubbles, iterations, &mut |r| {
+fn bench_scale(bubbles: usize, lloyd_steps: Option<usize>, iterations: usize, json: bool) -> Result<()> {
+    let report = run::bench::scale(bubbles, lloyd_steps, iterations, &mut |r| {
         if !json {
             eprintln!("iteration {}: {:.3} s, {} Newton steps", r.iteration, r.seconds, r.newton_steps);
         }
@@ -929,7 +933,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::ExportEvolver { scene, output, segments, force } => {
             done(export_evolver(scene, output, segments, force))
         }
-        Command::Bench { scale: Some(n), iterations, json, .. } => done(bench_scale(n, iterations, json)),
+        Command::Bench { scale: Some(n), iterations, lloyd_steps, json, .. } => {
+            done(bench_scale(n, lloyd_steps, iterations, json))
+        }
         Command::Bench { sizes, repeats, json, .. } => done(bench(&sizes, repeats, json)),
         Command::Study { scene, quick, iterations, json, output, force, plan, from_sweep } => {
             let how = StudyHow { quick, iterations, json, force, plan, from_sweep };

@@ -655,3 +655,20 @@ fn every_error_names_its_real_cause() {
         }
     }
 }
+
+/// `foamflow bench --scale N --lloyd-steps K`: the scaled flow from a foam of K Lloyd steps, as
+/// the JSON report says; K beyond the scenes' limit, or without `--scale`, is refused.
+#[test]
+fn the_scale_benchmark_takes_its_lloyd_steps() {
+    let out = foamflow(&["bench", "--scale", "100", "--iterations", "2", "--lloyd-steps", "0", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["lloyd_steps"], 0, "{report}");
+    assert_eq!(report["bubbles"], 100, "{report}");
+    assert_eq!(report["iteration_seconds"].as_array().map(Vec::len), Some(2), "{report}");
+    let stderr = fails(&["bench", "--scale", "100", "--lloyd-steps", "101"]);
+    assert!(stderr.contains("--lloyd-steps: 101 is out of range (at most 100 Lloyd steps)"), "{stderr}");
+    let out = foamflow(&["bench", "--lloyd-steps", "3"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--scale"), "{stderr}");
+}

@@ -91,8 +91,9 @@ fn the_floor_rule_at_10000_bubbles() {
 #[test]
 fn the_scale_benchmark_runs_at_2000_bubbles() {
     let mut seen = 0;
-    let r = foamflow::run::bench::scale(2000, 4, &mut |_| seen += 1).unwrap();
+    let r = foamflow::run::bench::scale(2000, None, 4, &mut |_| seen += 1).unwrap();
     assert_eq!(seen, 4);
+    assert_eq!(r.lloyd_steps, 2, "the paper's Lloyd steps by default");
     assert_eq!(r.iteration_seconds.len(), 4);
     let s = (2000.0f64 / 725.0).sqrt();
     assert!((r.length - s).abs() < 1e-12 && (r.width - 0.8 * s).abs() < 1e-12, "{} by {}", r.length, r.width);
@@ -118,20 +119,27 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
         assert!(text.contains(line), "{line} missing from {text}");
     }
     assert!(!text.contains("NaN"), "{text}");
-    // Without iterations: no avalanche, a total of 0 s (not the empty float sum, -0), the probe run.
-    let r = foamflow::run::bench::scale(725, 0, &mut |_| {}).unwrap();
+    // Without iterations, from a foam of 5 Lloyd steps: no avalanche, a total of 0 s (not the
+    // empty float sum, -0), the probe run.
+    let r = foamflow::run::bench::scale(725, Some(5), 0, &mut |_| {}).unwrap();
     let mut text = Vec::new();
     r.write_text(&mut text).unwrap();
     let text = String::from_utf8(text).unwrap();
     assert!(text.contains("iterations:     0 in 0.00 s") && text.contains("avalanches:     none"), "{text}");
+    assert!(r.lloyd_steps == 5 && text.contains("5 Lloyd steps"), "{text}");
     assert!(r.floor_probe.force_residual.is_some() && !text.contains("NaN"), "{text}");
     // Bubble counts outside the scenes' own range are refused before anything is allocated.
     for bubbles in [1, foamflow::scene::MAX_BUBBLES + 1, usize::MAX] {
-        let e = foamflow::run::bench::scale(bubbles, usize::MAX, &mut |_| {}).unwrap_err();
+        let e = foamflow::run::bench::scale(bubbles, None, usize::MAX, &mut |_| {}).unwrap_err();
         let expected =
             format!("--scale: {bubbles} bubbles is out of range (need 2 to {})", foamflow::scene::MAX_BUBBLES);
         assert_eq!(e.to_string(), expected);
     }
+    // So are Lloyd steps beyond the scenes' own limit.
+    let steps = foamflow::scene::MAX_LLOYD_STEPS + 1;
+    let e = foamflow::run::bench::scale(725, Some(steps), 0, &mut |_| {}).unwrap_err();
+    let expected = format!("--lloyd-steps: {steps} is out of range (at most {} Lloyd steps)", steps - 1);
+    assert_eq!(e.to_string(), expected);
 }
 
 /// `foamflow bench --sizes`: the default relaxation's median over the repeats and one Newton

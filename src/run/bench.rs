@@ -54,6 +54,8 @@ pub fn bench(
 #[derive(serde::Serialize, Debug)]
 pub struct ScaleReport {
     pub bubbles: usize,
+    /// Lloyd steps of the generated foam (the paper's 2 unless `--lloyd-steps` said otherwise).
+    pub lloyd_steps: usize,
     /// Channel length and width (the paper's 1 by 0.8 scaled by sqrt(bubbles / 725), so the
     /// bubble area stays 0.8 / 725).
     pub length: f64,
@@ -139,7 +141,11 @@ impl FloorProbe {
 impl ScaleReport {
     /// The report as text.
     pub fn write_text(&self, out: &mut impl std::io::Write) -> std::io::Result<()> {
-        writeln!(out, "bubbles:        {} (channel {:.4} by {:.4})", self.bubbles, self.length, self.width)?;
+        writeln!(
+            out,
+            "bubbles:        {} (channel {:.4} by {:.4}, {} Lloyd steps)",
+            self.bubbles, self.length, self.width, self.lloyd_steps
+        )?;
         writeln!(out, "preparation:    {:.2} s (foam, relaxation, obstacle growth)", self.prepare_seconds)?;
         let steps: usize = self.newton_steps.iter().sum();
         writeln!(
@@ -205,11 +211,18 @@ fn check_bubbles(option: &'static str, bubbles: usize) -> Result<(), RunError> {
 
 /// The embedded circle scene (the paper's flow) scaled to `bubbles` bubbles: channel and obstacle
 /// centre scaled by sqrt(bubbles / 725), bubble area, area ratio and everything else kept
-/// (10,000 bubbles: the channel 3.714 by 2.971 of issue 17).
-pub fn scale_spec(bubbles: usize) -> Result<FlowSpec, RunError> {
+/// (10,000 bubbles: the channel 3.714 by 2.971 of issue 17), but the foam's Lloyd steps when
+/// `lloyd_steps` is given (the paper's 2 by default).
+pub fn scale_spec(bubbles: usize, lloyd_steps: Option<usize>) -> Result<FlowSpec, RunError> {
     check_bubbles("--scale", bubbles)?;
     let source = load_scene(None, Embedded::Flow)?;
     let mut spec = source.scene.flow_spec();
+    if let Some(steps) = lloyd_steps {
+        if steps > crate::scene::MAX_LLOYD_STEPS {
+            return Err(RunError::BenchLloydSteps { steps });
+        }
+        spec.foam.lloyd_steps = steps;
+    }
     let s = (bubbles as f64 / spec.foam.bubbles as f64).sqrt();
     spec.foam.bubbles = bubbles;
     spec.foam.domain.lx *= s;
@@ -226,10 +239,11 @@ pub fn scale_spec(bubbles: usize) -> Result<FlowSpec, RunError> {
 /// `on_iteration` sees each iteration's record as it comes.
 pub fn scale(
     bubbles: usize,
+    lloyd_steps: Option<usize>,
     iterations: usize,
     on_iteration: &mut dyn FnMut(&IterationRecord),
 ) -> Result<ScaleReport, RunError> {
-    let mut spec = scale_spec(bubbles)?;
+    let mut spec = scale_spec(bubbles, lloyd_steps)?;
     spec.iterations = iterations;
     spec.transient = 0;
     let start = std::time::Instant::now();
@@ -238,6 +252,7 @@ pub fn scale(
     let floor_probe = FloorProbe::run(&flow.net, &spec.solver);
     let mut report = ScaleReport {
         bubbles,
+        lloyd_steps: spec.foam.lloyd_steps,
         length: spec.foam.domain.lx,
         width: spec.foam.domain.height(),
         prepare_seconds,

@@ -104,6 +104,9 @@ pub enum RunError {
     /// A benchmark's bubble count outside 2 to [`crate::scene::MAX_BUBBLES`]; the option named.
     #[error("{option}: {bubbles} bubbles is out of range (need 2 to {})", crate::scene::MAX_BUBBLES)]
     BenchBubbles { option: &'static str, bubbles: usize },
+    /// `bench --scale`'s Lloyd steps beyond the scenes' own limit, [`crate::scene::MAX_LLOYD_STEPS`].
+    #[error("--lloyd-steps: {steps} is out of range (at most {} Lloyd steps)", crate::scene::MAX_LLOYD_STEPS)]
+    BenchLloydSteps { steps: usize },
     #[error("cannot generate {bubbles} bubbles")]
     BenchGenerate {
         bubbles: usize,

@@ -790,4 +790,45 @@ mod tests {
         }
         assert!(swaps >= 6, "only {swaps} T1s possible");
     }
+
+    /// Static condensation of the films' shape unknowns (eliminating each film's phi before the
+    /// factorisation, 5,698 unknowns down to 3,500 at 725 bubbles) would gain nothing: the
+    /// fill-reducing order already eliminates each phi before every unknown it couples to (its
+    /// film's end vertices and two bubbles, the fewest neighbours of any unknown, so minimum
+    /// degree takes it first), which is that condensation. So its column of L holds only those
+    /// neighbours (no fill reaches it), and the films' columns are a small part of the
+    /// factorisation's work (the sum of squared column counts): 7.5 % in this 40-bubble foam,
+    /// 1.5 % at 725 bubbles, since the other columns' fill grows with the foam and theirs does not.
+    #[test]
+    fn the_order_eliminates_each_film_shape_before_its_neighbours() {
+        let (net, pressures) = relaxed_foam();
+        let dofs = DofMap::new(&net, Pin { x: true, y: false });
+        let (sys, _) = foam_system(&net, &pressures);
+        let p = KktPattern::new(sys.n, sys.n_primal, &sys.entries, None).unwrap();
+        let mut is_film = vec![false; sys.n];
+        dofs.film.iter().for_each(|&u| is_film[u] = true);
+        let mut neighbours = vec![0usize; sys.n];
+        let mut coupled = std::collections::HashSet::new();
+        for &(r, c) in &sys.entries {
+            if r == c || !coupled.insert((r.max(c), r.min(c))) {
+                continue;
+            }
+            assert!(!(is_film[r] && is_film[c]), "two films' shapes never couple");
+            if is_film[r] != is_film[c] {
+                let (film, other) = if is_film[r] { (r, c) } else { (c, r) };
+                assert!(p.perm[film] < p.perm[other], "film unknown {film} is eliminated after {other}");
+                neighbours[film] += 1;
+            }
+        }
+        let sym = &p.symbolic;
+        let mut all_work = 0.0;
+        for s in 0..sym.n_supernodes() {
+            let (begin, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
+            let below = sym.col_ptr_for_row_idx()[s + 1] - sym.col_ptr_for_row_idx()[s];
+            all_work += (begin..end).map(|j| ((end - j + below) as f64).powi(2)).sum::<f64>();
+        }
+        let film_work: f64 = dofs.film.iter().map(|&u| ((1 + neighbours[u]) as f64).powi(2)).sum();
+        assert!(dofs.film.iter().all(|&u| (1..=6).contains(&neighbours[u])), "{neighbours:?}");
+        assert!(film_work < 0.1 * all_work, "the films' columns: {film_work:e} of {all_work:e}");
+    }
 }
