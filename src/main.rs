@@ -193,6 +193,11 @@ enum Command {
         /// at 100,000 bubbles).
         #[arg(long, value_name = "K", requires = "scale")]
         lloyd_steps: Option<usize>,
+        /// With --scale: run the same iterations from the same prepared foam in the Surface
+        /// Evolver too (`evolver` on the PATH or $EVOLVER), and print its time per iteration
+        /// beside foamflow's (docs/benchmarks.md says how its foam is modelled).
+        #[arg(long, requires = "scale")]
+        evolver: bool,
     },
 }
 
@@ -475,8 +480,8 @@ fn run_study(scene_path: Option<PathBuf>, output: Option<PathBuf>, how: StudyHow
     Ok(ExitCode::SUCCESS)
 }
 
-fn bench_scale(bubbles: usize, lloyd_steps: Option<usize>, iterations: usize, json: bool) -> Result<()> {
-    let report = run::bench::scale(bubbles, lloyd_steps, iterations, &mut |r| {
+fn bench_scale(bubbles: usize, lloyd_steps: Option<usize>, iterations: usize, evolver: bool, json: bool) -> Result<()> {
+    let report = run::bench::scale(bubbles, lloyd_steps, iterations, evolver, &mut |r| {
         if !json {
             eprintln!("iteration {}: {:.3} s, {} Newton steps", r.iteration, r.seconds, r.newton_steps);
         }
@@ -933,8 +938,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::ExportEvolver { scene, output, segments, force } => {
             done(export_evolver(scene, output, segments, force))
         }
-        Command::Bench { scale: Some(n), iterations, lloyd_steps, json, .. } => {
-            done(bench_scale(n, lloyd_steps, iterations, json))
+        Command::Bench { scale: Some(n), iterations, lloyd_steps, evolver, json, .. } => {
+            done(bench_scale(n, lloyd_steps, iterations, evolver, json))
         }
         Command::Bench { sizes, repeats, json, .. } => done(bench(&sizes, repeats, json)),
         Command::Study { scene, quick, iterations, json, output, force, plan, from_sweep } => {

@@ -672,3 +672,35 @@ fn the_scale_benchmark_takes_its_lloyd_steps() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("--scale"), "{stderr}");
 }
+
+/// `bench --scale N --evolver`: the Surface Evolver's iterations beside foamflow's (JSON and
+/// text); without Evolver an error that names it, and `--evolver` needs `--scale`.
+#[test]
+fn the_scale_benchmark_runs_the_evolver_beside_it() {
+    let out = foamflow(&["bench", "--evolver"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--scale"), "{stderr}");
+    let out = Command::new(env!("CARGO_BIN_EXE_foamflow"))
+        .args(["bench", "--scale", "100", "--iterations", "1", "--evolver"])
+        .env("EVOLVER", "/nonexistent/evolver")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--evolver: the Surface Evolver is not installed"), "{stderr}");
+    let stderr = fails(&["bench", "--scale", "100", "--iterations", "0", "--evolver"]);
+    assert!(stderr.contains("--evolver: there is nothing to compare without iterations"), "{stderr}");
+    if !common::evolver_available_or_skip("the_scale_benchmark_runs_the_evolver_beside_it") {
+        return;
+    }
+    let out = foamflow(&["bench", "--scale", "100", "--iterations", "2", "--evolver", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let e = &report["evolver"];
+    assert_eq!(e["iterations"].as_array().map(Vec::len), Some(2), "{report}");
+    assert_eq!(e["push_drag"].as_array().map(Vec::len), Some(2), "{report}");
+    assert!(e["ratio"].as_f64().is_some_and(|r| r > 0.0), "{report}");
+    let out = foamflow(&["bench", "--scale", "100", "--iterations", "2", "--evolver"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("evolver:        2 iterations, median "), "{text}");
+    assert!(text.contains("drag (push):    after the last iteration foamflow "), "{text}");
+}

@@ -91,7 +91,7 @@ fn the_floor_rule_at_10000_bubbles() {
 #[test]
 fn the_scale_benchmark_runs_at_2000_bubbles() {
     let mut seen = 0;
-    let r = foamflow::run::bench::scale(2000, None, 4, &mut |_| seen += 1).unwrap();
+    let r = foamflow::run::bench::scale(2000, None, 4, false, &mut |_| seen += 1).unwrap();
     assert_eq!(seen, 4);
     assert_eq!(r.lloyd_steps, 2, "the paper's Lloyd steps by default");
     assert_eq!(r.iteration_seconds.len(), 4);
@@ -121,7 +121,7 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
     assert!(!text.contains("NaN"), "{text}");
     // Without iterations, from a foam of 5 Lloyd steps: no avalanche, a total of 0 s (not the
     // empty float sum, -0), the probe run.
-    let r = foamflow::run::bench::scale(725, Some(5), 0, &mut |_| {}).unwrap();
+    let r = foamflow::run::bench::scale(725, Some(5), 0, false, &mut |_| {}).unwrap();
     let mut text = Vec::new();
     r.write_text(&mut text).unwrap();
     let text = String::from_utf8(text).unwrap();
@@ -130,14 +130,14 @@ fn the_scale_benchmark_runs_at_2000_bubbles() {
     assert!(r.floor_probe.force_residual.is_some() && !text.contains("NaN"), "{text}");
     // Bubble counts outside the scenes' own range are refused before anything is allocated.
     for bubbles in [1, foamflow::scene::MAX_BUBBLES + 1, usize::MAX] {
-        let e = foamflow::run::bench::scale(bubbles, None, usize::MAX, &mut |_| {}).unwrap_err();
+        let e = foamflow::run::bench::scale(bubbles, None, usize::MAX, false, &mut |_| {}).unwrap_err();
         let expected =
             format!("--scale: {bubbles} bubbles is out of range (need 2 to {})", foamflow::scene::MAX_BUBBLES);
         assert_eq!(e.to_string(), expected);
     }
     // So are Lloyd steps beyond the scenes' own limit.
     let steps = foamflow::scene::MAX_LLOYD_STEPS + 1;
-    let e = foamflow::run::bench::scale(725, Some(steps), 0, &mut |_| {}).unwrap_err();
+    let e = foamflow::run::bench::scale(725, Some(steps), 0, false, &mut |_| {}).unwrap_err();
     let expected = format!("--lloyd-steps: {steps} is out of range (at most {} Lloyd steps)", steps - 1);
     assert_eq!(e.to_string(), expected);
 }

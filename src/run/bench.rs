@@ -3,7 +3,8 @@
 use super::relax::relax_scene;
 use super::report::BenchReport;
 use super::{Embedded, RunError, load_scene};
-use crate::flow::{Flow, FlowSpec, IterationRecord};
+use crate::evolver;
+use crate::flow::{Flow, FlowSpec, FlowState, IterationRecord};
 use crate::generate;
 use crate::geometry::domain::YBoundary;
 use crate::network::Network;
@@ -77,6 +78,88 @@ pub struct ScaleReport {
     /// Peak resident memory of the process (VmHWM in /proc/self/status), KiB; absent where the
     /// file is not there.
     pub peak_rss_kib: Option<u64>,
+    /// The drag of each iteration from the push, `W` times the seam's pressure jump (equal to
+    /// the obstacle's drag by the momentum balance).
+    pub push_drag: Vec<f64>,
+    /// The same iterations from the same prepared foam in the Surface Evolver (`--evolver`).
+    pub evolver: Option<EvolverComparison>,
+}
+
+/// `bench --scale --evolver`: the Surface Evolver on the same prepared foam, the same push and
+/// the same number of iterations (see [`crate::evolver::flow`] for its model: one straight
+/// segment per film, at most [`crate::evolver::flow::MAX_PASSES`] `hessian_seek` passes per
+/// iteration, T1s of interior films away from the seam).
+#[derive(serde::Serialize, Debug)]
+pub struct EvolverComparison {
+    /// Evolver's untimed relaxation of the exported foam to its own (polygonal) equilibrium.
+    pub preparation: evolver::flow::EvolverPreparation,
+    /// Each iteration: CPU seconds (Evolver's `clock`), energy, passes, swaps, push multiplier.
+    pub iterations: Vec<evolver::flow::EvolverStep>,
+    /// The drag of each iteration from Evolver's push multiplier, `W lx mu`.
+    pub push_drag: Vec<f64>,
+    /// Median seconds of an Evolver iteration, and that over foamflow's median iteration.
+    pub median_iteration_seconds: f64,
+    pub ratio: f64,
+}
+
+/// The time limit of Evolver's part: a minute, plus five seconds per iteration for every 725
+/// bubbles (measured at 725: about 0.1 s per iteration, 1.2 s of preparation).
+fn evolver_time_limit(bubbles: usize, iterations: usize) -> std::time::Duration {
+    let per_iteration = 5.0 * (bubbles as f64 / 725.0).max(1.0);
+    std::time::Duration::from_secs_f64(60.0 + per_iteration * (iterations as f64 + 10.0))
+}
+
+impl EvolverComparison {
+    /// The errors found before anything is prepared: no iterations to compare, no Evolver.
+    fn require_evolver(iterations: usize) -> Result<(), RunError> {
+        let reason = if iterations == 0 {
+            "there is nothing to compare without iterations (--iterations 0)"
+        } else if evolver::evolver_binary().is_none() {
+            "the Surface Evolver is not installed (no `evolver` on the PATH and no $EVOLVER; Debian's package is \
+             evolver-nox)"
+        } else {
+            return Ok(());
+        };
+        Err(RunError::BenchEvolver { reason: reason.into() })
+    }
+
+    /// Run `iterations` iterations of the flow prepared in `state` in the Surface Evolver.
+    fn run(state: &FlowState, spec: &FlowSpec, iterations: usize, foamflow_median: f64) -> Result<Self, RunError> {
+        let fail = |reason: String| RunError::BenchEvolver { reason };
+        let datafile =
+            evolver::flow::flow_datafile(&state.net, &state.push.offsets).map_err(|e| fail(e.to_string()))?;
+        let lx = state.net.domain.lx;
+        let script = evolver::flow::flow_script(iterations, spec.area_step, lx, spec.solver.t1_length);
+        let limit = evolver_time_limit(state.net.bubbles.len(), iterations);
+        let out = evolver::run_evolver_with_timeout(&datafile, &script, limit)
+            .map_err(|e| fail(format!("the Surface Evolver failed: {e}")))?;
+        let steps = evolver::flow::parse_steps(&out);
+        let preparation = evolver::flow::parse_preparation(&out);
+        let Some(preparation) = preparation.filter(|_| steps.len() == iterations) else {
+            return Err(fail(format!(
+                "the Surface Evolver reported {} of {iterations} iterations{}",
+                steps.len(),
+                if out.contains("@@PREP") { "" } else { " and no preparation" }
+            )));
+        };
+        let finite = |x: f64| x.is_finite();
+        if let Some(i) =
+            steps.iter().position(|s| !(finite(s.energy) && finite(s.push_multiplier) && finite(s.seconds)))
+        {
+            return Err(fail(format!("the Surface Evolver's iteration {} is not finite: {:?}", i + 1, steps[i])));
+        }
+        let width = state.net.domain.height();
+        let push_drag = steps.iter().map(|s| width * lx * s.push_multiplier).collect();
+        let seconds: Vec<f64> = steps.iter().map(|s| s.seconds).collect();
+        let median = timing::median(&seconds).unwrap_or(0.0);
+        Ok(EvolverComparison {
+            preparation,
+            iterations: steps,
+            push_drag,
+            median_iteration_seconds: median,
+            ratio: median / foamflow_median,
+        })
+    }
 }
 
 /// The prepared foam (obstacle grown, at equilibrium without push) relaxed once more at a force
@@ -184,9 +267,36 @@ impl ScaleReport {
             p.outcome, p.newton_steps, p.stale_steps, p.seconds
         )?;
         match self.peak_rss_kib {
-            Some(k) => writeln!(out, "peak memory:    {:.1} MiB (VmHWM)", k as f64 / 1024.0),
-            None => writeln!(out, "peak memory:    unknown (no /proc/self/status)"),
+            Some(k) => writeln!(out, "peak memory:    {:.1} MiB (VmHWM)", k as f64 / 1024.0)?,
+            None => writeln!(out, "peak memory:    unknown (no /proc/self/status)")?,
         }
+        if let Some(e) = &self.evolver {
+            let p = &e.preparation;
+            writeln!(
+                out,
+                "evolver:        {} iterations, median {:.3} s CPU: {:.1} times foamflow's median iteration (1 straight \
+                 segment per film, at most {} hessian_seek passes, {} passes and {} T1s in all); its preparation {:.2} s \
+                 ({} chunks, energy {:.6}{})",
+                e.iterations.len(),
+                e.median_iteration_seconds,
+                e.ratio,
+                evolver::flow::MAX_PASSES,
+                e.iterations.iter().map(|s| s.passes).sum::<usize>(),
+                e.iterations.iter().map(|s| s.swaps).sum::<usize>(),
+                p.seconds,
+                p.chunks,
+                p.energy,
+                if p.last_change > evolver::flow::CONVERGED * p.energy {
+                    format!(", not converged: the last chunk changed it by {:.1e}", p.last_change)
+                } else {
+                    String::new()
+                }
+            )?;
+            if let (Some(f), Some(v)) = (self.push_drag.last(), e.push_drag.last()) {
+                writeln!(out, "drag (push):    after the last iteration foamflow {f:.4}, the Surface Evolver {v:.4}")?;
+            }
+        }
+        Ok(())
     }
 
     /// The median iteration time, seconds (0 without iterations).
@@ -241,15 +351,20 @@ pub fn scale(
     bubbles: usize,
     lloyd_steps: Option<usize>,
     iterations: usize,
+    with_evolver: bool,
     on_iteration: &mut dyn FnMut(&IterationRecord),
 ) -> Result<ScaleReport, RunError> {
     let mut spec = scale_spec(bubbles, lloyd_steps)?;
+    if with_evolver {
+        EvolverComparison::require_evolver(iterations)?;
+    }
     spec.iterations = iterations;
     spec.transient = 0;
     let start = std::time::Instant::now();
     let mut flow = Flow::prepare(&spec)?;
     let prepare_seconds = start.elapsed().as_secs_f64();
     let floor_probe = FloorProbe::run(&flow.net, &spec.solver);
+    let prepared = with_evolver.then(|| flow.state());
     let mut report = ScaleReport {
         bubbles,
         lloyd_steps: spec.foam.lloyd_steps,
@@ -264,7 +379,10 @@ pub fn scale(
         iterations_at_floor: 0,
         floor_probe,
         peak_rss_kib: None,
+        push_drag: Vec::new(),
+        evolver: None,
     };
+    let width = spec.foam.domain.height();
     for _ in 0..iterations {
         let start = std::time::Instant::now();
         let r = flow.step()?;
@@ -273,7 +391,11 @@ pub fn scale(
         report.t1s += r.topology.total();
         report.topological_changes.push(r.topology.total());
         report.iterations_at_floor += usize::from(r.area_at_floor);
+        report.push_drag.push(width * r.push_pressure_jump);
         on_iteration(&r);
+    }
+    if let Some(state) = prepared {
+        report.evolver = Some(EvolverComparison::run(&state, &spec, iterations, report.median_iteration_seconds())?);
     }
     report.peak_rss_kib = peak_rss_kib();
     Ok(report)

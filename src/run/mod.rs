@@ -107,6 +107,9 @@ pub enum RunError {
     /// `bench --scale`'s Lloyd steps beyond the scenes' own limit, [`crate::scene::MAX_LLOYD_STEPS`].
     #[error("--lloyd-steps: {steps} is out of range (at most {} Lloyd steps)", crate::scene::MAX_LLOYD_STEPS)]
     BenchLloydSteps { steps: usize },
+    /// `bench --scale --evolver` could not run the flow in the Surface Evolver.
+    #[error("--evolver: {reason}")]
+    BenchEvolver { reason: String },
     #[error("cannot generate {bubbles} bubbles")]
     BenchGenerate {
         bubbles: usize,

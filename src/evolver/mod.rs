@@ -21,6 +21,8 @@
 //! - **Gauge**: with [`ExportOptions::pin_translation`] one vertex is `fixed` (a wall vertex in a
 //!   channel), removing the periodic translation null mode.
 //!
+//! The flow of `foamflow bench --evolver` (a circular obstacle, the push, T1s): [`flow`].
+//!
 //! Relaxing in Evolver: [`relax_script`] (conjugate gradient to round-off, refinement, reports
 //! parsed by [`parse_reports`]); Evolver 2.70's `hessian` diverges on these torus string networks.
 //!
@@ -43,6 +45,8 @@ use std::io::{self, Read};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+pub mod flow;
 
 /// Options of the export.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -77,7 +81,13 @@ pub fn datafile(net: &Network) -> String {
 /// (Evolver's wrap flags are +-1); [`Network::wrap_into_cell`] networks never do. Panics on a
 /// network with an obstacle (not exported: scenes export the foam before the obstacle is grown).
 pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
-    assert!(net.obstacle.is_none(), "the Evolver export does not write obstacles");
+    assert!(net.obstacle.is_none(), "the Evolver export writes obstacles only for the flow benchmark");
+    write_datafile(net, opts, None)
+}
+
+/// The datafile writer of [`datafile_with`] and [`flow::flow_datafile`]; `flow` adds the circular
+/// obstacle, the push and the films that may swap (see [`flow`]).
+fn write_datafile(net: &Network, opts: &ExportOptions, flow: Option<&flow::FlowParts>) -> String {
     let k = opts.segments.max(1);
     let mut net = net.clone();
     net.wrap_into_cell();
@@ -106,6 +116,9 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
         let _ = writeln!(s, "\nconstraint 1 // bottom wall\nformula: y = 0\n");
         let _ = writeln!(s, "constraint 2 // top wall\nformula: y = {width:.17e}\n");
     }
+    if let Some(f) = flow {
+        f.write_top(&mut s);
+    }
     let wall_constraint = |w: Wall| match w {
         Wall::Bottom => 1,
         Wall::Top => 2,
@@ -131,8 +144,14 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
     s.push_str("\nVERTICES\n");
     for (i, v) in net.vertices.iter().enumerate() {
         let _ = write!(s, "{} {:.17e} {:.17e}", i + 1, v.pos.x, v.pos.y);
-        if let Anchor::Wall(w) = v.anchor {
-            let _ = write!(s, " constraint {}", wall_constraint(w));
+        match v.anchor {
+            Anchor::Wall(w) => {
+                let _ = write!(s, " constraint {}", wall_constraint(w));
+            }
+            Anchor::Obstacle { .. } => {
+                let _ = write!(s, " constraint {}", flow::OBSTACLE_CONSTRAINT);
+            }
+            Anchor::Free => {}
         }
         if Some(i) == pinned {
             s.push_str(" fixed // pins the periodic translation");
@@ -164,14 +183,16 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
         for j in 0..k {
             let (va, sa) = chain[j];
             let (vb, sb) = chain[j + 1];
+            let extra = flow.map(|f| f.edge_attributes(fi)).unwrap_or_default();
             let _ = writeln!(
                 s,
-                "{} {} {} {} density {:.17e} // film {}",
+                "{} {} {} {} density {:.17e}{} // film {}",
                 fi * k + j + 1,
                 va,
                 vb,
                 wrap_flags(domain::add(sb, domain::neg(sa))),
                 net.gamma,
+                extra,
                 fi
             );
         }
@@ -202,7 +223,19 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
                     loop_.push(next_edge as i64);
                     next_edge += 1;
                 }
-                Side::Contact { boundary: Boundary::Obstacle, .. } => unreachable!("checked on entry"),
+                Side::Contact { boundary: Boundary::Obstacle, from, to, .. } => {
+                    let _ = writeln!(
+                        s,
+                        "{} {} {} * * density 0 constraint {} // obstacle contact of bubble {}",
+                        next_edge,
+                        from + 1,
+                        to + 1,
+                        flow::OBSTACLE_CONSTRAINT,
+                        bi
+                    );
+                    loop_.push(next_edge as i64);
+                    next_edge += 1;
+                }
             }
         }
         facets.push(loop_);
@@ -219,7 +252,18 @@ pub fn datafile_with(net: &Network, opts: &ExportOptions) -> String {
     s.push_str("\nBODIES\n");
     let n = net.bubbles.len();
     for (bi, b) in net.bubbles.iter().enumerate() {
-        if bi + 1 < n {
+        if flow.is_some() {
+            // The obstacle's chords make the sum of the areas vary: every body is fixed.
+            let _ = writeln!(
+                s,
+                "{} {} volume {:.17e} // bubble id {}, target area {:.17e}",
+                bi + 1,
+                bi + 1,
+                flow::evolver_volume(&net, bi),
+                b.id,
+                b.target_area
+            );
+        } else if bi + 1 < n {
             let _ = writeln!(s, "{} {} volume {:.17e} // bubble id {}", bi + 1, bi + 1, b.target_area, b.id);
         } else {
             let _ = writeln!(
