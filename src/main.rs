@@ -195,7 +195,7 @@ enum Command {
         lloyd_steps: Option<usize>,
         /// With --scale: run the same iterations from the same prepared foam in the Surface
         /// Evolver too (`evolver` on the PATH or $EVOLVER), and print its time per iteration
-        /// beside foamflow's (docs/benchmarks.md says how its foam is modelled).
+        /// beside foamflow's (docs/evolver.md says how its foam is modelled).
         #[arg(long, requires = "scale")]
         evolver: bool,
     },
